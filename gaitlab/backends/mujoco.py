@@ -1,0 +1,185 @@
+"""MuJoCo backend: models built with dm-control's mjcf, populations rolled out by ``mujoco.rollout``.
+
+A whole batch of episodes runs in C on a thread pool with precomputed controls; every Rollout field
+comes out of MJCF sensors (see :mod:`gaitlab.robots.mjcf`), so no Python runs per physics step.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from gaitlab.core.interfaces import Backend
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # dm_control must not try to open an X display
+
+from gaitlab.core.types import Rollout, concat_rollouts
+from gaitlab.robots.mjcf import build_mjcf, sensor_layout
+from gaitlab.robots.spec import RobotSpec
+
+#: A base beyond this distance [m] or height [m] marks an exploded simulation.
+EXPLODED_DISTANCE = 100.0
+EXPLODED_HEIGHT = 5.0
+
+
+@dataclass(frozen=True)
+class MujocoConfig:
+    """Options of the MuJoCo backend.
+
+    Attributes:
+        timestep: physics step [s].
+        solver_iterations: constraint-solver iterations per step.
+        threads: rollout threads; 0 uses every core.
+        chunk: most episodes rolled out per ``mujoco.rollout`` call (bounds memory: each episode of
+            10 s at 2 ms keeps about 4 MB of sensor data while it runs).
+    """
+
+    timestep: float = 0.002
+    solver_iterations: int = 50
+    threads: int = 0
+    chunk: int = 16
+
+    def __post_init__(self):
+        if not 0 < self.timestep <= 0.05:
+            raise ValueError(f"timestep must be in (0, 0.05] s, got {self.timestep}")
+        if self.solver_iterations < 1 or self.threads < 0 or self.chunk < 1:
+            raise ValueError("solver_iterations and chunk must be >= 1, threads >= 0")
+
+
+@dataclass
+class MujocoModel:
+    """A compiled robot: the dm-control Physics, its raw MjModel and the initial state."""
+
+    robot: RobotSpec
+    physics: object  # dm_control.mjcf.Physics
+    model: object  # mujoco.MjModel
+    initial_state: np.ndarray  # (nstate,)
+    layout: dict
+
+
+class MujocoBackend(Backend):
+    """MuJoCo through dm-control (model building) and ``mujoco.rollout`` (batched episodes)."""
+
+    name = "mujoco"
+    Config = MujocoConfig
+    supports_batch = True
+
+    def __init__(self, config=None):
+        super().__init__(config)
+        import mujoco
+        from mujoco import rollout as mj_rollout
+
+        self._mujoco = mujoco
+        self._rollout_mod = mj_rollout
+        self.threads = self.config.threads or os.cpu_count() or 1
+        self._pool = None
+        self._datas: dict[int, list] = {}
+
+    @property
+    def timestep(self) -> float:
+        return self.config.timestep
+
+    # ---------------------------------------------------------------------------- build
+    def build(self, robot: RobotSpec) -> MujocoModel:
+        from dm_control import mjcf
+
+        mujoco = self._mujoco
+        root = build_mjcf(robot, timestep=self.config.timestep, solver_iterations=self.config.solver_iterations)
+        physics = mjcf.Physics.from_mjcf_model(root)
+        model = physics.model.ptr
+        data = mujoco.MjData(model)
+        mujoco.mj_resetData(model, data)
+        mujoco.mj_forward(model, data)
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state = np.empty(mujoco.mj_stateSize(model, spec))
+        mujoco.mj_getState(model, data, state, spec)
+        return MujocoModel(robot=robot, physics=physics, model=model, initial_state=state,
+                           layout=sensor_layout(robot))
+
+    def xml(self, robot: RobotSpec) -> str:
+        """The MJCF text this backend compiles for ``robot``."""
+        return build_mjcf(robot, timestep=self.config.timestep,
+                          solver_iterations=self.config.solver_iterations).to_xml_string()
+
+    # -------------------------------------------------------------------------- rollout
+    def _thread_datas(self, model: MujocoModel) -> list:
+        key = id(model.model)
+        if key not in self._datas:
+            self._datas = {key: [self._mujoco.MjData(model.model) for _ in range(self.threads)]}
+        return self._datas[key]
+
+    def rollout(self, model: MujocoModel, targets: np.ndarray, control_dt: float) -> Rollout:
+        targets = np.asarray(targets, dtype=float)
+        robot = model.robot
+        if targets.ndim != 3 or targets.shape[2] != robot.n_joints:
+            raise ValueError(f"targets must be (B, T, {robot.n_joints}), got {targets.shape}")
+        n_sub = self.substeps(control_dt)
+        chunk = self.config.chunk
+        parts = [self._rollout_chunk(model, targets[i:i + chunk], n_sub, control_dt)
+                 for i in range(0, targets.shape[0], chunk)]
+        return concat_rollouts(parts)
+
+    def _rollout_chunk(self, model: MujocoModel, targets: np.ndarray, n_sub: int, control_dt: float) -> Rollout:
+        robot = model.robot
+        b, t_ctrl, n_j = targets.shape
+        jp = robot.joint_present
+        # zero-order hold: each control target repeated for n_sub physics steps -> (B, T n_sub, nu)
+        control = np.repeat(np.ascontiguousarray(targets[:, :, jp]), n_sub, axis=1)
+        if self._pool is None and self.threads > 1:
+            self._pool = self._rollout_mod.Rollout(nthread=self.threads)
+        datas = self._thread_datas(model)
+        initial = np.broadcast_to(model.initial_state, (b, model.initial_state.size))
+        if self._pool is not None:
+            state, sens = self._pool.rollout(model.model, datas, initial, control)
+        else:
+            state, sens = self._rollout_mod.rollout(model.model, datas[0], initial, control)
+        del state
+        sens = sens[:, n_sub - 1 :: n_sub]  # the sample at the end of each control step: (B, T, S)
+        return self._to_rollout(model, sens, b, t_ctrl, n_j, control_dt)
+
+    def _to_rollout(self, model: MujocoModel, sens: np.ndarray, b: int, t_ctrl: int, n_j: int,
+                    control_dt: float) -> Rollout:
+        robot = model.robot
+        lay = model.layout
+        n_l = robot.n_legs
+        jp, lp = robot.joint_present, robot.present
+
+        def joints(name):
+            out = np.zeros((b, t_ctrl, n_j))
+            out[:, :, jp] = sens[:, :, lay[name]]
+            return out
+
+        foot_pos = np.zeros((b, t_ctrl, n_l, 3))
+        foot_vel = np.zeros((b, t_ctrl, n_l, 3))
+        contact = np.zeros((b, t_ctrl, n_l), dtype=bool)
+        foot_pos[:, :, lp] = sens[:, :, lay["foot_pos"]].reshape(b, t_ctrl, -1, 3)
+        foot_vel[:, :, lp] = sens[:, :, lay["foot_vel"]].reshape(b, t_ctrl, -1, 3)
+        contact[:, :, lp] = sens[:, :, lay["touch"]] > 1e-6
+        base_pos = np.ascontiguousarray(sens[:, :, lay["base_pos"]])
+        finite = np.all(np.isfinite(sens), axis=(1, 2))
+        with np.errstate(invalid="ignore"):
+            exploded = np.any(np.abs(base_pos[..., :2]) > EXPLODED_DISTANCE, axis=(1, 2)) | np.any(
+                base_pos[..., 2] > EXPLODED_HEIGHT, axis=1)
+        start = np.broadcast_to(model.initial_state[1:4], (b, 3)).copy()  # state = [time, qpos, ...]
+        return Rollout(
+            t=control_dt * np.arange(1, t_ctrl + 1),
+            base_pos=base_pos,
+            base_quat=np.ascontiguousarray(sens[:, :, lay["base_quat"]]),
+            base_start=start,
+            joint_pos=joints("joint_pos"),
+            joint_vel=joints("joint_vel"),
+            joint_torque=joints("joint_torque"),
+            foot_pos=foot_pos,
+            foot_vel=foot_vel,
+            foot_contact=contact,
+            unstable=~finite | exploded,
+            engine=self.name,
+        )
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None
+        self._datas = {}

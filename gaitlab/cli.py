@@ -1,0 +1,274 @@
+"""The ``gaitlab`` command line. Thin: parses options, builds configs, calls :mod:`gaitlab.core`.
+
+Every user error (bad option, bad file, missing engine) ends in one line on stderr and exit status 2;
+``gaitlab --debug ...`` (or GAITLAB_DEBUG=1) shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import traceback
+
+import click
+
+from gaitlab import __version__
+from gaitlab.core.errors import ConfigError, GaitlabError
+
+EXIT_USAGE = 2
+
+
+def _kv(ctx, param, value):
+    """click callback: ``"a=1,b=x"`` -> dict, merged over repeated options."""
+    from gaitlab.core.config import parse_kv
+
+    out: dict = {}
+    for item in value or ():
+        out.update(parse_kv(item, f"option {param.opts[0]}"))
+    return out
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="gaitlab")
+@click.option("--debug", is_flag=True, help="Show full tracebacks on errors.")
+def cli(debug: bool) -> None:
+    """gaitlab: evolve and learn gaits for (damaged) legged robots on MuJoCo and PyBullet."""
+
+
+def _console():
+    from rich.console import Console
+
+    return Console(highlight=False)
+
+
+# ------------------------------------------------------------------------------------------- run
+@cli.command()
+@click.option("--backend", default="mujoco", show_default=True, help="Physics backend (see 'gaitlab plugins').")
+@click.option("--optimizer", default="ga", show_default=True, help="Optimizer.")
+@click.option("--controller", default="sincos", show_default=True, help="Gait controller.")
+@click.option("--fitness", default="distance", show_default=True, help="Fitness function.")
+@click.option("--robot", default="hexapod", show_default=True, help="Robot.")
+@click.option("--generations", type=int, default=30, show_default=True, help="Generations to run.")
+@click.option("--pop-size", type=int, default=None, help="Population size (optimizer option pop_size; GA: 8).")
+@click.option("--init", "init", type=click.Choice(["tripod", "random"]), default=None,
+              help="Initial population (optimizer option init; GA default: tripod).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Master seed; fixes the run.")
+@click.option("--duration", type=float, default=10.0, show_default=True, help="Episode length t_max [s].")
+@click.option("--control-dt", type=float, default=0.01, show_default=True, help="Control period [s].")
+@click.option("--timestep", type=float, default=None, help="Physics timestep [s] (backend default: 0.002).")
+@click.option("--backend-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Backend options.")
+@click.option("--optimizer-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Optimizer options.")
+@click.option("--controller-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Controller options.")
+@click.option("--fitness-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Fitness options.")
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Run folder to create (default: runs/<timestamp>_<name>).")
+@click.option("--runs-dir", type=click.Path(file_okay=False), default="runs", show_default=True,
+              help="Parent of the default run folder.")
+@click.option("--name", default="", help="Label of the run folder.")
+@click.option("--quiet", is_flag=True, help="No per-generation lines.")
+def run(backend, optimizer, controller, fitness, robot, generations, pop_size, init, seed, duration, control_dt,
+        timestep, backend_opt, optimizer_opt, controller_opt, fitness_opt, out, runs_dir, name, quiet):
+    """Run an optimizer on a backend and write a run folder (config, metrics, checkpoint, best gait)."""
+    from gaitlab.core.runner import RunConfig, start_run
+
+    opt_cfg = dict(optimizer_opt)
+    if pop_size is not None:
+        opt_cfg["pop_size"] = pop_size
+    if init is not None:
+        opt_cfg["init"] = init
+    be_cfg = dict(backend_opt)
+    if timestep is not None:
+        be_cfg["timestep"] = timestep
+    cfg = RunConfig(backend=backend, backend_config=be_cfg, controller=controller, controller_config=controller_opt,
+                    optimizer=optimizer, optimizer_config=opt_cfg, fitness=fitness, fitness_config=fitness_opt,
+                    robot=robot, generations=generations, seed=seed, duration=duration, control_dt=control_dt,
+                    name=name)
+    result = _with_progress(lambda progress: start_run(cfg, out=out, runs_dir=runs_dir, progress=progress),
+                            generations, quiet)
+    _console().print(f"best score {result.best_score:.4f} after {result.generations} generations "
+                     f"({result.evaluations} evaluations); run folder: {result.path}")
+
+
+@cli.command()
+@click.argument("run_dir", type=click.Path(file_okay=False))
+@click.option("--quiet", is_flag=True, help="No per-generation lines.")
+def resume(run_dir, quiet):
+    """Continue an interrupted run from its last checkpoint."""
+    from gaitlab.core.runner import RunConfig, resume_run
+    from gaitlab.core.runstore import RunStore
+
+    cfg = RunConfig.from_dict(RunStore(run_dir).read_config())
+    result = _with_progress(lambda progress: resume_run(run_dir, progress=progress), cfg.generations, quiet)
+    _console().print(f"best score {result.best_score:.4f} after {result.generations} generations; "
+                     f"run folder: {result.path}")
+
+
+def _with_progress(fn, total: int, quiet: bool):
+    """Call ``fn(progress_callback)``: a rich bar on a terminal, plain lines otherwise."""
+    console = _console()
+
+    def line(rec):
+        return (f"gen {rec['generation'] + 1:>4}/{total}  best {rec['best_score']:8.4f}  "
+                f"mean {rec['mean_score']:8.4f}  best so far {rec['best_so_far']:8.4f}  "
+                f"evals {rec['evaluations']:>6}  flipped {rec['flipped']}  {rec['wall_s']:.2f} s")
+
+    if quiet:
+        return fn(None)
+    if not console.is_terminal:
+        return fn(lambda rec: print(line(rec), flush=True))
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(TextColumn("generation"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TextColumn("{task.fields[best]}"), console=console) as bar:
+        task = bar.add_task("run", total=total, best="")
+
+        def progress(rec):
+            bar.console.print(line(rec))
+            bar.update(task, completed=rec["generation"] + 1, best=f"best {rec['best_so_far']:.4f}")
+
+        return fn(progress)
+
+
+# ------------------------------------------------------------------------------------------ eval
+@cli.command("eval")
+@click.argument("gait_file", required=False, type=click.Path(dir_okay=False))
+@click.option("--preset", default=None, help="Evaluate a controller preset instead of a gait file (e.g. tripod).")
+@click.option("--controller", default="sincos", show_default=True, help="Controller of --preset.")
+@click.option("--backend", default="mujoco", show_default=True, help="Physics backend.")
+@click.option("--robot", default=None, help="Robot (default: the gait's, or hexapod).")
+@click.option("--duration", type=float, default=None, help="Episode length [s] (default: the gait's, or 10).")
+@click.option("--timestep", type=float, default=None, help="Physics timestep [s].")
+@click.option("--backend-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Backend options.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def eval_cmd(gait_file, preset, controller, backend, robot, duration, timestep, backend_opt, as_json):
+    """Score a saved gait (GAIT_FILE) or a preset on a backend and print its metrics."""
+    from gaitlab.core.evaluate import Evaluator
+    from gaitlab.core.gait import Gait, check_params, load_gait
+    from gaitlab.core.metrics import basic_metrics
+    from gaitlab.core.plugins import get_registry
+    from gaitlab.core.runner import build_robot, make_backend
+
+    if (gait_file is None) == (preset is None):
+        raise click.UsageError("give either a GAIT_FILE or --preset NAME")
+    registry = get_registry()
+    if gait_file is not None:
+        gait = load_gait(gait_file)
+    else:
+        gait = Gait(controller=controller, params=None)
+    robot_spec = build_robot(robot or gait.robot)
+    ctrl = registry.get("controller", gait.controller)(robot_spec, gait.controller_config)
+    if preset is not None:
+        params = ctrl.preset(preset)
+        source = f"preset {preset!r} of {ctrl.name!r}"
+    else:
+        params = check_params(gait, ctrl, where=f"gait file {gait_file!r}")
+        source = f"gait file {gait_file}"
+    fitness = registry.get("fitness", "distance")()
+    be_cfg = dict(backend_opt)
+    if timestep is not None:
+        be_cfg["timestep"] = timestep
+    dur = duration if duration is not None else gait.duration
+    with make_backend(registry, backend, be_cfg) as be:
+        model = be.build(robot_spec)
+        result = Evaluator(be, model, ctrl, fitness, dur, gait.control_dt)(params)
+    out = {"source": source, "backend": backend, "controller": ctrl.name, "robot": robot_spec.name,
+           "duration_s": dur, "score": float(result.scores[0]), **basic_metrics(result.rollout, 0)}
+    if as_json:
+        click.echo(json.dumps(out))
+        return
+    from rich.table import Table
+
+    table = Table(title=f"{source} on {backend}", show_header=False)
+    for k, v in out.items():
+        table.add_row(k, f"{v:.4f}" if isinstance(v, float) else ", ".join(f"{x:.2f}" for x in v)
+                      if isinstance(v, list) else str(v))
+    _console().print(table)
+
+
+# --------------------------------------------------------------------------------------- plugins
+@cli.command()
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON list.")
+def plugins(as_json):
+    """List every registered component, the package that ships it, and whether it is usable."""
+    from gaitlab.core.plugins import get_registry
+
+    registry = get_registry()
+    rows = []
+    for spec in registry.all():
+        ok, reason = spec.status()
+        rows.append({"kind": spec.kind, "name": spec.name, "plugin": spec.plugin, "package": spec.package,
+                     "usable": ok, "reason": reason, "description": spec.description})
+    broken = [{"plugin": f.plugin, "package": f.package, "stage": f.stage, "error": f.error}
+              for f in registry.failures]
+    if as_json:
+        click.echo(json.dumps({"components": rows, "failed_plugins": broken}))
+        return
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title="gaitlab components")
+    for col in ("kind", "name", "package", "usable", "description"):
+        table.add_column(col)
+    for r in rows:
+        usable = "[green]yes[/green]" if r["usable"] else f"[red]no[/red]: {escape(r['reason'])}"
+        table.add_row(r["kind"], r["name"], f"{r['package']} ({r['plugin']})", usable, escape(r["description"]))
+    console = _console()
+    console.print(table)
+    for f in broken:
+        console.print(f"[red]plugin {escape(repr(f['plugin']))} ({escape(f['package'] or 'unknown package')}) "
+                      f"failed at {f['stage']}[/red]: {escape(f['error'])}")
+
+
+# ------------------------------------------------------------------------------------------ main
+def _load_plugin_commands() -> None:
+    """Let plugins add commands (``gaitlab_register_commands``); a failing plugin is skipped."""
+    if os.environ.get("GAITLAB_NO_PLUGIN_COMMANDS"):
+        return
+    try:
+        from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
+
+        pm, _ = get_plugin_manager()
+        for err in call_lifecycle(pm, "gaitlab_register_commands", cli=cli):
+            print(f"gaitlab: warning: {err}", file=sys.stderr)
+    except Exception as exc:  # never let a plugin break the CLI
+        print(f"gaitlab: warning: plugin commands not loaded: {exc}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script: one-line errors, exit status 2 for user errors."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in args or bool(os.environ.get("GAITLAB_DEBUG"))
+    _load_plugin_commands()
+    try:
+        rv = cli.main(args=args, prog_name="gaitlab", standalone_mode=False)
+        return rv if isinstance(rv, int) else 0
+    except click.exceptions.Abort:
+        print("gaitlab: aborted", file=sys.stderr)
+        return 130
+    except click.ClickException as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"gaitlab: error: {exc.format_message()}", file=sys.stderr)
+        return exc.exit_code
+    except GaitlabError as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"gaitlab: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("gaitlab: interrupted; the run folder holds the last finished generation "
+              "('gaitlab resume RUN_DIR' continues it)", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if debug:
+            raise
+        print(f"gaitlab: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
+              file=sys.stderr)
+        return 1
+
+
+__all__ = ["ConfigError", "cli", "main"]
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,145 @@
+"""Frozen-dataclass configs built from plain mappings, with unknown keys and wrong types rejected.
+
+Every component (backend, controller, optimizer, fitness) declares a ``Config`` frozen dataclass.
+:func:`build_config` turns a mapping from a CLI option or a JSON file into that dataclass, and raises
+:class:`~gaitlab.core.errors.ConfigError` with a message naming the component and the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+from gaitlab.core.errors import ConfigError
+
+C = TypeVar("C")
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _coerce(value: Any, tp: Any, where: str) -> Any:
+    """Check ``value`` against the annotation ``tp``; convert ints to floats and lists to tuples."""
+    origin = typing.get_origin(tp)
+    if tp is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(value, arg, where)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[0] if errors else f"{where}: invalid value {value!r}")
+    if origin is typing.Literal:
+        allowed = typing.get_args(tp)
+        if value not in allowed:
+            raise ConfigError(f"{where}: {value!r} is not one of {', '.join(map(repr, allowed))}")
+        return value
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list, got {type(value).__name__}")
+        args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise ConfigError(f"{where}: expected {len(args)} values, got {len(value)}")
+        return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(args, value)))
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        return build_config(tp, value, where)
+    if isinstance(tp, type) and not isinstance(value, tp):
+        raise ConfigError(f"{where}: expected {_type_name(tp)}, got {type(value).__name__}")
+    return value
+
+
+def build_config(cls: type[C], mapping: Mapping[str, Any] | C | None, where: str) -> C:
+    """Build the frozen dataclass ``cls`` from ``mapping``.
+
+    Args:
+        cls: a dataclass type whose fields all have defaults.
+        mapping: field values; ``None`` gives the defaults; an instance of ``cls`` is returned as is.
+        where: the component's name for error messages, e.g. ``"optimizer 'ga'"``.
+
+    Raises:
+        ConfigError: unknown key, wrong type, or a value rejected by the class's ``__post_init__``.
+    """
+    if mapping is None:
+        mapping = {}
+    if isinstance(mapping, cls):
+        return mapping
+    if not isinstance(mapping, Mapping):
+        raise ConfigError(f"{where}: expected a mapping of options, got {type(mapping).__name__}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(mapping) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"{where}: unknown option{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}; "
+            f"known: {', '.join(sorted(fields)) or 'none'}"
+        )
+    values = {k: _coerce(v, hints[k], f"{where}: option {k!r}") for k, v in mapping.items()}
+    try:
+        return cls(**values)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def config_to_dict(config: Any) -> dict[str, Any]:
+    """A JSON-ready dict of a config dataclass (tuples become lists)."""
+    return dataclasses.asdict(config)
+
+
+def parse_kv(text: str, where: str) -> dict[str, Any]:
+    """Parse ``"key=value,key=value"`` (CLI shorthand) with JSON-ish scalars.
+
+    ``"rate=0.1,init=random,elite=true"`` gives ``{"rate": 0.1, "init": "random", "elite": True}``.
+    """
+    import json
+
+    out: dict[str, Any] = {}
+    text = text.strip()
+    if not text:
+        return out
+    for item in text.split(","):
+        if "=" not in item:
+            raise ConfigError(f"{where}: expected key=value, got {item!r}")
+        key, raw = (s.strip() for s in item.split("=", 1))
+        if not key:
+            raise ConfigError(f"{where}: empty key in {item!r}")
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key] = raw
+    return out

@@ -1,0 +1,13 @@
+"""Exceptions that the CLI turns into a one-line message and exit status 2."""
+
+
+class GaitlabError(Exception):
+    """A problem the user can fix (bad option, bad file, missing engine). Shown without a traceback."""
+
+
+class ConfigError(GaitlabError, ValueError):
+    """An invalid configuration value, gait file or spec."""
+
+
+class PluginError(GaitlabError):
+    """A plugin that is unknown, failed to import, or violated its contract."""

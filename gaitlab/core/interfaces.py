@@ -1,0 +1,164 @@
+"""Abstract interfaces that plugins implement: Backend, Controller, Fitness.
+
+The Optimizer interface lives in :mod:`gaitlab.core.optimizer` (it owns more shared logic).
+Each component declares a frozen dataclass ``Config``; constructors take ``config`` as a mapping or a
+``Config`` instance and validate it with :func:`gaitlab.core.config.build_config`.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from gaitlab.core.config import build_config
+from gaitlab.core.types import ParamSpace, Rollout
+
+
+@dataclass(frozen=True)
+class EmptyConfig:
+    """A component without options."""
+
+
+class Component:
+    """Shared config handling: ``Config`` class attribute, ``self.config`` instance."""
+
+    kind: ClassVar[str] = "component"
+    name: ClassVar[str] = ""
+    Config: ClassVar[type] = EmptyConfig
+
+    def _init_config(self, config: Any) -> None:
+        self.config = build_config(self.Config, config, f"{self.kind} {self.name or type(self).__name__!r}")
+
+
+# ---------------------------------------------------------------------------------------- backend
+class Backend(Component, abc.ABC):
+    """A physics engine.
+
+    ``build`` turns a RobotSpec into an engine model; ``rollout`` plays open-loop joint targets on
+    a batch of copies of that model from the same initial state and returns a Rollout.
+    Backends are context managers; ``close()`` frees engine resources.
+    """
+
+    kind = "backend"
+    supports_batch: ClassVar[bool] = False
+
+    def __init__(self, config: Any = None):
+        self._init_config(config)
+
+    @property
+    @abc.abstractmethod
+    def timestep(self) -> float:
+        """Physics step [s]."""
+
+    @abc.abstractmethod
+    def build(self, robot) -> Any:
+        """Compile ``robot`` (a RobotSpec) into a model handle for :meth:`rollout`."""
+
+    @abc.abstractmethod
+    def rollout(self, model: Any, targets: np.ndarray, control_dt: float) -> Rollout:
+        """Play joint targets.
+
+        Args:
+            model: from :meth:`build`.
+            targets: (B, T, J) joint-angle targets [rad], held for ``control_dt`` each (zero-order
+                hold); target k acts during [k dt_c, (k+1) dt_c).
+            control_dt: control period [s], an integer multiple of the physics timestep.
+
+        Returns:
+            Rollout with T samples, sample k taken at (k + 1) control_dt.
+        """
+
+    def substeps(self, control_dt: float) -> int:
+        """Physics steps per control step; raises ConfigError if ``control_dt`` is not a multiple."""
+        from gaitlab.core.errors import ConfigError
+
+        n = round(control_dt / self.timestep)
+        if n < 1 or abs(n * self.timestep - control_dt) > 1e-9:
+            raise ConfigError(
+                f"control period {control_dt} s must be a positive multiple of the timestep {self.timestep} s"
+            )
+        return n
+
+    def close(self) -> None:
+        """Release engine resources (idempotent)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# ------------------------------------------------------------------------------------- controller
+class Controller(Component, abc.ABC):
+    """An open-loop gait law: a flat parameter vector per robot -> joint-angle targets over time.
+
+    Subclasses set ``self.space`` (a ParamSpace) in ``__init__`` and implement ``_trajectory``;
+    the public ``trajectory`` checks shapes and clips the output into the joint limits.
+    """
+
+    kind = "controller"
+
+    def __init__(self, robot, config: Any = None):
+        self._init_config(config)
+        self.robot = robot
+        self.limits = robot.joint_limits  # (J, 2)
+        self.space: ParamSpace
+
+    @property
+    def n_joints(self) -> int:
+        return self.robot.n_joints
+
+    def trajectory(self, params: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Joint targets.
+
+        Args:
+            params: (B, P) or (P,) parameter vectors.
+            t: (T,) times [s].
+
+        Returns:
+            (B, T, J) joint-angle targets [rad] within the joint limits ((T, J) for a (P,) input).
+        """
+        params = np.asarray(params, dtype=float)
+        single = params.ndim == 1
+        p2 = params[None] if single else params
+        if p2.ndim != 2 or p2.shape[1] != self.space.size:
+            raise ValueError(f"controller {self.name!r}: params must be (B, {self.space.size}), got {params.shape}")
+        t = np.asarray(t, dtype=float)
+        out = self._trajectory(p2, t)
+        out = np.clip(out, self.limits[:, 0], self.limits[:, 1])
+        return out[0] if single else out
+
+    @abc.abstractmethod
+    def _trajectory(self, params: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """(B, P), (T,) -> (B, T, J) unclipped joint targets [rad]."""
+
+    def presets(self) -> dict[str, np.ndarray]:
+        """Named parameter vectors (P,) of this controller for this robot, e.g. ``{"tripod": ...}``."""
+        return {}
+
+    def preset(self, name: str) -> np.ndarray:
+        from gaitlab.core.errors import ConfigError
+
+        presets = self.presets()
+        if name not in presets:
+            known = ", ".join(sorted(presets)) or "none"
+            raise ConfigError(f"controller {self.name!r} has no preset {name!r}; presets: {known}")
+        return np.asarray(presets[name], dtype=float)
+
+
+# ---------------------------------------------------------------------------------------- fitness
+class Fitness(Component, abc.ABC):
+    """Scores a Rollout; higher is better."""
+
+    kind = "fitness"
+
+    def __init__(self, config: Any = None):
+        self._init_config(config)
+
+    @abc.abstractmethod
+    def __call__(self, rollout: Rollout) -> np.ndarray:
+        """(B,) scores of the B episodes in ``rollout``."""

@@ -1,0 +1,133 @@
+"""The ask/tell Optimizer interface and the logic every optimizer shares.
+
+Public methods (``ask``, ``tell``, ``stop``, ``best``, ``state_dict``) live here; subclasses implement
+``_ask() -> (B, P)`` and ``_tell(params, scores)``. The base class enforces the ask -> tell order,
+turns NaN / inf scores into failures, counts generations and evaluations, keeps the best-so-far,
+and saves and restores the RNG with the rest of the state, so a resumed optimizer continues exactly.
+Scores are maximised.
+"""
+
+from __future__ import annotations
+
+import abc
+import copy
+from typing import Any, ClassVar
+
+import numpy as np
+
+from gaitlab.core.interfaces import Component
+from gaitlab.core.types import ParamSpace
+
+#: Score given to an evaluation whose score is NaN or infinite.
+FAILED_SCORE = -1e9
+
+
+class OrderError(RuntimeError):
+    """ask/tell called out of order."""
+
+
+class Optimizer(Component, abc.ABC):
+    """Maximise a black-box score over a ParamSpace with ask/tell.
+
+    Args:
+        space: the controller's parameter space (P genes, bounds, init ranges).
+        config: mapping or ``Config`` instance.
+        rng: the generator this optimizer draws from (saved with its state).
+        initial: optional (P,) or (N, P) starting parameters (e.g. a preset gait).
+    """
+
+    kind = "optimizer"
+    #: Names of the attributes (besides the base's) that ``state_dict`` saves.
+    state_attrs: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, space: ParamSpace, config: Any = None, rng: np.random.Generator | None = None,
+                 initial: np.ndarray | None = None):
+        self._init_config(config)
+        self.space = space
+        self.rng = rng if rng is not None else np.random.default_rng()
+        self.initial = None if initial is None else np.atleast_2d(np.asarray(initial, dtype=float))
+        self.generation = 0
+        self.evaluations = 0
+        self.best_params: np.ndarray | None = None
+        self.best_score = -np.inf
+        self._pending: np.ndarray | None = None
+
+    # ------------------------------------------------------------------------------ public API
+    def ask(self) -> np.ndarray:
+        """(B, P) candidates inside the space's bounds. Call ``tell`` with their scores next."""
+        if self._pending is not None:
+            raise OrderError(f"optimizer {self.name!r}: ask() called twice without tell()")
+        params = np.asarray(self._ask(), dtype=float)
+        if params.ndim != 2 or params.shape[1] != self.space.size:
+            raise OrderError(f"optimizer {self.name!r} asked shape {params.shape}, expected (B, {self.space.size})")
+        params = self.space.clip(params)
+        self._pending = params
+        return params.copy()
+
+    def tell(self, params: np.ndarray, scores: np.ndarray, info: dict | None = None) -> None:
+        """Report the (B,) scores of the (B, P) ``params`` returned by the last ``ask``.
+
+        NaN or infinite scores count as failures (:data:`FAILED_SCORE`).
+        """
+        if self._pending is None:
+            raise OrderError(f"optimizer {self.name!r}: tell() called before ask()")
+        params = np.asarray(params, dtype=float)
+        scores = np.asarray(scores, dtype=float).reshape(-1)
+        if params.shape != self._pending.shape or scores.shape[0] != params.shape[0]:
+            raise OrderError(
+                f"optimizer {self.name!r}: tell() got params {params.shape} and scores {scores.shape} "
+                f"for an ask of {self._pending.shape}")
+        scores = np.where(np.isfinite(scores), scores, FAILED_SCORE)
+        self._pending = None
+        i = int(np.argmax(scores))
+        if scores[i] > self.best_score:
+            self.best_score = float(scores[i])
+            self.best_params = params[i].copy()
+        self.evaluations += len(scores)
+        self._tell(params, scores)
+        self.generation += 1
+
+    def stop(self) -> dict:
+        """Reasons to stop, e.g. ``{"score_limit": True}``; empty while the search should go on."""
+        return {}
+
+    @property
+    def best(self) -> tuple[np.ndarray | None, float]:
+        """(P,) best parameters seen and their score."""
+        return self.best_params, self.best_score
+
+    # ------------------------------------------------------------------------------ state
+    def state_dict(self) -> dict:
+        """Everything needed to continue exactly: counters, best, RNG and the subclass's state."""
+        state = {
+            "name": self.name,
+            "generation": self.generation,
+            "evaluations": self.evaluations,
+            "best_params": self.best_params,
+            "best_score": self.best_score,
+            "pending": self._pending,
+            "rng": copy.deepcopy(self.rng.bit_generator.state),
+        }
+        state["own"] = {k: copy.deepcopy(getattr(self, k)) for k in self.state_attrs}
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        if state.get("name") != self.name:
+            raise ValueError(f"state of optimizer {state.get('name')!r} cannot load into {self.name!r}")
+        self.generation = state["generation"]
+        self.evaluations = state["evaluations"]
+        self.best_params = state["best_params"]
+        self.best_score = state["best_score"]
+        self._pending = state["pending"]
+        self.rng.bit_generator.state = copy.deepcopy(state["rng"])
+        for k, v in state["own"].items():
+            setattr(self, k, copy.deepcopy(v))
+
+    # ------------------------------------------------------------------------------ subclass API
+    @abc.abstractmethod
+    def _ask(self) -> np.ndarray:
+        """(B, P) candidates (clipped into bounds by ``ask``)."""
+
+    @abc.abstractmethod
+    def _tell(self, params: np.ndarray, scores: np.ndarray) -> None:
+        """Update from (B, P) params and their finite (B,) scores."""

@@ -1,0 +1,229 @@
+"""A run: an optimizer improving a gait on one backend, generation by generation, into a run folder."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gaitlab.core.config import build_config
+from gaitlab.core.errors import ConfigError, PluginError
+from gaitlab.core.evaluate import Evaluator
+from gaitlab.core.gait import Gait
+from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
+from gaitlab.core.runstore import RunStore, default_run_dir
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything that fixes a run (with the seed, the same config gives the same scores).
+
+    Attributes:
+        backend, controller, optimizer, fitness: registered component names.
+        *_config: their options.
+        robot: robot name (see :data:`gaitlab.robots.ROBOTS`).
+        generations: optimizer generations.
+        seed: master seed.
+        duration: episode length t_max [s]; control_dt: control period [s].
+        name: a label for the run folder.
+    """
+
+    backend: str = "mujoco"
+    backend_config: dict = field(default_factory=dict)
+    controller: str = "sincos"
+    controller_config: dict = field(default_factory=dict)
+    optimizer: str = "ga"
+    optimizer_config: dict = field(default_factory=dict)
+    fitness: str = "distance"
+    fitness_config: dict = field(default_factory=dict)
+    robot: str = "hexapod"
+    generations: int = 30
+    seed: int = 0
+    duration: float = 10.0
+    control_dt: float = 0.01
+    name: str = ""
+
+    def __post_init__(self):
+        if self.generations < 1:
+            raise ConfigError(f"generations must be >= 1, got {self.generations}")
+        if self.seed < 0:
+            raise ConfigError(f"seed must be >= 0, got {self.seed}")
+        if not self.duration > 0:
+            raise ConfigError(f"duration must be > 0 s, got {self.duration}")
+        if not self.control_dt > 0:
+            raise ConfigError(f"control_dt must be > 0 s, got {self.control_dt}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Any) -> RunConfig:
+        return build_config(cls, data, "run config")
+
+    @property
+    def label(self) -> str:
+        return self.name or f"{self.backend}-{self.optimizer}-{self.controller}-s{self.seed}"
+
+
+def build_robot(name: str):
+    from gaitlab.robots import ROBOTS
+
+    if name not in ROBOTS:
+        raise ConfigError(f"unknown robot {name!r}; available: {', '.join(sorted(ROBOTS))}")
+    return ROBOTS[name]()
+
+
+def make_backend(registry, name: str, config: dict | None = None):
+    cls = registry.get("backend", name)
+    try:
+        return cls(config)
+    except ImportError as exc:
+        raise PluginError(f"backend {name!r} cannot start: {exc}") from exc
+
+
+@dataclass
+class Components:
+    """The live pieces of a run."""
+
+    robot: Any
+    backend: Any
+    model: Any
+    controller: Any
+    fitness: Any
+    evaluator: Evaluator
+
+    def close(self) -> None:
+        self.backend.close()
+
+
+def build_components(cfg: RunConfig, registry) -> Components:
+    robot = build_robot(cfg.robot)
+    controller = registry.get("controller", cfg.controller)(robot, cfg.controller_config)
+    fitness = registry.get("fitness", cfg.fitness)(cfg.fitness_config)
+    backend = make_backend(registry, cfg.backend, cfg.backend_config)
+    try:
+        model = backend.build(robot)
+        evaluator = Evaluator(backend, model, controller, fitness, cfg.duration, cfg.control_dt)
+    except BaseException:
+        backend.close()
+        raise
+    return Components(robot, backend, model, controller, fitness, evaluator)
+
+
+def make_optimizer(cfg: RunConfig, registry, controller):
+    """The run's optimizer, seeded from the master seed, starting from the controller's tripod preset."""
+    cls = registry.get("optimizer", cfg.optimizer)
+    rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(1)[0])
+    presets = controller.presets()
+    initial = presets.get("tripod")
+    return cls(controller.space, cfg.optimizer_config, rng=rng, initial=initial)
+
+
+@dataclass
+class RunContext:
+    """Handed to lifecycle hooks and progress callbacks."""
+
+    path: Path
+    config: RunConfig
+    store: RunStore
+
+
+@dataclass
+class RunResult:
+    path: Path
+    best_score: float
+    best_params: np.ndarray | None
+    generations: int
+    evaluations: int
+    stop_reason: str
+
+
+ProgressFn = Callable[[dict[str, Any]], None]
+
+
+def start_run(cfg: RunConfig, out: str | Path | None = None, runs_dir: str | Path = "runs",
+              progress: ProgressFn | None = None) -> RunResult:
+    """Create a run folder and run ``cfg`` to the end (see :func:`continue_run`)."""
+    path = Path(out) if out is not None else default_run_dir(runs_dir, cfg.label)
+    pm, registry = get_plugin_manager()
+    # Build everything before creating the folder, so a bad option leaves nothing behind.
+    comps = build_components(cfg, registry)
+    try:
+        optimizer = make_optimizer(cfg, registry, comps.controller)
+        store = RunStore.create(path, cfg.to_dict())
+        return _loop(cfg, store, comps, optimizer, pm, progress)
+    finally:
+        comps.close()
+
+
+def resume_run(path: str | Path, progress: ProgressFn | None = None) -> RunResult:
+    """Continue a run from its last checkpoint; ends as if it had never stopped."""
+    store = RunStore(path)
+    cfg = RunConfig.from_dict(store.read_config())
+    pm, registry = get_plugin_manager()
+    comps = build_components(cfg, registry)
+    try:
+        optimizer = make_optimizer(cfg, registry, comps.controller)
+        state = store.load_checkpoint()
+        if state is not None:
+            optimizer.load_state_dict(state["optimizer"])
+        store.truncate_metrics(optimizer.generation)
+        return _loop(cfg, store, comps, optimizer, pm, progress)
+    finally:
+        comps.close()
+
+
+def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, progress) -> RunResult:
+    ctx = RunContext(store.path, cfg, store)
+    for err in call_lifecycle(pm, "gaitlab_run_started", run=ctx):
+        print(f"warning: {err}")
+    t_start = time.perf_counter()
+    stop_reason = "generations"
+    while optimizer.generation < cfg.generations:
+        t0 = time.perf_counter()
+        params = optimizer.ask()
+        result = comps.evaluator(params)
+        optimizer.tell(params, result.scores, {"failures": result.failures})
+        scores = result.scores
+        record = {
+            "generation": optimizer.generation - 1,
+            "best_score": float(np.max(scores)),
+            "mean_score": float(np.mean(scores)),
+            "min_score": float(np.min(scores)),
+            "best_so_far": float(optimizer.best_score),
+            "evaluations": int(optimizer.evaluations),
+            "flipped": int(sum(f == "flipped" for f in result.failures)),
+            "unstable": int(sum(f == "unstable" for f in result.failures)),
+            "duration_s": float(cfg.duration),
+            "wall_s": round(time.perf_counter() - t0, 4),
+        }
+        store.append_metrics(record)
+        best_params, best_score = optimizer.best
+        if best_params is not None:
+            store.save_best(Gait(
+                controller=cfg.controller, params=best_params, controller_config=cfg.controller_config,
+                robot=cfg.robot, duration=cfg.duration, control_dt=cfg.control_dt,
+                scores={cfg.backend: best_score},
+                source={"run": str(store.path), "optimizer": cfg.optimizer, "seed": cfg.seed,
+                        "generation": record["generation"]},
+            ))
+        store.save_checkpoint({"optimizer": optimizer.state_dict(), "generation": optimizer.generation})
+        for err in call_lifecycle(pm, "gaitlab_generation_done", run=ctx, record=record):
+            print(f"warning: {err}")
+        if progress is not None:
+            progress(record)
+        reasons = optimizer.stop()
+        if reasons:
+            stop_reason = ", ".join(sorted(reasons))
+            break
+    best_params, best_score = optimizer.best
+    summary = {"best_score": best_score, "generations": optimizer.generation, "evaluations": optimizer.evaluations,
+               "stop_reason": stop_reason, "wall_s": round(time.perf_counter() - t_start, 3)}
+    for err in call_lifecycle(pm, "gaitlab_run_finished", run=ctx, summary=summary):
+        print(f"warning: {err}")
+    return RunResult(store.path, best_score, best_params, optimizer.generation, optimizer.evaluations, stop_reason)

@@ -1,0 +1,169 @@
+"""MJCF (MuJoCo) emitter for a :class:`~gaitlab.robots.spec.RobotSpec`, built with ``dm_control.mjcf``.
+
+The model declares as sensors everything a :class:`~gaitlab.core.types.Rollout` needs, so that
+``mujoco.rollout`` returns all metrics of a batch with no Python step loop. Sensor layout, in order
+(``sensor_layout`` gives the slices):
+
+* ``base_pos`` (3), ``base_quat`` (4): torso frame;
+* per present joint: ``jointpos``, then ``jointvel``, then ``actuatorfrc`` (J' each);
+* per present foot: ``framepos`` (3), ``framelinvel`` (3), ``touch`` (1).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+from gaitlab.robots.spec import JOINT_KINDS, RobotSpec
+
+# Collision filtering: robot geoms collide with the floor only (no self-collision), as in PyBullet's
+# default URDF loading.
+_ROBOT_CONTYPE, _ROBOT_CONAFFINITY = 1, 2
+_FLOOR_CONTYPE, _FLOOR_CONAFFINITY = 2, 1
+
+
+def _import_mjcf():
+    os.environ.setdefault("MUJOCO_GL", "egl")  # dm_control must not try to open an X display
+    from dm_control import mjcf
+
+    return mjcf
+
+
+def _yaw_quat(yaw: float) -> list[float]:
+    return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+
+
+def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int = 50):
+    """Build the MJCF model of ``robot``.
+
+    Args:
+        robot: the robot description.
+        timestep: physics step [s].
+        solver_iterations: constraint-solver iterations per step.
+
+    Returns:
+        ``dm_control.mjcf.RootElement`` ready for ``mjcf.Physics.from_mjcf_model``.
+    """
+    mjcf = _import_mjcf()
+    root = mjcf.RootElement(model=robot.name)
+    root.compiler.angle = "radian"
+    root.compiler.inertiafromgeom = "false"
+    root.option.timestep = timestep
+    root.option.integrator = "implicitfast"
+    root.option.iterations = solver_iterations
+    root.option.cone = "pyramidal"
+
+    root.worldbody.add(
+        "geom",
+        name="floor",
+        type="plane",
+        size=[0, 0, 0.05],
+        friction=[robot.floor_friction, 0.005, 0.0001],
+        contype=_FLOOR_CONTYPE,
+        conaffinity=_FLOOR_CONAFFINITY,
+        condim=3,
+    )
+    root.worldbody.add("light", pos=[0, 0, 3], dir=[0, 0, -1])
+
+    body = robot.body
+    z0 = robot.standing_height + robot.spawn_clearance
+    torso = root.worldbody.add("body", name="torso", pos=[0, 0, z0])
+    torso.add("freejoint", name="root")
+    torso.add("inertial", pos=[0, 0, 0], mass=body.mass, diaginertia=list(body.inertia()))
+    robot_geom = dict(contype=_ROBOT_CONTYPE, conaffinity=_ROBOT_CONAFFINITY, condim=3, priority=1)
+    torso.add(
+        "geom",
+        name="torso",
+        type="box",
+        size=[s / 2 for s in body.size],
+        friction=[robot.floor_friction, 0.005, 0.0001],
+        rgba=[0.2, 0.3, 0.6, 1],
+        **robot_geom,
+    )
+    torso.add("site", name="torso", pos=[0, 0, 0], size=[0.01])
+
+    for leg in robot.legs:
+        if not leg.present:
+            continue
+        axes = leg.joint_axes()
+        parent = torso.add("body", name=f"{leg.name}_coxa", pos=list(leg.mount), quat=_yaw_quat(leg.yaw))
+        offsets = [(0.0, 0.0, 0.0), (leg.coxa.length, 0, 0), (leg.femur.length, 0, 0)]
+        for j, (kind, link) in enumerate(zip(JOINT_KINDS, leg.links)):
+            if j > 0:
+                parent = parent.add("body", name=f"{leg.name}_{kind}", pos=list(offsets[j]))
+            lo, hi = leg.limits[j]
+            parent.add("joint", name=f"{leg.name}.{kind}", type="hinge", axis=list(axes[j]),
+                       range=[lo, hi], limited="true", damping=0, armature=0)
+            axial, trans, _ = link.inertia()
+            if kind == "tibia":
+                com, inertia, end = [0, 0, -link.length / 2], [trans, trans, axial], [0, 0, -link.length]
+            else:
+                com, inertia, end = [link.length / 2, 0, 0], [axial, trans, trans], [link.length, 0, 0]
+            parent.add("inertial", pos=com, mass=link.mass, diaginertia=inertia)
+            parent.add("geom", name=f"{leg.name}.{kind}", type="capsule", fromto=[0, 0, 0, *end],
+                       size=[link.radius], friction=[robot.floor_friction, 0.005, 0.0001],
+                       rgba=[0.7, 0.7, 0.7, 1], **robot_geom)
+            servo = leg.servos[j]
+            root.actuator.add(
+                "general",
+                name=f"{leg.name}.{kind}",
+                joint=f"{leg.name}.{kind}",
+                gaintype="fixed",
+                biastype="affine",
+                gainprm=[servo.kp],
+                biasprm=[0, -servo.kp, -servo.kv],
+                ctrlrange=[lo, hi],
+                ctrllimited="true",
+                forcerange=[-servo.torque_limit, servo.torque_limit],
+                forcelimited="true",
+            )
+        foot = parent.add("body", name=f"{leg.name}_foot", pos=[0, 0, -leg.tibia.length])
+        r = leg.foot_radius
+        foot.add("inertial", pos=[0, 0, 0], mass=leg.foot_mass, diaginertia=[0.4 * leg.foot_mass * r * r] * 3)
+        foot.add("geom", name=f"{leg.name}.foot", type="sphere", size=[r],
+                 friction=[leg.foot_friction * robot.floor_friction, 0.005, 0.0001],
+                 rgba=[0.9, 0.4, 0.1, 1], **robot_geom)
+        foot.add("site", name=f"{leg.name}.foot", pos=[0, 0, 0], size=[r * 1.25], rgba=[0, 0, 0, 0])
+
+    # ---- sensors, in the order sensor_layout() documents
+    root.sensor.add("framepos", name="base_pos", objtype="site", objname="torso")
+    root.sensor.add("framequat", name="base_quat", objtype="site", objname="torso")
+    present = [(leg, k) for leg in robot.legs if leg.present for k in JOINT_KINDS]
+    for leg, k in present:
+        root.sensor.add("jointpos", name=f"q.{leg.name}.{k}", joint=f"{leg.name}.{k}")
+    for leg, k in present:
+        root.sensor.add("jointvel", name=f"dq.{leg.name}.{k}", joint=f"{leg.name}.{k}")
+    for leg, k in present:
+        root.sensor.add("actuatorfrc", name=f"tau.{leg.name}.{k}", actuator=f"{leg.name}.{k}")
+    for leg in robot.legs:
+        if leg.present:
+            root.sensor.add("framepos", name=f"foot_pos.{leg.name}", objtype="site", objname=f"{leg.name}.foot")
+    for leg in robot.legs:
+        if leg.present:
+            root.sensor.add("framelinvel", name=f"foot_vel.{leg.name}", objtype="site", objname=f"{leg.name}.foot")
+    for leg in robot.legs:
+        if leg.present:
+            root.sensor.add("touch", name=f"touch.{leg.name}", site=f"{leg.name}.foot")
+    return root
+
+
+def sensor_layout(robot: RobotSpec) -> dict[str, slice]:
+    """Slices of the sensordata vector for each Rollout field (see the module docstring)."""
+    nj = int(robot.joint_present.sum())
+    nl = int(robot.present.sum())
+    sizes = [("base_pos", 3), ("base_quat", 4), ("joint_pos", nj), ("joint_vel", nj), ("joint_torque", nj),
+             ("foot_pos", 3 * nl), ("foot_vel", 3 * nl), ("touch", nl)]
+    out, start = {}, 0
+    for name, n in sizes:
+        out[name] = slice(start, start + n)
+        start += n
+    out["total"] = slice(0, start)
+    return out
+
+
+def mjcf_xml(robot: RobotSpec, **kwargs) -> str:
+    """The MJCF text of ``robot`` (for inspection and for users of other MuJoCo tools)."""
+    return build_mjcf(robot, **kwargs).to_xml_string()
+
+
+__all__ = ["build_mjcf", "mjcf_xml", "sensor_layout"]

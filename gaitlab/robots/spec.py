@@ -1,0 +1,320 @@
+"""The engine-neutral robot description, shared by every backend.
+
+A :class:`RobotSpec` is a frozen record of a multi-legged robot: a box body and L legs, each a chain
+of three hinge joints (coxa, femur, tibia) ending in a spherical foot. The MJCF and URDF emitters in
+:mod:`gaitlab.robots` build both engines' models from the same numbers, so "the same robot" holds by
+construction and is tested (same mass, same forward kinematics, same standing height).
+
+Frames and joint conventions (right-handed, z up, +x is forward):
+
+* Each leg has a mount point on the body and a yaw ``yaw`` (rad) giving its outward direction. The
+  leg frame is the body frame rotated by ``yaw`` about z, so its x axis points away from the body.
+* coxa: hinge about the vertical. Positive swings the foot **forward** on both sides (the axis is
+  +z for right legs, -z for left legs), so one gait law fits mirrored legs.
+* femur: hinge about the leg frame's y axis at the end of the coxa. Positive turns the femur
+  **down** (pushes the foot down, raising the body).
+* tibia: hinge at the end of the femur. Positive swings the foot **outward**.
+* At all-zero joint angles the femur is horizontal and the tibia points straight down: the robot
+  stands with its feet ``coxa + femur`` from the mounts and the body ``tibia + foot radius`` above
+  the floor.
+
+Joints are ordered leg-major: ``[leg0.coxa, leg0.femur, leg0.tibia, leg1.coxa, ...]`` (J = 3 L).
+Legs keep their slot when removed (``present=False``), so gaits keep their length across damage.
+
+Units: metres, kilograms, radians, newton-metres, seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from gaitlab.core.errors import ConfigError
+
+JOINT_KINDS = ("coxa", "femur", "tibia")
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """A leg segment, modelled as a solid cylinder along its length (inertia) and a capsule (collision).
+
+    Attributes:
+        length: joint-to-joint length [m].
+        radius: cylinder / capsule radius [m].
+        mass: [kg].
+    """
+
+    length: float
+    radius: float
+    mass: float
+
+    def __post_init__(self) -> None:
+        if not (self.length > 0 and self.radius > 0 and self.mass > 0):
+            raise ConfigError(f"link needs positive length, radius and mass, got {self}")
+
+    def inertia(self) -> tuple[float, float, float]:
+        """Principal moments about the centre of mass [kg m^2]: (axial, transverse, transverse)."""
+        m, r, h = self.mass, self.radius, self.length
+        axial = 0.5 * m * r * r
+        transverse = m * (3 * r * r + h * h) / 12.0
+        return axial, transverse, transverse
+
+
+@dataclass(frozen=True)
+class ServoSpec:
+    """A position-controlled servo: tau = clip(kp (q* - q) - kv dq/dt, -torque_limit, torque_limit).
+
+    Attributes:
+        kp: proportional gain [N m / rad].
+        kv: damping gain [N m s / rad].
+        torque_limit: [N m].
+    """
+
+    kp: float = 8.0
+    kv: float = 0.05
+    torque_limit: float = 1.5
+
+    def __post_init__(self) -> None:
+        if not (self.kp > 0 and self.kv >= 0 and self.torque_limit > 0):
+            raise ConfigError(f"servo needs kp > 0, kv >= 0, torque_limit > 0, got {self}")
+
+
+@dataclass(frozen=True)
+class LegSpec:
+    """One leg: mount, three links, a foot and three servos.
+
+    Attributes:
+        name: e.g. ``"FR"`` (front right).
+        mount: (3,) mount point in the body frame [m].
+        yaw: outward direction of the leg about z [rad].
+        coxa, femur, tibia: the segments.
+        foot_radius, foot_mass: the spherical foot [m], [kg].
+        foot_friction: sliding friction coefficient of the foot (multiplied with the floor's).
+        limits: per joint (coxa, femur, tibia) the (low, high) angle range [rad].
+        servos: per joint the servo.
+        present: False when the leg has been removed (its joints are then absent from the models).
+    """
+
+    name: str
+    mount: tuple[float, float, float]
+    yaw: float
+    coxa: LinkSpec = LinkSpec(0.045, 0.012, 0.05)
+    femur: LinkSpec = LinkSpec(0.08, 0.010, 0.08)
+    tibia: LinkSpec = LinkSpec(0.12, 0.008, 0.05)
+    foot_radius: float = 0.012
+    foot_mass: float = 0.01
+    foot_friction: float = 1.0
+    limits: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] = (
+        (-1.0, 1.0),
+        (-1.5, 1.5),
+        (-1.5, 1.5),
+    )
+    servos: tuple[ServoSpec, ServoSpec, ServoSpec] = (ServoSpec(), ServoSpec(), ServoSpec())
+    present: bool = True
+
+    def __post_init__(self) -> None:
+        if len(self.mount) != 3:
+            raise ConfigError(f"leg {self.name}: mount must have 3 coordinates")
+        if abs(self.mount[1]) < 1e-9:
+            raise ConfigError(f"leg {self.name}: mount must be off the body's midline (y != 0)")
+        for kind, (lo, hi) in zip(JOINT_KINDS, self.limits):
+            if not lo < hi:
+                raise ConfigError(f"leg {self.name}: {kind} limits need low < high, got ({lo}, {hi})")
+        if self.foot_radius <= 0 or self.foot_mass <= 0 or self.foot_friction < 0:
+            raise ConfigError(f"leg {self.name}: foot needs positive radius and mass, friction >= 0")
+
+    @property
+    def side(self) -> int:
+        """+1 for a left leg (mount y > 0), -1 for a right leg."""
+        return 1 if self.mount[1] > 0 else -1
+
+    @property
+    def links(self) -> tuple[LinkSpec, LinkSpec, LinkSpec]:
+        return (self.coxa, self.femur, self.tibia)
+
+    def joint_axes(self) -> np.ndarray:
+        """(3, 3) hinge axes of coxa, femur, tibia in their (leg-aligned) joint frames."""
+        return np.array([[0.0, 0.0, -float(self.side)], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
+
+    @property
+    def mass(self) -> float:
+        return self.coxa.mass + self.femur.mass + self.tibia.mass + self.foot_mass
+
+
+@dataclass(frozen=True)
+class BodySpec:
+    """The torso: a box.
+
+    Attributes:
+        size: (3,) full extents along x, y, z [m].
+        mass: [kg].
+    """
+
+    size: tuple[float, float, float] = (0.24, 0.14, 0.05)
+    mass: float = 1.2
+
+    def inertia(self) -> tuple[float, float, float]:
+        """Principal moments of the box about its centre [kg m^2]."""
+        a, b, c = self.size
+        m = self.mass
+        return (m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12)
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A legged robot: body, legs and floor.
+
+    Attributes:
+        name: model name.
+        body: the torso.
+        legs: the L legs, in a fixed order (a removed leg keeps its slot).
+        floor_friction: sliding friction coefficient of the floor; the contact coefficient of a foot is
+            ``foot_friction * floor_friction`` on every engine.
+        spawn_clearance: gap between the lowest foot and the floor when the robot is placed [m].
+    """
+
+    name: str = "hexapod"
+    body: BodySpec = BodySpec()
+    legs: tuple[LegSpec, ...] = ()
+    floor_friction: float = 1.0
+    spawn_clearance: float = 0.002
+    metadata: dict = field(default_factory=dict, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        if not self.legs:
+            raise ConfigError("a robot needs at least one leg")
+        names = [leg.name for leg in self.legs]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"leg names must be unique, got {names}")
+        if self.floor_friction < 0:
+            raise ConfigError("floor_friction must be >= 0")
+
+    # ------------------------------------------------------------------ sizes and names
+    @property
+    def n_legs(self) -> int:
+        """L, the number of leg slots (removed legs included)."""
+        return len(self.legs)
+
+    @property
+    def n_joints(self) -> int:
+        """J = 3 L, the number of joint slots (removed legs included)."""
+        return 3 * len(self.legs)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """(J,) names ``"<leg>.<kind>"``."""
+        return tuple(f"{leg.name}.{k}" for leg in self.legs for k in JOINT_KINDS)
+
+    @property
+    def leg_names(self) -> tuple[str, ...]:
+        return tuple(leg.name for leg in self.legs)
+
+    @property
+    def present(self) -> np.ndarray:
+        """(L,) bool, legs still attached."""
+        return np.array([leg.present for leg in self.legs], dtype=bool)
+
+    @property
+    def joint_present(self) -> np.ndarray:
+        """(J,) bool, joints of attached legs."""
+        return np.repeat(self.present, 3)
+
+    @property
+    def joint_limits(self) -> np.ndarray:
+        """(J, 2) angle range [rad] per joint."""
+        return np.array([lim for leg in self.legs for lim in leg.limits], dtype=float)
+
+    @property
+    def total_mass(self) -> float:
+        """Body plus attached legs [kg]."""
+        return self.body.mass + sum(leg.mass for leg in self.legs if leg.present)
+
+    @property
+    def standing_height(self) -> float:
+        """Nominal body-centre height at all-zero joint angles with feet on the floor [m]."""
+        return max(leg.tibia.length + leg.foot_radius - leg.mount[2] for leg in self.legs if leg.present)
+
+    def with_leg(self, index: int, **changes) -> RobotSpec:
+        """A copy with leg ``index`` changed (dataclasses.replace on the leg)."""
+        legs = list(self.legs)
+        legs[index] = replace(legs[index], **changes)
+        return replace(self, legs=tuple(legs))
+
+    # ------------------------------------------------------------------ kinematics
+    def foot_positions(self, q: np.ndarray, base_pos=(0.0, 0.0, 0.0), base_quat=(1.0, 0.0, 0.0, 0.0)) -> np.ndarray:
+        """Forward kinematics: foot-centre positions for joint angles ``q``.
+
+        Args:
+            q: (J,) joint angles [rad].
+            base_pos: (3,) body position [m]; base_quat: (4,) body orientation (w, x, y, z).
+
+        Returns:
+            (L, 3) foot positions in the world frame [m] (NaN for removed legs).
+        """
+        q = np.asarray(q, dtype=float).reshape(self.n_legs, 3)
+        r_base = quat_to_matrix(np.asarray(base_quat, dtype=float))
+        p_base = np.asarray(base_pos, dtype=float)
+        out = np.full((self.n_legs, 3), np.nan)
+        for i, leg in enumerate(self.legs):
+            if not leg.present:
+                continue
+            axes = leg.joint_axes()
+            rot = r_base @ rot_z(leg.yaw)
+            pos = p_base + r_base @ np.asarray(leg.mount, dtype=float)
+            offsets = (leg.coxa.length, leg.femur.length)
+            for j in range(3):
+                rot = rot @ axis_angle(axes[j], q[i, j])
+                if j < 2:
+                    pos = pos + rot @ np.array([offsets[j], 0.0, 0.0])
+            pos = pos + rot @ np.array([0.0, 0.0, -leg.tibia.length])
+            out[i] = pos
+        return out
+
+
+# ---------------------------------------------------------------------- small rotation helpers
+def rot_z(angle: float) -> np.ndarray:
+    """(3, 3) rotation about z by ``angle`` [rad]."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    """(3, 3) rotation about the unit ``axis`` (3,) by ``angle`` [rad] (Rodrigues)."""
+    x, y, z = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    c, s = math.cos(angle), math.sin(angle)
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + s * k + (1 - c) * (k @ k)
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation matrix of the unit quaternion (w, x, y, z)."""
+    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+# ---------------------------------------------------------------------- presets
+def hexapod(name: str = "hexapod", **overrides) -> RobotSpec:
+    """The default 18-DOF research hexapod (about 0.24 m x 0.14 m body, 2.34 kg).
+
+    Legs are numbered around the body as in the study, so legs 1, 3, 5 and 2, 4, 6 form the two
+    tripods: index 0 FR (front right), 1 MR, 2 RR, 3 RL (rear left), 4 ML, 5 FL.
+    """
+    hx, hy = 0.10, 0.06
+    mounts = [
+        ("FR", (hx, -hy, 0.0), -math.pi / 4),
+        ("MR", (0.0, -0.07, 0.0), -math.pi / 2),
+        ("RR", (-hx, -hy, 0.0), -3 * math.pi / 4),
+        ("RL", (-hx, hy, 0.0), 3 * math.pi / 4),
+        ("ML", (0.0, 0.07, 0.0), math.pi / 2),
+        ("FL", (hx, hy, 0.0), math.pi / 4),
+    ]
+    legs = tuple(LegSpec(name=n, mount=m, yaw=y) for n, m, y in mounts)
+    return RobotSpec(name=name, legs=legs, **overrides)
