@@ -27,23 +27,19 @@ GRAVITY = 9.81
 
 
 def import_pybullet():
-    """Import pybullet with its C-level "build time" banner kept off stdout (it would corrupt --json)."""
+    """Import pybullet without its C-level "build time" banner on stderr."""
     import sys
 
     if "pybullet" in sys.modules:
         return sys.modules["pybullet"]
-    sys.stdout.flush()
-    saved = os.dup(1)
+    sys.stderr.flush()
+    saved = os.dup(2)
     try:
         with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
+            os.dup2(devnull.fileno(), 2)
             import pybullet
-            # the banner is printed through C stdio: flush it into /dev/null before restoring fd 1
-            import ctypes
-
-            ctypes.CDLL(None).fflush(None)
     finally:
-        os.dup2(saved, 1)
+        os.dup2(saved, 2)
         os.close(saved)
     return pybullet
 
