@@ -167,7 +167,8 @@ def get_plugin_manager() -> tuple[pluggy.PluginManager, Registry]:
         package = ep.dist.name if getattr(ep, "dist", None) is not None else ""
         candidates.append((ep.name, package, ep.load))
     if BUILTIN not in seen:  # running from a source tree that is not installed
-        candidates.insert(0, (BUILTIN, "gaitlab", lambda: importlib.import_module(BUILTIN_MODULE)))
+        candidates.append((BUILTIN, "gaitlab", lambda: importlib.import_module(BUILTIN_MODULE)))
+    candidates.sort(key=lambda c: c[0] != BUILTIN)  # built-ins register first and keep their names
 
     for name, package, loader in candidates:
         if name in disabled or (only is not None and name not in only and name != BUILTIN):
@@ -182,7 +183,7 @@ def get_plugin_manager() -> tuple[pluggy.PluginManager, Registry]:
 
     for kind, hook_name in hookspecs.REGISTER_HOOKS.items():
         hook = getattr(pm.hook, hook_name)
-        for impl in reversed(hook.get_hookimpls()):  # registration order
+        for impl in hook.get_hookimpls():  # registration order (builtin first)
             plugin_name = pm.get_name(impl.plugin) or "?"
             package = registry.plugins.get(plugin_name, "")
 

@@ -1,0 +1,7 @@
+"""``python -m gaitlab`` runs the CLI."""
+
+import sys
+
+from gaitlab.cli import main
+
+sys.exit(main())

@@ -1,0 +1,34 @@
+"""Shared fixtures: one backend instance of each engine per test session (they are reusable)."""
+
+from __future__ import annotations
+
+import pytest
+
+from gaitlab.robots import hexapod
+
+
+@pytest.fixture(scope="session")
+def robot():
+    return hexapod()
+
+
+@pytest.fixture(scope="session")
+def mujoco_backend():
+    from gaitlab.backends.mujoco import MujocoBackend
+
+    with MujocoBackend() as be:
+        yield be
+
+
+@pytest.fixture(scope="session")
+def pybullet_backend():
+    from gaitlab.backends.pybullet import PybulletBackend
+
+    with PybulletBackend() as be:
+        yield be
+
+
+@pytest.fixture(params=["mujoco", "pybullet"])
+def backend(request):
+    """Each engine in turn."""
+    return request.getfixturevalue(f"{request.param}_backend")
