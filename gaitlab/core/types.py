@@ -135,7 +135,7 @@ class Rollout:
     def up_z(self) -> np.ndarray:
         """(B, T) z component of the body's up axis: 1 upright, < 0 upside down."""
         q = self.base_quat
-        w, x, y = q[..., 0], q[..., 1], q[..., 2]
+        x, y = q[..., 1], q[..., 2]
         return 1.0 - 2.0 * (x * x + y * y)
 
     @property
