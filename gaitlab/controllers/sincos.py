@@ -74,7 +74,7 @@ class SinCosController(Controller):
 
     # ------------------------------------------------------------------------------ presets
     def presets(self) -> dict[str, np.ndarray]:
-        return {"tripod": self.tripod()}
+        return {"tripod": self.tripod(), "ripple": self.ripple(), "wave": self.wave()}
 
     def tripod(self, omega: float = 6.0, coxa_amp: float = 0.35, lift: float = 0.35,
                stance: float = 0.1) -> np.ndarray:
@@ -100,6 +100,50 @@ class SinCosController(Controller):
             p[leg, 1] = [0.0, 0.0, 0.0, lift, omega, lift_phase, stance]
             p[leg, 2] = [0.0, 0.0, 0.0, lift, omega, lift_phase, stance]
         return p.reshape(-1)
+
+    def gait(self, phases: np.ndarray, omega: float = 6.0, coxa_amp: float = 0.35, lift: float = 0.35,
+             stance: float = 0.1) -> np.ndarray:
+        """A phase-pattern gait: the tripod's step law for every leg, shifted by the leg's phase.
+
+        Leg i's coxa swings as ``coxa_amp sin(omega t + phi_i)``; femur and tibia lift the foot while
+        it swings forward (``stance - lift cos(omega t + phi_i)``). ``tripod()`` is this law with
+        phi = 0 for legs 0, 2, 4 and pi for legs 1, 3, 5.
+
+        Args:
+            phases: (L,) leg phases phi_i [rad] (see :func:`gaitlab.controllers.gaits.gait_phases`).
+            omega: stride frequency [rad/s]; coxa_amp: coxa amplitude [rad];
+            lift: femur / tibia amplitude [rad]; stance: femur / tibia offset [rad].
+
+        Returns:
+            (P,) parameters.
+        """
+        phases = np.asarray(phases, dtype=float)
+        if phases.shape != (self.robot.n_legs,):
+            raise ValueError(f"phases must have shape ({self.robot.n_legs},), got {phases.shape}")
+        two_pi = 2 * math.pi
+        p = np.zeros((self.robot.n_legs, 3, 7))
+        for leg, phi in enumerate(phases):
+            lift_phase = (phi + math.pi) % two_pi
+            p[leg, 0] = [coxa_amp, omega, phi % two_pi, 0.0, 0.0, 0.0, 0.0]
+            p[leg, 1] = [0.0, 0.0, 0.0, lift, omega, lift_phase, stance]
+            p[leg, 2] = [0.0, 0.0, 0.0, lift, omega, lift_phase, stance]
+        return p.reshape(-1)
+
+    def ripple(self, omega: float = 6.0, coxa_amp: float = 0.45, lift: float = 0.3,
+               stance: float = 0.1) -> np.ndarray:
+        """The ripple gait: rear-to-front waves on each side (lag 1/3 cycle per leg), the two sides
+        half a cycle apart. Arguments as in :meth:`gait` -> (P,)."""
+        from gaitlab.controllers.gaits import gait_phases
+
+        return self.gait(gait_phases(self.robot, "ripple"), omega, coxa_amp, lift, stance)
+
+    def wave(self, omega: float = 6.0, coxa_amp: float = 0.45, lift: float = 0.3,
+             stance: float = 0.1) -> np.ndarray:
+        """The wave gait: one leg at a time, rear to front on the right side, then on the left
+        (lag 2 pi / 6 per leg on the hexapod). Arguments as in :meth:`gait` -> (P,)."""
+        from gaitlab.controllers.gaits import gait_phases
+
+        return self.gait(gait_phases(self.robot, "wave"), omega, coxa_amp, lift, stance)
 
 
 __all__ = ["GENES", "JOINT_KINDS", "SinCosController"]
