@@ -49,6 +49,9 @@ def _console():
 @click.option("--controller", default="sincos", show_default=True, help="Gait controller.")
 @click.option("--fitness", default="distance", show_default=True, help="Fitness function.")
 @click.option("--robot", default="hexapod", show_default=True, help="Robot.")
+@click.option("--scenario", default="intact", show_default=True, help="Named damage scenario (see 'gaitlab scenarios').")
+@click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...",
+              help="A defect, repeatable (e.g. lock-joint:leg=0,joint=tibia,angle=0.3).")
 @click.option("--generations", type=int, default=30, show_default=True, help="Generations to run.")
 @click.option("--pop-size", type=int, default=None, help="Population size (optimizer option pop_size; GA: 8).")
 @click.option("--init", "init", type=click.Choice(["tripod", "random"]), default=None,
@@ -67,9 +70,10 @@ def _console():
               help="Parent of the default run folder.")
 @click.option("--name", default="", help="Label of the run folder.")
 @click.option("--quiet", is_flag=True, help="No per-generation lines.")
-def run(backend, optimizer, controller, fitness, robot, generations, pop_size, init, seed, duration, control_dt,
-        timestep, backend_opt, optimizer_opt, controller_opt, fitness_opt, out, runs_dir, name, quiet):
+def run(backend, optimizer, controller, fitness, robot, scenario, defects, generations, pop_size, init, seed, duration,
+        control_dt, timestep, backend_opt, optimizer_opt, controller_opt, fitness_opt, out, runs_dir, name, quiet):
     """Run an optimizer on a backend and write a run folder (config, metrics, checkpoint, best gait)."""
+    from gaitlab.core.defects import parse_defect
     from gaitlab.core.runner import RunConfig, start_run
 
     opt_cfg = dict(optimizer_opt)
@@ -82,8 +86,8 @@ def run(backend, optimizer, controller, fitness, robot, generations, pop_size, i
         be_cfg["timestep"] = timestep
     cfg = RunConfig(backend=backend, backend_config=be_cfg, controller=controller, controller_config=controller_opt,
                     optimizer=optimizer, optimizer_config=opt_cfg, fitness=fitness, fitness_config=fitness_opt,
-                    robot=robot, generations=generations, seed=seed, duration=duration, control_dt=control_dt,
-                    name=name)
+                    robot=robot, scenario=scenario, defects=tuple(parse_defect(d) for d in defects),
+                    generations=generations, seed=seed, duration=duration, control_dt=control_dt, name=name)
     result = _with_progress(lambda progress: start_run(cfg, out=out, runs_dir=runs_dir, progress=progress),
                             generations, quiet)
     _console().print(f"best score {result.best_score:.4f} after {result.generations} generations "
@@ -137,12 +141,16 @@ def _with_progress(fn, total: int, quiet: bool):
 @click.option("--controller", default="sincos", show_default=True, help="Controller of --preset.")
 @click.option("--backend", default="mujoco", show_default=True, help="Physics backend.")
 @click.option("--robot", default=None, help="Robot (default: the gait's, or hexapod).")
+@click.option("--scenario", default=None, help="Damage scenario (default: the defects the gait was found for).")
+@click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...", help="A defect, repeatable.")
 @click.option("--duration", type=float, default=None, help="Episode length [s] (default: the gait's, or 10).")
 @click.option("--timestep", type=float, default=None, help="Physics timestep [s].")
 @click.option("--backend-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Backend options.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-def eval_cmd(gait_file, preset, controller, backend, robot, duration, timestep, backend_opt, as_json):
+def eval_cmd(gait_file, preset, controller, backend, robot, scenario, defects, duration, timestep, backend_opt,
+             as_json):
     """Score a saved gait (GAIT_FILE) or a preset on a backend and print its metrics."""
+    from gaitlab.core.defects import build_defects, parse_defect
     from gaitlab.core.evaluate import Evaluator
     from gaitlab.core.gait import Gait, check_params, load_gait
     from gaitlab.core.metrics import basic_metrics
@@ -156,7 +164,14 @@ def eval_cmd(gait_file, preset, controller, backend, robot, duration, timestep, 
         gait = load_gait(gait_file)
     else:
         gait = Gait(controller=controller, params=None)
-    robot_spec = build_robot(robot or gait.robot)
+    if scenario is None and not defects:
+        specs = list(gait.defects)
+    else:
+        from gaitlab.defects.scenarios import get_scenario
+
+        specs = [dict(d) for d in get_scenario(scenario or "intact").defects] + [parse_defect(d) for d in defects]
+    damage = build_defects(specs, build_robot(robot or gait.robot), registry)
+    robot_spec = damage.robot
     ctrl = registry.get("controller", gait.controller)(robot_spec, gait.controller_config)
     if preset is not None:
         params = ctrl.preset(preset)
@@ -171,9 +186,10 @@ def eval_cmd(gait_file, preset, controller, backend, robot, duration, timestep, 
     dur = duration if duration is not None else gait.duration
     with make_backend(registry, backend, be_cfg) as be:
         model = be.build(robot_spec)
-        result = Evaluator(be, model, ctrl, fitness, dur, gait.control_dt)(params)
+        result = Evaluator(be, model, ctrl, fitness, dur, gait.control_dt, defects=damage)(params)
     out = {"source": source, "backend": backend, "controller": ctrl.name, "robot": robot_spec.name,
-           "duration_s": dur, "score": float(result.scores[0]), **basic_metrics(result.rollout, 0)}
+           "defects": damage.describe(), "duration_s": dur, "score": float(result.scores[0]),
+           **basic_metrics(result.rollout, 0)}
     if as_json:
         click.echo(json.dumps(out))
         return
@@ -218,6 +234,34 @@ def plugins(as_json):
     for f in broken:
         console.print(f"[red]plugin {escape(repr(f['plugin']))} ({escape(f['package'] or 'unknown package')}) "
                       f"failed at {f['stage']}[/red]: {escape(f['error'])}")
+
+
+# ------------------------------------------------------------------------------------- scenarios
+@cli.command()
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON object.")
+def scenarios(as_json):
+    """List the named damage scenarios and scenario families."""
+    from gaitlab.defects.scenarios import FAMILIES, SCENARIOS
+
+    if as_json:
+        click.echo(json.dumps({
+            "scenarios": {n: {"description": s.description, "defects": list(s.defects)} for n, s in SCENARIOS.items()},
+            "families": {n: [s.name for s in members] for n, members in FAMILIES.items()},
+        }))
+        return
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title="damage scenarios (--scenario NAME)")
+    table.add_column("name")
+    table.add_column("description")
+    table.add_column("defects")
+    for s in SCENARIOS.values():
+        table.add_row(s.name, escape(s.description), escape("; ".join(
+            d["name"] + ":" + ",".join(f"{k}={v}" for k, v in d.items() if k != "name") for d in s.defects)) or "-")
+    for name, members in FAMILIES.items():
+        table.add_row(name, f"family of {len(members)}: " + ", ".join(m.name for m in members[:3]) + ", ...", "")
+    _console().print(table)
 
 
 # ------------------------------------------------------------------------------------------ main

@@ -18,15 +18,37 @@ def gaitlab_register_backends(register):
 def gaitlab_register_controllers(register):
     register("sincos", "gaitlab.controllers.sincos:SinCosController",
              description="A sin(Bt+C) + D cos(Et+F) + G per joint (the study's law, 7 params/joint)")
+    register("sine", "gaitlab.controllers.sine:SineController",
+             description="A sin(Bt+C) per joint (3 params/joint)")
+    register("cpg", "gaitlab.controllers.cpg:CPGController",
+             description="Kuramoto phase oscillators, one per leg, coupled all-to-all; amplitude/offset per joint")
 
 
 @hookimpl
 def gaitlab_register_optimizers(register):
     register("ga", "gaitlab.optimizers.ga:GeneticAlgorithm",
              description="The study's GA: truncation selection, crossover, gene redraw mutation")
+    register("random", "gaitlab.optimizers.random_search:RandomSearch",
+             description="Random search: pop_size fresh draws from the init ranges per generation")
+    register("cmaes", "gaitlab.optimizers.cmaes:CMAES", requires=("cma",),
+             description="CMA-ES (pycma) in the bound-normalised cube")
 
 
 @hookimpl
 def gaitlab_register_fitnesses(register):
     register("distance", "gaitlab.core.fitness:DistanceFitness",
              description="Forward distance of the base [m]; flipped -10")
+
+
+@hookimpl
+def gaitlab_register_defects(register):
+    m = "gaitlab.defects.catalogue"
+    register("shorten-leg", f"{m}:ShortenLeg", description="a leg's tibia (or tibia and femur) cut short")
+    register("remove-leg", f"{m}:RemoveLeg", description="a whole leg gone")
+    register("lock-joint", f"{m}:LockJoint", description="a seized servo holding one angle")
+    register("free-joint", f"{m}:FreeJoint", description="a servo that no longer drives (passive joint)")
+    register("weak-motor", f"{m}:WeakMotor", description="a servo's torque limit scaled down")
+    register("friction", f"{m}:Friction", description="floor (or one foot's) friction scaled")
+    register("latency", f"{m}:Latency", description="servo commands arrive late")
+    register("noise", f"{m}:Noise", description="Gaussian noise on servo commands")
+    register("fault-at", f"{m}:FaultAt", description="any non-structural defect switched on mid-episode")

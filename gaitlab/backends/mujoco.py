@@ -75,7 +75,7 @@ class MujocoBackend(Backend):
         self._rollout_mod = mj_rollout
         self.threads = self.config.threads or os.cpu_count() or 1
         self._pool = None
-        self._datas: dict[int, list] = {}
+        self._datas: dict[int, tuple] = {}
 
     @property
     def timestep(self) -> float:
@@ -105,37 +105,63 @@ class MujocoBackend(Backend):
 
     # -------------------------------------------------------------------------- rollout
     def _thread_datas(self, model: MujocoModel) -> list:
+        """One MjData per thread for ``model`` (kept for the last few models; the entry holds the model so
+        its id cannot be reused)."""
         key = id(model.model)
         if key not in self._datas:
-            self._datas = {key: [self._mujoco.MjData(model.model) for _ in range(self.threads)]}
-        return self._datas[key]
+            if len(self._datas) >= 4:
+                self._datas.pop(next(iter(self._datas)))
+            self._datas[key] = (model.model, [self._mujoco.MjData(model.model) for _ in range(self.threads)])
+        return self._datas[key][1]
 
-    def rollout(self, model: MujocoModel, targets: np.ndarray, control_dt: float) -> Rollout:
+    def rollout(self, model: MujocoModel, targets: np.ndarray, control_dt: float, fault=None) -> Rollout:
         targets = np.asarray(targets, dtype=float)
         robot = model.robot
         if targets.ndim != 3 or targets.shape[2] != robot.n_joints:
             raise ValueError(f"targets must be (B, T, {robot.n_joints}), got {targets.shape}")
         n_sub = self.substeps(control_dt)
+        k_fault = self.fault_step(fault, control_dt, targets.shape[1])
+        after = self._fault_model(model, fault.robot) if k_fault is not None else None
         chunk = self.config.chunk
-        parts = [self._rollout_chunk(model, targets[i:i + chunk], n_sub, control_dt)
+        parts = [self._rollout_chunk(model, targets[i:i + chunk], n_sub, control_dt, k_fault, after)
                  for i in range(0, targets.shape[0], chunk)]
         return concat_rollouts(parts)
 
-    def _rollout_chunk(self, model: MujocoModel, targets: np.ndarray, n_sub: int, control_dt: float) -> Rollout:
+    def _fault_model(self, model: MujocoModel, robot: RobotSpec) -> MujocoModel:
+        """The model of the robot after a mid-episode fault (cached on the model it follows)."""
+        cache = model.__dict__.setdefault("_fault_cache", {})
+        if robot not in cache:
+            after = self.build(robot)
+            if after.model.nq != model.model.nq or after.model.nu != model.model.nu:
+                raise ValueError("a fault must keep the robot's structure")
+            cache.clear()
+            cache[robot] = after
+        return cache[robot]
+
+    def _play(self, model: MujocoModel, initial: np.ndarray, control: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """mujoco.rollout of (B, N, nu) controls from (B, nstate) states -> states, sensors (B, N, .)."""
+        if self._pool is None and self.threads > 1:
+            self._pool = self._rollout_mod.Rollout(nthread=self.threads)
+        datas = self._thread_datas(model)
+        if self._pool is not None:
+            return self._pool.rollout(model.model, datas, initial, control)
+        return self._rollout_mod.rollout(model.model, datas[0], initial, control)
+
+    def _rollout_chunk(self, model: MujocoModel, targets: np.ndarray, n_sub: int, control_dt: float,
+                       k_fault: int | None = None, after: MujocoModel | None = None) -> Rollout:
         robot = model.robot
         b, t_ctrl, n_j = targets.shape
         jp = robot.joint_present
         # zero-order hold: each control target repeated for n_sub physics steps -> (B, T n_sub, nu)
         control = np.repeat(np.ascontiguousarray(targets[:, :, jp]), n_sub, axis=1)
-        if self._pool is None and self.threads > 1:
-            self._pool = self._rollout_mod.Rollout(nthread=self.threads)
-        datas = self._thread_datas(model)
         initial = np.broadcast_to(model.initial_state, (b, model.initial_state.size))
-        if self._pool is not None:
-            state, sens = self._pool.rollout(model.model, datas, initial, control)
-        else:
-            state, sens = self._rollout_mod.rollout(model.model, datas[0], initial, control)
-        del state
+        if k_fault is None:
+            _, sens = self._play(model, initial, control)
+        else:  # the damaged model continues from the state the intact one reached
+            cut = k_fault * n_sub
+            state, sens_a = self._play(model, initial, np.ascontiguousarray(control[:, :cut]))
+            _, sens_b = self._play(after, np.ascontiguousarray(state[:, -1]), np.ascontiguousarray(control[:, cut:]))
+            sens = np.concatenate([sens_a, sens_b], axis=1)
         sens = sens[:, n_sub - 1 :: n_sub]  # the sample at the end of each control step: (B, T, S)
         return self._to_rollout(model, sens, b, t_ctrl, n_j, control_dt)
 

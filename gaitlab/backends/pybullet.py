@@ -72,10 +72,11 @@ class PybulletModel:
     plane: int
     joints: list[int]  # PyBullet joint indices of the present joints, in RobotSpec order
     feet: list[int]  # PyBullet link indices of the present feet
-    kp: np.ndarray  # (J',)
+    kp: np.ndarray  # (J',) servo gains in force now
     kv: np.ndarray
     tau_max: np.ndarray
     z0: float
+    dynamics_of: RobotSpec | None = None  # the robot whose servos / limits / friction are applied
 
 
 class PybulletBackend(Backend):
@@ -123,27 +124,43 @@ class PybulletBackend(Backend):
                               physicsClientId=cid)
         index = {p.getJointInfo(body, j, physicsClientId=cid)[1].decode(): j
                  for j in range(p.getNumJoints(body, physicsClientId=cid))}
-        joints, feet, kp, kv, tmax = [], [], [], [], []
+        joints, feet = [], []
         for leg in robot.legs:
-            if not leg.present:
-                continue
-            for kind, servo in zip(("coxa", "femur", "tibia"), leg.servos):
-                joints.append(index[f"{leg.name}.{kind}"])
-                kp.append(servo.kp)
-                kv.append(servo.kv)
-                tmax.append(servo.torque_limit)
-            feet.append(index[f"{leg.name}.foot"])
+            if leg.present:
+                joints.extend(index[f"{leg.name}.{kind}"] for kind in ("coxa", "femur", "tibia"))
+                feet.append(index[f"{leg.name}.foot"])
         for link in range(-1, p.getNumJoints(body, physicsClientId=cid)):
             p.changeDynamics(body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
                              lateralFriction=1.0, spinningFriction=0.0, rollingFriction=0.0, restitution=0.0,
                              physicsClientId=cid)
-        for leg, link in zip([leg for leg in robot.legs if leg.present], feet):
-            p.changeDynamics(body, link, lateralFriction=leg.foot_friction, physicsClientId=cid)
         # switch off PyBullet's default velocity motors so that only our torques act
         p.setJointMotorControlArray(body, joints, p.VELOCITY_CONTROL, forces=[0.0] * len(joints),
                                     physicsClientId=cid)
-        return PybulletModel(robot=robot, body=body, plane=plane, joints=joints, feet=feet,
-                             kp=np.array(kp), kv=np.array(kv), tau_max=np.array(tmax), z0=z0)
+        model = PybulletModel(robot=robot, body=body, plane=plane, joints=joints, feet=feet,
+                              kp=np.zeros(0), kv=np.zeros(0), tau_max=np.zeros(0), z0=z0)
+        self._apply_dynamics(model, robot)
+        return model
+
+    def _apply_dynamics(self, model: PybulletModel, robot: RobotSpec) -> None:
+        """Servo gains, joint limits (locks) and friction of ``robot`` on the loaded body.
+
+        Used at build time and when a mid-episode fault switches the robot (same structure).
+        """
+        p, cid = self._p, self._client
+        legs = [leg for leg in robot.legs if leg.present]
+        model.kp = np.array([s.kp for leg in legs for s in leg.servos], dtype=float)
+        model.kv = np.array([s.kv for leg in legs for s in leg.servos], dtype=float)
+        model.tau_max = np.array([s.torque_limit for leg in legs for s in leg.servos], dtype=float)
+        p.changeDynamics(model.plane, -1, lateralFriction=robot.floor_friction, physicsClientId=cid)
+        for leg, link in zip(legs, model.feet):
+            p.changeDynamics(model.body, link, lateralFriction=leg.foot_friction, physicsClientId=cid)
+        joints = iter(model.joints)
+        for leg in legs:
+            for j in range(3):
+                lo, hi = leg.effective_limits(j)
+                p.changeDynamics(model.body, next(joints), jointLowerLimit=lo, jointUpperLimit=hi,
+                                 physicsClientId=cid)
+        model.dynamics_of = robot
 
     def urdf(self, robot: RobotSpec) -> str:
         """The URDF text this backend loads for ``robot``."""
@@ -151,20 +168,23 @@ class PybulletBackend(Backend):
 
     # -------------------------------------------------------------------------- rollout
     def reset(self, model: PybulletModel) -> None:
-        """Put the robot back to its initial state: standing pose, at rest."""
+        """Put the robot back to its initial state: standing pose, at rest, its own dynamics."""
         p, cid = self._p, self._client
+        if model.dynamics_of is not model.robot:
+            self._apply_dynamics(model, model.robot)
         p.resetBasePositionAndOrientation(model.body, [0, 0, model.z0], [0, 0, 0, 1], physicsClientId=cid)
         p.resetBaseVelocity(model.body, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
         for j in model.joints:
             p.resetJointState(model.body, j, 0.0, 0.0, physicsClientId=cid)
 
-    def rollout(self, model: PybulletModel, targets: np.ndarray, control_dt: float) -> Rollout:
+    def rollout(self, model: PybulletModel, targets: np.ndarray, control_dt: float, fault=None) -> Rollout:
         targets = np.asarray(targets, dtype=float)
         robot = model.robot
         if targets.ndim != 3 or targets.shape[2] != robot.n_joints:
             raise ValueError(f"targets must be (B, T, {robot.n_joints}), got {targets.shape}")
         n_sub = self.substeps(control_dt)
         b, t_ctrl, n_j = targets.shape
+        k_fault = self.fault_step(fault, control_dt, t_ctrl)
         n_l = robot.n_legs
         jp, lp = robot.joint_present, robot.present
         out = {
@@ -179,7 +199,7 @@ class PybulletBackend(Backend):
         }
         unstable = np.zeros(b, dtype=bool)
         for i in range(b):
-            ep = self._episode(model, targets[i][:, jp], n_sub)
+            ep = self._episode(model, targets[i][:, jp], n_sub, k_fault, fault.robot if fault else None)
             unstable[i] = ep.pop("unstable")
             for key in ("joint_pos", "joint_vel", "joint_torque"):
                 out[key][i][:, jp] = ep[key]
@@ -191,11 +211,11 @@ class PybulletBackend(Backend):
         return Rollout(t=control_dt * np.arange(1, t_ctrl + 1), base_start=start, unstable=unstable,
                        engine=self.name, **out)
 
-    def _episode(self, model: PybulletModel, targets: np.ndarray, n_sub: int) -> dict:
+    def _episode(self, model: PybulletModel, targets: np.ndarray, n_sub: int, k_fault: int | None = None,
+                 robot_after: RobotSpec | None = None) -> dict:
         """One episode: targets (T, J') for the present joints -> per-step records."""
         p, cid = self._p, self._client
         body, joints, feet = model.body, model.joints, model.feet
-        kp, kv, tmax = model.kp, model.kv, model.tau_max
         t_ctrl, nj = targets.shape
         nf = len(feet)
         rec = {
@@ -206,10 +226,14 @@ class PybulletBackend(Backend):
         }
         foot_slot = {link: k for k, link in enumerate(feet)}
         self.reset(model)
+        kp, kv, tmax = model.kp, model.kv, model.tau_max
         torque_mode = p.TORQUE_CONTROL
         unstable = False
         tau = np.zeros(nj)
         for k in range(t_ctrl):
+            if k == k_fault:
+                self._apply_dynamics(model, robot_after)
+                kp, kv, tmax = model.kp, model.kv, model.tau_max
             target = targets[k]
             for _ in range(n_sub):
                 states = p.getJointStates(body, joints, physicsClientId=cid)

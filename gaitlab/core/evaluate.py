@@ -44,19 +44,21 @@ class Evaluator:
         backend: an engine backend; model: ``backend.build(robot)``.
         controller: the gait law; fitness: the score function.
         duration: default episode length t_max [s]; control_dt: control period [s].
-        target_hooks: callables ``(targets (B, T, J), t (T,)) -> targets`` applied in order
-            (run-time defects).
+        defects: optional :class:`gaitlab.core.defects.DefectSet` whose run-time part edits the targets
+            and whose ``fault`` (if any) switches the robot mid-episode. ``model`` must have been built
+            from ``defects.robot``.
     """
 
     def __init__(self, backend: Backend, model, controller: Controller, fitness: Fitness,
-                 duration: float = 10.0, control_dt: float = 0.01, target_hooks=()):
+                 duration: float = 10.0, control_dt: float = 0.01, defects=None):
         self.backend = backend
         self.model = model
         self.controller = controller
         self.fitness = fitness
         self.duration = float(duration)
         self.control_dt = float(control_dt)
-        self.target_hooks = tuple(target_hooks)
+        self.defects = defects
+        self.fault = defects.fault() if defects else None
         backend.substeps(control_dt)  # validates the control period against the timestep
 
     def targets(self, params: np.ndarray, duration: float | None = None) -> np.ndarray:
@@ -66,15 +68,15 @@ class Evaluator:
         expected = (params.shape[0], t.size, self.controller.robot.n_joints)
         if targets.shape != expected:
             raise PluginError(f"controller {self.controller.name!r} returned shape {targets.shape}, expected {expected}")
-        for hook in self.target_hooks:
-            targets = hook(targets, t)
+        if self.defects:
+            targets = self.defects.modify_targets(targets, t)
         if not np.all(np.isfinite(targets)):
             raise PluginError(f"controller {self.controller.name!r} returned non-finite joint targets")
         return targets
 
     def __call__(self, params: np.ndarray, duration: float | None = None) -> EvalResult:
         params = np.atleast_2d(np.asarray(params, dtype=float))
-        rollout = self.backend.rollout(self.model, self.targets(params, duration), self.control_dt)
+        rollout = self.backend.rollout(self.model, self.targets(params, duration), self.control_dt, fault=self.fault)
         scores = np.asarray(self.fitness(rollout), dtype=float)
         if scores.shape != (params.shape[0],):
             raise PluginError(f"fitness {self.fitness.name!r} returned shape {scores.shape}, expected ({params.shape[0]},)")

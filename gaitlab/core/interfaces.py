@@ -58,7 +58,7 @@ class Backend(Component, abc.ABC):
         """Compile ``robot`` (a RobotSpec) into a model handle for :meth:`rollout`."""
 
     @abc.abstractmethod
-    def rollout(self, model: Any, targets: np.ndarray, control_dt: float) -> Rollout:
+    def rollout(self, model: Any, targets: np.ndarray, control_dt: float, fault=None) -> Rollout:
         """Play joint targets.
 
         Args:
@@ -66,10 +66,21 @@ class Backend(Component, abc.ABC):
             targets: (B, T, J) joint-angle targets [rad], held for ``control_dt`` each (zero-order
                 hold); target k acts during [k dt_c, (k+1) dt_c).
             control_dt: control period [s], an integer multiple of the physics timestep.
+            fault: optional :class:`gaitlab.core.defects.Fault`: from control step
+                ``round(fault.time / control_dt)`` on, the robot is ``fault.robot`` (same structure;
+                servos, locks and friction may differ).
 
         Returns:
             Rollout with T samples, sample k taken at (k + 1) control_dt.
         """
+
+    @staticmethod
+    def fault_step(fault, control_dt: float, n_steps: int) -> int | None:
+        """Control step at which ``fault`` takes effect, or None if it falls outside the episode."""
+        if fault is None:
+            return None
+        k = int(round(fault.time / control_dt))
+        return k if 0 < k < n_steps else None
 
     def substeps(self, control_dt: float) -> int:
         """Physics steps per control step; raises ConfigError if ``control_dt`` is not a multiple."""

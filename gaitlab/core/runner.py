@@ -27,6 +27,8 @@ class RunConfig:
         backend, controller, optimizer, fitness: registered component names.
         *_config: their options.
         robot: robot name (see :data:`gaitlab.robots.ROBOTS`).
+        scenario: a named damage scenario (see ``gaitlab scenarios``); ``defects`` are added to it.
+        defects: defect specs ``{"name": ..., **options}`` (or ``"NAME:k=v,..."`` strings).
         generations: optimizer generations.
         seed: master seed.
         duration: episode length t_max [s]; control_dt: control period [s].
@@ -42,6 +44,8 @@ class RunConfig:
     fitness: str = "distance"
     fitness_config: dict = field(default_factory=dict)
     robot: str = "hexapod"
+    scenario: str = "intact"
+    defects: tuple[Any, ...] = ()
     generations: int = 30
     seed: int = 0
     duration: float = 10.0
@@ -67,7 +71,16 @@ class RunConfig:
 
     @property
     def label(self) -> str:
-        return self.name or f"{self.backend}-{self.optimizer}-{self.controller}-s{self.seed}"
+        damage = "" if self.scenario == "intact" and not self.defects else f"-{self.scenario}"
+        if self.defects:
+            damage += "+" + "+".join(d["name"] if isinstance(d, dict) else str(d).split(":")[0] for d in self.defects)
+        return self.name or f"{self.backend}-{self.optimizer}-{self.controller}{damage}-s{self.seed}"
+
+    def defect_specs(self) -> list:
+        """The scenario's defects followed by the extra ones."""
+        from gaitlab.defects.scenarios import get_scenario
+
+        return [dict(d) for d in get_scenario(self.scenario).defects] + list(self.defects)
 
 
 def build_robot(name: str):
@@ -88,7 +101,7 @@ def make_backend(registry, name: str, config: dict | None = None):
 
 @dataclass
 class Components:
-    """The live pieces of a run."""
+    """The live pieces of a run; ``robot`` is the damaged robot as built."""
 
     robot: Any
     backend: Any
@@ -96,23 +109,28 @@ class Components:
     controller: Any
     fitness: Any
     evaluator: Evaluator
+    defects: Any = None
 
     def close(self) -> None:
         self.backend.close()
 
 
 def build_components(cfg: RunConfig, registry) -> Components:
-    robot = build_robot(cfg.robot)
+    from gaitlab.core.defects import build_defects
+
+    intact = build_robot(cfg.robot)
+    defects = build_defects(cfg.defect_specs(), intact, registry)
+    robot = defects.robot
     controller = registry.get("controller", cfg.controller)(robot, cfg.controller_config)
     fitness = registry.get("fitness", cfg.fitness)(cfg.fitness_config)
     backend = make_backend(registry, cfg.backend, cfg.backend_config)
     try:
         model = backend.build(robot)
-        evaluator = Evaluator(backend, model, controller, fitness, cfg.duration, cfg.control_dt)
+        evaluator = Evaluator(backend, model, controller, fitness, cfg.duration, cfg.control_dt, defects=defects)
     except BaseException:
         backend.close()
         raise
-    return Components(robot, backend, model, controller, fitness, evaluator)
+    return Components(robot, backend, model, controller, fitness, evaluator, defects)
 
 
 def make_optimizer(cfg: RunConfig, registry, controller):
@@ -207,7 +225,7 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
         if best_params is not None:
             store.save_best(Gait(
                 controller=cfg.controller, params=best_params, controller_config=cfg.controller_config,
-                robot=cfg.robot, duration=cfg.duration, control_dt=cfg.control_dt,
+                robot=cfg.robot, defects=comps.defects.specs(), duration=cfg.duration, control_dt=cfg.control_dt,
                 scores={cfg.backend: best_score},
                 source={"run": str(store.path), "optimizer": cfg.optimizer, "seed": cfg.seed,
                         "generation": record["generation"]},

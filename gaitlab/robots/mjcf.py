@@ -91,9 +91,12 @@ def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int
         for j, (kind, link) in enumerate(zip(JOINT_KINDS, leg.links)):
             if j > 0:
                 parent = parent.add("body", name=f"{leg.name}_{kind}", pos=list(offsets[j]))
-            lo, hi = leg.limits[j]
+            lo, hi = leg.effective_limits(j)
+            joint_extra = {}
+            if leg.locked[j] is not None:  # a seized joint: stiff limit constraint (time constant 2 steps)
+                joint_extra["solreflimit"] = [2 * timestep, 1.0]
             parent.add("joint", name=f"{leg.name}.{kind}", type="hinge", axis=list(axes[j]),
-                       range=[lo, hi], limited="true", damping=0, armature=0)
+                       range=[lo, hi], limited="true", damping=0, armature=0, **joint_extra)
             axial, trans, _ = link.inertia()
             if kind == "tibia":
                 com, inertia, end = [0, 0, -link.length / 2], [trans, trans, axial], [0, 0, -link.length]
@@ -104,18 +107,20 @@ def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int
                        size=[link.radius], friction=[robot.floor_friction, 0.005, 0.0001],
                        rgba=[0.7, 0.7, 0.7, 1], **robot_geom)
             servo = leg.servos[j]
+            if servo.passive:  # a freed joint: the actuator exerts nothing
+                gains = dict(gainprm=[0.0], biasprm=[0, 0, 0], forcelimited="false")
+            else:
+                gains = dict(gainprm=[servo.kp], biasprm=[0, -servo.kp, -servo.kv], forcelimited="true",
+                             forcerange=[-servo.torque_limit, servo.torque_limit])
             root.actuator.add(
                 "general",
                 name=f"{leg.name}.{kind}",
                 joint=f"{leg.name}.{kind}",
                 gaintype="fixed",
                 biastype="affine",
-                gainprm=[servo.kp],
-                biasprm=[0, -servo.kp, -servo.kv],
                 ctrlrange=[lo, hi],
                 ctrllimited="true",
-                forcerange=[-servo.torque_limit, servo.torque_limit],
-                forcelimited="true",
+                **gains,
             )
         foot = parent.add("body", name=f"{leg.name}_foot", pos=[0, 0, -leg.tibia.length])
         r = leg.foot_radius

@@ -34,6 +34,8 @@ import numpy as np
 from gaitlab.core.errors import ConfigError
 
 JOINT_KINDS = ("coxa", "femur", "tibia")
+#: Half-width of the range a locked joint is confined to [rad].
+LOCK_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -77,8 +79,13 @@ class ServoSpec:
     torque_limit: float = 1.5
 
     def __post_init__(self) -> None:
-        if not (self.kp > 0 and self.kv >= 0 and self.torque_limit > 0):
-            raise ConfigError(f"servo needs kp > 0, kv >= 0, torque_limit > 0, got {self}")
+        if not (self.kp >= 0 and self.kv >= 0 and self.torque_limit >= 0):
+            raise ConfigError(f"servo needs kp, kv and torque_limit >= 0, got {self}")
+
+    @property
+    def passive(self) -> bool:
+        """The servo exerts no torque (a freed joint)."""
+        return self.torque_limit == 0 or (self.kp == 0 and self.kv == 0)
 
 
 @dataclass(frozen=True)
@@ -95,6 +102,9 @@ class LegSpec:
         limits: per joint (coxa, femur, tibia) the (low, high) angle range [rad].
         servos: per joint the servo.
         present: False when the leg has been removed (its joints are then absent from the models).
+        locked: per joint None, or the angle [rad] at which the joint is mechanically locked (a
+            seized servo): both engines then limit the joint to ``angle +- LOCK_TOLERANCE`` with a
+            stiff limit constraint.
     """
 
     name: str
@@ -113,6 +123,7 @@ class LegSpec:
     )
     servos: tuple[ServoSpec, ServoSpec, ServoSpec] = (ServoSpec(), ServoSpec(), ServoSpec())
     present: bool = True
+    locked: tuple[float | None, float | None, float | None] = (None, None, None)
 
     def __post_init__(self) -> None:
         if len(self.mount) != 3:
@@ -124,6 +135,15 @@ class LegSpec:
                 raise ConfigError(f"leg {self.name}: {kind} limits need low < high, got ({lo}, {hi})")
         if self.foot_radius <= 0 or self.foot_mass <= 0 or self.foot_friction < 0:
             raise ConfigError(f"leg {self.name}: foot needs positive radius and mass, friction >= 0")
+        for kind, angle, (lo, hi) in zip(JOINT_KINDS, self.locked, self.limits):
+            if angle is not None and not lo <= angle <= hi:
+                raise ConfigError(f"leg {self.name}: {kind} locked at {angle} rad, outside its range [{lo}, {hi}]")
+
+    def effective_limits(self, j: int) -> tuple[float, float]:
+        """(low, high) range of joint ``j`` [rad] as the engines enforce it (narrowed when locked)."""
+        if self.locked[j] is not None:
+            return (self.locked[j] - LOCK_TOLERANCE, self.locked[j] + LOCK_TOLERANCE)
+        return self.limits[j]
 
     @property
     def side(self) -> int:
@@ -223,7 +243,12 @@ class RobotSpec:
 
     @property
     def joint_limits(self) -> np.ndarray:
-        """(J, 2) angle range [rad] per joint."""
+        """(J, 2) angle range [rad] per joint (a locked joint's narrowed range)."""
+        return np.array([leg.effective_limits(j) for leg in self.legs for j in range(3)], dtype=float)
+
+    @property
+    def nominal_joint_limits(self) -> np.ndarray:
+        """(J, 2) design angle range [rad] per joint, ignoring locks (what controllers are sized for)."""
         return np.array([lim for leg in self.legs for lim in leg.limits], dtype=float)
 
     @property

@@ -54,7 +54,7 @@ def urdf_xml(robot: RobotSpec) -> str:
             parts.append(f'    <collision><origin xyz="{_v(com)}" rpy="{_v(rpy)}"/><geometry>{geom}</geometry></collision>\n')
             parts.append(f'    <visual><origin xyz="{_v(com)}" rpy="{_v(rpy)}"/><geometry>{geom}</geometry></visual>\n')
             parts.append("  </link>\n")
-            lo, hi = leg.limits[j]
+            lo, hi = leg.effective_limits(j)
             xyz, jrpy = origins[j]
             parts.append(
                 f'  <joint name="{leg.name}.{kind}" type="revolute"><parent link="{parent}"/><child link="{name}"/>'

@@ -1,0 +1,209 @@
+"""Defects: damage applied to a robot before its model is built, or to its joint targets at run time.
+
+Like dm-control's composer entities, a defect has two phases:
+
+* ``modify_robot(robot) -> robot``: before the engine model is built (remove or shorten a leg, lock or
+  free a joint, weaken a motor, change friction);
+* ``modify_targets(targets (B,T,J), t (T,), robot) -> targets``: at run time (latency, noise).
+
+A :class:`DefectSet` composes several defects, checks them against the robot (leg and joint indices,
+conflicts) and says which parts switch on mid-episode (``fault-at``). Engine-free.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from gaitlab.core.errors import ConfigError
+from gaitlab.core.interfaces import Component
+from gaitlab.robots.spec import JOINT_KINDS, RobotSpec
+
+
+class Defect(Component):
+    """Base class of defect plugins; subclasses override one or both phases.
+
+    Attributes:
+        structural: True when ``modify_robot`` changes the model's structure (links, legs), so the
+            defect cannot switch on in the middle of an episode.
+    """
+
+    kind = "defect"
+    structural: ClassVar[bool] = False
+
+    def __init__(self, config: Any = None):
+        self._init_config(config)
+
+    def check(self, robot: RobotSpec) -> None:
+        """Raise ConfigError if this defect does not fit ``robot`` (bad leg index, removed leg...)."""
+
+    def modify_robot(self, robot: RobotSpec) -> RobotSpec:
+        """The damaged robot description (default: unchanged)."""
+        return robot
+
+    def modify_targets(self, targets: np.ndarray, t: np.ndarray, robot: RobotSpec) -> np.ndarray:
+        """(B, T, J) joint targets [rad] at times t (T,) [s] -> damaged targets (default: unchanged)."""
+        return targets
+
+    def claims(self, robot: RobotSpec) -> dict[tuple[str, int], Any]:
+        """What this defect sets, for conflict checks: e.g. ``{("lock", j): angle}``."""
+        return {}
+
+    def describe(self) -> str:
+        opts = ", ".join(f"{k}={v}" for k, v in vars(self.config).items())
+        return f"{self.name}({opts})"
+
+    def to_spec(self) -> dict[str, Any]:
+        """``{"name": ..., **options}``, the form used in configs and gait files."""
+        return {"name": self.name, **vars(self.config)}
+
+
+# ----------------------------------------------------------------------------- index helpers
+def leg_index(robot: RobotSpec, leg: int | str, where: str) -> int:
+    """A leg given as index (0-based) or name (``"FR"``) -> index; ConfigError if it does not exist."""
+    if isinstance(leg, str):
+        if leg in robot.leg_names:
+            return robot.leg_names.index(leg)
+        raise ConfigError(f"{where}: no leg {leg!r}; legs are {', '.join(robot.leg_names)} (or 0..{robot.n_legs - 1})")
+    if not 0 <= leg < robot.n_legs:
+        raise ConfigError(f"{where}: leg {leg} does not exist; legs are 0..{robot.n_legs - 1} "
+                          f"({', '.join(robot.leg_names)})")
+    return leg
+
+
+def joint_kind_index(kind: str, where: str) -> int:
+    if kind not in JOINT_KINDS:
+        raise ConfigError(f"{where}: joint {kind!r} is not one of {', '.join(JOINT_KINDS)}")
+    return JOINT_KINDS.index(kind)
+
+
+def present_leg(robot: RobotSpec, leg: int | str, where: str) -> int:
+    i = leg_index(robot, leg, where)
+    if not robot.legs[i].present:
+        raise ConfigError(f"{where}: leg {robot.leg_names[i]} has been removed")
+    return i
+
+
+# ----------------------------------------------------------------------------- composition
+@dataclass(frozen=True)
+class Fault:
+    """A change of the robot in the middle of an episode.
+
+    Attributes:
+        time: when it happens [s].
+        robot: the robot from then on (same structure as before: only servos, locks and friction differ).
+    """
+
+    time: float
+    robot: RobotSpec
+
+
+def same_structure(a: RobotSpec, b: RobotSpec) -> bool:
+    """True when ``b`` differs from ``a`` only in servos, locks and friction (switchable mid-episode)."""
+    if a.n_legs != b.n_legs or a.body != b.body:
+        return False
+    for la, lb in zip(a.legs, b.legs):
+        if (la.present, la.links, la.mount, la.yaw, la.foot_radius, la.foot_mass) != (
+                lb.present, lb.links, lb.mount, lb.yaw, lb.foot_radius, lb.foot_mass):
+            return False
+    return True
+
+
+class DefectSet:
+    """Several defects applied together, in order.
+
+    Args:
+        defects: Defect instances (``fault-at`` wrappers included).
+        robot: the intact robot they apply to; they are checked against it now.
+    """
+
+    def __init__(self, defects: list[Defect], robot: RobotSpec):
+        self.defects = list(defects)
+        self.intact = robot
+        claims: dict[tuple[str, int], tuple[Any, str]] = {}
+        current = robot
+        for d in self.defects:
+            d.check(current)
+            for key, value in d.claims(current).items():
+                if key in claims and claims[key][0] != value:
+                    what, idx = key
+                    raise ConfigError(
+                        f"defect {d.name!r} conflicts with {claims[key][1]!r}: {what} of "
+                        f"{current.joint_names[idx] if what in ('lock', 'free') else current.leg_names[idx]} "
+                        f"set twice ({claims[key][0]} and {value})")
+                claims[key] = (value, d.name)
+            current = d.modify_robot(current) if not getattr(d, "delayed", False) else current
+
+    @property
+    def robot(self) -> RobotSpec:
+        """The robot as built at t = 0 (defects that switch on later not yet applied)."""
+        robot = self.intact
+        for d in self.defects:
+            robot = d.modify_robot(robot)
+        return robot
+
+    def fault(self) -> Fault | None:
+        """The mid-episode change, if a ``fault-at`` defect asks for one (one fault time per set)."""
+        times = sorted({d.config.at for d in self.defects if getattr(d, "delayed", False)})
+        if not times:
+            return None
+        if len(times) > 1:
+            raise ConfigError(f"fault-at: one fault time per run, got {', '.join(map(str, times))} s")
+        robot = self.robot
+        after = robot
+        for d in self.defects:
+            if getattr(d, "delayed", False):
+                after = d.inner.modify_robot(after)
+        if after == robot:
+            return None
+        if not same_structure(robot, after):
+            raise ConfigError("fault-at: a defect that changes the robot's structure cannot switch on mid-episode")
+        return Fault(times[0], after)
+
+    def modify_targets(self, targets: np.ndarray, t: np.ndarray) -> np.ndarray:
+        robot = self.robot
+        for d in self.defects:
+            targets = d.modify_targets(targets, t, robot)
+        return targets
+
+    def specs(self) -> list[dict[str, Any]]:
+        return [d.to_spec() for d in self.defects]
+
+    def __bool__(self) -> bool:
+        return bool(self.defects)
+
+    def describe(self) -> str:
+        return " + ".join(d.describe() for d in self.defects) or "intact"
+
+
+def parse_defect(text: str) -> dict[str, Any]:
+    """CLI form ``"NAME:key=value,..."`` -> ``{"name": NAME, key: value, ...}``."""
+    from gaitlab.core.config import parse_kv
+
+    name, _, rest = text.partition(":")
+    name = name.strip()
+    if not name:
+        raise ConfigError(f"defect {text!r}: expected NAME or NAME:key=value,...")
+    options = parse_kv(rest, f"defect {name!r}")
+    if "name" in options:
+        raise ConfigError(f"defect {name!r}: 'name' is not an option")
+    return {"name": name, **options}
+
+
+def build_defects(specs: list[Any], robot: RobotSpec, registry) -> DefectSet:
+    """Instantiate defect specs (``{"name": ..., **options}`` or ``"NAME:k=v"`` strings) for ``robot``."""
+    defects = []
+    for spec in specs:
+        if isinstance(spec, str):
+            spec = parse_defect(spec)
+        if not isinstance(spec, dict) or not isinstance(spec.get("name"), str):
+            raise ConfigError(f"defect spec {spec!r}: expected an object with a 'name'")
+        options = {k: v for k, v in spec.items() if k != "name"}
+        cls = registry.get("defect", spec["name"])
+        if getattr(cls, "wraps", False):
+            defects.append(cls(options, registry=registry))
+        else:
+            defects.append(cls(options))
+    return DefectSet(defects, robot)

@@ -1,0 +1,74 @@
+"""Named damage scenarios: lists of defect specs for the default hexapod.
+
+Legs by index: 0 FR, 1 MR, 2 RR, 3 RL, 4 ML, 5 FL (the study's legs 1..6, numbered around the body).
+``all-leg-loss`` is a family: the 6 single-leg and 15 two-leg losses, named ``leg-loss:<legs>``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+from gaitlab.core.errors import ConfigError
+
+LEG_NAMES = ("FR", "MR", "RR", "RL", "ML", "FL")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named list of defect specs (``{"name": defect, **options}``)."""
+
+    name: str
+    description: str
+    defects: tuple[dict, ...]
+
+
+def _remove(*legs: int) -> tuple[dict, ...]:
+    return tuple({"name": "remove-leg", "leg": leg} for leg in legs)
+
+
+def _leg_loss(legs: tuple[int, ...]) -> Scenario:
+    label = "+".join(LEG_NAMES[i] for i in legs)
+    return Scenario(f"leg-loss:{label}", f"leg{'s' if len(legs) > 1 else ''} {label} removed", _remove(*legs))
+
+
+SCENARIOS: dict[str, Scenario] = {s.name: s for s in [
+    Scenario("intact", "no damage", ()),
+    Scenario("study-light", "the study's light damage: front leg FR partially removed (tibia cut to 40 %)",
+             ({"name": "shorten-leg", "leg": 0, "fraction": 0.4, "segments": "tibia"},)),
+    Scenario("study-heavy", "the study's heavy damage: legs MR and RL removed (asymmetric), FR's tibia servo "
+             "locked at 0 rad", _remove(1, 3) + ({"name": "lock-joint", "leg": 0, "joint": "tibia", "angle": 0.0},)),
+    Scenario("S1", "one failed leg: FR removed", _remove(0)),
+    Scenario("S2", "two opposite legs: MR and ML removed", _remove(1, 4)),
+    Scenario("S3", "two legs one apart: FR and RR removed", _remove(0, 2)),
+    Scenario("S4", "two adjacent legs: FR and MR removed", _remove(0, 1)),
+    Scenario("slippery", "floor friction cut to 30 %", ({"name": "friction", "factor": 0.3},)),
+    Scenario("weak-front", "FR's servos at 30 % torque", ({"name": "weak-motor", "leg": 0, "factor": 0.3},)),
+]}
+
+#: Families of scenarios: name -> members.
+FAMILIES: dict[str, tuple[Scenario, ...]] = {
+    "all-leg-loss": tuple(_leg_loss(c) for n in (1, 2) for c in itertools.combinations(range(6), n)),
+}
+
+
+def get_scenario(name: str) -> Scenario:
+    """The scenario ``name`` (a family member ``leg-loss:FR+MR`` too); ConfigError if unknown."""
+    if name in SCENARIOS:
+        return SCENARIOS[name]
+    for members in FAMILIES.values():
+        for s in members:
+            if s.name == name:
+                return s
+    if name in FAMILIES:
+        raise ConfigError(f"scenario {name!r} is a family of {len(FAMILIES[name])} scenarios; pick one, e.g. "
+                          f"{FAMILIES[name][0].name!r} (see 'gaitlab scenarios')")
+    raise ConfigError(f"unknown scenario {name!r}; available: {', '.join(SCENARIOS)}, {', '.join(FAMILIES)} "
+                      "(see 'gaitlab scenarios')")
+
+
+def expand(name: str) -> tuple[Scenario, ...]:
+    """A scenario or a whole family."""
+    if name in FAMILIES:
+        return FAMILIES[name]
+    return (get_scenario(name),)
