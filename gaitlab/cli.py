@@ -264,6 +264,12 @@ def scenarios(as_json):
     _console().print(table)
 
 
+# ------------------------------------------------------------------------ commands in other modules
+# Each module defines one click command; import only click and the core at module level (engines and
+# matplotlib inside the command), so 'gaitlab --help' stays fast. One line per module:
+# (none yet)
+
+
 # ------------------------------------------------------------------------------------------ main
 def _load_plugin_commands() -> None:
     """Let plugins add commands (``gaitlab_register_commands``); a failing plugin is skipped."""
