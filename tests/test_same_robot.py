@@ -12,20 +12,23 @@ from gaitlab.core.types import ParamSpace
 
 
 def mujoco_feet(backend, robot, q):
+    """(L', 3) foot positions of the present legs at joint angles q (J,), MuJoCo."""
     import mujoco
 
     model = backend.build(robot)
     physics = model.physics
-    for name, value in zip(robot.joint_names, q):
+    present = robot.joint_present
+    for name, value in zip(np.array(robot.joint_names)[present], np.asarray(q)[present]):
         physics.named.data.qpos[name] = value
     mujoco.mj_kinematics(model.model, physics.data.ptr)
-    return np.array([physics.named.data.site_xpos[f"{leg}.foot"] for leg in robot.leg_names])
+    return np.array([physics.named.data.site_xpos[f"{leg.name}.foot"] for leg in robot.legs if leg.present])
 
 
 def pybullet_feet(backend, robot, q):
+    """(L', 3) foot positions of the present legs at joint angles q (J,), PyBullet."""
     p = backend._p
     model = backend.build(robot)
-    for j, value in zip(model.joints, q):
+    for j, value in zip(model.joints, np.asarray(q)[robot.joint_present]):
         p.resetJointState(model.body, j, value, 0.0, physicsClientId=backend._client)
     return np.array([p.getLinkState(model.body, f, computeForwardKinematics=1,
                                     physicsClientId=backend._client)[4] for f in model.feet])
@@ -48,7 +51,7 @@ def test_forward_kinematics_agree_at_random_configurations(robot, mujoco_backend
     lim = robot.joint_limits
     for _ in range(5):
         q = rng.uniform(lim[:, 0], lim[:, 1])
-        base = np.array([0.0, 0.0, robot.standing_height + robot.spawn_clearance])
+        base = np.array([0.0, 0.0, robot.spawn_height()])
         ref = robot.foot_positions(q, base)
         mj = mujoco_feet(mujoco_backend, robot, q)
         pb = pybullet_feet(pybullet_backend, robot, q)

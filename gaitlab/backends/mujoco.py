@@ -91,6 +91,9 @@ class MujocoBackend(Backend):
         model = physics.model.ptr
         data = mujoco.MjData(model)
         mujoco.mj_resetData(model, data)
+        q0 = robot.initial_joint_angles()[robot.joint_present]
+        for name, value in zip(np.array(robot.joint_names)[robot.joint_present], q0):
+            data.qpos[model.joint(name).qposadr[0]] = value
         mujoco.mj_forward(model, data)
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         state = np.empty(mujoco.mj_stateSize(model, spec))

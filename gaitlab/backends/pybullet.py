@@ -24,6 +24,8 @@ from gaitlab.robots.urdf import urdf_xml
 EXPLODED_DISTANCE = 100.0
 EXPLODED_HEIGHT = 5.0
 GRAVITY = 9.81
+#: Error reduction parameter of joint-limit constraints.
+LIMIT_ERP = 0.8
 
 
 def import_pybullet():
@@ -103,8 +105,11 @@ class PybulletBackend(Backend):
             p.resetSimulation(physicsClientId=self._client)
         cid = self._client
         p.setGravity(0, 0, -GRAVITY, physicsClientId=cid)
+        # erp: error reduction of non-contact constraints, here only joint limits; 0.8 (default 0.2) makes a
+        # limit (and a locked joint) a stiff stop, like the MJCF's limit solref of two timesteps.
         p.setPhysicsEngineParameter(fixedTimeStep=self.config.timestep,
-                                    numSolverIterations=self.config.solver_iterations, physicsClientId=cid)
+                                    numSolverIterations=self.config.solver_iterations, erp=LIMIT_ERP,
+                                    physicsClientId=cid)
         return cid
 
     # ---------------------------------------------------------------------------- build
@@ -119,7 +124,7 @@ class PybulletBackend(Backend):
             path = os.path.join(tmp, f"{robot.name}.urdf")
             with open(path, "w") as f:
                 f.write(urdf_xml(robot))
-            z0 = robot.standing_height + robot.spawn_clearance
+            z0 = robot.spawn_height()
             body = p.loadURDF(path, [0, 0, z0], [0, 0, 0, 1], flags=p.URDF_USE_INERTIA_FROM_FILE,
                               physicsClientId=cid)
         index = {p.getJointInfo(body, j, physicsClientId=cid)[1].decode(): j
@@ -174,8 +179,9 @@ class PybulletBackend(Backend):
             self._apply_dynamics(model, model.robot)
         p.resetBasePositionAndOrientation(model.body, [0, 0, model.z0], [0, 0, 0, 1], physicsClientId=cid)
         p.resetBaseVelocity(model.body, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
-        for j in model.joints:
-            p.resetJointState(model.body, j, 0.0, 0.0, physicsClientId=cid)
+        q0 = model.robot.initial_joint_angles()[model.robot.joint_present]
+        for j, q in zip(model.joints, q0):
+            p.resetJointState(model.body, j, float(q), 0.0, physicsClientId=cid)
 
     def rollout(self, model: PybulletModel, targets: np.ndarray, control_dt: float, fault=None) -> Rollout:
         targets = np.asarray(targets, dtype=float)

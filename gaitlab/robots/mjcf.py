@@ -66,7 +66,7 @@ def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int
     root.worldbody.add("light", pos=[0, 0, 3], dir=[0, 0, -1])
 
     body = robot.body
-    z0 = robot.standing_height + robot.spawn_clearance
+    z0 = robot.spawn_height()
     torso = root.worldbody.add("body", name="torso", pos=[0, 0, z0])
     torso.add("freejoint", name="root")
     torso.add("inertial", pos=[0, 0, 0], mass=body.mass, diaginertia=list(body.inertia()))

@@ -251,6 +251,18 @@ class RobotSpec:
         """(J, 2) design angle range [rad] per joint, ignoring locks (what controllers are sized for)."""
         return np.array([lim for leg in self.legs for lim in leg.limits], dtype=float)
 
+    def initial_joint_angles(self) -> np.ndarray:
+        """(J,) joint angles [rad] at the start of an episode: zero, or the lock angle of a locked joint."""
+        return np.array([0.0 if leg.locked[j] is None else leg.locked[j] for leg in self.legs for j in range(3)])
+
+    def spawn_height(self) -> float:
+        """Body-centre height [m] at which the robot is placed: its lowest foot (at the initial joint
+        angles) ``spawn_clearance`` above the floor."""
+        feet = self.foot_positions(self.initial_joint_angles())
+        radii = np.array([leg.foot_radius for leg in self.legs])
+        lowest = np.nanmin(feet[:, 2] - radii)
+        return float(-lowest + self.spawn_clearance)
+
     @property
     def total_mass(self) -> float:
         """Body plus attached legs [kg]."""
