@@ -129,3 +129,43 @@ def test_parse_kv():
     assert parse_kv("rate=0.1,init=random,elite=true,n=3", "o") == {"rate": 0.1, "init": "random", "elite": True, "n": 3}
     with pytest.raises(ConfigError, match="key=value"):
         parse_kv("rate", "o")
+
+
+def test_tmax_is_jittered_every_other_generation(space):
+    ga = GeneticAlgorithm(space, {"init": "random"}, rng=np.random.default_rng(0))
+    durations = []
+    for _ in range(8):
+        p = ga.ask()
+        durations.append(ga.episode_duration(10.0))
+        ga.tell(p, np.random.default_rng(len(durations)).normal(size=8))
+    even, odd = durations[0::2], durations[1::2]
+    assert even == [10.0] * 4
+    assert all(9.0 <= d <= 12.0 for d in odd) and len(set(odd)) == 4
+    off = GeneticAlgorithm(space, {"init": "random", "tmax_jitter": False}, rng=np.random.default_rng(0))
+    off.ask()
+    off.tell(np.zeros((8, 126)) + space.low, np.zeros(8))
+    off.ask()
+    assert off.episode_duration(10.0) == 10.0
+
+
+def test_tournament_elitism_and_gaussian_mutation(space):
+    ga = GeneticAlgorithm(space, {"init": "random", "selection": "tournament", "elite": 2, "mutation": "gaussian",
+                                  "mutation_rate": 1.0, "mutation_sigma": 0.01}, rng=np.random.default_rng(5))
+    pop = ga.ask()
+    ga.tell(pop, np.arange(8.0))
+    nxt = ga.ask()
+    np.testing.assert_array_equal(nxt[:2], pop[[7, 6]])  # the two best survive unchanged
+    assert np.all(nxt >= space.low) and np.all(nxt <= space.high)
+    # gaussian mutation with a small sigma keeps children close to some parent mix
+    width = space.high - space.low
+    assert np.all(np.abs(nxt[2:] - np.clip(nxt[2:], pop.min(0) - 0.05 * width, pop.max(0) + 0.05 * width)) < 1e-9)
+
+
+def test_score_limit_stops_the_search(space):
+    ga = GeneticAlgorithm(space, {"init": "random", "score_limit": 1.0}, rng=np.random.default_rng(0))
+    p = ga.ask()
+    ga.tell(p, np.full(8, 0.5))
+    assert ga.stop() == {}
+    p = ga.ask()
+    ga.tell(p, np.full(8, 1.2))
+    assert ga.stop() == {"score_limit": True}

@@ -91,6 +91,13 @@ class Optimizer(Component, abc.ABC):
         """Reasons to stop, e.g. ``{"score_limit": True}``; empty while the search should go on."""
         return {}
 
+    def episode_duration(self, base: float) -> float:
+        """Episode length t_max [s] for the candidates of the last ``ask`` (default: ``base``).
+
+        Called once per generation, after ``ask``; an optimizer may vary it (the study's GA does).
+        """
+        return base
+
     @property
     def best(self) -> tuple[np.ndarray | None, float]:
         """(P,) best parameters seen and their score."""

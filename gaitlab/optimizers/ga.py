@@ -2,7 +2,10 @@
 
 Each generation evaluates the whole population (the kept parents too, so that scores stay
 comparable when the episode length changes between generations). The defaults are the study's:
-population 8, top half kept, uniform crossover, 5 % of genes redrawn from their init ranges.
+population 8, top half kept, uniform crossover, 5 % of genes redrawn from their init ranges, and
+t_max alternated every other generation by a random -1..+2 s (the study's trick against gaits that
+only hold together until t_max). Beyond the study, off by default: tournament selection with an
+elite count, and Gaussian mutation.
 """
 
 from __future__ import annotations
@@ -27,6 +30,12 @@ class GAConfig:
             chromosome).
         mutation_rate: probability that a child's gene is redrawn from its init range.
         init: ``tripod`` (the preset gait and mutants of it) or ``random`` (drawn from the init ranges).
+        tmax_jitter: every other generation (1, 3, 5, ...) the episode lasts t_max + U(-1, 2) s.
+        score_limit: stop once the best score reaches it (None: run the generation budget).
+        selection: ``truncation`` (the top ``keep`` survive and breed) or ``tournament`` (parents won
+            in tournaments of ``tournament_size``; the ``elite`` best survive unchanged).
+        mutation: ``redraw`` (from the init range) or ``gaussian`` (``mutation_sigma`` times the bound
+            width, clipped to the bounds).
     """
 
     pop_size: int = 8
@@ -34,6 +43,13 @@ class GAConfig:
     crossover: Literal["uniform", "single-point"] = "uniform"
     mutation_rate: float = 0.05
     init: Literal["tripod", "random"] = "tripod"
+    tmax_jitter: bool = True
+    score_limit: float | None = None
+    selection: Literal["truncation", "tournament"] = "truncation"
+    tournament_size: int = 2
+    elite: int = 0
+    mutation: Literal["redraw", "gaussian"] = "redraw"
+    mutation_sigma: float = 0.1
 
     def __post_init__(self):
         if self.pop_size < 4 or self.pop_size % 4:
@@ -42,6 +58,12 @@ class GAConfig:
             raise ConfigError(f"keep must be in (0, 1), got {self.keep}")
         if not 0 <= self.mutation_rate <= 1:
             raise ConfigError(f"mutation_rate must be in [0, 1], got {self.mutation_rate}")
+        if not 2 <= self.tournament_size <= self.pop_size:
+            raise ConfigError(f"tournament_size must be in [2, pop_size], got {self.tournament_size}")
+        if not 0 <= self.elite < self.pop_size:
+            raise ConfigError(f"elite must be in [0, pop_size), got {self.elite}")
+        if not 0 < self.mutation_sigma <= 1:
+            raise ConfigError(f"mutation_sigma must be in (0, 1], got {self.mutation_sigma}")
 
 
 class GeneticAlgorithm(Optimizer):
@@ -77,6 +99,8 @@ class GeneticAlgorithm(Optimizer):
         if self.population is None:
             return self._initial_population()
         order = np.argsort(-self.scores, kind="stable")
+        if self.config.selection == "tournament":
+            return self._ask_tournament(order)
         parents = self.population[order[: self.n_keep]]
         n_children = self.config.pop_size - len(parents)
         children = np.empty((n_children, self.space.size))
@@ -84,6 +108,32 @@ class GeneticAlgorithm(Optimizer):
             a, b = self.rng.choice(len(parents), size=2, replace=len(parents) < 2)
             children[k] = self._crossover(parents[a], parents[b])
         return np.concatenate([parents, self._mutate(children)])
+
+    def _ask_tournament(self, order: np.ndarray) -> np.ndarray:
+        elites = self.population[order[: self.config.elite]]
+        n_children = self.config.pop_size - len(elites)
+        children = np.empty((n_children, self.space.size))
+        for k in range(n_children):
+            a, b = self._tournament(), self._tournament()
+            children[k] = self._crossover(self.population[a], self.population[b])
+        return np.concatenate([elites, self._mutate(children)])
+
+    def _tournament(self) -> int:
+        """Index of the best of ``tournament_size`` individuals drawn without replacement."""
+        entrants = self.rng.choice(len(self.population), size=self.config.tournament_size, replace=False)
+        return int(entrants[np.argmax(self.scores[entrants])])
+
+    def episode_duration(self, base: float) -> float:
+        """t_max of this generation: ``base``, or ``base + U(-1, 2)`` s on odd generations (tmax_jitter)."""
+        if self.config.tmax_jitter and self.generation % 2 == 1:
+            return max(0.5, base + float(self.rng.uniform(-1.0, 2.0)))
+        return base
+
+    def stop(self) -> dict:
+        limit = self.config.score_limit
+        if limit is not None and self.best_score >= limit:
+            return {"score_limit": True}
+        return {}
 
     def _tell(self, params: np.ndarray, scores: np.ndarray) -> None:
         self.population = params.copy()
@@ -101,13 +151,23 @@ class GeneticAlgorithm(Optimizer):
         return np.where(from_a.reshape(-1), a, b)
 
     def _mutate(self, children: np.ndarray, at_least_one: bool = False) -> np.ndarray:
-        """Redraw each gene with probability ``mutation_rate`` from its init range: (N, P) -> (N, P)."""
+        """Mutate each gene with probability ``mutation_rate``: (N, P) -> (N, P).
+
+        ``redraw``: a new value from the gene's init range; ``gaussian``: plus N(0, (sigma width)^2),
+        clipped to the bounds.
+        """
         out = children.copy()
+        width = self.space.high - self.space.low
         for row in out:
             mask = self.rng.random(row.size) < self.config.mutation_rate
             if at_least_one and not mask.any():
                 mask[self.rng.integers(row.size)] = True
             idx = np.flatnonzero(mask)
-            if idx.size:
+            if not idx.size:
+                continue
+            if self.config.mutation == "gaussian":
+                row[idx] = np.clip(row[idx] + self.rng.normal(0.0, self.config.mutation_sigma * width[idx]),
+                                   self.space.low[idx], self.space.high[idx])
+            else:
                 row[idx] = self.space.sample_gene(self.rng, idx)
         return out
