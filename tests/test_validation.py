@@ -1,0 +1,138 @@
+"""``gaitlab validate`` on the real engines (short episodes, reduced sweeps), the report's HTML, and a
+headless-Chromium screenshot of it (skipped when chromium is not installed)."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gaitlab.reports.validation import TOLERANCES, compare, spearman
+
+pytest.importorskip("matplotlib")
+
+
+def gaitlab(*args):
+    return subprocess.run([sys.executable, "-m", "gaitlab", *map(str, args)], capture_output=True, text=True,
+                          timeout=600)
+
+
+@pytest.fixture(scope="module")
+def report_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("validate") / "report"
+    proc = gaitlab("validate", "--preset", "tripod", "--duration", 2, "--seeds", 2, "--frictions", "0.5,1",
+                   "--timesteps", "0.002,0.005", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    assert "report:" in proc.stdout
+    return out
+
+
+def test_report_content(report_dir):
+    data = json.loads((report_dir / "report.json").read_text())
+    gait = data["gait"]
+    assert gait["backends"] == ["mujoco", "pybullet"]
+    assert len(gait["episodes"]["mujoco"]) == 2  # nominal + one noisy seed
+    flagged = {r["metric"]: r["flag"] for r in gait["comparison"] if not r.get("info")}
+    assert set(flagged) == set(TOLERANCES)
+    assert set(flagged.values()) <= {"pass", "warn"}
+    for e in ("mujoco", "pybullet"):
+        m = gait["metrics"][e]
+        assert 0.1 < m["distance_m"] < 0.6  # the tripod walks ~0.14 m/s
+        assert m["cot"] > 0 and len(m["slip_share"]) == 6
+        assert [p["factor"] for p in gait["sweeps"]["friction"][e]] == [0.5, 1.0]
+        assert [p["timestep"] for p in gait["sweeps"]["timestep"][e]] == [0.002, 0.005]
+    assert flagged["flipped"] == "pass"
+    assert gait["verdict"] and any("agree" in line for line in gait["verdict"])
+    for name in data["figures"]:
+        assert (report_dir / name).stat().st_size < 300_000
+    md = (report_dir / "report.md").read_text()
+    assert "## Verdict" in md and all(f"]({name})" in md for name in data["figures"])
+
+
+def test_html_embeds_every_plot_and_has_no_external_references(report_dir):
+    html = (report_dir / "report.html").read_text()
+    figures = json.loads((report_dir / "report.json").read_text())["figures"]
+    assert {"trajectory.png", "distance.png", "attitude.png", "gait_diagram.png", "foot_slip.png",
+            "sweep_friction.png", "sweep_timestep.png"} <= set(figures)
+    uris = re.findall(r'<img [^>]*src="data:image/png;base64,([A-Za-z0-9+/=]+)"', html)
+    assert len(uris) == len(figures)
+    for name, b64 in zip(figures, uris):
+        assert base64.b64decode(b64) == (report_dir / name).read_bytes()
+    # nothing the page would fetch: every src/href is a data URI or an in-page anchor
+    for attr in re.findall(r'(?:src|href)\s*=\s*"([^"]*)"', html):
+        assert attr.startswith(("data:", "#")), attr
+    assert not re.search(r"<(script|link|iframe|object|embed)\b", html, re.I)
+    assert "url(" not in html and "@import" not in html
+    assert not re.search(r"(https?:)?//[a-z0-9.-]+\.[a-z]{2,}/", html, re.I)
+
+
+def test_chromium_renders_the_plots(report_dir, tmp_path):
+    from gaitlab.reports.browser import find_chromium, screenshot
+
+    if find_chromium() is None:
+        pytest.skip("chromium is not installed")
+    iio = pytest.importorskip("imageio.v3")
+    png = screenshot(report_dir / "report.html", tmp_path / "shot.png", width=1200, height=6000)
+    img = iio.imread(png)[..., :3].astype(int)
+    assert img.shape[:2] == (6000, 1200)
+
+    def near(rgb):  # pixels of an engine's line colour: they only appear inside the plots
+        return np.all(np.abs(img - np.array(rgb)) < 40, axis=2)
+
+    blue, red = near((31, 119, 180)), near((214, 39, 40))
+    assert blue.sum() > 2000 and red.sum() > 2000
+    rows = np.flatnonzero(blue.any(axis=1) | red.any(axis=1))
+    assert rows.max() - rows.min() > 2500, "plots should run down the whole page"
+
+
+def test_validate_run_folder_ranks_its_top_gaits(tmp_path):
+    run = tmp_path / "run"
+    proc = gaitlab("run", "--generations", 2, "--pop-size", 4, "--seed", 2, "--init", "random", "--duration", 2,
+                   "--out", run, "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    top = json.loads((run / "top_gaits.json").read_text())["gaits"]
+    scores = [g["scores"]["mujoco"] for g in top]
+    assert 1 < len(top) <= 8 and scores == sorted(scores, reverse=True)
+    proc = gaitlab("validate", run, "--no-sweeps", "--top-k", 3, "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads((run / "report" / "report.json").read_text())
+    r = data["runs"]["runs"][0]
+    assert r["origin"] == "mujoco" and r["k"] == 3
+    same = [k for k in range(3) if r["recorded_duration_s"][k] == 2.0]  # not a t_max-jittered generation
+    assert same and np.allclose([r["scores"]["mujoco"][k] for k in same], [r["recorded"][k] for k in same],
+                                atol=1e-9)  # deterministic re-evaluation
+    assert "pybullet" in r["spearman"]
+    assert set(data["runs"]["transfer"][run.name]) == {"mujoco", "pybullet"}
+    html = (run / "report" / "report.html").read_text()
+    assert "Transfer matrix" in html and html.count("data:image/png;base64,") == len(data["figures"])
+
+
+@pytest.mark.parametrize("args, message", [
+    ((), "give a gait file"),
+    (("--preset", "tripod", "--timesteps", "0.004"), "does not divide the control period"),
+    (("--preset", "tripod", "--backends", "mujoco,nope"), "unknown backend 'nope'"),
+    (("--preset", "tripod", "--seeds", "0"), "--seeds must be >= 1"),
+])
+def test_errors_are_one_line(args, message):
+    proc = gaitlab("validate", *args)
+    assert proc.returncode == 2
+    assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_spearman_and_compare():
+    assert spearman([1, 2, 3, 4], [10, 20, 30, 40]) == pytest.approx(1.0)
+    assert spearman([1, 2, 3, 4], [4, 3, 2, 1]) == pytest.approx(-1.0)
+    assert spearman([1, 2, 3, 4, 5], [5, 6, 7, 8, 7]) == pytest.approx(0.8207826816681233)  # scipy's answer
+    assert spearman([1, 1], [2, 3]) is None and spearman([1], [2]) is None
+    rows = {r["metric"]: r for r in compare({"a": {"distance_m": 1.0, "lateral_m": 0.0, "flipped": False},
+                                             "b": {"distance_m": 1.14, "lateral_m": 0.2, "flipped": True}})}
+    assert rows["distance_m"]["flag"] == "pass"  # within 15 %
+    assert rows["distance_m"]["diff"]["b"] == pytest.approx(0.14)
+    assert rows["lateral_m"]["flag"] == "warn"   # more than 0.1 m
+    assert rows["flipped"]["flag"] == "warn"
+    assert rows["cot"]["flag"] is None           # undefined on both
