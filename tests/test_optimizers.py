@@ -15,7 +15,8 @@ from gaitlab.testing import check_optimizer
 from gaitlab.testing.optimizers import synthetic_space
 
 REGISTRY = get_registry()
-OPTIMIZERS = REGISTRY.names("optimizer")
+# ask/tell optimizers; episodic learners (qlearning) drive their own episodes: tests/test_qlearning_gait.py
+OPTIMIZERS = [n for n in REGISTRY.names("optimizer") if not getattr(REGISTRY.get("optimizer", n), "episodic", False)]
 #: Configs the built-ins need on a space without a preset gait.
 CONFIGS = {"ga": {"init": "random"}}
 
