@@ -14,6 +14,7 @@ import dataclasses
 
 import numpy as np
 
+from gaitlab.core.errors import PluginError
 from gaitlab.core.interfaces import Controller
 from gaitlab.core.types import ParamSpace
 
@@ -112,7 +113,10 @@ def check_controller(controller: Controller, rng: np.random.Generator | int | No
     params = np.concatenate([space.sample(rng, n), np.stack([space.low, space.high])]
                             + ([np.stack(list(presets.values()))] if presets else []))
     b = params.shape[0]
-    out = np.asarray(ctrl.trajectory(params, t))
+    try:
+        out = np.asarray(ctrl.trajectory(params, t))
+    except PluginError as exc:  # Controller.trajectory itself refuses a _trajectory of the wrong shape
+        raise _fail(ctrl, f"trajectory of ({b}, {space.size}) params over {n_t} times: {exc}") from None
     _check(out.shape == (b, n_t, j), ctrl, f"trajectory of ({b}, {space.size}) params over {n_t} times "
                                            f"must have shape ({b}, {n_t}, {j}), got {out.shape}")
     _check(np.all(np.isfinite(out)), ctrl, "trajectory returned non-finite joint targets")

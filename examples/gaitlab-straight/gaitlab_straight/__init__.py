@@ -1,0 +1,1 @@
+"""Example gaitlab plugin package (see README.md)."""

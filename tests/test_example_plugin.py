@@ -1,0 +1,42 @@
+"""The example third-party plugin package (examples/gaitlab-straight) loads and works through the entry point."""
+
+from __future__ import annotations
+
+import importlib.metadata
+from pathlib import Path
+
+import numpy as np
+
+from gaitlab.core import plugins
+
+EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "gaitlab-straight"
+
+
+def test_example_plugin_registers_and_scores(monkeypatch, tmp_path):
+    monkeypatch.syspath_prepend(str(EXAMPLE))
+    real = plugins._entry_points()
+    ep = importlib.metadata.EntryPoint("straight", "gaitlab_straight.plugin", "gaitlab")
+    monkeypatch.setattr(plugins, "_entry_points", lambda: real + [ep])
+    registry = plugins.get_registry()
+    assert "straight" in registry.names("fitness") and not registry.failures
+    from gaitlab.core.runner import RunConfig, start_run
+
+    result = start_run(RunConfig(fitness="straight", fitness_config={"drift_weight": 2.0}, generations=2,
+                                 duration=2.0), out=tmp_path / "run")
+    assert np.isfinite(result.best_score)
+    # the penalty applies: the straight score is below the plain forward distance of the same gait
+    from gaitlab.core.runstore import RunStore
+
+    assert RunStore(result.path).read_metrics()[-1]["best_so_far"] == result.best_score
+    distance = registry.get("fitness", "distance")()
+    straight = registry.get("fitness", "straight")({"drift_weight": 2.0})
+    from gaitlab.backends.mujoco import MujocoBackend
+    from gaitlab.controllers.sincos import SinCosController
+    from gaitlab.core.evaluate import Evaluator
+    from gaitlab.robots import hexapod
+
+    robot = hexapod()
+    ctrl = SinCosController(robot)
+    with MujocoBackend() as be:
+        ro = Evaluator(be, be.build(robot), ctrl, distance, duration=3.0)(ctrl.preset("tripod")).rollout
+    assert straight(ro)[0] < distance(ro)[0]
