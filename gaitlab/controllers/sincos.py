@@ -4,12 +4,24 @@ Parameters are laid out joint-major, 7 genes per joint (one "joint chromosome"):
 ``[A, B, C, D, E, F, G]`` for joint 0, then joint 1, ... : P = 7 J (126 for the hexapod).
 
 Units: A, D, G in rad; B, E in rad/s; C, F in rad.
+
+Options shrink the search space (the full law is always what runs):
+
+* ``shared_frequency``: one frequency omega [rad/s] for every joint (B = E = omega), as in the
+  study's hand-made gaits; the vector starts with omega and each joint keeps ``[A, C, D, F, G]``.
+* ``symmetry``: ``mirror`` gives each left leg the parameters of its mirror-image right leg;
+  ``mirror-antiphase`` does the same with the phases C, F shifted by pi (half a cycle), which is how
+  a tripod's left and right legs relate. Only the right legs' genes are searched.
+
+The search space (bounds and init ranges of every gene, by name) is ``controller.space``;
+``expand(params)`` gives the full (B, J, 7) table of any reduced vector.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -30,7 +42,15 @@ FREQUENCY_CHOICES = (0.0, 2.0, 4.0, 6.0)
 
 @dataclass(frozen=True)
 class SinCosConfig:
-    """Options of the ``sincos`` controller (none yet beyond the study's law)."""
+    """Options of the ``sincos`` controller.
+
+    Attributes:
+        shared_frequency: one omega for every joint's B and E.
+        symmetry: ``none``, ``mirror`` or ``mirror-antiphase`` (left legs follow their mirror right legs).
+    """
+
+    shared_frequency: bool = False
+    symmetry: Literal["none", "mirror", "mirror-antiphase"] = "none"
 
 
 class SinCosController(Controller):
@@ -42,39 +62,119 @@ class SinCosController(Controller):
 
     def __init__(self, robot, config=None):
         super().__init__(robot, config)
+        self._source, self._shift = self._leg_map()
+        self.free_legs = sorted(set(self._source.tolist()))
         self.space = self._make_space()
+
+    def _leg_map(self) -> tuple[np.ndarray, np.ndarray]:
+        """(L,) the leg whose genes drive each leg, and (L,) the phase shift [rad] applied."""
+        n_l = self.robot.n_legs
+        source, shift = np.arange(n_l), np.zeros(n_l)
+        if self.config.symmetry == "none":
+            return source, shift
+        from gaitlab.core.errors import ConfigError
+
+        for i, leg in enumerate(self.robot.legs):
+            if leg.side > 0:  # a left leg: find the right leg at its mirror image
+                mx, my = leg.mount[0], -leg.mount[1]
+                match = [j for j, o in enumerate(self.robot.legs)
+                         if o.side < 0 and abs(o.mount[0] - mx) < 1e-9 and abs(o.mount[1] - my) < 1e-9]
+                if not match:
+                    raise ConfigError(f"controller 'sincos': symmetry {self.config.symmetry!r} needs a mirror "
+                                      f"image of leg {leg.name}")
+                source[i] = match[0]
+                shift[i] = math.pi if self.config.symmetry == "mirror-antiphase" else 0.0
+        return source, shift
+
+    @property
+    def joint_genes(self) -> tuple[str, ...]:
+        """Genes searched per joint."""
+        return ("A", "C", "D", "F", "G") if self.config.shared_frequency else self.genes
 
     def _make_space(self) -> ParamSpace:
         names, low, high, ilo, ihi, choices = [], [], [], [], [], {}
-        for jname in self.robot.joint_names:
-            kind = jname.split(".")[-1]
-            for g in self.genes:
-                idx = len(names)
-                names.append(f"{jname}.{g}")
-                lo, hi = BOUNDS[g]
-                low.append(lo)
-                high.append(hi)
-                if g in ("B", "E"):
-                    choices[idx] = FREQUENCY_CHOICES
-                    ilo.append(min(FREQUENCY_CHOICES))
-                    ihi.append(max(FREQUENCY_CHOICES))
-                else:
-                    a, b = INIT_G[kind] if g == "G" else INIT[g]
-                    ilo.append(a)
-                    ihi.append(b)
+        if self.config.shared_frequency:
+            names.append("omega")
+            low.append(BOUNDS["B"][0])
+            high.append(BOUNDS["B"][1])
+            ilo.append(min(FREQUENCY_CHOICES))
+            ihi.append(max(FREQUENCY_CHOICES))
+            choices[0] = FREQUENCY_CHOICES
+        jnames = self.robot.joint_names
+        for leg in self.free_legs:
+            for k, kind in enumerate(JOINT_KINDS):
+                for g in self.joint_genes:
+                    idx = len(names)
+                    names.append(f"{jnames[3 * leg + k]}.{g}")
+                    lo, hi = BOUNDS[g]
+                    low.append(lo)
+                    high.append(hi)
+                    if g in ("B", "E"):
+                        choices[idx] = FREQUENCY_CHOICES
+                        ilo.append(min(FREQUENCY_CHOICES))
+                        ihi.append(max(FREQUENCY_CHOICES))
+                    else:
+                        a, b = INIT_G[kind] if g == "G" else INIT[g]
+                        ilo.append(a)
+                        ihi.append(b)
+        chromosome = 1 if self.config.shared_frequency else len(self.genes)
         return ParamSpace(tuple(names), np.array(low), np.array(high), np.array(ilo), np.array(ihi), choices,
-                          chromosome=len(self.genes))
+                          chromosome=chromosome)
+
+    @property
+    def reduced(self) -> bool:
+        return self.config.shared_frequency or self.config.symmetry != "none"
+
+    def expand(self, params: np.ndarray) -> np.ndarray:
+        """(B, P) search vectors -> (B, J, 7) full ``[A, B, C, D, E, F, G]`` table."""
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        b = params.shape[0]
+        if not self.reduced:
+            return params.reshape(b, self.n_joints, 7)
+        off = 1 if self.config.shared_frequency else 0
+        per_leg = params[:, off:].reshape(b, len(self.free_legs), 3, len(self.joint_genes))
+        if self.config.shared_frequency:
+            omega = params[:, :1, None]
+            a, c, d, f, g = (per_leg[..., k] for k in range(5))
+            full = np.stack([a, np.broadcast_to(omega, a.shape), c, d, np.broadcast_to(omega, a.shape), f, g], -1)
+        else:
+            full = per_leg
+        slot = {leg: k for k, leg in enumerate(self.free_legs)}
+        out = full[:, [slot[s] for s in self._source]].copy()  # (B, L, 3, 7)
+        shift = self._shift[None, :, None]
+        out[..., 2] = np.mod(out[..., 2] + shift, 2 * math.pi)
+        out[..., 5] = np.mod(out[..., 5] + shift, 2 * math.pi)
+        return out.reshape(b, self.n_joints, 7)
+
+    def reduce(self, full: np.ndarray) -> np.ndarray:
+        """(P_full,) full parameters -> (P,) search vector (exact only for gaits with this symmetry)."""
+        table = np.asarray(full, dtype=float).reshape(self.robot.n_legs, 3, 7)[self.free_legs]
+        if not self.config.shared_frequency:
+            return table.reshape(-1)
+        omega = float(np.max(table[..., [1, 4]]))
+        return np.concatenate([[omega], table[..., [0, 2, 3, 5, 6]].reshape(-1)])
 
     def _trajectory(self, params: np.ndarray, t: np.ndarray) -> np.ndarray:
-        b = params.shape[0]
-        p = params.reshape(b, self.n_joints, 7)[:, None]  # (B, 1, J, 7)
-        tt = t[None, :, None]  # (1, T, 1)
-        a, bb, c, d, e, f, g = (p[..., k] for k in range(7))
-        return a * np.sin(bb * tt + c) + d * np.cos(e * tt + f) + g
+        return self._law(self.expand(params), t)
 
     # ------------------------------------------------------------------------------ presets
     def presets(self) -> dict[str, np.ndarray]:
-        return {"tripod": self.tripod(), "ripple": self.ripple(), "wave": self.wave()}
+        full = {"tripod": self.tripod(), "ripple": self.ripple(), "wave": self.wave()}
+        if not self.reduced:
+            return full
+        out = {}
+        t = 0.01 * np.arange(1000)
+        for name, p in full.items():  # keep the gaits this parameterisation expresses exactly
+            z = self.reduce(p)
+            if np.allclose(self._law(self.expand(z), t), self._law(p.reshape(1, self.n_joints, 7), t), atol=1e-9):
+                out[name] = z
+        return out
+
+    @staticmethod
+    def _law(table: np.ndarray, t: np.ndarray) -> np.ndarray:
+        p = table[:, None]
+        tt = t[None, :, None]
+        return p[..., 0] * np.sin(p[..., 1] * tt + p[..., 2]) + p[..., 3] * np.cos(p[..., 4] * tt + p[..., 5]) + p[..., 6]
 
     def tripod(self, omega: float = 6.0, coxa_amp: float = 0.35, lift: float = 0.35,
                stance: float = 0.1) -> np.ndarray:
