@@ -20,6 +20,8 @@ from gaitlab.robots.spec import JOINT_KINDS, RobotSpec
 # default URDF loading.
 _ROBOT_CONTYPE, _ROBOT_CONAFFINITY = 1, 2
 _FLOOR_CONTYPE, _FLOOR_CONAFFINITY = 2, 1
+#: Armature of a locked joint [kg m^2] (a leg's own inertia about a joint is about 1e-4 kg m^2).
+LOCK_ARMATURE = 0.05
 
 
 def _import_mjcf():
@@ -31,6 +33,15 @@ def _import_mjcf():
 
 def _yaw_quat(yaw: float) -> list[float]:
     return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+
+
+def _friction(mu: float) -> dict:
+    """Contact attributes of a robot geom (they win over the floor's, priority 1) with sliding friction mu.
+
+    mu = 0 (a frictionless floor) gets ``condim`` 1, a normal force only: a pyramidal friction cone with
+    zero friction is degenerate and makes every MuJoCo step diverge.
+    """
+    return {"friction": [mu, 0.005, 0.0001], "condim": 3 if mu > 0 else 1}
 
 
 def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int = 50):
@@ -51,7 +62,11 @@ def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int
     root.option.timestep = timestep
     root.option.integrator = "implicitfast"
     root.option.iterations = solver_iterations
-    root.option.cone = "pyramidal"
+    # Elliptic friction cones with impratio 10 and stiff foot contacts (time constant two steps): MuJoCo's
+    # soft contacts otherwise let loaded feet creep (72 % of stance time above 5 cm/s for the tripod,
+    # against 19 % on PyBullet) and sink 3 mm; with these the two engines agree (docs/robot.md).
+    root.option.cone = "elliptic"
+    root.option.impratio = 10
 
     root.worldbody.add(
         "geom",
@@ -70,14 +85,15 @@ def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int
     torso = root.worldbody.add("body", name="torso", pos=[0, 0, z0])
     torso.add("freejoint", name="root")
     torso.add("inertial", pos=[0, 0, 0], mass=body.mass, diaginertia=list(body.inertia()))
-    robot_geom = dict(contype=_ROBOT_CONTYPE, conaffinity=_ROBOT_CONAFFINITY, condim=3, priority=1)
+    robot_geom = dict(contype=_ROBOT_CONTYPE, conaffinity=_ROBOT_CONAFFINITY, priority=1,
+                      solref=[2 * timestep, 1.0])
     torso.add(
         "geom",
         name="torso",
         type="box",
         size=[s / 2 for s in body.size],
-        friction=[robot.floor_friction, 0.005, 0.0001],
         rgba=[0.2, 0.3, 0.6, 1],
+        **_friction(robot.floor_friction),
         **robot_geom,
     )
     torso.add("site", name="torso", pos=[0, 0, 0], size=[0.01])
@@ -94,9 +110,14 @@ def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int
             lo, hi = leg.effective_limits(j)
             joint_extra = {}
             if leg.locked[j] is not None:  # a seized joint: stiff limit constraint (time constant 2 steps)
+                # a seized joint: a stiff limit (time constant two steps) and the reflected inertia of a
+                # jammed gearbox (armature), so foot impacts do not turn it by more than 0.01 rad
                 joint_extra["solreflimit"] = [2 * timestep, 1.0]
+                joint_extra["solimplimit"] = [0.99, 0.999, 0.001]
+                joint_extra["armature"] = LOCK_ARMATURE
+            joint_extra.setdefault("armature", 0)
             parent.add("joint", name=f"{leg.name}.{kind}", type="hinge", axis=list(axes[j]),
-                       range=[lo, hi], limited="true", damping=0, armature=0, **joint_extra)
+                       range=[lo, hi], limited="true", damping=0, **joint_extra)
             axial, trans, _ = link.inertia()
             if kind == "tibia":
                 com, inertia, end = [0, 0, -link.length / 2], [trans, trans, axial], [0, 0, -link.length]
@@ -104,8 +125,8 @@ def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int
                 com, inertia, end = [link.length / 2, 0, 0], [axial, trans, trans], [link.length, 0, 0]
             parent.add("inertial", pos=com, mass=link.mass, diaginertia=inertia)
             parent.add("geom", name=f"{leg.name}.{kind}", type="capsule", fromto=[0, 0, 0, *end],
-                       size=[link.radius], friction=[robot.floor_friction, 0.005, 0.0001],
-                       rgba=[0.7, 0.7, 0.7, 1], **robot_geom)
+                       size=[link.radius], rgba=[0.7, 0.7, 0.7, 1], **_friction(robot.floor_friction),
+                       **robot_geom)
             servo = leg.servos[j]
             if servo.passive:  # a freed joint: the actuator exerts nothing
                 gains = dict(gainprm=[0.0], biasprm=[0, 0, 0], forcelimited="false")
@@ -126,8 +147,7 @@ def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int
         r = leg.foot_radius
         foot.add("inertial", pos=[0, 0, 0], mass=leg.foot_mass, diaginertia=[0.4 * leg.foot_mass * r * r] * 3)
         foot.add("geom", name=f"{leg.name}.foot", type="sphere", size=[r],
-                 friction=[leg.foot_friction * robot.floor_friction, 0.005, 0.0001],
-                 rgba=[0.9, 0.4, 0.1, 1], **robot_geom)
+                 rgba=[0.9, 0.4, 0.1, 1], **_friction(leg.foot_friction * robot.floor_friction), **robot_geom)
         foot.add("site", name=f"{leg.name}.foot", pos=[0, 0, 0], size=[r * 1.25], rgba=[0, 0, 0, 0])
 
     # ---- sensors, in the order sensor_layout() documents
