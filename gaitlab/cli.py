@@ -46,7 +46,7 @@ def _console():
 @cli.command()
 @click.option("--backend", default="mujoco", show_default=True, help="Physics backend (see 'gaitlab plugins').")
 @click.option("--optimizer", default="ga", show_default=True, help="Optimizer.")
-@click.option("--controller", default="sincos", show_default=True, help="Gait controller.")
+@click.option("--controller", default=None, help="Gait controller (default: sincos; poses for qlearning).")
 @click.option("--fitness", default="distance", show_default=True, help="Fitness function.")
 @click.option("--robot", default="hexapod", show_default=True, help="Robot.")
 @click.option("--scenario", default="intact", show_default=True, help="Named damage scenario (see 'gaitlab scenarios').")
@@ -64,18 +64,33 @@ def _console():
 @click.option("--optimizer-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Optimizer options.")
 @click.option("--controller-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Controller options.")
 @click.option("--fitness-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Fitness options.")
+@click.option("--executor", default="auto", show_default=True, metavar="{serial,threads,processes,dask}",
+              help="Where episodes run; auto: MuJoCo's batched threads, PyBullet's worker processes.")
+@click.option("--workers", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Threads or worker processes; 0: one per core.")
+@click.option("--address", default=None, metavar="tcp://HOST:PORT",
+              help="Dask scheduler (implies --executor dask; without it dask starts a LocalCluster).")
+@click.option("--executor-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Executor options.")
 @click.option("--out", type=click.Path(file_okay=False), default=None,
               help="Run folder to create (default: runs/<timestamp>_<name>).")
 @click.option("--runs-dir", type=click.Path(file_okay=False), default="runs", show_default=True,
               help="Parent of the default run folder.")
 @click.option("--name", default="", help="Label of the run folder.")
 @click.option("--quiet", is_flag=True, help="No per-generation lines.")
+@click.option("--config", "config_file", type=click.Path(dir_okay=False), default=None, metavar="FILE.json",
+              help="Start from a RunConfig JSON object (or a run folder's config.json); options given here "
+                   "override its fields, and '-opt' options its option keys.")
 def run(backend, optimizer, controller, fitness, robot, scenario, defects, generations, pop_size, init, seed, duration,
-        control_dt, timestep, backend_opt, optimizer_opt, controller_opt, fitness_opt, out, runs_dir, name, quiet):
+        control_dt, timestep, backend_opt, optimizer_opt, controller_opt, fitness_opt, executor, workers, address,
+        executor_opt, out, runs_dir, name, quiet, config_file):
     """Run an optimizer on a backend and write a run folder (config, metrics, checkpoint, best gait)."""
     from gaitlab.core.defects import parse_defect
     from gaitlab.core.runner import RunConfig, start_run
 
+    if controller is None:
+        from gaitlab.core.plugins import get_registry
+
+        controller = getattr(get_registry().get("optimizer", optimizer), "controller_name", "sincos")
     opt_cfg = dict(optimizer_opt)
     if pop_size is not None:
         opt_cfg["pop_size"] = pop_size
@@ -84,12 +99,19 @@ def run(backend, optimizer, controller, fitness, robot, scenario, defects, gener
     be_cfg = dict(backend_opt)
     if timestep is not None:
         be_cfg["timestep"] = timestep
+    ex_cfg = dict(executor_opt)
+    if address is not None:
+        ex_cfg["address"] = address
+        executor = "dask" if executor == "auto" else executor
     cfg = RunConfig(backend=backend, backend_config=be_cfg, controller=controller, controller_config=controller_opt,
                     optimizer=optimizer, optimizer_config=opt_cfg, fitness=fitness, fitness_config=fitness_opt,
                     robot=robot, scenario=scenario, defects=tuple(parse_defect(d) for d in defects),
-                    generations=generations, seed=seed, duration=duration, control_dt=control_dt, name=name)
+                    generations=generations, seed=seed, duration=duration, control_dt=control_dt, name=name,
+                    executor=executor, workers=workers, executor_config=ex_cfg)
+    if config_file is not None:
+        cfg = _with_config_file(config_file, cfg, click.get_current_context())
     result = _with_progress(lambda progress: start_run(cfg, out=out, runs_dir=runs_dir, progress=progress),
-                            generations, quiet)
+                            cfg.generations, quiet)
     _console().print(f"best score {result.best_score:.4f} after {result.generations} generations "
                      f"({result.evaluations} evaluations); run folder: {result.path}")
 
@@ -104,8 +126,52 @@ def resume(run_dir, quiet):
 
     cfg = RunConfig.from_dict(RunStore(run_dir).read_config())
     result = _with_progress(lambda progress: resume_run(run_dir, progress=progress), cfg.generations, quiet)
+    if result.already_complete:
+        _console().print(f"run {str(result.path)!r} is already complete ({result.generations} generations, "
+                         f"stopped by {result.stop_reason}); best score {result.best_score:.4f}; nothing to resume")
+        return
     _console().print(f"best score {result.best_score:.4f} after {result.generations} generations; "
                      f"run folder: {result.path}")
+
+
+#: RunConfig dict fields -> the 'run' options that fill them (CLI keys override the file's keys).
+_CONFIG_DICT_OPTIONS = {
+    "backend_config": ("backend_opt", "timestep"),
+    "optimizer_config": ("optimizer_opt", "pop_size", "init"),
+    "controller_config": ("controller_opt",),
+    "fitness_config": ("fitness_opt",),
+    "executor_config": ("executor_opt", "address"),
+}
+
+
+def _with_config_file(path, cfg, ctx):
+    """``cfg`` (built from the command line) laid over the RunConfig in the JSON file ``path``: a field
+    comes from the command line only if one of its options was given there."""
+    import dataclasses
+
+    from click.core import ParameterSource
+
+    from gaitlab.core.config import build_config, load_json_file
+
+    data = load_json_file(path, "config file")
+    if isinstance(data, dict) and isinstance(data.get("config"), dict) and "versions" in data:
+        data = data["config"]  # a run folder's config.json
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file {str(path)!r}: expected a JSON object, got {type(data).__name__}")
+    given = {k for k in ctx.params if ctx.get_parameter_source(k) not in (ParameterSource.DEFAULT, None)}
+    if "address" in given:
+        given.add("executor")
+    merged = dict(data)
+    cli_values = cfg.to_dict()
+    for f in dataclasses.fields(cfg):
+        opts = _CONFIG_DICT_OPTIONS.get(f.name)
+        if opts is None:
+            if f.name in given:
+                merged[f.name] = cli_values[f.name]
+        elif given & set(opts):
+            base = data.get(f.name, {})
+            merged[f.name] = {**base, **cli_values[f.name]} if isinstance(base, dict) else cli_values[f.name]
+    return build_config(type(cfg), merged, f"config file {str(path)!r}")
 
 
 def _with_progress(fn, total: int, quiet: bool):
@@ -115,7 +181,8 @@ def _with_progress(fn, total: int, quiet: bool):
     def line(rec):
         return (f"gen {rec['generation'] + 1:>4}/{total}  best {rec['best_score']:8.4f}  "
                 f"mean {rec['mean_score']:8.4f}  best so far {rec['best_so_far']:8.4f}  "
-                f"evals {rec['evaluations']:>6}  flipped {rec['flipped']}  {rec['wall_s']:.2f} s")
+                f"evals {rec['evaluations']:>6}  flipped {rec['flipped']}  unstable {rec.get('unstable', 0)}  "
+                f"{rec['wall_s']:.2f} s")
 
     if quiet:
         return fn(None)
@@ -267,7 +334,8 @@ def scenarios(as_json):
 # ------------------------------------------------------------------------ commands in other modules
 # Each module defines one click command; import only click and the core at module level (engines and
 # matplotlib inside the command), so 'gaitlab --help' stays fast. One line per module:
-# (none yet)
+from gaitlab.reports.cli import validate; cli.add_command(validate)  # noqa: E402, E702, I001
+from gaitlab.cli_tools import compare, gaits, plot; [cli.add_command(c) for c in (gaits, plot, compare)]  # noqa: E402, E702, I001
 
 
 # ------------------------------------------------------------------------------------------ main
@@ -305,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
         if debug:
             traceback.print_exc()
         print(f"gaitlab: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        return getattr(exc, "exit_code", EXIT_USAGE)
     except KeyboardInterrupt:
         print("gaitlab: interrupted; the run folder holds the last finished generation "
               "('gaitlab resume RUN_DIR' continues it)", file=sys.stderr)

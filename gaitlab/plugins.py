@@ -20,6 +20,8 @@ def gaitlab_register_controllers(register):
              description="A sin(Bt+C) + D cos(Et+F) + G per joint (the study's law, 7 params/joint)")
     register("sine", "gaitlab.controllers.sine:SineController",
              description="A sin(Bt+C) per joint (3 params/joint)")
+    register("poses", "gaitlab.controllers.poses:PosesController",
+             description="A discrete gait: per gait step, each tripod (or leg) takes a back/front/lifted pose")
     register("cpg", "gaitlab.controllers.cpg:CPGController",
              description="Kuramoto phase oscillators, one per leg, coupled all-to-all; amplitude/offset per joint")
 
@@ -30,6 +32,8 @@ def gaitlab_register_optimizers(register):
              description="The study's GA: truncation selection, crossover, gene redraw mutation")
     register("random", "gaitlab.optimizers.random_search:RandomSearch",
              description="Random search: pop_size fresh draws from the init ranges per generation")
+    register("qlearning", "gaitlab.optimizers.qlearning_gait:QLearningGait", requires=("gymnasium",),
+             description="Tabular Q-learning of a discrete pose gait on the step interface (controller 'poses')")
     register("cmaes", "gaitlab.optimizers.cmaes:CMAES", requires=("cma",),
              description="CMA-ES (pycma) in the bound-normalised cube")
 
@@ -38,6 +42,8 @@ def gaitlab_register_optimizers(register):
 def gaitlab_register_fitnesses(register):
     register("distance", "gaitlab.core.fitness:DistanceFitness",
              description="Forward distance of the base [m]; flipped -10")
+    register("slip", "gaitlab.core.fitness:SlipFitness",
+             description="Forward distance minus weight x foot slip (mean foot path while touching) [m]")
 
 
 @hookimpl
@@ -52,3 +58,15 @@ def gaitlab_register_defects(register):
     register("latency", f"{m}:Latency", description="servo commands arrive late")
     register("noise", f"{m}:Noise", description="Gaussian noise on servo commands")
     register("fault-at", f"{m}:FaultAt", description="any non-structural defect switched on mid-episode")
+
+
+@hookimpl
+def gaitlab_register_executors(register):
+    m = "gaitlab.core.executors"
+    register("serial", f"{m}:SerialExecutor", description="one episode after another in this process")
+    register("threads", f"{m}:ThreadsExecutor",
+             description="the backend's own batched threads (MuJoCo: mujoco.rollout); --workers sets them")
+    register("processes", f"{m}:ProcessExecutor",
+             description="worker processes that build the simulator once; a dead worker's batch is retried")
+    register("dask", f"{m}:DaskExecutor", requires=("distributed",),
+             description="Dask distributed workers (--address tcp://..., or a LocalCluster)")

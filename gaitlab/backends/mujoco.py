@@ -6,22 +6,59 @@ comes out of MJCF sensors (see :mod:`gaitlab.robots.mjcf`), so no Python runs pe
 
 from __future__ import annotations
 
+import dataclasses
+import logging
 import os
+import threading
 from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.core.interfaces import Backend
+from gaitlab.core.interfaces import Backend, StepSession
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # dm_control must not try to open an X display
 
-from gaitlab.core.types import Rollout, concat_rollouts
+from gaitlab.core.types import Rollout
 from gaitlab.robots.mjcf import build_mjcf, sensor_layout
 from gaitlab.robots.spec import RobotSpec
 
 #: A base beyond this distance [m] or height [m] marks an exploded simulation.
 EXPLODED_DISTANCE = 100.0
 EXPLODED_HEIGHT = 5.0
+
+
+class _UnstableWarningFilter(logging.Filter):
+    """Drops MuJoCo's "simulation is unstable" warnings (dm-control logs them through absl, one per
+    diverged episode): gaitlab flags those episodes itself (``Rollout.unstable``, the ``unstable`` count
+    of metrics.jsonl and of the progress lines)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "The simulation is unstable" not in record.getMessage()
+
+
+logging.getLogger("absl").addFilter(_UnstableWarningFilter())
+
+
+def _join(parts, b: int) -> Rollout:
+    """Join chunk Rollouts along the batch axis as they arrive, into arrays allocated once: the peak memory
+    is the batch's Rollout plus the chunks in flight, not twice the batch (as with a list and concatenate)."""
+    out: dict = {}
+    first = None
+    i = 0
+    for part in parts:
+        if first is None:
+            first = part
+            if part.batch_size == b:
+                return part
+            for f in dataclasses.fields(Rollout):
+                v = getattr(part, f.name)
+                if f.name != "t" and isinstance(v, np.ndarray) and v.ndim and v.shape[0] == part.batch_size:
+                    out[f.name] = np.empty((b, *v.shape[1:]), dtype=v.dtype)
+        n = part.batch_size
+        for name, arr in out.items():
+            arr[i:i + n] = getattr(part, name)
+        i += n
+    return dataclasses.replace(first, **out)
 
 
 @dataclass(frozen=True)
@@ -32,14 +69,16 @@ class MujocoConfig:
         timestep: physics step [s].
         solver_iterations: constraint-solver iterations per step.
         threads: rollout threads; 0 uses every core.
-        chunk: most episodes rolled out per ``mujoco.rollout`` call (bounds memory: each episode of
-            10 s at 2 ms keeps about 4 MB of sensor data while it runs).
+        chunk: episodes per ``mujoco.rollout`` call. The calls of a batch are queued on ``threads``
+            threads, each taking the next chunk when it is free, so a small chunk keeps every core busy
+            to the end of the batch (one big call waits for its slowest episode) and bounds memory (an
+            episode of 10 s at 2 ms holds about 6 MB of state and sensor data while it runs).
     """
 
     timestep: float = 0.002
     solver_iterations: int = 50
     threads: int = 0
-    chunk: int = 16
+    chunk: int = 2
 
     def __post_init__(self):
         if not 0 < self.timestep <= 0.05:
@@ -74,8 +113,8 @@ class MujocoBackend(Backend):
         self._mujoco = mujoco
         self._rollout_mod = mj_rollout
         self.threads = self.config.threads or os.cpu_count() or 1
-        self._pool = None
-        self._datas: dict[int, tuple] = {}
+        self._pool = None  # concurrent.futures.ThreadPoolExecutor of `threads` threads, made on first use
+        self._local = threading.local()  # per thread: one MjData per model
 
     @property
     def timestep(self) -> float:
@@ -89,6 +128,10 @@ class MujocoBackend(Backend):
         root = build_mjcf(robot, timestep=self.config.timestep, solver_iterations=self.config.solver_iterations)
         physics = mjcf.Physics.from_mjcf_model(root)
         model = physics.model.ptr
+        # A diverging step must stay visible: MuJoCo's default auto-reset would put the robot back to its
+        # initial pose mid-episode (an unstable episode would then score like a robot that stood still);
+        # with it off the state keeps the NaN / huge values and the Rollout flags the episode (_diverged).
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         data = mujoco.MjData(model)
         mujoco.mj_resetData(model, data)
         q0 = robot.initial_joint_angles()[robot.joint_present]
@@ -107,15 +150,18 @@ class MujocoBackend(Backend):
                           solver_iterations=self.config.solver_iterations).to_xml_string()
 
     # -------------------------------------------------------------------------- rollout
-    def _thread_datas(self, model: MujocoModel) -> list:
-        """One MjData per thread for ``model`` (kept for the last few models; the entry holds the model so
-        its id cannot be reused)."""
+    def _thread_data(self, model: MujocoModel):
+        """The calling thread's MjData for ``model`` (kept for the last few models; the entry holds the model
+        so its id cannot be reused)."""
+        datas = getattr(self._local, "datas", None)
+        if datas is None:
+            datas = self._local.datas = {}
         key = id(model.model)
-        if key not in self._datas:
-            if len(self._datas) >= 4:
-                self._datas.pop(next(iter(self._datas)))
-            self._datas[key] = (model.model, [self._mujoco.MjData(model.model) for _ in range(self.threads)])
-        return self._datas[key][1]
+        if key not in datas:
+            if len(datas) >= 4:
+                datas.pop(next(iter(datas)))
+            datas[key] = (model.model, self._mujoco.MjData(model.model))
+        return datas[key][1]
 
     def rollout(self, model: MujocoModel, targets: np.ndarray, control_dt: float, fault=None) -> Rollout:
         targets = np.asarray(targets, dtype=float)
@@ -126,9 +172,20 @@ class MujocoBackend(Backend):
         k_fault = self.fault_step(fault, control_dt, targets.shape[1])
         after = self._fault_model(model, fault.robot) if k_fault is not None else None
         chunk = self.config.chunk
-        parts = [self._rollout_chunk(model, targets[i:i + chunk], n_sub, control_dt, k_fault, after)
-                 for i in range(0, targets.shape[0], chunk)]
-        return concat_rollouts(parts)
+        starts = range(0, targets.shape[0], chunk)
+
+        def run(i: int) -> Rollout:
+            return self._rollout_chunk(model, targets[i:i + chunk], n_sub, control_dt, k_fault, after)
+
+        if self.threads > 1 and len(starts) > 1:
+            if self._pool is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="gaitlab-mujoco")
+            parts = self._pool.map(run, starts)  # in order; threads take the next chunk when free
+        else:
+            parts = map(run, starts)
+        return _join(parts, targets.shape[0])
 
     def _fault_model(self, model: MujocoModel, robot: RobotSpec) -> MujocoModel:
         """The model of the robot after a mid-episode fault (cached on the model it follows)."""
@@ -142,13 +199,9 @@ class MujocoBackend(Backend):
         return cache[robot]
 
     def _play(self, model: MujocoModel, initial: np.ndarray, control: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """mujoco.rollout of (B, N, nu) controls from (B, nstate) states -> states, sensors (B, N, .)."""
-        if self._pool is None and self.threads > 1:
-            self._pool = self._rollout_mod.Rollout(nthread=self.threads)
-        datas = self._thread_datas(model)
-        if self._pool is not None:
-            return self._pool.rollout(model.model, datas, initial, control)
-        return self._rollout_mod.rollout(model.model, datas[0], initial, control)
+        """mujoco.rollout of (B, N, nu) controls from (B, nstate) states -> states, sensors (B, N, .), on the
+        calling thread (it releases the GIL, so the threads of :meth:`rollout` run in parallel)."""
+        return self._rollout_mod.rollout(model.model, self._thread_data(model), initial, control)
 
     def _rollout_chunk(self, model: MujocoModel, targets: np.ndarray, n_sub: int, control_dt: float,
                        k_fault: int | None = None, after: MujocoModel | None = None) -> Rollout:
@@ -159,17 +212,30 @@ class MujocoBackend(Backend):
         control = np.repeat(np.ascontiguousarray(targets[:, :, jp]), n_sub, axis=1)
         initial = np.broadcast_to(model.initial_state, (b, model.initial_state.size))
         if k_fault is None:
-            _, sens = self._play(model, initial, control)
+            state, sens = self._play(model, initial, control)
+            diverged = self._diverged(initial, state)
         else:  # the damaged model continues from the state the intact one reached
             cut = k_fault * n_sub
             state, sens_a = self._play(model, initial, np.ascontiguousarray(control[:, :cut]))
-            _, sens_b = self._play(after, np.ascontiguousarray(state[:, -1]), np.ascontiguousarray(control[:, cut:]))
+            diverged = self._diverged(initial, state)
+            initial = np.ascontiguousarray(state[:, -1])
+            state, sens_b = self._play(after, initial, np.ascontiguousarray(control[:, cut:]))
+            diverged |= self._diverged(initial, state)
             sens = np.concatenate([sens_a, sens_b], axis=1)
         sens = sens[:, n_sub - 1 :: n_sub]  # the sample at the end of each control step: (B, T, S)
-        return self._to_rollout(model, sens, b, t_ctrl, n_j, control_dt)
+        return self._to_rollout(model, sens, b, t_ctrl, n_j, control_dt, diverged)
+
+    def _diverged(self, initial: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """(B,) episodes that MuJoCo gave up on: ``mujoco.rollout`` stops an episode at its first warning
+        (NaN / huge acceleration, full contact buffer, ...) and repeats the last state, so its clock
+        (``state[..., 0]``) ends early; or its state is not finite."""
+        n = state.shape[1]
+        with np.errstate(invalid="ignore"):
+            short = state[:, -1, 0] - initial[:, 0] < (n - 0.5) * self.config.timestep
+        return short | ~np.all(np.isfinite(state), axis=(1, 2))
 
     def _to_rollout(self, model: MujocoModel, sens: np.ndarray, b: int, t_ctrl: int, n_j: int,
-                    control_dt: float) -> Rollout:
+                    control_dt: float, diverged: np.ndarray | None = None) -> Rollout:
         robot = model.robot
         lay = model.layout
         n_l = robot.n_legs
@@ -203,12 +269,47 @@ class MujocoBackend(Backend):
             foot_pos=foot_pos,
             foot_vel=foot_vel,
             foot_contact=contact,
-            unstable=~finite | exploded,
+            unstable=~finite | exploded | (False if diverged is None else diverged),
             engine=self.name,
         )
 
+    def session(self, model: MujocoModel) -> MujocoSession:
+        return MujocoSession(self._mujoco, model)
+
     def close(self) -> None:
         if self._pool is not None:
-            self._pool.close()
+            self._pool.shutdown(wait=True)
             self._pool = None
-        self._datas = {}
+        self._local = threading.local()
+
+
+class MujocoSession(StepSession):
+    """Closed-loop stepping with ``mujoco.mj_step`` on a private MjData."""
+
+    def __init__(self, mujoco, model: MujocoModel):
+        self._mj = mujoco
+        self.model = model
+        self.data = mujoco.MjData(model.model)
+        self._jp = model.robot.joint_present
+        self.reset()
+
+    def reset(self) -> dict:
+        mj = self._mj
+        mj.mj_resetData(self.model.model, self.data)
+        mj.mj_setState(self.model.model, self.data, self.model.initial_state, mj.mjtState.mjSTATE_FULLPHYSICS)
+        mj.mj_forward(self.model.model, self.data)
+        return self.observe()
+
+    def step(self, targets: np.ndarray, n_substeps: int) -> dict:
+        self.data.ctrl[:] = np.asarray(targets, dtype=float)[self._jp]
+        self._mj.mj_step(self.model.model, self.data, nstep=int(n_substeps))
+        return self.observe()
+
+    def observe(self) -> dict:
+        sens, lay = self.data.sensordata, self.model.layout
+        n_j = self.model.robot.n_joints
+        q, dq = np.zeros(n_j), np.zeros(n_j)
+        q[self._jp] = sens[lay["joint_pos"]]
+        dq[self._jp] = sens[lay["joint_vel"]]
+        return {"time": float(self.data.time), "base_pos": sens[lay["base_pos"]].copy(),
+                "base_quat": sens[lay["base_quat"]].copy(), "joint_pos": q, "joint_vel": dq}

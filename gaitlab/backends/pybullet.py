@@ -10,13 +10,15 @@ Contacts use PyBullet's product rule for friction: foot (``foot_friction``) time
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.core.interfaces import Backend
+from gaitlab.core.checks import MAX_BASE_SPEED, MAX_JOINT_SPEED
+from gaitlab.core.interfaces import Backend, StepSession
 from gaitlab.core.types import Rollout
 from gaitlab.robots.spec import RobotSpec
 from gaitlab.robots.urdf import urdf_xml
@@ -232,43 +234,75 @@ class PybulletBackend(Backend):
         }
         foot_slot = {link: k for k, link in enumerate(feet)}
         self.reset(model)
-        kp, kv, tmax = model.kp, model.kv, model.tau_max
         torque_mode = p.TORQUE_CONTROL
+        get_states, set_motors, step = p.getJointStates, p.setJointMotorControlArray, p.stepSimulation
+        servos = list(zip(model.kp.tolist(), model.kv.tolist(), model.tau_max.tolist()))
         unstable = False
-        tau = np.zeros(nj)
+        tau = [0.0] * nj
+        rows = targets.tolist()
+        get_base, get_links, get_contacts = p.getBasePositionAndOrientation, p.getLinkStates, p.getContactPoints
+        isfinite, dist = math.isfinite, math.dist
+        max_step = MAX_BASE_SPEED * n_sub * self.config.timestep
+        contact = rec["foot_contact"]
+        # the record, as flat lists of floats turned into arrays after the loop: no per-step containers are
+        # kept, so the garbage collector has nothing to scan while the episode runs
+        q_rec, dq_rec, tau_rec, base_rec, foot_rec = [], [], [], [], []
+        done = 0
+        last = (0.0, 0.0, model.z0)
+        # The inner loop is the servo law in plain floats: for 18 joints Python arithmetic is cheaper than
+        # numpy's per-call overhead, and it is the same IEEE operations as clip(kp (q* - q) - kv dq). Joint
+        # states are read once per physics step: they drive the next step's servos and, at the end of a
+        # control step, the record.
+        states = get_states(body, joints, physicsClientId=cid)
         for k in range(t_ctrl):
             if k == k_fault:
                 self._apply_dynamics(model, robot_after)
-                kp, kv, tmax = model.kp, model.kv, model.tau_max
-            target = targets[k]
+                servos = list(zip(model.kp.tolist(), model.kv.tolist(), model.tau_max.tolist()))
+            target = rows[k]
             for _ in range(n_sub):
-                states = p.getJointStates(body, joints, physicsClientId=cid)
-                q = np.fromiter((s[0] for s in states), float, nj)
-                dq = np.fromiter((s[1] for s in states), float, nj)
-                tau = np.clip(kp * (target - q) - kv * dq, -tmax, tmax)
-                p.setJointMotorControlArray(body, joints, torque_mode, forces=tau, physicsClientId=cid)
-                p.stepSimulation(physicsClientId=cid)
-            states = p.getJointStates(body, joints, physicsClientId=cid)
-            rec["joint_pos"][k] = [s[0] for s in states]
-            rec["joint_vel"][k] = [s[1] for s in states]
-            rec["joint_torque"][k] = tau
-            pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=cid)
-            rec["base_pos"][k] = pos
-            rec["base_quat"][k] = (orn[3], orn[0], orn[1], orn[2])
-            links = p.getLinkStates(body, feet, computeLinkVelocity=1, physicsClientId=cid)
-            for f, ls in enumerate(links):
-                rec["foot_pos"][k, f] = ls[4]
-                rec["foot_vel"][k, f] = ls[6]
-            for c in p.getContactPoints(bodyA=body, bodyB=model.plane, physicsClientId=cid):
+                tau = []
+                for (q, dq, _, _), q_star, (kp, kv, tmax) in zip(states, target, servos):
+                    f = kp * (q_star - q) - kv * dq
+                    tau.append(tmax if f > tmax else -tmax if f < -tmax else f)
+                set_motors(body, joints, torque_mode, forces=tau, physicsClientId=cid)
+                step(physicsClientId=cid)
+                states = get_states(body, joints, physicsClientId=cid)
+            q, dq = [s[0] for s in states], [s[1] for s in states]
+            q_rec += q
+            dq_rec += dq
+            tau_rec += tau
+            pos, orn = get_base(body, physicsClientId=cid)
+            base_rec += pos
+            base_rec += orn
+            for ls in get_links(body, feet, computeLinkVelocity=1, physicsClientId=cid):
+                foot_rec += ls[4]
+                foot_rec += ls[6]
+            for c in get_contacts(bodyA=body, bodyB=model.plane, physicsClientId=cid):
                 slot = foot_slot.get(c[3])
                 if slot is not None:
-                    rec["foot_contact"][k, slot] = True
-            if not (np.all(np.isfinite(pos)) and abs(pos[0]) < EXPLODED_DISTANCE and abs(pos[1]) < EXPLODED_DISTANCE
-                    and pos[2] < EXPLODED_HEIGHT):
-                unstable = True
+                    contact[k, slot] = True
+            done += 1
+            if not (isfinite(pos[0]) and isfinite(pos[1]) and isfinite(pos[2]) and abs(pos[0]) < EXPLODED_DISTANCE
+                    and abs(pos[1]) < EXPLODED_DISTANCE and pos[2] < EXPLODED_HEIGHT
+                    and all(abs(v) < MAX_JOINT_SPEED for v in dq) and dist(pos, last) < max_step):
+                unstable = True  # NaN, thrown away, shot up, or moving faster than the robot can
                 break
+            last = pos
+        if done:
+            rec["joint_pos"][:done] = np.reshape(q_rec, (done, nj))
+            rec["joint_vel"][:done] = np.reshape(dq_rec, (done, nj))
+            rec["joint_torque"][:done] = np.reshape(tau_rec, (done, nj))
+            base = np.reshape(base_rec, (done, 7))
+            rec["base_pos"][:done] = base[:, :3]
+            rec["base_quat"][:done] = base[:, [6, 3, 4, 5]]  # PyBullet's (x, y, z, w) -> (w, x, y, z)
+            foot = np.reshape(foot_rec, (done, nf, 6))
+            rec["foot_pos"][:done] = foot[..., :3]
+            rec["foot_vel"][:done] = foot[..., 3:]
         rec["unstable"] = unstable
         return rec
+
+    def session(self, model: PybulletModel) -> PybulletSession:
+        return PybulletSession(self, model)
 
     def close(self) -> None:
         if self._client is not None:
@@ -277,3 +311,44 @@ class PybulletBackend(Backend):
             except Exception:  # already disconnected
                 pass
             self._client = None
+
+
+class PybulletSession(StepSession):
+    """Closed-loop stepping of a loaded robot with the same explicit PD servos as ``rollout``."""
+
+    def __init__(self, backend: PybulletBackend, model: PybulletModel):
+        self.backend = backend
+        self.model = model
+        self._jp = model.robot.joint_present
+        self.time = 0.0
+        self.reset()
+
+    def reset(self) -> dict:
+        self.backend.reset(self.model)
+        self.time = 0.0
+        return self.observe()
+
+    def step(self, targets: np.ndarray, n_substeps: int) -> dict:
+        p, cid, m = self.backend._p, self.backend._client, self.model
+        target = np.asarray(targets, dtype=float)[self._jp]
+        nj = target.size
+        for _ in range(int(n_substeps)):
+            states = p.getJointStates(m.body, m.joints, physicsClientId=cid)
+            q = np.fromiter((s[0] for s in states), float, nj)
+            dq = np.fromiter((s[1] for s in states), float, nj)
+            tau = np.clip(m.kp * (target - q) - m.kv * dq, -m.tau_max, m.tau_max)
+            p.setJointMotorControlArray(m.body, m.joints, p.TORQUE_CONTROL, forces=tau, physicsClientId=cid)
+            p.stepSimulation(physicsClientId=cid)
+        self.time += n_substeps * self.backend.timestep
+        return self.observe()
+
+    def observe(self) -> dict:
+        p, cid, m = self.backend._p, self.backend._client, self.model
+        pos, orn = p.getBasePositionAndOrientation(m.body, physicsClientId=cid)
+        states = p.getJointStates(m.body, m.joints, physicsClientId=cid)
+        n_j = m.robot.n_joints
+        q, dq = np.zeros(n_j), np.zeros(n_j)
+        q[self._jp] = [s[0] for s in states]
+        dq[self._jp] = [s[1] for s in states]
+        return {"time": self.time, "base_pos": np.array(pos), "base_quat": np.array([orn[3], orn[0], orn[1], orn[2]]),
+                "joint_pos": q, "joint_vel": dq}

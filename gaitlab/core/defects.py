@@ -17,7 +17,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.core.errors import ConfigError, short_repr
 from gaitlab.core.interfaces import Component
 from gaitlab.robots.spec import JOINT_KINDS, RobotSpec
 
@@ -128,10 +128,8 @@ class DefectSet:
             d.check(current)
             for key, value in d.claims(current).items():
                 if key in claims and claims[key][0] != value:
-                    what, idx = key
                     raise ConfigError(
-                        f"defect {d.name!r} conflicts with {claims[key][1]!r}: {what} of "
-                        f"{current.joint_names[idx] if what in ('lock', 'free') else current.leg_names[idx]} "
+                        f"defect {d.name!r} conflicts with {claims[key][1]!r}: {_claim_label(key, current)} "
                         f"set twice ({claims[key][0]} and {value})")
                 claims[key] = (value, d.name)
             current = d.modify_robot(current) if not getattr(d, "delayed", False) else current
@@ -178,10 +176,24 @@ class DefectSet:
         return " + ".join(d.describe() for d in self.defects) or "intact"
 
 
+def _claim_label(key: tuple[str, int], robot: RobotSpec) -> str:
+    """``("weak", 7)`` -> ``"weak of MR.femur"``: what a claim key names, for conflict messages."""
+    what, idx = key
+    if what == "shorten" and 0 <= idx < robot.n_legs:
+        return f"{what} of {robot.leg_names[idx]}"
+    if what == "friction":
+        return f"friction of {'the floor' if idx < 0 else robot.leg_names[idx] if idx < robot.n_legs else idx}"
+    if 0 <= idx < robot.n_joints:  # lock, free, weak and other per-joint claims
+        return f"{what} of {robot.joint_names[idx]}"
+    return f"{what} {idx}"
+
+
 def parse_defect(text: str) -> dict[str, Any]:
     """CLI form ``"NAME:key=value,..."`` -> ``{"name": NAME, key: value, ...}``."""
     from gaitlab.core.config import parse_kv
 
+    if not isinstance(text, str):
+        raise ConfigError(f"defect {short_repr(text)}: expected a string NAME:key=value,...")
     name, _, rest = text.partition(":")
     name = name.strip()
     if not name:
@@ -194,12 +206,14 @@ def parse_defect(text: str) -> dict[str, Any]:
 
 def build_defects(specs: list[Any], robot: RobotSpec, registry) -> DefectSet:
     """Instantiate defect specs (``{"name": ..., **options}`` or ``"NAME:k=v"`` strings) for ``robot``."""
+    if not isinstance(specs, (list, tuple)):
+        raise ConfigError(f"defects: expected a list of defect specs, got {type(specs).__name__}")
     defects = []
     for spec in specs:
         if isinstance(spec, str):
             spec = parse_defect(spec)
         if not isinstance(spec, dict) or not isinstance(spec.get("name"), str):
-            raise ConfigError(f"defect spec {spec!r}: expected an object with a 'name'")
+            raise ConfigError(f"defect spec {short_repr(spec)}: expected an object with a 'name'")
         options = {k: v for k, v in spec.items() if k != "name"}
         cls = registry.get("defect", spec["name"])
         if getattr(cls, "wraps", False):

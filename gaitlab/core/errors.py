@@ -11,3 +11,12 @@ class ConfigError(GaitlabError, ValueError):
 
 class PluginError(GaitlabError):
     """A plugin that is unknown, failed to import, or violated its contract."""
+
+
+def short_repr(value, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters, for error messages about untrusted input."""
+    try:
+        text = repr(value)
+    except Exception:  # a repr that raises (or recurses too deeply)
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaitlab.core.checks import check_rollout, check_scores
 from gaitlab.core.errors import ConfigError, PluginError
 from gaitlab.core.fitness import failure_reasons
 from gaitlab.core.interfaces import Backend, Controller, Fitness
@@ -18,7 +19,7 @@ class EvalResult:
 
     Attributes:
         scores: (B,) fitness.
-        rollout: the batch's Rollout.
+        rollout: the batch's Rollout (None when a remote executor was asked not to send it back).
         failures: (B,) ``"flipped"``, ``"unstable"`` or None.
     """
 
@@ -27,11 +28,19 @@ class EvalResult:
     failures: list
 
 
+#: Longest episode in control steps (10^4 s at 10 ms), so that a typo cannot ask for terabytes.
+MAX_CONTROL_STEPS = 1_000_000
+
+
 def control_times(duration: float, control_dt: float) -> np.ndarray:
     """(T,) start times k control_dt of the T = round(duration / control_dt) control steps [s]."""
     if duration <= 0:
         raise ConfigError(f"episode duration must be > 0 s, got {duration}")
-    n = int(round(duration / control_dt))
+    steps = duration / control_dt
+    if not steps <= MAX_CONTROL_STEPS:  # also inf / NaN
+        raise ConfigError(f"episode duration {duration} s is more than {MAX_CONTROL_STEPS} control steps of "
+                          f"{control_dt} s")
+    n = int(round(steps))
     if n < 1:
         raise ConfigError(f"episode duration {duration} s is shorter than one control step ({control_dt} s)")
     return control_dt * np.arange(n)
@@ -47,10 +56,15 @@ class Evaluator:
         defects: optional :class:`gaitlab.core.defects.DefectSet` whose run-time part edits the targets
             and whose ``fault`` (if any) switches the robot mid-episode. ``model`` must have been built
             from ``defects.robot``.
+        executor: optional :class:`gaitlab.core.executors.Executor`. A remote one (``processes``,
+            ``dask``, bound to the recipe of these same components) gets each batch cut into contiguous
+            chunks, evaluates them in its workers and returns the rows in order (bit-identical scores);
+            otherwise episodes run here on ``backend``.
     """
 
     def __init__(self, backend: Backend, model, controller: Controller, fitness: Fitness,
-                 duration: float = 10.0, control_dt: float = 0.01, defects=None):
+                 duration: float = 10.0, control_dt: float = 0.01, defects=None, executor=None):
+        self.executor = executor
         self.backend = backend
         self.model = model
         self.controller = controller
@@ -60,6 +74,7 @@ class Evaluator:
         self.defects = defects
         self.fault = defects.fault() if defects else None
         backend.substeps(control_dt)  # validates the control period against the timestep
+        control_times(self.duration, self.control_dt)  # and the episode length, before a run starts
 
     def targets(self, params: np.ndarray, duration: float | None = None) -> np.ndarray:
         """(B, T, J) joint targets for (B, P) params, checked at the controller boundary."""
@@ -68,16 +83,23 @@ class Evaluator:
         expected = (params.shape[0], t.size, self.controller.robot.n_joints)
         if targets.shape != expected:
             raise PluginError(f"controller {self.controller.name!r} returned shape {targets.shape}, expected {expected}")
-        if self.defects:
-            targets = self.defects.modify_targets(targets, t)
         if not np.all(np.isfinite(targets)):
             raise PluginError(f"controller {self.controller.name!r} returned non-finite joint targets")
+        if self.defects:
+            targets = np.asarray(self.defects.modify_targets(targets, t), dtype=float)
+            if targets.shape != expected or not np.all(np.isfinite(targets)):
+                raise PluginError(f"defects {self.defects.describe()} returned joint targets of shape "
+                                  f"{targets.shape} (expected {expected}) or non-finite ones")
         return targets
 
-    def __call__(self, params: np.ndarray, duration: float | None = None) -> EvalResult:
+    def __call__(self, params: np.ndarray, duration: float | None = None, *, with_rollout: bool = True) -> EvalResult:
+        """Scores of (B, P) ``params``; ``with_rollout=False`` lets a remote executor skip sending Rollouts back."""
         params = np.atleast_2d(np.asarray(params, dtype=float))
-        rollout = self.backend.rollout(self.model, self.targets(params, duration), self.control_dt, fault=self.fault)
-        scores = np.asarray(self.fitness(rollout), dtype=float)
-        if scores.shape != (params.shape[0],):
-            raise PluginError(f"fitness {self.fitness.name!r} returned shape {scores.shape}, expected ({params.shape[0]},)")
+        if self.executor is not None and self.executor.remote:
+            return self.executor.evaluate(params, duration, with_rollout)
+        targets = self.targets(params, duration)
+        rollout = self.backend.rollout(self.model, targets, self.control_dt, fault=self.fault)
+        # plugin boundary: shapes checked, diverged episodes flagged unstable for every engine
+        rollout = check_rollout(rollout, self.backend.name, *targets.shape, self.controller.robot.n_legs)
+        scores = check_scores(self.fitness(rollout), self.fitness.name, rollout)
         return EvalResult(scores=scores, rollout=rollout, failures=failure_reasons(rollout))

@@ -52,3 +52,42 @@ def failure_reasons(rollout: Rollout) -> list[str | None]:
     for unstable, flipped in zip(rollout.unstable, rollout.flipped):
         out.append("unstable" if unstable else "flipped" if flipped else None)
     return out
+
+
+@dataclass(frozen=True)
+class SlipConfig:
+    """Options of the ``slip`` fitness.
+
+    Attributes:
+        weight: metres of forward distance one metre of foot sliding costs (>= 0).
+        flipped_score: score of an episode in which the body turned upside down.
+        unstable_score: score of an episode whose simulation diverged.
+    """
+
+    weight: float = 1.0
+    flipped_score: float = -10.0
+    unstable_score: float = -10.0
+
+    def __post_init__(self):
+        if not self.weight >= 0:
+            raise ValueError(f"weight must be >= 0, got {self.weight}")
+
+
+class SlipFitness(Fitness):
+    """Forward distance minus ``weight`` x foot slip [m], to evolve gaits that grip instead of sliding.
+
+    Foot slip is the horizontal path a foot centre travels while it touches the floor, averaged over
+    the legs that touched (:func:`gaitlab.core.metrics.mean_slip_distance`), so both terms are metres:
+    a gait whose feet each slide 0.5 m while the body walks 1.5 m scores 1.0 with weight 1.
+    Flipped robots score -10 as with ``distance``.
+    """
+
+    name = "slip"
+    Config = SlipConfig
+
+    def __call__(self, rollout: Rollout) -> np.ndarray:
+        from gaitlab.core.metrics import mean_slip_distance  # metrics imports this module
+
+        score = forward_distance(rollout).astype(float) - self.config.weight * mean_slip_distance(rollout)
+        score = np.where(rollout.flipped, self.config.flipped_score, score)
+        return np.where(rollout.unstable | ~np.isfinite(score), self.config.unstable_score, score)

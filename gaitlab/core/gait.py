@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.core.errors import ConfigError, short_repr
 
 SCHEMA = "gaitlab.gait/1"
 
@@ -62,6 +62,13 @@ class Gait:
         write_json_atomic(path, self.to_json())
 
 
+def _finite(v) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an int too large for a float
+        return False
+
+
 def _require(obj: dict, key: str, types_, where: str):
     if key not in obj:
         raise ConfigError(f"{where}: missing field {key!r}")
@@ -77,15 +84,19 @@ def gait_from_json(data: Any, where: str = "gait") -> Gait:
         raise ConfigError(f"{where}: expected a JSON object, got {type(data).__name__}")
     schema = data.get("schema", SCHEMA)
     if schema != SCHEMA:
-        raise ConfigError(f"{where}: unsupported schema {schema!r} (this gaitlab reads {SCHEMA!r})")
+        raise ConfigError(f"{where}: unsupported schema {short_repr(schema)} (this gaitlab reads {SCHEMA!r})")
     known = {"schema", "controller", "params", "robot", "defects", "duration", "control_dt", "scores", "source"}
-    unknown = sorted(set(data) - known)
+    unknown = sorted(set(data) - known, key=str)
     if unknown:
-        raise ConfigError(f"{where}: unknown field{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}")
+        raise ConfigError(f"{where}: unknown field{'s' if len(unknown) > 1 else ''} "
+                          f"{', '.join(map(short_repr, unknown))}")
     ctrl = _require(data, "controller", (dict, str), where)
     if isinstance(ctrl, str):
         ctrl = {"name": ctrl}
     name = _require(ctrl, "name", str, f"{where}: controller")
+    extra = sorted(set(ctrl) - {"name", "config"}, key=str)
+    if extra:
+        raise ConfigError(f"{where}: controller: unknown field {short_repr(extra[0])} (known: name, config)")
     config = ctrl.get("config", {})
     if not isinstance(config, dict):
         raise ConfigError(f"{where}: controller config must be an object")
@@ -94,9 +105,9 @@ def gait_from_json(data: Any, where: str = "gait") -> Gait:
         raise ConfigError(f"{where}: params is empty")
     for i, v in enumerate(params):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ConfigError(f"{where}: params[{i}] is not a number ({v!r})")
-        if not math.isfinite(v):
-            raise ConfigError(f"{where}: params[{i}] is not finite ({v!r})")
+            raise ConfigError(f"{where}: params[{i}] is not a number ({short_repr(v)})")
+        if not _finite(v):
+            raise ConfigError(f"{where}: params[{i}] is not finite ({short_repr(v)})")
     gait = Gait(controller=name, params=np.array(params, dtype=float), controller_config=config)
     if "robot" in data:
         gait.robot = _require(data, "robot", str, where)
@@ -105,8 +116,8 @@ def gait_from_json(data: Any, where: str = "gait") -> Gait:
     for key in ("duration", "control_dt"):
         if key in data:
             v = _require(data, key, (int, float), where)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"{where}: {key} must be a positive number, got {v!r}")
+            if not (_finite(v) and v > 0):
+                raise ConfigError(f"{where}: {key} must be a positive number, got {short_repr(v)}")
             setattr(gait, key, float(v))
     if "scores" in data:
         gait.scores = _require(data, "scores", dict, where)
@@ -129,6 +140,10 @@ def load_gait(path: str | os.PathLike) -> Gait:
         raise ConfigError(f"gait file {str(p)!r} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
     except RecursionError:
         raise ConfigError(f"gait file {str(p)!r} is nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer with more digits than Python converts
+        raise ConfigError(f"gait file {str(p)!r} is not usable JSON: {str(exc).splitlines()[0]}") from None
+    except OSError as exc:
+        raise ConfigError(f"gait file {str(p)!r} cannot be read: {exc.strerror or exc}") from None
     return gait_from_json(data, where=f"gait file {str(p)!r}")
 
 

@@ -93,6 +93,10 @@ class Backend(Component, abc.ABC):
             )
         return n
 
+    def session(self, model: Any) -> StepSession:
+        """A closed-loop step interface on ``model`` (for learners that act on observations)."""
+        raise NotImplementedError(f"backend {self.name!r} has no step interface")
+
     def close(self) -> None:
         """Release engine resources (idempotent)."""
 
@@ -101,6 +105,26 @@ class Backend(Component, abc.ABC):
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class StepSession(abc.ABC):
+    """Closed-loop stepping of one robot: the same engine and model as ``Backend.rollout``.
+
+    Observations are dicts of numpy arrays: ``time`` [s], ``base_pos`` (3,) [m], ``base_quat`` (4,)
+    (w, x, y, z), ``joint_pos`` (J,) [rad] and ``joint_vel`` (J,) [rad/s] (zeros for removed legs).
+    """
+
+    @abc.abstractmethod
+    def reset(self) -> dict:
+        """Back to the initial state; returns the observation."""
+
+    @abc.abstractmethod
+    def step(self, targets: np.ndarray, n_substeps: int) -> dict:
+        """Hold joint targets (J,) [rad] for ``n_substeps`` physics steps; returns the observation."""
+
+    @abc.abstractmethod
+    def observe(self) -> dict:
+        """The current observation."""
 
 
 # ------------------------------------------------------------------------------------- controller
@@ -139,7 +163,12 @@ class Controller(Component, abc.ABC):
         if p2.ndim != 2 or p2.shape[1] != self.space.size:
             raise ValueError(f"controller {self.name!r}: params must be (B, {self.space.size}), got {params.shape}")
         t = np.asarray(t, dtype=float)
-        out = self._trajectory(p2, t)
+        out = np.asarray(self._trajectory(p2, t), dtype=float)
+        expected = (p2.shape[0], t.size, self.limits.shape[0])
+        if out.shape != expected:
+            from gaitlab.core.errors import PluginError
+
+            raise PluginError(f"controller {self.name!r} returned shape {out.shape}, expected {expected}")
         out = np.clip(out, self.limits[:, 0], self.limits[:, 1])
         return out[0] if single else out
 

@@ -57,9 +57,16 @@ class Optimizer(Component, abc.ABC):
         """(B, P) candidates inside the space's bounds. Call ``tell`` with their scores next."""
         if self._pending is not None:
             raise OrderError(f"optimizer {self.name!r}: ask() called twice without tell()")
-        params = np.asarray(self._ask(), dtype=float)
-        if params.ndim != 2 or params.shape[1] != self.space.size:
-            raise OrderError(f"optimizer {self.name!r} asked shape {params.shape}, expected (B, {self.space.size})")
+        from gaitlab.core.errors import PluginError
+
+        try:
+            params = np.asarray(self._ask(), dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise PluginError(f"optimizer {self.name!r} asked something that is not numbers: {exc}") from None
+        if params.ndim != 2 or params.shape[0] < 1 or params.shape[1] != self.space.size:
+            raise PluginError(f"optimizer {self.name!r} asked shape {params.shape}, expected (B, {self.space.size})")
+        if not np.all(np.isfinite(params)):
+            raise PluginError(f"optimizer {self.name!r} asked non-finite parameters")
         params = self.space.clip(params)
         self._pending = params
         return params.copy()

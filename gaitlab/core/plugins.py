@@ -69,7 +69,7 @@ class PluginSpec:
         """(usable, reason): usable when every required module can be found."""
         missing = self.missing()
         if missing:
-            extra = f" (pip install 'gaitlab[{self.name}]')" if self.package == "gaitlab" and self.kind == "backend" else ""
+            extra = f" (pip install 'gaitlab[{self.name}]')" if self.package == "gaitlab" and self.kind in ("backend", "executor") else ""
             return False, f"missing module{'s' if len(missing) > 1 else ''} {', '.join(missing)}{extra}"
         return True, "ok"
 

@@ -12,8 +12,9 @@ from typing import Any
 import numpy as np
 
 from gaitlab.core.config import build_config
-from gaitlab.core.errors import ConfigError, PluginError
+from gaitlab.core.errors import ConfigError, PluginError, short_repr
 from gaitlab.core.evaluate import Evaluator
+from gaitlab.core.executors import EvalRecipe, WorkerError, make_executor
 from gaitlab.core.gait import Gait
 from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
 from gaitlab.core.runstore import RunStore, default_run_dir
@@ -33,6 +34,11 @@ class RunConfig:
         seed: master seed.
         duration: episode length t_max [s]; control_dt: control period [s].
         name: a label for the run folder.
+        executor: where episodes run: ``serial``, ``threads``, ``processes``, ``dask`` (see
+            :mod:`gaitlab.core.executors`); ``auto`` picks the backend's default (MuJoCo: threads,
+            PyBullet: processes) and the run folder records the one used.
+        workers: threads or processes of the executor; 0 uses every core.
+        executor_config: the executor's options (dask: ``address``).
     """
 
     backend: str = "mujoco"
@@ -51,6 +57,9 @@ class RunConfig:
     duration: float = 10.0
     control_dt: float = 0.01
     name: str = ""
+    executor: str = "auto"
+    workers: int = 0
+    executor_config: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.generations < 1:
@@ -61,12 +70,24 @@ class RunConfig:
             raise ConfigError(f"duration must be > 0 s, got {self.duration}")
         if not self.control_dt > 0:
             raise ConfigError(f"control_dt must be > 0 s, got {self.control_dt}")
+        if self.workers < 0:
+            raise ConfigError(f"workers must be >= 0 (0: every core), got {self.workers}")
+        for d in self.defects:  # the specs themselves are checked against the robot when the run is built
+            if isinstance(d, str):
+                from gaitlab.core.defects import parse_defect
+
+                parse_defect(d)
+            elif not (isinstance(d, dict) and isinstance(d.get("name"), str)):
+                raise ConfigError(f"defects: expected 'NAME:k=v,...' strings or objects with a 'name', "
+                                  f"got {short_repr(d)}")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, data: Any) -> RunConfig:
+        if not isinstance(data, dict):  # build_config would read None as "all defaults"
+            raise ConfigError(f"run config: expected an object of fields, got {type(data).__name__}")
         return build_config(cls, data, "run config")
 
     @property
@@ -110,8 +131,11 @@ class Components:
     fitness: Any
     evaluator: Evaluator
     defects: Any = None
+    executor: Any = None
 
     def close(self) -> None:
+        if self.executor is not None:
+            self.executor.close()
         self.backend.close()
 
 
@@ -123,14 +147,22 @@ def build_components(cfg: RunConfig, registry) -> Components:
     robot = defects.robot
     controller = registry.get("controller", cfg.controller)(robot, cfg.controller_config)
     fitness = registry.get("fitness", cfg.fitness)(cfg.fitness_config)
-    backend = make_backend(registry, cfg.backend, cfg.backend_config)
+    backend_cls = registry.get("backend", cfg.backend)
+    executor = make_executor(registry, cfg.executor, cfg.workers, cfg.executor_config, backend_cls)
+    backend = make_backend(registry, cfg.backend, executor.backend_config(backend_cls, cfg.backend_config))
     try:
         model = backend.build(robot)
-        evaluator = Evaluator(backend, model, controller, fitness, cfg.duration, cfg.control_dt, defects=defects)
+        if executor.remote:  # workers rebuild the same evaluation from a picklable recipe
+            executor.bind(EvalRecipe.for_run(cfg, intact, cfg.defect_specs(),
+                                             executor.worker_backend_config(backend_cls, cfg.backend_config)))
+            executor.start()  # e.g. reach the Dask scheduler now, before a run folder is made
+        evaluator = Evaluator(backend, model, controller, fitness, cfg.duration, cfg.control_dt, defects=defects,
+                              executor=executor)
     except BaseException:
+        executor.close()
         backend.close()
         raise
-    return Components(robot, backend, model, controller, fitness, evaluator, defects)
+    return Components(robot, backend, model, controller, fitness, evaluator, defects, executor)
 
 
 def make_optimizer(cfg: RunConfig, registry, controller):
@@ -139,6 +171,8 @@ def make_optimizer(cfg: RunConfig, registry, controller):
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(1)[0])
     presets = controller.presets()
     initial = presets.get("tripod")
+    if getattr(cls, "episodic", False):
+        return cls(controller.space, cfg.optimizer_config, rng=rng, controller=controller)
     return cls(controller.space, cfg.optimizer_config, rng=rng, initial=initial)
 
 
@@ -159,6 +193,7 @@ class RunResult:
     generations: int
     evaluations: int
     stop_reason: str
+    already_complete: bool = False  # resume_run found a finished run and ran nothing
 
 
 ProgressFn = Callable[[dict[str, Any]], None]
@@ -173,6 +208,7 @@ def start_run(cfg: RunConfig, out: str | Path | None = None, runs_dir: str | Pat
     comps = build_components(cfg, registry)
     try:
         optimizer = make_optimizer(cfg, registry, comps.controller)
+        cfg = dataclasses.replace(cfg, executor=comps.executor.name)  # record the executor used
         store = RunStore.create(path, cfg.to_dict())
         return _loop(cfg, store, comps, optimizer, pm, progress)
     finally:
@@ -188,25 +224,69 @@ def resume_run(path: str | Path, progress: ProgressFn | None = None) -> RunResul
     try:
         optimizer = make_optimizer(cfg, registry, comps.controller)
         state = store.load_checkpoint()
+        best_duration = cfg.duration
         if state is not None:
-            optimizer.load_state_dict(state["optimizer"])
+            try:
+                optimizer.load_state_dict(state["optimizer"])
+            except (KeyError, TypeError, ValueError, AttributeError) as exc:
+                raise ConfigError(f"checkpoint of {str(store.path)!r} does not fit optimizer {cfg.optimizer!r}: "
+                                  f"{type(exc).__name__}: {exc}") from None
+            best_duration = state.get("best_duration", cfg.duration)
+            stopped = optimizer.stop()  # a run that stopped early (e.g. converged) is finished too
+            if optimizer.generation >= cfg.generations or stopped:
+                best_params, best_score = optimizer.best
+                reason = ", ".join(sorted(stopped)) if stopped else "generations"
+                return RunResult(store.path, best_score, best_params, optimizer.generation, optimizer.evaluations,
+                                 reason, already_complete=True)
         store.truncate_metrics(optimizer.generation)
-        return _loop(cfg, store, comps, optimizer, pm, progress)
+        return _loop(cfg, store, comps, optimizer, pm, progress, best_duration)
     finally:
         comps.close()
 
 
-def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, progress) -> RunResult:
+def _episodic_generation(cfg: RunConfig, comps: Components, optimizer):
+    """One generation of an episodic learner: learn on the step interface, then score its greedy gait."""
+    from gaitlab.optimizers.qlearning_gait import PoseGaitEnv
+
+    env = comps.__dict__.get("_env")
+    if env is None:
+        if comps.evaluator.fault is not None:
+            raise ConfigError(f"optimizer {cfg.optimizer!r} does not support mid-episode faults (fault-at)")
+        env = PoseGaitEnv(comps.backend.session(comps.model), comps.controller, cfg.control_dt,
+                          comps.backend.substeps(cfg.control_dt), cfg.duration,
+                          fall_penalty=optimizer.config.fall_penalty, defects=comps.defects)
+        comps.__dict__["_env"] = env
+    optimizer.learn(env)
+    params = optimizer.gait()[None]
+    result = comps.evaluator(params, cfg.duration)
+    optimizer.record(params[0], float(result.scores[0]))
+    return params, result, cfg.duration
+
+
+def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, progress,
+          best_duration: float | None = None) -> RunResult:
     ctx = RunContext(store.path, cfg, store)
+    best_duration = cfg.duration if best_duration is None else best_duration
     for err in call_lifecycle(pm, "gaitlab_run_started", run=ctx):
         print(f"warning: {err}")
     t_start = time.perf_counter()
     stop_reason = "generations"
     while optimizer.generation < cfg.generations:
         t0 = time.perf_counter()
-        params = optimizer.ask()
-        result = comps.evaluator(params)
-        optimizer.tell(params, result.scores, {"failures": result.failures})
+        if getattr(optimizer, "episodic", False):  # learns on the step interface, then scores its gait
+            params, result, duration = _episodic_generation(cfg, comps, optimizer)
+        else:
+            params = optimizer.ask()
+            duration = float(optimizer.episode_duration(cfg.duration))
+            try:
+                result = comps.evaluator(params, duration)
+            except WorkerError as exc:
+                raise WorkerError(f"{exc}; the run stopped after {optimizer.generation} finished generation(s) with "
+                                  f"its checkpoint intact: continue it with 'gaitlab resume {store.path}'") from exc
+            before = optimizer.best_score
+            optimizer.tell(params, result.scores, {"failures": result.failures, "duration": duration})
+            if optimizer.best_score > before:
+                best_duration = duration  # the episode length the best score was measured on
         scores = result.scores
         record = {
             "generation": optimizer.generation - 1,
@@ -217,20 +297,24 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             "evaluations": int(optimizer.evaluations),
             "flipped": int(sum(f == "flipped" for f in result.failures)),
             "unstable": int(sum(f == "unstable" for f in result.failures)),
-            "duration_s": float(cfg.duration),
+            "duration_s": duration,
             "wall_s": round(time.perf_counter() - t0, 4),
         }
+        if getattr(optimizer, "episodic", False):
+            record["mean_score"] = float(np.mean(optimizer.last_returns))  # the learning episodes' returns
         store.append_metrics(record)
         best_params, best_score = optimizer.best
         if best_params is not None:
             store.save_best(Gait(
                 controller=cfg.controller, params=best_params, controller_config=cfg.controller_config,
-                robot=cfg.robot, defects=comps.defects.specs(), duration=cfg.duration, control_dt=cfg.control_dt,
+                robot=cfg.robot, defects=comps.defects.specs(), duration=best_duration, control_dt=cfg.control_dt,
                 scores={cfg.backend: best_score},
                 source={"run": str(store.path), "optimizer": cfg.optimizer, "seed": cfg.seed,
                         "generation": record["generation"]},
             ))
-        store.save_checkpoint({"optimizer": optimizer.state_dict(), "generation": optimizer.generation})
+        store.update_top_gaits(params, scores, cfg, comps.defects.specs(), record["generation"], duration)
+        store.save_checkpoint({"optimizer": optimizer.state_dict(), "generation": optimizer.generation,
+                               "best_duration": best_duration})
         for err in call_lifecycle(pm, "gaitlab_generation_done", run=ctx, record=record):
             print(f"warning: {err}")
         if progress is not None:

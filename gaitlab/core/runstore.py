@@ -6,6 +6,7 @@ Layout::
     <run>/metrics.jsonl    one JSON line per generation, flushed and fsynced as written
     <run>/checkpoint.pkl   optimizer state (RNG included) after the last finished generation
     <run>/best_gait.json   the best gait so far, in the gait-file format
+    <run>/top_gaits.json   the k best distinct gaits so far (``gaitlab validate RUN_DIR`` reads them)
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import os
 import pickle
 import platform
 import re
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -28,6 +30,8 @@ CONFIG = "config.json"
 METRICS = "metrics.jsonl"
 CHECKPOINT = "checkpoint.pkl"
 BEST_GAIT = "best_gait.json"
+TOP_GAITS = "top_gaits.json"
+TOP_K = 10
 
 
 def versions() -> dict[str, str]:
@@ -53,13 +57,30 @@ def default_run_dir(parent: str | os.PathLike, name: str) -> Path:
     return path
 
 
-def write_bytes_atomic(path: Path, data: bytes) -> None:
+_CRASH_PASSES: dict[str, int] = {}
+
+
+def _crash_test_hook(point: str) -> None:
+    """For crash tests only: ``GAITLAB_TEST_CRASH=POINT[@N]`` SIGKILLs this process the N-th time
+    (default 1) it passes ``POINT``: ``checkpoint`` (temp file written and synced, not yet renamed) or
+    ``metrics`` (half a metrics line written and synced). Unset, it costs one environment lookup."""
+    spec = os.environ.get("GAITLAB_TEST_CRASH")
+    if not spec or spec.partition("@")[0] != point:
+        return
+    _CRASH_PASSES[point] = _CRASH_PASSES.get(point, 0) + 1
+    if _CRASH_PASSES[point] == int(spec.partition("@")[2] or 1):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+def write_bytes_atomic(path: Path, data: bytes, crash_point: str = "") -> None:
     """Temp file in the same folder, fsync, rename: a reader sees the old or the new file, never half."""
     tmp = path.with_name(f".{path.name}.tmp")
     with open(tmp, "wb") as f:
         f.write(data)
         f.flush()
         os.fsync(f.fileno())
+    if crash_point:
+        _crash_test_hook(crash_point)
     os.replace(tmp, path)
     try:  # make the rename durable
         fd = os.open(path.parent, os.O_RDONLY)
@@ -85,27 +106,44 @@ class RunStore:
         if p.exists() and (not p.is_dir() or any(p.iterdir())):
             raise ConfigError(f"run folder {str(p)!r} already exists and is not empty; "
                               f"choose another --out, or continue it with 'gaitlab resume {p}'")
-        p.mkdir(parents=True, exist_ok=True)
         store = cls(p)
         meta = {"config": config, "versions": versions(), "command": sys.argv,
                 "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
-        write_json_atomic(p / CONFIG, meta)
-        (p / METRICS).touch()
+        try:
+            p.mkdir(parents=True, exist_ok=True)
+            write_json_atomic(p / CONFIG, meta)
+            (p / METRICS).touch()
+        except OSError as exc:
+            raise ConfigError(f"cannot create run folder {str(p)!r}: {exc.strerror or exc}") from None
         return store
 
     def read_config(self) -> dict[str, Any]:
         f = self.path / CONFIG
+        if not self.path.is_dir():
+            raise ConfigError(f"run folder {str(self.path)!r} does not exist")
         if not f.is_file():
-            raise ConfigError(f"{str(self.path)!r} is not a run folder (no {CONFIG})")
+            hint = (" (it was stopped before its first generation started; delete it and start the run again)"
+                    if (self.path / f".{CONFIG}.tmp").exists() else "")
+            raise ConfigError(f"{str(self.path)!r} is not a run folder (no {CONFIG}){hint}")
         try:
-            return json.loads(f.read_text())["config"]
-        except (json.JSONDecodeError, KeyError, TypeError):
+            config = json.loads(f.read_text(encoding="utf-8"))["config"]
+        except (ValueError, KeyError, TypeError, RecursionError, OSError):
             raise ConfigError(f"{str(f)!r} is damaged") from None
+        if not isinstance(config, dict):
+            raise ConfigError(f"{str(f)!r} is damaged (its 'config' is not an object)")
+        return config
 
     # ------------------------------------------------------------------------------ metrics
     def append_metrics(self, record: dict[str, Any]) -> None:
+        line = json.dumps(record) + "\n"
         with open(self.path / METRICS, "a", encoding="utf-8") as f:
-            f.write(json.dumps(record) + "\n")
+            if os.environ.get("GAITLAB_TEST_CRASH", "").startswith("metrics"):  # crash tests: a torn line
+                f.write(line[: len(line) // 2])
+                f.flush()
+                os.fsync(f.fileno())
+                _crash_test_hook("metrics")
+                line = line[len(line) // 2:]
+            f.write(line)
             f.flush()
             os.fsync(f.fileno())
 
@@ -115,32 +153,87 @@ class RunStore:
         if not f.exists():
             return []
         out = []
-        for line in f.read_text(encoding="utf-8").splitlines():
+        for line in f.read_text(encoding="utf-8", errors="replace").splitlines():
             try:
-                out.append(json.loads(line))
-            except json.JSONDecodeError:
+                record = json.loads(line)
+            except ValueError:
                 break
+            if not isinstance(record, dict):
+                break
+            out.append(record)
         return out
 
     def truncate_metrics(self, generations: int) -> None:
-        """Keep the first ``generations`` records (those covered by the checkpoint)."""
-        records = self.read_metrics()[:generations]
-        data = "".join(json.dumps(r) + "\n" for r in records).encode()
+        """Keep the first ``generations`` records (those covered by the checkpoint); drops the lines of a
+        generation that was running when the process died, and a torn last line."""
+        records = self.read_metrics()
+        if len(records) < generations:
+            raise ConfigError(f"{str(self.path / METRICS)!r} holds {len(records)} generations but the checkpoint "
+                              f"{generations}: the run folder is damaged")
+        data = "".join(json.dumps(r) + "\n" for r in records[:generations]).encode()
         write_bytes_atomic(self.path / METRICS, data)
 
     # ------------------------------------------------------------------------------ checkpoint
     def save_checkpoint(self, state: dict[str, Any]) -> None:
-        write_bytes_atomic(self.path / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+        write_bytes_atomic(self.path / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL),
+                           crash_point="checkpoint")
 
     def load_checkpoint(self) -> dict[str, Any] | None:
+        """The last checkpoint (a dict holding ``"optimizer"``), or None before the first generation ended."""
         f = self.path / CHECKPOINT
         if not f.exists():
             return None
         try:
-            return pickle.loads(f.read_bytes())
+            state = pickle.loads(f.read_bytes())
         except Exception:
             raise ConfigError(f"checkpoint {str(f)!r} is damaged") from None
+        if not isinstance(state, dict) or not isinstance(state.get("optimizer"), dict):
+            raise ConfigError(f"checkpoint {str(f)!r} is damaged (no optimizer state)")
+        return state
 
     # ------------------------------------------------------------------------------ best gait
     def save_best(self, gait) -> None:
         gait.save(self.path / BEST_GAIT)
+
+    # ------------------------------------------------------------------------------ top gaits
+    def read_top_gaits(self) -> list[dict[str, Any]]:
+        """The gait-file dicts of ``top_gaits.json``, best first ([] if the run has none)."""
+        f = self.path / TOP_GAITS
+        if not f.is_file():
+            return []
+        try:
+            return list(json.loads(f.read_text(encoding="utf-8"))["gaits"])
+        except (json.JSONDecodeError, KeyError, TypeError):
+            raise ConfigError(f"{str(f)!r} is damaged") from None
+
+    def update_top_gaits(self, params, scores, cfg, defects: list, generation: int, duration: float | None = None,
+                         k: int = TOP_K) -> None:
+        """Merge a generation's (B, P) ``params`` and (B,) ``scores`` into the k best distinct gaits.
+
+        ``cfg`` is the run's RunConfig (controller, robot, backend, ...); ``defects`` the defect specs;
+        ``duration`` the episode length the scores were measured on (default ``cfg.duration``; it
+        varies when the optimizer jitters t_max), kept as each gait's ``duration``.
+        Non-finite scores are skipped; a parameter vector already kept (a resumed generation, an elite
+        carried over) keeps its best score, so the list holds k different gaits.
+        """
+        import numpy as np
+
+        from gaitlab.core.gait import Gait
+
+        kept = self.read_top_gaits()
+        seen = {tuple(g["params"]): g for g in kept}
+        for p, s in zip(np.asarray(params, dtype=float), np.asarray(scores, dtype=float)):
+            if not np.isfinite(s):
+                continue
+            key = tuple(float(x) for x in p)
+            if key in seen and seen[key]["scores"].get(cfg.backend, -np.inf) >= s:
+                continue
+            gait = Gait(controller=cfg.controller, params=p, controller_config=cfg.controller_config,
+                        robot=cfg.robot, defects=list(defects),
+                        duration=float(cfg.duration if duration is None else duration), control_dt=cfg.control_dt,
+                        scores={cfg.backend: float(s)},
+                        source={"run": str(self.path), "optimizer": cfg.optimizer, "seed": cfg.seed,
+                                "generation": int(generation)}).to_json()
+            seen[key] = gait
+        best = sorted(seen.values(), key=lambda g: -g["scores"][cfg.backend])[:k]
+        write_json_atomic(self.path / TOP_GAITS, {"schema": "gaitlab.top_gaits/1", "k": k, "gaits": best})

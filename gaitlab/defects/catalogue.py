@@ -289,6 +289,8 @@ class NoiseConfig:
     def __post_init__(self):
         if not 0 <= self.std <= 1:
             raise ConfigError(f"std must be in [0, 1] rad, got {self.std}")
+        if self.seed < 0:
+            raise ConfigError(f"seed must be >= 0, got {self.seed}")
 
 
 class Noise(Defect):
