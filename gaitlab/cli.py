@@ -217,7 +217,7 @@ def _with_progress(fn, total: int, quiet: bool):
 def eval_cmd(gait_file, preset, controller, backend, robot, scenario, defects, duration, timestep, backend_opt,
              as_json):
     """Score a saved gait (GAIT_FILE) or a preset on a backend and print its metrics."""
-    from gaitlab.core.defects import build_defects, parse_defect
+    from gaitlab.core.defects import build_defects, damage_specs
     from gaitlab.core.evaluate import Evaluator
     from gaitlab.core.gait import Gait, check_params, load_gait
     from gaitlab.core.metrics import basic_metrics
@@ -231,13 +231,7 @@ def eval_cmd(gait_file, preset, controller, backend, robot, scenario, defects, d
         gait = load_gait(gait_file)
     else:
         gait = Gait(controller=controller, params=None)
-    if scenario is None and not defects:
-        specs = list(gait.defects)
-    else:
-        from gaitlab.defects.scenarios import get_scenario
-
-        specs = [dict(d) for d in get_scenario(scenario or "intact").defects] + [parse_defect(d) for d in defects]
-    damage = build_defects(specs, build_robot(robot or gait.robot), registry)
+    damage = build_defects(damage_specs(gait.defects, scenario, defects), build_robot(robot or gait.robot), registry)
     robot_spec = damage.robot
     ctrl = registry.get("controller", gait.controller)(robot_spec, gait.controller_config)
     if preset is not None:

@@ -55,20 +55,18 @@ def plot():
 @click.option("--out", required=True, type=click.Path(dir_okay=False), help="PNG file to write.")
 def plot_gait(gait_file, preset, controller, backend, scenario, duration, window, out):
     """Joint trajectories and the foot-contact (gait) diagram of a gait played on a backend."""
-    from gaitlab.core.defects import build_defects
+    from gaitlab.core.defects import build_defects, damage_specs
     from gaitlab.core.evaluate import Evaluator
     from gaitlab.core.gait import Gait, check_params, load_gait
     from gaitlab.core.plugins import get_registry
     from gaitlab.core.runner import build_robot, make_backend
-    from gaitlab.defects.scenarios import get_scenario
     from gaitlab.reports.gaitplot import gait_figure
 
     if (gait_file is None) == (preset is None):
         raise click.UsageError("give either a GAIT_FILE or --preset NAME")
     registry = get_registry()
     gait = load_gait(gait_file) if gait_file else Gait(controller=controller, params=None)
-    specs = list(gait.defects) if scenario is None else [dict(d) for d in get_scenario(scenario).defects]
-    damage = build_defects(specs, build_robot(gait.robot), registry)
+    damage = build_defects(damage_specs(gait.defects, scenario), build_robot(gait.robot), registry)
     ctrl = registry.get("controller", gait.controller)(damage.robot, gait.controller_config)
     params = ctrl.preset(preset) if preset else check_params(gait, ctrl, where=f"gait file {gait_file!r}")
     dur = duration or gait.duration

@@ -204,6 +204,17 @@ def parse_defect(text: str) -> dict[str, Any]:
     return {"name": name, **options}
 
 
+def damage_specs(gait_defects: list, scenario: str | None, defects: tuple = ()) -> list:
+    """The defect specs to apply: the gait's own (``gait_defects``), or, when a scenario or extra defects
+    are given, the scenario's followed by the extra ones (``"NAME:k=v"`` strings or dicts)."""
+    from gaitlab.defects.scenarios import get_scenario
+
+    if scenario is None and not defects:
+        return list(gait_defects)
+    extra = [parse_defect(d) if isinstance(d, str) else dict(d) for d in defects]
+    return [dict(d) for d in get_scenario(scenario or "intact").defects] + extra
+
+
 def build_defects(specs: list[Any], robot: RobotSpec, registry) -> DefectSet:
     """Instantiate defect specs (``{"name": ..., **options}`` or ``"NAME:k=v"`` strings) for ``robot``."""
     if not isinstance(specs, (list, tuple)):

@@ -128,22 +128,10 @@ def gait_from_json(data: Any, where: str = "gait") -> Gait:
 
 def load_gait(path: str | os.PathLike) -> Gait:
     """Read and validate a gait file; ConfigError with a one-line reason on any problem."""
+    from gaitlab.core.config import load_json_file
+
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"gait file {str(p)!r} does not exist")
-    try:
-        text = p.read_text(encoding="utf-8")
-        data = json.loads(text)
-    except UnicodeDecodeError:
-        raise ConfigError(f"gait file {str(p)!r} is not UTF-8 text") from None
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"gait file {str(p)!r} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
-    except RecursionError:
-        raise ConfigError(f"gait file {str(p)!r} is nested too deeply") from None
-    except ValueError as exc:  # e.g. an integer with more digits than Python converts
-        raise ConfigError(f"gait file {str(p)!r} is not usable JSON: {str(exc).splitlines()[0]}") from None
-    except OSError as exc:
-        raise ConfigError(f"gait file {str(p)!r} cannot be read: {exc.strerror or exc}") from None
+    data = load_json_file(p, "gait file")
     return gait_from_json(data, where=f"gait file {str(p)!r}")
 
 

@@ -61,6 +61,7 @@ def validate(targets, preset, controller, backends, robot, scenario, defects, se
     TARGETS is one gait file (GAIT.json), or one or more run folders: their top-k gaits are scored on
     every engine (rank correlation; a transfer matrix when the runs were evolved on different engines).
     """
+    from gaitlab.core.defects import damage_specs
     from gaitlab.core.errors import ConfigError
     from gaitlab.core.gait import Gait, load_gait
     from gaitlab.core.plugins import get_registry
@@ -103,7 +104,7 @@ def validate(targets, preset, controller, backends, robot, scenario, defects, se
         if preset is not None:
             gait = Gait(controller=controller, params=None, robot=robot or "hexapod")
             ctrl = registry.get("controller", controller)
-            specs = v.damage_specs([], scenario, defects)
+            specs = damage_specs([], scenario, defects)
             from gaitlab.core.defects import build_defects
             from gaitlab.core.runner import build_robot
 
@@ -114,7 +115,7 @@ def validate(targets, preset, controller, backends, robot, scenario, defects, se
             gait = load_gait(targets[0])
             if robot is not None:
                 gait.robot = robot
-            specs = v.damage_specs(gait.defects, scenario, defects)
+            specs = damage_specs(gait.defects, scenario, defects)
             params = gait.params
             label, source = Path(targets[0]).stem, {"file": str(targets[0]), **gait.source}
         subject = v.Subject(label=label, controller=gait.controller, params=params,

@@ -139,17 +139,6 @@ class Subject:
                 "control_dt_s": self.control_dt, "source": self.source}
 
 
-def damage_specs(gait_defects: list, scenario: str | None, defects: tuple = ()) -> list:
-    """The gait's own defects, or (when a scenario or defects are given) the scenario's plus the extra ones."""
-    from gaitlab.core.defects import parse_defect
-    from gaitlab.defects.scenarios import get_scenario
-
-    if scenario is None and not defects:
-        return list(gait_defects)
-    extra = [parse_defect(d) if isinstance(d, str) else dict(d) for d in defects]
-    return [dict(d) for d in get_scenario(scenario or "intact").defects] + extra
-
-
 # ----------------------------------------------------------------------------- simulation
 class Engines:
     """Backends by (name, config), built once and closed together; a context manager."""
