@@ -250,7 +250,7 @@ def eval_cmd(gait_file, preset, controller, backend, robot, scenario, defects, d
         result = Evaluator(be, model, ctrl, fitness, dur, gait.control_dt, defects=damage)(params)
     out = {"source": source, "backend": backend, "controller": ctrl.name, "robot": robot_spec.name,
            "defects": damage.describe(), "duration_s": dur, "score": float(result.scores[0]),
-           **basic_metrics(result.rollout, 0)}
+           **basic_metrics(result.rollout, 0, mass=robot_spec.total_mass)}
     if as_json:
         click.echo(json.dumps(out))
         return
