@@ -43,3 +43,14 @@ def test_shared_frequency_and_mirror_symmetry_shrink_the_space(robot):
     shared = SinCosController(robot, {"shared_frequency": True})
     table = shared.expand(shared.space.sample(np.random.default_rng(1), 2))
     assert np.all(table[..., 1] == table[:, :1, 1]) and np.all(table[..., 4] == table[..., 1])
+
+
+@pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
+@pytest.mark.parametrize("optimizer, options", [("random", {"pop_size": 4}), ("cmaes", {"pop_size": 4})])
+def test_every_optimizer_writes_the_same_run_folder(tmp_path, optimizer, options, engine):
+    cfg = RunConfig(backend=engine, optimizer=optimizer, optimizer_config=options, generations=2, duration=2.0)
+    result = start_run(cfg, out=tmp_path / "run")
+    names = sorted(p.name for p in result.path.iterdir())
+    assert {"config.json", "metrics.jsonl", "checkpoint.pkl", "best_gait.json"} <= set(names)
+    metrics = RunStore(result.path).read_metrics()
+    assert [m["evaluations"] for m in metrics] == [4, 8]
