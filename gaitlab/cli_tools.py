@@ -112,10 +112,12 @@ def plot_run(run_dirs, out, x):
 @click.option("--generations", type=int, default=20, show_default=True)
 @click.option("--backend", default="mujoco", show_default=True)
 @click.option("--controller", default="sincos", show_default=True, help="Controller (qlearning uses poses).")
+@click.option("--controller-opt", "controller_opt", multiple=True, metavar="K=V,...",
+              help="Controller options for every variant (e.g. shared_frequency=true).")
 @click.option("--scenario", default="intact", show_default=True)
 @click.option("--duration", type=float, default=10.0, show_default=True)
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Comparison folder.")
-def compare(variants, optimizers, seeds, generations, backend, controller, scenario, duration, out):
+def compare(variants, optimizers, seeds, generations, backend, controller, controller_opt, scenario, duration, out):
     """Run optimizer variants over several seeds and plot their learning curves (mean and spread)."""
     from rich.console import Console
     from rich.table import Table
@@ -133,8 +135,13 @@ def compare(variants, optimizers, seeds, generations, backend, controller, scena
         raise click.UsageError("give at least one --variant or --optimizers")
     if seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {seeds}")
-    base = RunConfig(backend=backend, controller=controller, scenario=scenario, generations=generations,
-                     duration=duration)
+    from gaitlab.core.config import parse_kv
+
+    ctrl_cfg: dict = {}
+    for item in controller_opt:
+        ctrl_cfg.update(parse_kv(item, "option --controller-opt"))
+    base = RunConfig(backend=backend, controller=controller, controller_config=ctrl_cfg, scenario=scenario,
+                     generations=generations, duration=duration)
     console = Console(highlight=False)
 
     def progress(label, seed, metrics):

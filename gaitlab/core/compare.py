@@ -56,7 +56,8 @@ def run_comparison(base: RunConfig, variants: list[Variant], seeds: list[int], o
         runs[v.label] = []
         for seed in seeds:
             cfg = dataclasses.replace(base, optimizer=v.optimizer, optimizer_config=dict(v.options),
-                                      controller=controller, seed=seed, name=f"{v.label}-s{seed}")
+                                      controller=controller, seed=seed, name=f"{v.label}-s{seed}",
+                                      controller_config=base.controller_config if controller == base.controller else {})
             path = out / "runs" / f"{_safe(v.label)}-s{seed}"
             store = RunStore(path)
             done = len(store.read_metrics()) if path.exists() else 0
