@@ -208,8 +208,9 @@ def _with_progress(fn, total: int, quiet: bool):
 @click.option("--controller", default="sincos", show_default=True, help="Controller of --preset.")
 @click.option("--backend", default="mujoco", show_default=True, help="Physics backend.")
 @click.option("--robot", default=None, help="Robot (default: the gait's, or hexapod).")
-@click.option("--scenario", default=None, help="Damage scenario (default: the defects the gait was found for).")
-@click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...", help="A defect, repeatable.")
+@click.option("--scenario", default=None, help="Damage scenario instead of the defects the gait was found for.")
+@click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...",
+              help="A defect added to the gait's (or the scenario's) damage, repeatable.")
 @click.option("--duration", type=float, default=None, help="Episode length [s] (default: the gait's, or 10).")
 @click.option("--timestep", type=float, default=None, help="Physics timestep [s].")
 @click.option("--backend-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Backend options.")
@@ -350,7 +351,9 @@ def _load_plugin_commands() -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script: one-line errors, exit status 2 for user errors."""
     args = list(sys.argv[1:] if argv is None else argv)
-    debug = "--debug" in args or bool(os.environ.get("GAITLAB_DEBUG"))
+    # --debug is an option of the group: only the words before the subcommand count
+    head = args[: next((i for i, a in enumerate(args) if not a.startswith("-")), len(args))]
+    debug = "--debug" in head or bool(os.environ.get("GAITLAB_DEBUG"))
     _load_plugin_commands()
     try:
         rv = cli.main(args=args, prog_name="gaitlab", standalone_mode=False)

@@ -256,3 +256,13 @@ def test_damage_diagram_shows_removed_and_locked_parts(robot, registry):
     dashed = [ln for ln in top.get_lines() if ln.get_linestyle() == "--"]
     squares = [ln for ln in top.get_lines() if ln.get_marker() == "s"]
     assert len(dashed) == 2 and len(squares) == 1
+
+
+def test_a_frozen_servo_stays_frozen_whatever_the_order(robot, registry):
+    ctrl = SinCosController(robot)
+    t = 0.01 * np.arange(200)
+    x = ctrl.trajectory(ctrl.preset("tripod")[None], t)
+    for specs in (["lock-joint:leg=0,joint=coxa,angle=null", "noise:std=0.05"],
+                  ["noise:std=0.05", "lock-joint:leg=0,joint=coxa,angle=null"]):
+        y = damaged(robot, registry, *specs).modify_targets(x, t)
+        assert np.ptp(y[0, :, 0]) == 0.0 and np.ptp(y[0, :, 1]) > 0.05

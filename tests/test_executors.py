@@ -136,6 +136,7 @@ def test_a_killed_worker_is_replaced_and_the_batch_retried(robot, population, tm
     ref = serial_result("pybullet", robot, population)
     marker = tmp_path / "killed"
     monkeypatch.setenv(KILL_ENV, f"at=1,once={marker}")
+    monkeypatch.setenv("GAITLAB_TESTING", "1")
     with ProcessExecutor(workers=2).bind(recipe_for("pybullet", robot)) as ex:
         assert ex.evaluate(population).scores.tobytes() == ref.scores.tobytes()  # batch 0: nobody dies
         res = ex.evaluate(population)  # batch 1: a worker kills itself mid-batch; the pool is rebuilt
@@ -215,7 +216,7 @@ def test_cli_worker_killed_mid_generation_recovers(tmp_path, serial_run):
     import os
 
     out, marker = tmp_path / "run", tmp_path / "marker"
-    proc = gaitlab(*RUN, "--workers", 2, "--out", out, env={**os.environ, KILL_ENV: f"at=1,once={marker}"})
+    proc = gaitlab(*RUN, "--workers", 2, "--out", out, env={**os.environ, KILL_ENV: f"at=1,once={marker}", "GAITLAB_TESTING": "1"})
     assert proc.returncode == 0, proc.stderr
     assert marker.exists(), "the worker was not killed"
     assert scores_of(out) == scores_of(serial_run)
@@ -225,7 +226,7 @@ def test_cli_worker_that_keeps_dying_stops_cleanly_and_resumes(tmp_path, serial_
     import os
 
     out = tmp_path / "run"
-    proc = gaitlab(*RUN, "--workers", 2, "--out", out, env={**os.environ, KILL_ENV: "at=1"})
+    proc = gaitlab(*RUN, "--workers", 2, "--out", out, env={**os.environ, KILL_ENV: "at=1", "GAITLAB_TESTING": "1"})
     assert proc.returncode == 3, (proc.returncode, proc.stderr)
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr

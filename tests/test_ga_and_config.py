@@ -169,3 +169,18 @@ def test_score_limit_stops_the_search(space):
     p = ga.ask()
     ga.tell(p, np.full(8, 1.2))
     assert ga.stop() == {"score_limit": True}
+
+
+def test_jittered_generations_do_not_set_the_best(space):
+    ga = GeneticAlgorithm(space, {"init": "random"}, rng=np.random.default_rng(0))
+    p = ga.ask()
+    assert ga.episode_duration(10.0) == 10.0
+    ga.tell(p, np.full(8, 1.0))
+    p = ga.ask()
+    assert ga.episode_duration(10.0) != 10.0  # generation 1 is jittered
+    ga.tell(p, np.full(8, 5.0))  # longer episodes, larger distances: not comparable
+    assert ga.best_score == 1.0
+    p = ga.ask()
+    assert ga.episode_duration(10.0) == 10.0
+    ga.tell(p, np.full(8, 2.0))
+    assert ga.best_score == 2.0

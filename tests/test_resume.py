@@ -75,7 +75,7 @@ def kill_after_lines(out, k):
 
 def crash_in_process(out, point):
     """Run with the test hook: the process SIGKILLs itself at ``point`` (see runstore._crash_test_hook)."""
-    env = {**os.environ, "GAITLAB_TEST_CRASH": point}
+    env = {**os.environ, "GAITLAB_TEST_CRASH": point, "GAITLAB_TESTING": "1"}
     proc = gaitlab(*RUN, "--out", out, "--quiet", env=env)
     assert proc.returncode == -signal.SIGKILL, (proc.returncode, proc.stderr)
 
@@ -143,3 +143,13 @@ def test_store_metrics_truncation_and_damage(tmp_path):
         store.load_checkpoint()
     with pytest.raises(ConfigError, match="already exists"):
         RunStore.create(store.path, {})
+
+
+def test_crash_hook_is_inert_without_gaitlab_testing(tmp_path):
+    """A stray GAITLAB_TEST_CRASH alone must not kill a real run."""
+    env = {k: v for k, v in os.environ.items() if k != "GAITLAB_TESTING"}
+    env["GAITLAB_TEST_CRASH"] = "checkpoint@1"
+    proc = subprocess.run([sys.executable, "-m", "gaitlab", "run", "--generations", "2", "--duration", "0.5",
+                           "--out", str(tmp_path / "run"), "--quiet"], capture_output=True, text=True, env=env,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr

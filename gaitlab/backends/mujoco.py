@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaitlab.core.checks import MAX_DISTANCE as EXPLODED_DISTANCE
+from gaitlab.core.checks import MAX_HEIGHT as EXPLODED_HEIGHT
 from gaitlab.core.interfaces import Backend, StepSession
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # dm_control must not try to open an X display
@@ -21,10 +23,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # dm_control must not try to open an 
 from gaitlab.core.types import Rollout
 from gaitlab.robots.mjcf import build_mjcf, sensor_layout
 from gaitlab.robots.spec import RobotSpec
-
-#: A base beyond this distance [m] or height [m] marks an exploded simulation.
-EXPLODED_DISTANCE = 100.0
-EXPLODED_HEIGHT = 5.0
 
 
 class _UnstableWarningFilter(logging.Filter):
@@ -112,7 +110,9 @@ class MujocoBackend(Backend):
 
         self._mujoco = mujoco
         self._rollout_mod = mj_rollout
-        self.threads = self.config.threads or os.cpu_count() or 1
+        from gaitlab.core.executors import available_cores
+
+        self.threads = self.config.threads or available_cores()
         self._pool = None  # concurrent.futures.ThreadPoolExecutor of `threads` threads, made on first use
         self._local = threading.local()  # per thread: one MjData per model
 
@@ -208,8 +208,11 @@ class MujocoBackend(Backend):
         robot = model.robot
         b, t_ctrl, n_j = targets.shape
         jp = robot.joint_present
-        # zero-order hold: each control target repeated for n_sub physics steps -> (B, T n_sub, nu)
+        # zero-order hold: each control target repeated for n_sub physics steps, plus one extra step at the end:
+        # MuJoCo computes the sensors of step i from the state before it, so the state reached after k steps
+        # is read at sensor index k -> (B, T n_sub + 1, nu)
         control = np.repeat(np.ascontiguousarray(targets[:, :, jp]), n_sub, axis=1)
+        control = np.concatenate([control, control[:, -1:]], axis=1)
         initial = np.broadcast_to(model.initial_state, (b, model.initial_state.size))
         if k_fault is None:
             state, sens = self._play(model, initial, control)
@@ -222,7 +225,7 @@ class MujocoBackend(Backend):
             state, sens_b = self._play(after, initial, np.ascontiguousarray(control[:, cut:]))
             diverged |= self._diverged(initial, state)
             sens = np.concatenate([sens_a, sens_b], axis=1)
-        sens = sens[:, n_sub - 1 :: n_sub]  # the sample at the end of each control step: (B, T, S)
+        sens = sens[:, n_sub::n_sub]  # the state at the end of each control step: (B, T, S)
         return self._to_rollout(model, sens, b, t_ctrl, n_j, control_dt, diverged)
 
     def _diverged(self, initial: np.ndarray, state: np.ndarray) -> np.ndarray:
@@ -291,6 +294,10 @@ class MujocoSession(StepSession):
         self.model = model
         self.data = mujoco.MjData(model.model)
         self._jp = model.robot.joint_present
+        m = model.model
+        names = np.array(model.robot.joint_names)[self._jp]
+        self._qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in names], dtype=int)
+        self._vadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in names], dtype=int)
         self.reset()
 
     def reset(self) -> dict:
@@ -306,10 +313,10 @@ class MujocoSession(StepSession):
         return self.observe()
 
     def observe(self) -> dict:
-        sens, lay = self.data.sensordata, self.model.layout
-        n_j = self.model.robot.n_joints
+        # from qpos / qvel: after mj_step the sensors still describe the state before the last step
+        d, n_j = self.data, self.model.robot.n_joints
         q, dq = np.zeros(n_j), np.zeros(n_j)
-        q[self._jp] = sens[lay["joint_pos"]]
-        dq[self._jp] = sens[lay["joint_vel"]]
-        return {"time": float(self.data.time), "base_pos": sens[lay["base_pos"]].copy(),
-                "base_quat": sens[lay["base_quat"]].copy(), "joint_pos": q, "joint_vel": dq}
+        q[self._jp] = d.qpos[self._qadr]
+        dq[self._jp] = d.qvel[self._vadr]
+        return {"time": float(d.time), "base_pos": d.qpos[0:3].copy(), "base_quat": d.qpos[3:7].copy(),
+                "joint_pos": q, "joint_vel": dq}

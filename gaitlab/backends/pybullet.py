@@ -18,13 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from gaitlab.core.checks import MAX_BASE_SPEED, MAX_JOINT_SPEED
+from gaitlab.core.checks import MAX_DISTANCE as EXPLODED_DISTANCE
+from gaitlab.core.checks import MAX_HEIGHT as EXPLODED_HEIGHT
 from gaitlab.core.interfaces import Backend, StepSession
 from gaitlab.core.types import Rollout
 from gaitlab.robots.spec import RobotSpec
 from gaitlab.robots.urdf import urdf_xml
 
-EXPLODED_DISTANCE = 100.0
-EXPLODED_HEIGHT = 5.0
 GRAVITY = 9.81
 #: Error reduction parameter of joint-limit constraints.
 LIMIT_ERP = 0.8

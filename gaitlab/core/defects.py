@@ -161,8 +161,10 @@ class DefectSet:
         return Fault(times[0], after)
 
     def modify_targets(self, targets: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Run-time damage, in the given order except that locks come last (a frozen servo stays frozen
+        whatever noise or latency precedes it)."""
         robot = self.robot
-        for d in self.defects:
+        for d in sorted(self.defects, key=lambda d: getattr(d, "target_order", 0)):  # stable
             targets = d.modify_targets(targets, t, robot)
         return targets
 
@@ -205,14 +207,12 @@ def parse_defect(text: str) -> dict[str, Any]:
 
 
 def damage_specs(gait_defects: list, scenario: str | None, defects: tuple = ()) -> list:
-    """The defect specs to apply: the gait's own (``gait_defects``), or, when a scenario or extra defects
-    are given, the scenario's followed by the extra ones (``"NAME:k=v"`` strings or dicts)."""
+    """The defect specs to apply: the base damage (a given ``scenario``'s, else the gait's own
+    ``gait_defects``) followed by the extra ``defects`` (``"NAME:k=v"`` strings or dicts)."""
     from gaitlab.defects.scenarios import get_scenario
 
-    if scenario is None and not defects:
-        return list(gait_defects)
-    extra = [parse_defect(d) if isinstance(d, str) else dict(d) for d in defects]
-    return [dict(d) for d in get_scenario(scenario or "intact").defects] + extra
+    base = list(gait_defects) if scenario is None else [dict(d) for d in get_scenario(scenario).defects]
+    return base + [parse_defect(d) if isinstance(d, str) else dict(d) for d in defects]
 
 
 def build_defects(specs: list[Any], robot: RobotSpec, registry) -> DefectSet:

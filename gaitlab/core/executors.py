@@ -170,7 +170,10 @@ class ChunkTask:
 
 
 def _maybe_die(batch: int) -> None:
-    spec = os.environ.get(KILL_ENV)
+    """Crash tests only (needs ``GAITLAB_TESTING=1``, see :mod:`gaitlab.core.testhooks`)."""
+    from gaitlab.core.testhooks import hook_spec
+
+    spec = hook_spec(KILL_ENV)
     if not spec:
         return
     from gaitlab.core.config import parse_kv

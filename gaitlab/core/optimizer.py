@@ -69,6 +69,7 @@ class Optimizer(Component, abc.ABC):
             raise PluginError(f"optimizer {self.name!r} asked non-finite parameters")
         params = self.space.clip(params)
         self._pending = params
+        self._comparable = True  # episode_duration() may say this generation's scores are not
         return params.copy()
 
     def tell(self, params: np.ndarray, scores: np.ndarray, info: dict | None = None) -> None:
@@ -87,7 +88,7 @@ class Optimizer(Component, abc.ABC):
         scores = np.where(np.isfinite(scores), scores, FAILED_SCORE)
         self._pending = None
         i = int(np.argmax(scores))
-        if scores[i] > self.best_score:
+        if getattr(self, "_comparable", True) and scores[i] > self.best_score:
             self.best_score = float(scores[i])
             self.best_params = params[i].copy()
         self.evaluations += len(scores)
@@ -101,7 +102,9 @@ class Optimizer(Component, abc.ABC):
     def episode_duration(self, base: float) -> float:
         """Episode length t_max [s] for the candidates of the last ``ask`` (default: ``base``).
 
-        Called once per generation, after ``ask``; an optimizer may vary it (the study's GA does).
+        Called once per generation, after ``ask``; an optimizer may vary it (the study's GA does). Scores of
+        a generation whose episodes are not ``base`` long do not update the best so far (they are not
+        comparable); they still drive the search.
         """
         return base
 

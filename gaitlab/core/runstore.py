@@ -25,6 +25,7 @@ from typing import Any
 
 from gaitlab.core.errors import ConfigError
 from gaitlab.core.gait import write_json_atomic
+from gaitlab.core.testhooks import hook_spec
 
 CONFIG = "config.json"
 METRICS = "metrics.jsonl"
@@ -63,8 +64,9 @@ _CRASH_PASSES: dict[str, int] = {}
 def _crash_test_hook(point: str) -> None:
     """For crash tests only: ``GAITLAB_TEST_CRASH=POINT[@N]`` SIGKILLs this process the N-th time
     (default 1) it passes ``POINT``: ``checkpoint`` (temp file written and synced, not yet renamed) or
-    ``metrics`` (half a metrics line written and synced). Unset, it costs one environment lookup."""
-    spec = os.environ.get("GAITLAB_TEST_CRASH")
+    ``metrics`` (half a metrics line written and synced). Needs ``GAITLAB_TESTING=1`` too
+    (:mod:`gaitlab.core.testhooks`); unset, it costs one environment lookup."""
+    spec = hook_spec("GAITLAB_TEST_CRASH")
     if not spec or spec.partition("@")[0] != point:
         return
     _CRASH_PASSES[point] = _CRASH_PASSES.get(point, 0) + 1
@@ -137,7 +139,7 @@ class RunStore:
     def append_metrics(self, record: dict[str, Any]) -> None:
         line = json.dumps(record) + "\n"
         with open(self.path / METRICS, "a", encoding="utf-8") as f:
-            if os.environ.get("GAITLAB_TEST_CRASH", "").startswith("metrics"):  # crash tests: a torn line
+            if (hook_spec("GAITLAB_TEST_CRASH") or "").startswith("metrics"):  # crash tests: a torn line
                 f.write(line[: len(line) // 2])
                 f.flush()
                 os.fsync(f.fileno())

@@ -104,6 +104,7 @@ class LockJoint(Defect):
     """A seized servo: the joint holds one angle."""
 
     name = "lock-joint"
+    target_order = 1  # after every other run-time defect
     Config = LockJointConfig
 
     def _joint(self, robot) -> tuple[int, int]:
@@ -358,6 +359,10 @@ class FaultAt(Defect):
         after = self.inner.modify_robot(robot)
         out[:, k:] = self.inner.modify_targets(targets[:, k:], t[k:], after)
         return out
+
+    @property
+    def target_order(self) -> int:
+        return getattr(self.inner, "target_order", 0)
 
     def claims(self, robot):
         return self.inner.claims(robot)

@@ -30,7 +30,9 @@ class GAConfig:
             chromosome).
         mutation_rate: probability that a child's gene is redrawn from its init range.
         init: ``tripod`` (the preset gait and mutants of it) or ``random`` (drawn from the init ranges).
-        tmax_jitter: every other generation (1, 3, 5, ...) the episode lasts t_max + U(-1, 2) s.
+        tmax_jitter: every other generation (1, 3, 5, ...) the episode lasts t_max + U(-1, 2) s; those
+            scores drive selection but not the best so far (which compares t_max episodes only; the
+            survivors are re-scored at t_max in the next generation).
         score_limit: stop once the best score reaches it (None: run the generation budget).
         selection: ``truncation`` (the top ``keep`` survive and breed) or ``tournament`` (parents won
             in tournaments of ``tournament_size``; the ``elite`` best survive unchanged).
@@ -56,6 +58,8 @@ class GAConfig:
             raise ConfigError(f"pop_size must be a positive multiple of 4, got {self.pop_size}")
         if not 0 < self.keep < 1:
             raise ConfigError(f"keep must be in (0, 1), got {self.keep}")
+        if round(self.keep * self.pop_size) >= self.pop_size:
+            raise ConfigError(f"keep {self.keep} keeps the whole population of {self.pop_size}: no children to breed")
         if not 0 <= self.mutation_rate <= 1:
             raise ConfigError(f"mutation_rate must be in [0, 1], got {self.mutation_rate}")
         if not 2 <= self.tournament_size <= self.pop_size:
@@ -126,6 +130,7 @@ class GeneticAlgorithm(Optimizer):
     def episode_duration(self, base: float) -> float:
         """t_max of this generation: ``base``, or ``base + U(-1, 2)`` s on odd generations (tmax_jitter)."""
         if self.config.tmax_jitter and self.generation % 2 == 1:
+            self._comparable = False  # the best so far is kept on base-length episodes only
             return max(0.5, base + float(self.rng.uniform(-1.0, 2.0)))
         return base
 
