@@ -82,6 +82,10 @@ class PybulletModel:
     z0: float
     dynamics_of: RobotSpec | None = None  # the robot whose servos / limits / friction are applied
 
+    def servo_list(self) -> list[tuple[float, float, float]]:
+        """(kp, kv, tau_max) of each present joint, as floats, for the servo loop."""
+        return list(zip(self.kp.tolist(), self.kv.tolist(), self.tau_max.tolist()))
+
 
 class PybulletBackend(Backend):
     """PyBullet in DIRECT mode (no GUI), one physics client per backend instance."""
@@ -219,6 +223,27 @@ class PybulletBackend(Backend):
         return Rollout(t=control_dt * np.arange(1, t_ctrl + 1), base_start=start, unstable=unstable,
                        engine=self.name, **out)
 
+    def _servo_steps(self, model: PybulletModel, target: list, servos: list, n_sub: int, states) -> tuple:
+        """Hold ``target`` (J' floats) [rad] for ``n_sub`` physics steps under the PD servo law.
+
+        ``states`` are the joint states before the first step; returns the states after the last one
+        and the (J',) torques [N m] of the last step. The law is computed in plain floats (for 18
+        joints cheaper than numpy's per-call overhead; the same IEEE operations as
+        ``clip(kp (q* - q) - kv dq, -tau_max, tau_max)``).
+        """
+        p, cid, body, joints = self._p, self._client, model.body, model.joints
+        torque_mode = p.TORQUE_CONTROL
+        tau: list = []
+        for _ in range(n_sub):
+            tau = []
+            for (q, dq, _, _), q_star, (kp, kv, tmax) in zip(states, target, servos):
+                f = kp * (q_star - q) - kv * dq
+                tau.append(tmax if f > tmax else -tmax if f < -tmax else f)
+            p.setJointMotorControlArray(body, joints, torque_mode, forces=tau, physicsClientId=cid)
+            p.stepSimulation(physicsClientId=cid)
+            states = p.getJointStates(body, joints, physicsClientId=cid)
+        return states, tau
+
     def _episode(self, model: PybulletModel, targets: np.ndarray, n_sub: int, k_fault: int | None = None,
                  robot_after: RobotSpec | None = None) -> dict:
         """One episode: targets (T, J') for the present joints -> per-step records."""
@@ -234,9 +259,7 @@ class PybulletBackend(Backend):
         }
         foot_slot = {link: k for k, link in enumerate(feet)}
         self.reset(model)
-        torque_mode = p.TORQUE_CONTROL
-        get_states, set_motors, step = p.getJointStates, p.setJointMotorControlArray, p.stepSimulation
-        servos = list(zip(model.kp.tolist(), model.kv.tolist(), model.tau_max.tolist()))
+        servos = model.servo_list()
         unstable = False
         tau = [0.0] * nj
         rows = targets.tolist()
@@ -253,20 +276,12 @@ class PybulletBackend(Backend):
         # numpy's per-call overhead, and it is the same IEEE operations as clip(kp (q* - q) - kv dq). Joint
         # states are read once per physics step: they drive the next step's servos and, at the end of a
         # control step, the record.
-        states = get_states(body, joints, physicsClientId=cid)
+        states = p.getJointStates(body, joints, physicsClientId=cid)
         for k in range(t_ctrl):
             if k == k_fault:
                 self._apply_dynamics(model, robot_after)
-                servos = list(zip(model.kp.tolist(), model.kv.tolist(), model.tau_max.tolist()))
-            target = rows[k]
-            for _ in range(n_sub):
-                tau = []
-                for (q, dq, _, _), q_star, (kp, kv, tmax) in zip(states, target, servos):
-                    f = kp * (q_star - q) - kv * dq
-                    tau.append(tmax if f > tmax else -tmax if f < -tmax else f)
-                set_motors(body, joints, torque_mode, forces=tau, physicsClientId=cid)
-                step(physicsClientId=cid)
-                states = get_states(body, joints, physicsClientId=cid)
+                servos = model.servo_list()
+            states, tau = self._servo_steps(model, rows[k], servos, n_sub, states)
             q, dq = [s[0] for s in states], [s[1] for s in states]
             q_rec += q
             dq_rec += dq
@@ -329,17 +344,11 @@ class PybulletSession(StepSession):
         return self.observe()
 
     def step(self, targets: np.ndarray, n_substeps: int) -> dict:
-        p, cid, m = self.backend._p, self.backend._client, self.model
-        target = np.asarray(targets, dtype=float)[self._jp]
-        nj = target.size
-        for _ in range(int(n_substeps)):
-            states = p.getJointStates(m.body, m.joints, physicsClientId=cid)
-            q = np.fromiter((s[0] for s in states), float, nj)
-            dq = np.fromiter((s[1] for s in states), float, nj)
-            tau = np.clip(m.kp * (target - q) - m.kv * dq, -m.tau_max, m.tau_max)
-            p.setJointMotorControlArray(m.body, m.joints, p.TORQUE_CONTROL, forces=tau, physicsClientId=cid)
-            p.stepSimulation(physicsClientId=cid)
-        self.time += n_substeps * self.backend.timestep
+        be, m = self.backend, self.model
+        target = np.asarray(targets, dtype=float)[self._jp].tolist()
+        states = be._p.getJointStates(m.body, m.joints, physicsClientId=be._client)
+        be._servo_steps(m, target, m.servo_list(), int(n_substeps), states)
+        self.time += n_substeps * be.timestep
         return self.observe()
 
     def observe(self) -> dict:
