@@ -61,6 +61,15 @@ def gaitlab_register_defects(register):
 
 
 @hookimpl
+def gaitlab_register_measures(register):
+    m = "gaitlab.core.measures"
+    register("duty-factor", f"{m}:DutyFactor", description="per leg, share of the episode the foot touches the floor")
+    register("final-position", f"{m}:FinalPosition", description="(x, y) of the base at the end, from its start [m]")
+    register("heading", f"{m}:Heading", description="yaw of the body at the end [rad]")
+    register("body-height", f"{m}:BodyHeight", description="mean height of the base [m]")
+
+
+@hookimpl
 def gaitlab_register_executors(register):
     m = "gaitlab.core.executors"
     register("serial", f"{m}:SerialExecutor", description="one episode after another in this process")

@@ -7,6 +7,7 @@ import pickle
 import numpy as np
 import pytest
 
+from gaitlab.core.episodic import EpisodicLearner
 from gaitlab.core.errors import ConfigError
 from gaitlab.core.optimizer import Optimizer
 from gaitlab.core.plugins import get_registry
@@ -16,7 +17,7 @@ from gaitlab.testing.optimizers import synthetic_space
 
 REGISTRY = get_registry()
 # ask/tell optimizers; episodic learners (qlearning) drive their own episodes: tests/test_qlearning_gait.py
-OPTIMIZERS = [n for n in REGISTRY.names("optimizer") if not getattr(REGISTRY.get("optimizer", n), "episodic", False)]
+OPTIMIZERS = [n for n in REGISTRY.names("optimizer") if not issubclass(REGISTRY.get("optimizer", n), EpisodicLearner)]
 #: Configs the built-ins need on a space without a preset gait.
 CONFIGS = {"ga": {"init": "random"}}
 
@@ -175,7 +176,7 @@ class _GlobalRNG(Optimizer):
     def _ask(self):
         return self.space.low + np.random.random((4, self.space.size)) * (self.space.high - self.space.low)
 
-    def _tell(self, params, scores):
+    def _tell(self, params, scores, measures, info):
         pass
 
 
@@ -191,7 +192,7 @@ class _ForgetfulMean(Optimizer):
     def _ask(self):
         return self.mean + 0.1 * self.rng.standard_normal((4, self.space.size))
 
-    def _tell(self, params, scores):
+    def _tell(self, params, scores, measures, info):
         self.mean = params[int(np.argmax(scores))]
 
 

@@ -74,7 +74,7 @@ GOOD_HILL = textwrap.dedent('''
             width = (self.space.init_high - self.space.init_low) * self.config.step
             return self.center + self.rng.normal(size=(self.config.pop_size, self.space.size)) * width
 
-        def _tell(self, params, scores):
+        def _tell(self, params, scores, measures, info):
             i = int(np.argmax(scores))
             if scores[i] > self.center_score:
                 self.center, self.center_score = params[i].copy(), float(scores[i])
@@ -269,7 +269,7 @@ def test_optimizer_and_controller_outputs_are_checked():
         def _ask(self):
             return np.full((4, self.space.size), np.nan)
 
-        def _tell(self, params, scores):
+        def _tell(self, params, scores, measures, info):
             pass
 
     registry = get_registry()

@@ -10,6 +10,7 @@ from gaitlab.core.checks import check_rollout, check_scores
 from gaitlab.core.errors import ConfigError, PluginError
 from gaitlab.core.fitness import failure_reasons
 from gaitlab.core.interfaces import Backend, Controller, Fitness
+from gaitlab.core.measures import compute_measures
 from gaitlab.core.types import Rollout
 
 
@@ -21,11 +22,26 @@ class EvalResult:
         scores: (B,) fitness.
         rollout: the batch's Rollout (None when a remote executor was asked not to send it back).
         failures: (B,) ``"flipped"``, ``"unstable"`` or None.
+        measures: (B, M) behaviour measures, the Evaluator's measures concatenated in order ((B, 0) when
+            none were asked for; NaN rows for diverged episodes).
     """
 
     scores: np.ndarray
     rollout: Rollout
     failures: list
+    measures: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.measures is None:
+            self.measures = np.zeros((len(self.scores), 0))
+
+    def info(self, duration: float) -> dict:
+        """What an optimizer's ``tell`` gets besides scores and measures: per-episode flags (B,) and the
+        episode length [s]."""
+        failures = list(self.failures)
+        return {"failures": failures, "duration": float(duration),
+                "flipped": np.array([f == "flipped" for f in failures], dtype=bool),
+                "unstable": np.array([f == "unstable" for f in failures], dtype=bool)}
 
 
 #: Longest episode in control steps (10^4 s at 10 ms), so that a typo cannot ask for terabytes.
@@ -56,6 +72,8 @@ class Evaluator:
         defects: optional :class:`gaitlab.core.defects.DefectSet` whose run-time part edits the targets
             and whose ``fault`` (if any) switches the robot mid-episode. ``model`` must have been built
             from ``defects.robot``.
+        measures: optional list of :class:`gaitlab.core.measures.Measure` computed from every batch's Rollout
+            (``EvalResult.measures``).
         executor: optional :class:`gaitlab.core.executors.Executor`. A remote one (``processes``,
             ``dask``, bound to the recipe of these same components) gets each batch cut into contiguous
             chunks, evaluates them in its workers and returns the rows in order (bit-identical scores);
@@ -63,8 +81,9 @@ class Evaluator:
     """
 
     def __init__(self, backend: Backend, model, controller: Controller, fitness: Fitness,
-                 duration: float = 10.0, control_dt: float = 0.01, defects=None, executor=None):
+                 duration: float = 10.0, control_dt: float = 0.01, defects=None, executor=None, measures=None):
         self.executor = executor
+        self.measures = list(measures or [])
         self.backend = backend
         self.model = model
         self.controller = controller
@@ -102,4 +121,10 @@ class Evaluator:
         # plugin boundary: shapes checked, diverged episodes flagged unstable for every engine
         rollout = check_rollout(rollout, self.backend.name, *targets.shape, self.controller.robot.n_legs)
         scores = check_scores(self.fitness(rollout), self.fitness.name, rollout)
-        return EvalResult(scores=scores, rollout=rollout, failures=failure_reasons(rollout))
+        return EvalResult(scores=scores, rollout=rollout, failures=failure_reasons(rollout),
+                          measures=compute_measures(self.measures, rollout))
+
+    @property
+    def measure_labels(self) -> tuple[str, ...]:
+        """(M,) labels of the columns of ``EvalResult.measures``."""
+        return tuple(label for m in self.measures for label in m.labels)

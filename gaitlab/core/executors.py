@@ -80,16 +80,17 @@ class EvalRecipe:
     fitness_config: dict = field(default_factory=dict)
     duration: float = 10.0
     control_dt: float = 0.01
+    measures: tuple = ()
 
     @classmethod
-    def for_run(cls, cfg, robot, defect_specs, backend_config: dict) -> EvalRecipe:
+    def for_run(cls, cfg, robot, defect_specs, backend_config: dict, measures: tuple = ()) -> EvalRecipe:
         """The recipe of a :class:`~gaitlab.core.runner.RunConfig` on the intact ``robot``."""
         return cls(backend=cfg.backend, backend_config=dict(backend_config), robot=robot,
                    defects=tuple(dict(d) if isinstance(d, dict) else d for d in defect_specs),
                    controller=cfg.controller,
                    controller_config=dict(cfg.controller_config), fitness=cfg.fitness,
                    fitness_config=dict(cfg.fitness_config), duration=float(cfg.duration),
-                   control_dt=float(cfg.control_dt))
+                   control_dt=float(cfg.control_dt), measures=tuple(measures))
 
     def key(self) -> str:
         """A digest identifying the recipe (workers cache their simulator under it)."""
@@ -101,6 +102,7 @@ def build_evaluator(recipe: EvalRecipe):
     from gaitlab.core.defects import build_defects
     from gaitlab.core.errors import PluginError
     from gaitlab.core.evaluate import Evaluator
+    from gaitlab.core.measures import build_measures
     from gaitlab.core.plugins import get_registry
 
     registry = get_registry()
@@ -108,13 +110,15 @@ def build_evaluator(recipe: EvalRecipe):
     robot = defects.robot
     controller = registry.get("controller", recipe.controller)(robot, recipe.controller_config)
     fitness = registry.get("fitness", recipe.fitness)(recipe.fitness_config)
+    measures = build_measures(registry, recipe.measures, robot)
     try:
         backend = registry.get("backend", recipe.backend)(recipe.backend_config)
     except ImportError as exc:
         raise PluginError(f"backend {recipe.backend!r} cannot start in a worker: {exc}") from exc
     try:
         model = backend.build(robot)
-        return Evaluator(backend, model, controller, fitness, recipe.duration, recipe.control_dt, defects=defects)
+        return Evaluator(backend, model, controller, fitness, recipe.duration, recipe.control_dt, defects=defects,
+                         measures=measures)
     except BaseException:
         backend.close()
         raise
@@ -191,12 +195,12 @@ def _maybe_die(batch: int) -> None:
     os.kill(os.getpid(), signal.SIGKILL)
 
 
-def evaluate_chunk(task: ChunkTask) -> tuple[np.ndarray, list, Any]:
-    """Worker side: (scores (b,), failures, Rollout or None) of one chunk."""
+def evaluate_chunk(task: ChunkTask) -> tuple[np.ndarray, list, Any, np.ndarray]:
+    """Worker side: (scores (b,), failures, Rollout or None, measures (b, M)) of one chunk."""
     ev = worker_evaluator(task.key, task.recipe)
     _maybe_die(task.batch)
     res = ev(task.params, task.duration)
-    return res.scores, res.failures, res.rollout if task.with_rollout else None
+    return res.scores, res.failures, res.rollout if task.with_rollout else None, res.measures
 
 
 def split_batch(n: int, parts: int) -> list[slice]:
@@ -291,7 +295,8 @@ class Executor(Component):
         scores = np.concatenate([p[0] for p in parts])
         failures = [f for p in parts for f in p[1]]
         rollout = concat_rollouts([p[2] for p in parts]) if with_rollout else None
-        return EvalResult(scores=scores, rollout=rollout, failures=failures)
+        measures = np.concatenate([p[3] for p in parts], axis=0)
+        return EvalResult(scores=scores, rollout=rollout, failures=failures, measures=measures)
 
     def close(self) -> None:
         """Stop the workers (idempotent)."""

@@ -34,6 +34,7 @@ REGISTER_HOOKS = {
     "defect": "gaitlab_register_defects",
     "fitness": "gaitlab_register_fitnesses",
     "executor": "gaitlab_register_executors",
+    "measure": "gaitlab_register_measures",
 }
 KINDS = tuple(REGISTER_HOOKS)
 
@@ -66,6 +67,12 @@ def gaitlab_register_fitnesses(register):
 @hookspec
 def gaitlab_register_executors(register):
     """Register executors (objects with a ``concurrent.futures``-style ``map``)."""
+
+
+@hookspec
+def gaitlab_register_measures(register):
+    """Register behaviour measures (subclasses of :class:`gaitlab.core.measures.Measure`): functions of a
+    Rollout giving (B, M) values with declared labels and bounds, e.g. per-leg duty factors."""
 
 
 @hookspec

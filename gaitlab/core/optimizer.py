@@ -1,7 +1,7 @@
 """The ask/tell Optimizer interface and the logic every optimizer shares.
 
 Public methods (``ask``, ``tell``, ``stop``, ``best``, ``state_dict``) live here; subclasses implement
-``_ask() -> (B, P)`` and ``_tell(params, scores)``. The base class enforces the ask -> tell order,
+``_ask() -> (B, P)`` and ``_tell(params, scores, measures, info)``. The base class enforces the ask -> tell order,
 turns NaN / inf scores into failures, counts generations and evaluations, keeps the best-so-far,
 and saves and restores the RNG with the rest of the state, so a resumed optimizer continues exactly.
 Scores are maximised.
@@ -72,10 +72,18 @@ class Optimizer(Component, abc.ABC):
         self._comparable = True  # episode_duration() may say this generation's scores are not
         return params.copy()
 
-    def tell(self, params: np.ndarray, scores: np.ndarray, info: dict | None = None) -> None:
+    def tell(self, params: np.ndarray, scores: np.ndarray, measures: np.ndarray | None = None,
+             info: dict | None = None) -> None:
         """Report the (B,) scores of the (B, P) ``params`` returned by the last ``ask``.
 
-        NaN or infinite scores count as failures (:data:`FAILED_SCORE`).
+        Args:
+            params: (B, P) the candidates of the last ``ask``.
+            scores: (B,) their scores; NaN or infinite scores count as failures (:data:`FAILED_SCORE`).
+            measures: (B, M) behaviour measures of the same episodes, in the order of
+                :meth:`required_measures` (then any the run adds); (B, 0) when none. NaN rows are
+                episodes whose simulation diverged.
+            info: per-episode flags and the episode length: ``failures`` (B,) ``"flipped"`` /
+                ``"unstable"`` / None, ``flipped`` (B,) bool, ``unstable`` (B,) bool, ``duration`` [s].
         """
         if self._pending is None:
             raise OrderError(f"optimizer {self.name!r}: tell() called before ask()")
@@ -86,14 +94,32 @@ class Optimizer(Component, abc.ABC):
                 f"optimizer {self.name!r}: tell() got params {params.shape} and scores {scores.shape} "
                 f"for an ask of {self._pending.shape}")
         scores = np.where(np.isfinite(scores), scores, FAILED_SCORE)
+        measures = np.zeros((len(scores), 0)) if measures is None else np.asarray(measures, dtype=float)
+        if measures.ndim != 2 or measures.shape[0] != len(scores):
+            raise OrderError(f"optimizer {self.name!r}: tell() got measures {measures.shape} for {len(scores)} scores")
+        info = {} if info is None else dict(info)
         self._pending = None
         i = int(np.argmax(scores))
         if getattr(self, "_comparable", True) and scores[i] > self.best_score:
             self.best_score = float(scores[i])
             self.best_params = params[i].copy()
         self.evaluations += len(scores)
-        self._tell(params, scores)
+        self._tell(params, scores, measures, info)
         self.generation += 1
+
+    @classmethod
+    def required_measures(cls, config: Any = None) -> tuple[str, ...]:
+        """Behaviour measures (specs, e.g. ``"duty-factor"``) this optimizer needs in ``tell`` with its
+        ``config`` (a mapping or Config); the evaluator computes them. Default: none."""
+        return ()
+
+    def artifacts(self) -> dict[str, dict]:
+        """Files this optimizer owns in the run folder, e.g. ``{"map": {"solutions": (N, P) array, ...}}``.
+
+        The runner writes each, after every generation, with :meth:`gaitlab.core.runstore.RunStore.save_artifact`
+        as ``<run>/<name>.npz`` (numpy arrays and JSON-able values; read back without pickle). Default: none.
+        """
+        return {}
 
     def stop(self) -> dict:
         """Reasons to stop, e.g. ``{"score_limit": True}``; empty while the search should go on."""
@@ -146,5 +172,5 @@ class Optimizer(Component, abc.ABC):
         """(B, P) candidates (clipped into bounds by ``ask``)."""
 
     @abc.abstractmethod
-    def _tell(self, params: np.ndarray, scores: np.ndarray) -> None:
-        """Update from (B, P) params and their finite (B,) scores."""
+    def _tell(self, params: np.ndarray, scores: np.ndarray, measures: np.ndarray, info: dict) -> None:
+        """Update from (B, P) params, their finite (B,) scores, (B, M) measures and ``info`` (see ``tell``)."""

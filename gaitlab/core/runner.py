@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from gaitlab.core.config import build_config
+from gaitlab.core.episodic import EpisodicLearner
 from gaitlab.core.errors import ConfigError, PluginError, short_repr
 from gaitlab.core.evaluate import Evaluator
 from gaitlab.core.executors import EvalRecipe, WorkerError, make_executor
@@ -39,6 +40,8 @@ class RunConfig:
             PyBullet: processes) and the run folder records the one used.
         workers: threads or processes of the executor; 0 uses every core.
         executor_config: the executor's options (dask: ``address``).
+        measures: behaviour measures computed for every evaluation (specs ``"NAME"`` or
+            ``"NAME:k=v"``), added to those the optimizer needs; kept in ``evaluations.jsonl``.
     """
 
     backend: str = "mujoco"
@@ -60,6 +63,7 @@ class RunConfig:
     executor: str = "auto"
     workers: int = 0
     executor_config: dict = field(default_factory=dict)
+    measures: tuple[Any, ...] = ()
 
     def __post_init__(self):
         if self.generations < 1:
@@ -139,14 +143,26 @@ class Components:
         self.backend.close()
 
 
+def measure_specs(cfg: RunConfig, registry) -> list:
+    """The measures of a run: those its optimizer needs, then the run's own (a name only once)."""
+    from gaitlab.core.measures import parse_measure
+
+    needed = list(registry.get("optimizer", cfg.optimizer).required_measures(cfg.optimizer_config))
+    names = {parse_measure(m)[0] for m in needed}
+    return needed + [m for m in cfg.measures if parse_measure(m)[0] not in names]
+
+
 def build_components(cfg: RunConfig, registry) -> Components:
     from gaitlab.core.defects import build_defects
+    from gaitlab.core.measures import build_measures
 
     intact = build_robot(cfg.robot)
     defects = build_defects(cfg.defect_specs(), intact, registry)
     robot = defects.robot
     controller = registry.get("controller", cfg.controller)(robot, cfg.controller_config)
     fitness = registry.get("fitness", cfg.fitness)(cfg.fitness_config)
+    specs = measure_specs(cfg, registry)
+    measures = build_measures(registry, specs, robot)
     backend_cls = registry.get("backend", cfg.backend)
     executor = make_executor(registry, cfg.executor, cfg.workers, cfg.executor_config, backend_cls)
     backend = make_backend(registry, cfg.backend, executor.backend_config(backend_cls, cfg.backend_config))
@@ -154,10 +170,11 @@ def build_components(cfg: RunConfig, registry) -> Components:
         model = backend.build(robot)
         if executor.remote:  # workers rebuild the same evaluation from a picklable recipe
             executor.bind(EvalRecipe.for_run(cfg, intact, cfg.defect_specs(),
-                                             executor.worker_backend_config(backend_cls, cfg.backend_config)))
+                                             executor.worker_backend_config(backend_cls, cfg.backend_config),
+                                             measures=tuple(specs)))
             executor.start()  # e.g. reach the Dask scheduler now, before a run folder is made
         evaluator = Evaluator(backend, model, controller, fitness, cfg.duration, cfg.control_dt, defects=defects,
-                              executor=executor)
+                              executor=executor, measures=measures)
     except BaseException:
         executor.close()
         backend.close()
@@ -171,7 +188,7 @@ def make_optimizer(cfg: RunConfig, registry, controller):
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(1)[0])
     presets = controller.presets()
     initial = presets.get("tripod")
-    if getattr(cls, "episodic", False):
+    if isinstance(cls, type) and issubclass(cls, EpisodicLearner):
         return cls(controller.space, cfg.optimizer_config, rng=rng, controller=controller)
     return cls(controller.space, cfg.optimizer_config, rng=rng, initial=initial)
 
@@ -239,6 +256,7 @@ def resume_run(path: str | Path, progress: ProgressFn | None = None) -> RunResul
                 return RunResult(store.path, best_score, best_params, optimizer.generation, optimizer.evaluations,
                                  reason, already_complete=True)
         store.truncate_metrics(optimizer.generation)
+        store.truncate_evaluations(optimizer.generation)
         return _loop(cfg, store, comps, optimizer, pm, progress, best_duration)
     finally:
         comps.close()
@@ -246,15 +264,12 @@ def resume_run(path: str | Path, progress: ProgressFn | None = None) -> RunResul
 
 def _episodic_generation(cfg: RunConfig, comps: Components, optimizer):
     """One generation of an episodic learner: learn on the step interface, then score its greedy gait."""
-    from gaitlab.optimizers.qlearning_gait import PoseGaitEnv
-
     env = comps.__dict__.get("_env")
     if env is None:
         if comps.evaluator.fault is not None:
             raise ConfigError(f"optimizer {cfg.optimizer!r} does not support mid-episode faults (fault-at)")
-        env = PoseGaitEnv(comps.backend.session(comps.model), comps.controller, cfg.control_dt,
-                          comps.backend.substeps(cfg.control_dt), cfg.duration,
-                          fall_penalty=optimizer.config.fall_penalty, defects=comps.defects)
+        env = optimizer.make_env(comps.backend.session(comps.model), comps.controller, cfg.control_dt,
+                                 comps.backend.substeps(cfg.control_dt), cfg.duration, defects=comps.defects)
         comps.__dict__["_env"] = env
     optimizer.learn(env)
     params = optimizer.gait()[None]
@@ -273,7 +288,8 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
     stop_reason = "generations"
     while optimizer.generation < cfg.generations:
         t0 = time.perf_counter()
-        if getattr(optimizer, "episodic", False):  # learns on the step interface, then scores its gait
+        episodic = isinstance(optimizer, EpisodicLearner)
+        if episodic:  # learns on the step interface, then scores its gait
             params, result, duration = _episodic_generation(cfg, comps, optimizer)
         else:
             params = optimizer.ask()
@@ -284,7 +300,7 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
                 raise WorkerError(f"{exc}; the run stopped after {optimizer.generation} finished generation(s) with "
                                   f"its checkpoint intact: continue it with 'gaitlab resume {store.path}'") from exc
             before = optimizer.best_score
-            optimizer.tell(params, result.scores, {"failures": result.failures, "duration": duration})
+            optimizer.tell(params, result.scores, result.measures, result.info(duration))
             if optimizer.best_score > before:
                 best_duration = duration  # the episode length the best score was measured on
         scores = result.scores
@@ -300,8 +316,12 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             "duration_s": duration,
             "wall_s": round(time.perf_counter() - t0, 4),
         }
-        if getattr(optimizer, "episodic", False):
+        if episodic:
             record["mean_score"] = float(np.mean(optimizer.last_returns))  # the learning episodes' returns
+        store.append_evaluations(record["generation"], params, scores, result.measures, result.failures, duration,
+                                 comps.evaluator.measure_labels)
+        for name, arrays in optimizer.artifacts().items():
+            store.save_artifact(name, arrays)
         store.append_metrics(record)
         best_params, best_score = optimizer.best
         if best_params is not None:

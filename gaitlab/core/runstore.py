@@ -7,6 +7,9 @@ Layout::
     <run>/checkpoint.pkl   optimizer state (RNG included) after the last finished generation
     <run>/best_gait.json   the best gait so far, in the gait-file format
     <run>/top_gaits.json   the k best distinct gaits so far (``gaitlab validate RUN_DIR`` reads them)
+    <run>/evaluations.jsonl every evaluation, one JSON line each: generation, index, score, failure,
+                           duration, params, measures (``pandas.read_json(path, lines=True)`` reads it)
+    <run>/<name>.npz       artifacts an optimizer owns (a MAP-Elites map): numpy arrays, no pickle
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ METRICS = "metrics.jsonl"
 CHECKPOINT = "checkpoint.pkl"
 BEST_GAIT = "best_gait.json"
 TOP_GAITS = "top_gaits.json"
+EVALUATIONS = "evaluations.jsonl"
 TOP_K = 10
 
 
@@ -174,6 +178,79 @@ class RunStore:
                               f"{generations}: the run folder is damaged")
         data = "".join(json.dumps(r) + "\n" for r in records[:generations]).encode()
         write_bytes_atomic(self.path / METRICS, data)
+
+    # ------------------------------------------------------------------------------ evaluations
+    def append_evaluations(self, generation: int, params, scores, measures, failures, duration: float,
+                           measure_labels: tuple[str, ...] = ()) -> None:
+        """Append one line per evaluation of a generation: (B, P) ``params``, (B,) ``scores``, (B, M)
+        ``measures``, (B,) ``failures`` (``"flipped"``, ``"unstable"`` or None), ``duration`` [s].
+
+        Written in one append and fsynced; a line torn by a kill is dropped when the run resumes."""
+        import numpy as np
+
+        params = np.asarray(params, dtype=float)
+        measures = np.asarray(measures, dtype=float)
+        lines = []
+        for i in range(params.shape[0]):
+            row = {"generation": int(generation), "index": i, "score": float(scores[i]), "failure": failures[i],
+                   "duration": float(duration), "params": params[i].tolist(),
+                   "measures": [None if not np.isfinite(v) else float(v) for v in measures[i]]}
+            if measure_labels:
+                row["measure_labels"] = list(measure_labels) if i == 0 else None
+            lines.append(json.dumps(row, allow_nan=False))
+        with open(self.path / EVALUATIONS, "a", encoding="utf-8") as f:
+            f.write("\n".join(lines) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+    def read_evaluations(self) -> list[dict[str, Any]]:
+        """Every complete line of evaluations.jsonl, in order."""
+        f = self.path / EVALUATIONS
+        if not f.exists():
+            return []
+        out = []
+        for line in f.read_text(encoding="utf-8", errors="replace").splitlines():
+            try:
+                row = json.loads(line)
+            except ValueError:
+                break
+            if not isinstance(row, dict):
+                break
+            out.append(row)
+        return out
+
+    def truncate_evaluations(self, generations: int) -> None:
+        """Keep the evaluations of the first ``generations`` generations (those the checkpoint covers)."""
+        f = self.path / EVALUATIONS
+        if not f.exists():
+            return
+        keep = []
+        for line in f.read_text(encoding="utf-8", errors="replace").splitlines():
+            try:
+                row = json.loads(line)
+            except ValueError:
+                break
+            if not isinstance(row, dict) or not isinstance(row.get("generation"), int) or row["generation"] >= generations:
+                break
+            keep.append(line + "\n")
+        write_bytes_atomic(f, "".join(keep).encode())
+
+    # ------------------------------------------------------------------------------ artifacts
+    def save_artifact(self, name: str, arrays: dict[str, Any]) -> Path:
+        """Write ``<run>/<name>.npz`` atomically from a dict of numpy arrays (and JSON-able values, stored as
+        a JSON string under ``__meta__``). The one call through which optimizers save what they own."""
+        from gaitlab.core.artifacts import dump_npz
+
+        target = self.path / f"{name}.npz"
+        write_bytes_atomic(target, dump_npz(arrays))
+        return target
+
+    def load_artifact(self, name: str) -> dict[str, Any] | None:
+        """The arrays of ``<run>/<name>.npz`` (loaded without pickle), or None if absent."""
+        from gaitlab.core.artifacts import load_npz
+
+        f = self.path / f"{name}.npz"
+        return load_npz(f) if f.exists() else None
 
     # ------------------------------------------------------------------------------ checkpoint
     def save_checkpoint(self, state: dict[str, Any]) -> None:

@@ -144,7 +144,7 @@ class CMAES(Optimizer):
         self._asked = [np.asarray(z, dtype=float) for z in self._es.ask()]
         return self._to_params(np.stack(self._asked))
 
-    def _tell(self, params: np.ndarray, scores: np.ndarray) -> None:
+    def _tell(self, params: np.ndarray, scores: np.ndarray, measures: np.ndarray, info: dict) -> None:
         self._bind_rng()
         self._es.tell(self._asked, (-np.asarray(scores, dtype=float)).tolist())
         self._asked = None

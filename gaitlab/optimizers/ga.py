@@ -140,7 +140,7 @@ class GeneticAlgorithm(Optimizer):
             return {"score_limit": True}
         return {}
 
-    def _tell(self, params: np.ndarray, scores: np.ndarray) -> None:
+    def _tell(self, params: np.ndarray, scores: np.ndarray, measures: np.ndarray, info: dict) -> None:
         self.population = params.copy()
         self.scores = scores.copy()
 

@@ -24,8 +24,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from gaitlab.core.config import build_config
+from gaitlab.core.episodic import EpisodicLearner
 from gaitlab.core.errors import ConfigError
-from gaitlab.core.interfaces import Component
 from gaitlab.optimizers.qlearning import QLearningConfig, TabularQLearning
 
 
@@ -114,7 +114,7 @@ class QLearningGaitConfig:
             raise ConfigError(f"episodes_per_generation must be >= 1, got {self.episodes_per_generation}")
 
 
-class QLearningGait(Component):
+class QLearningGait(EpisodicLearner):
     """Episodic optimizer: learns a pose gait by tabular Q-learning on the step interface.
 
     Unlike ask/tell optimizers it drives its own episodes: the runner calls :meth:`learn` with an
@@ -123,31 +123,26 @@ class QLearningGait(Component):
     :class:`gaitlab.core.optimizer.Optimizer`.
     """
 
-    kind = "optimizer"
     name = "qlearning"
     Config = QLearningGaitConfig
-    episodic: ClassVar[bool] = True
     #: The controller whose parameter vectors this optimizer's gaits are.
     controller_name: ClassVar[str] = "poses"
 
     def __init__(self, space, config: Any = None, rng: np.random.Generator | None = None, initial=None,
                  controller=None):
-        self._init_config(config)
+        super().__init__(space, config, rng=rng, controller=controller)
         if controller is None or controller.name != self.controller_name:
             raise ConfigError(f"optimizer 'qlearning' learns gaits of the {self.controller_name!r} controller "
                               f"(use --controller {self.controller_name})")
-        self.space = space
-        self.controller = controller
-        self.rng = rng if rng is not None else np.random.default_rng()
         c = self.config
         agent_cfg = QLearningConfig(alpha=c.alpha, gamma=c.gamma, epsilon_min=c.epsilon_min,
                                     epsilon_decay=c.epsilon_decay)
         self.agent = TabularQLearning(controller.n_states, controller.n_actions, agent_cfg, rng=self.rng)
-        self.generation = 0
-        self.evaluations = 0
-        self.best_params: np.ndarray | None = None
-        self.best_score = -np.inf
-        self.last_returns = np.zeros(0)
+
+    def make_env(self, session, controller, control_dt: float, n_substeps: int, duration: float,
+                 defects=None) -> PoseGaitEnv:
+        return PoseGaitEnv(session, controller, control_dt, n_substeps, duration,
+                           fall_penalty=self.config.fall_penalty, defects=defects)
 
     def learn(self, env: PoseGaitEnv) -> np.ndarray:
         """Train ``episodes_per_generation`` episodes; returns their (E,) returns [m, or penalties]."""
@@ -168,23 +163,6 @@ class QLearningGait(Component):
             actions[k] = a
             state = c.apply(state, a)
         return actions
-
-    def record(self, params: np.ndarray, score: float) -> None:
-        """Note the greedy gait's score; counts a generation."""
-        if score > self.best_score:
-            self.best_score = float(score)
-            self.best_params = np.asarray(params, dtype=float).copy()
-        self.generation += 1
-
-    @property
-    def best(self):
-        return self.best_params, self.best_score
-
-    def stop(self) -> dict:
-        return {}
-
-    def episode_duration(self, base: float) -> float:
-        return base
 
     def state_dict(self) -> dict:
         return {"name": self.name, "config": asdict(self.config), "agent": self.agent.state_dict(),

@@ -46,5 +46,5 @@ class RandomSearch(Optimizer):
         """(pop_size, P) vectors drawn from the init ranges."""
         return self.space.sample(self.rng, self.config.pop_size)
 
-    def _tell(self, params: np.ndarray, scores: np.ndarray) -> None:
+    def _tell(self, params: np.ndarray, scores: np.ndarray, measures: np.ndarray, info: dict) -> None:
         """Scores do not steer random search; the base class already recorded the best."""

@@ -1,0 +1,61 @@
+"""Arrays on disk without pickle: ``.npz`` files of plain numpy arrays plus a JSON ``__meta__`` entry.
+
+Maps, archives and other artifacts that gaitlab reads back are written with :func:`dump_npz` and read
+with :func:`load_npz`, which opens the file with ``allow_pickle=False``: a file holding object arrays
+(the only way an ``.npz`` can carry code) is refused, never unpickled.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gaitlab.core.errors import ConfigError
+
+META = "__meta__"
+
+
+def dump_npz(arrays: dict[str, Any], compress: bool = False) -> bytes:
+    """The bytes of an ``.npz`` holding the numpy arrays of ``arrays``; other values (numbers, strings,
+    lists, dicts) go, JSON-encoded, into the ``__meta__`` entry."""
+    data, meta = {}, {}
+    for key, value in arrays.items():
+        if isinstance(value, np.ndarray):
+            if value.dtype == object:
+                raise TypeError(f"artifact entry {key!r} is an object array; only plain numeric arrays are stored")
+            data[key] = value
+        else:
+            meta[key] = value
+    data[META] = np.frombuffer(json.dumps(meta, allow_nan=True).encode(), dtype=np.uint8)
+    buf = io.BytesIO()
+    (np.savez_compressed if compress else np.savez)(buf, **data)
+    return buf.getvalue()
+
+
+def load_npz(path: str | Path) -> dict[str, Any]:
+    """The entries of an ``.npz`` written by :func:`dump_npz`: arrays, and the ``__meta__`` values merged in.
+
+    Raises ConfigError (one line) for a file that is not such an archive, or that holds object arrays.
+    """
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            out = {k: z[k] for k in z.files}
+    except ValueError as exc:
+        if "allow_pickle" in str(exc) or "Object arrays" in str(exc):
+            raise ConfigError(f"{str(path)!r} holds pickled objects; gaitlab never unpickles files (refused)") from None
+        raise ConfigError(f"{str(path)!r} is not a numpy .npz archive: {exc}") from None
+    except (OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise ConfigError(f"{str(path)!r} is not a readable .npz archive: {exc}") from None
+    meta = out.pop(META, None)
+    if meta is not None:
+        try:
+            out.update(json.loads(bytes(meta.astype(np.uint8)).decode()))
+        except (ValueError, UnicodeDecodeError):
+            raise ConfigError(f"{str(path)!r} is damaged (its {META} entry is not JSON)") from None
+    return out
