@@ -331,6 +331,7 @@ def scenarios(as_json):
 # matplotlib inside the command), so 'gaitlab --help' stays fast. One line per module:
 from gaitlab.reports.cli import validate; cli.add_command(validate)  # noqa: E402, E702, I001
 from gaitlab.cli_tools import compare, gaits, plot; [cli.add_command(c) for c in (gaits, plot, compare)]  # noqa: E402, E702, I001
+from gaitlab.cli_adapt import adapt, bench; [cli.add_command(c) for c in (adapt, bench)]  # noqa: E402, E702, I001
 
 
 # ------------------------------------------------------------------------------------------ main

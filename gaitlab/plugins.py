@@ -36,6 +36,10 @@ def gaitlab_register_optimizers(register):
              description="Tabular Q-learning of a discrete pose gait on the step interface (controller 'poses')")
     register("cmaes", "gaitlab.optimizers.cmaes:CMAES", requires=("cma",),
              description="CMA-ES (pycma) in the bound-normalised cube")
+    register("map-elites", "gaitlab.optimizers.map_elites:MapElites", requires=("ribs",),
+             description="MAP-Elites behaviour-performance map over per-leg duty factors (pyribs grid archive)")
+    register("ite", "gaitlab.optimizers.ite:IntelligentTrialAndError",
+             description="Intelligent Trial and Error: GP with a map as prior (Matern 5/2, UCB), one trial a generation")
 
 
 @hookimpl

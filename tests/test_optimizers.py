@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import pickle
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,13 +15,37 @@ from gaitlab.core.optimizer import Optimizer
 from gaitlab.core.plugins import get_registry
 from gaitlab.core.types import ParamSpace
 from gaitlab.testing import check_optimizer
-from gaitlab.testing.optimizers import synthetic_space
+from gaitlab.testing.optimizers import synthetic_info, synthetic_measures, synthetic_space
 
 REGISTRY = get_registry()
 # ask/tell optimizers; episodic learners (qlearning) drive their own episodes: tests/test_qlearning_gait.py
 OPTIMIZERS = [n for n in REGISTRY.names("optimizer") if not issubclass(REGISTRY.get("optimizer", n), EpisodicLearner)]
 #: Configs the built-ins need on a space without a preset gait.
-CONFIGS = {"ga": {"init": "random"}}
+CONFIGS = {"ga": {"init": "random"}, "map-elites": {"batch_size": 16}}
+_MAPS = Path(tempfile.mkdtemp(prefix="gaitlab-test-maps-"))
+
+
+def synthetic_map(space: ParamSpace, score=None, n: int = 200) -> Path:
+    """A map file for ``space``: n gaits from its init ranges, scored by ``score`` (or the first gene), at random
+    6-D descriptors; written the way a map-elites run writes its map."""
+    from gaitlab.core.artifacts import dump_npz
+
+    rng = np.random.default_rng(3)
+    sol = space.sample(rng, n)
+    obj = score(sol) if score is not None else sol[:, 0]
+    path = _MAPS / f"map-{space.size}-{abs(hash(space.names)) % 10**8}-{score is not None}.npz"
+    path.write_bytes(dump_npz({"schema": "gaitlab.map/1", "measure": "duty-factor", "bins": [4] * 6,
+                               "ranges": [[0.0, 1.0]] * 6, "index": np.arange(n), "solution": sol,
+                               "objective": np.asarray(obj, dtype=float), "measures": rng.uniform(0, 1, (n, 6)),
+                               "run": {"controller": "test", "duration": 5.0}}))
+    return path
+
+
+def config_for(name: str, space: ParamSpace, score=None) -> dict | None:
+    """The config optimizer ``name`` needs on ``space`` (``ite``: a map of gaits of that space)."""
+    if name == "ite":
+        return {"map": str(synthetic_map(space, score))}
+    return CONFIGS.get(name)
 
 
 def optimizer_class(name: str) -> type[Optimizer]:
@@ -38,7 +64,7 @@ def test_builtins_registered():
 
 @pytest.mark.parametrize("name", OPTIMIZERS)
 def test_contract(name):
-    check_optimizer(optimizer_class(name), config=CONFIGS.get(name))
+    check_optimizer(optimizer_class(name), config=config_for(name, synthetic_space()))
 
 
 def test_contract_ga_from_a_preset():
@@ -78,10 +104,10 @@ def random_first_generation_best(space, score) -> float:
 def test_beats_random_first_generation(name):
     space, score = sphere_problem()
     baseline = random_first_generation_best(space, score)
-    opt = optimizer_class(name)(space, CONFIGS.get(name), rng=np.random.default_rng(1))
+    opt = optimizer_class(name)(space, config_for(name, space, score), rng=np.random.default_rng(1))
     for _ in range(GENERATIONS):
         params = opt.ask()
-        opt.tell(params, score(params))
+        opt.tell(params, score(params), synthetic_measures(space, params), synthetic_info(len(params)))
     assert opt.best_score > baseline, f"{name}: best {opt.best_score:.3f} after {GENERATIONS} generations " \
                                       f"<= random's first generation {baseline:.3f}"
 

@@ -77,6 +77,9 @@ class EpisodicLearner(Component, abc.ABC):
     def artifacts(self) -> dict[str, dict]:
         return {}
 
+    def generation_metrics(self) -> dict:
+        return {}
+
     @abc.abstractmethod
     def state_dict(self) -> dict:
         """Everything needed to continue exactly."""

@@ -121,6 +121,10 @@ class Optimizer(Component, abc.ABC):
         """
         return {}
 
+    def generation_metrics(self) -> dict:
+        """Extra values for this generation's line of metrics.jsonl (e.g. a map's coverage). Default: none."""
+        return {}
+
     def stop(self) -> dict:
         """Reasons to stop, e.g. ``{"score_limit": True}``; empty while the search should go on."""
         return {}

@@ -316,12 +316,13 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             "duration_s": duration,
             "wall_s": round(time.perf_counter() - t0, 4),
         }
+        record.update(optimizer.generation_metrics())
         if episodic:
             record["mean_score"] = float(np.mean(optimizer.last_returns))  # the learning episodes' returns
         store.append_evaluations(record["generation"], params, scores, result.measures, result.failures, duration,
                                  comps.evaluator.measure_labels)
-        for name, arrays in optimizer.artifacts().items():
-            store.save_artifact(name, arrays)
+        for name, arrays in optimizer.artifacts().items():  # with what the arrays are about
+            store.save_artifact(name, {**arrays, "run": cfg.to_dict(), "defect_specs": comps.defects.specs()})
         store.append_metrics(record)
         best_params, best_score = optimizer.best
         if best_params is not None:

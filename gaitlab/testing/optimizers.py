@@ -56,6 +56,28 @@ def _score_fn(space: ParamSpace):
     return score
 
 
+def synthetic_measures(space: ParamSpace, params: np.ndarray, m: int = 2) -> np.ndarray:
+    """(B, m) behaviour measures in [0, 1] for (B, P) ``params``: the first ``m`` genes, bound-normalised.
+
+    What the contract check passes to ``tell`` (with :func:`synthetic_info`), so optimizers that archive
+    on measures (MAP-Elites) are checked like the others."""
+    params = np.atleast_2d(params)
+    k = min(m, space.size)
+    span = np.where(space.high > space.low, space.high - space.low, 1.0)
+    out = np.zeros((params.shape[0], m))
+    out[:, :k] = (params[:, :k] - space.low[:k]) / span[:k]
+    return np.clip(out, 0.0, 1.0)
+
+
+def synthetic_info(n: int, duration: float = 10.0) -> dict:
+    """The ``info`` of ``tell`` for n episodes that neither flipped nor diverged."""
+    return {"failures": [None] * n, "duration": duration, "flipped": np.zeros(n, bool), "unstable": np.zeros(n, bool)}
+
+
+def _tell(opt, params, scores) -> None:
+    opt.tell(params, scores, synthetic_measures(opt.space, params), synthetic_info(len(params)))
+
+
 def check_optimizer(cls: type[Optimizer], space: ParamSpace | None = None, config: Any = None,
                     initial: np.ndarray | None = None) -> None:
     """Check that ``cls`` honours the Optimizer contract.
@@ -142,7 +164,7 @@ def _check_ask(opt, space, label) -> None:
         if opt.generation != gen:
             _fail(label, "generation must count told generations", f"{opt.generation} != {gen}")
         params = _ask(opt, space, label, gen)
-        opt.tell(params, np.zeros(len(params)))
+        _tell(opt, params, np.zeros(len(params)))
         evaluations += len(params)
         if opt.evaluations != evaluations:
             _fail(label, "evaluations must count told scores", f"{opt.evaluations} != {evaluations}")
@@ -167,7 +189,7 @@ def _check_order(opt, score, label) -> None:
         _fail(label, "a second ask() before tell() must raise OrderError", f"got {type(exc).__name__}: {exc}")
     else:
         _fail(label, "a second ask() before tell() must raise OrderError, nothing was raised")
-    opt.tell(params, score(params))  # the pending ask is still valid
+    _tell(opt, params, score(params))  # the pending ask is still valid
     opt.ask()
 
 
@@ -176,7 +198,7 @@ def _run(opt: Optimizer, score, generations: int, label: str) -> list[np.ndarray
     for _ in range(generations):
         params = _ask(opt, opt.space, label, opt.generation)
         asks.append(params)
-        opt.tell(params, score(params))
+        _tell(opt, params, score(params))
     return asks
 
 
@@ -202,8 +224,8 @@ def _check_determinism(make, score, label) -> None:
             pb = b.ask()
             asks_a.append(pa)
             asks_b.append(pb)
-            a.tell(pa, score(pa))
-            b.tell(pb, score(pb))
+            _tell(a, pa, score(pa))
+            _tell(b, pb, score(pb))
     finally:
         np.random.set_state(np_state)
         random.setstate(py_state)
@@ -217,7 +239,7 @@ def _check_nan(make, space, score, label) -> None:
     params = _ask(opt, space, label, 0)
     bad = np.resize(np.array([np.nan, np.inf, -np.inf]), len(params))
     try:
-        opt.tell(params, bad)
+        _tell(opt, params, bad)
     except Exception as exc:
         _fail(label, "tell() must accept NaN / inf scores (they count as failures)",
               f"got {type(exc).__name__}: {exc}")
@@ -230,14 +252,14 @@ def _check_nan(make, space, score, label) -> None:
     mixed[::2] = np.nan
     if len(params) == 1:
         mixed[0] = scores[0]
-    opt.tell(params, mixed)
+    _tell(opt, params, mixed)
     expected = float(np.nanmax(mixed))
     if opt.best_score != expected:
         _fail(label, "after NaN scores the best-so-far must be the best finite score",
               f"{opt.best_score} != {expected}")
     for gen in range(2, 4):
         p = _ask(opt, space, label, gen)
-        opt.tell(p, score(p))
+        _tell(opt, p, score(p))
 
 
 def _roundtrip(state: dict, label: str) -> dict:
@@ -267,12 +289,12 @@ def _check_state(make, score, label) -> None:
     # mid-generation: saved between ask and tell, the loaded optimizer accepts the pending tell
     params = opt.ask()
     state = _roundtrip(opt.state_dict(), label)
-    opt.tell(params, score(params))
+    _tell(opt, params, score(params))
     expected = _run(opt, score, 2, label)
     fresh = make(54321)
     fresh.load_state_dict(state)
     try:
-        fresh.tell(params, score(params))
+        _tell(fresh, params, score(params))
     except Exception as exc:
         _fail(label, "a state saved between ask() and tell() must accept the pending tell after loading",
               f"{type(exc).__name__}: {exc}")
@@ -288,7 +310,7 @@ def _check_best(opt, space, score, label) -> None:
         scores = score(params)
         if gen % 2:  # a bad generation must not lower the best-so-far
             scores = scores - 100.0
-        opt.tell(params, scores)
+        _tell(opt, params, scores)
         told_params.append(params)
         told_scores.append(scores)
         best_params, best_score = opt.best

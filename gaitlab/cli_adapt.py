@@ -1,0 +1,115 @@
+"""CLI commands ``adapt`` (recover a damaged robot from a map) and ``bench adapt`` (registered in cli.py)."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+
+def _split(values) -> list[str]:
+    return [v.strip() for item in values for v in item.split(",") if v.strip()]
+
+
+@click.command()
+@click.option("--scenario", required=True, help="The damage (see 'gaitlab scenarios').")
+@click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...", help="Extra defects (repeatable).")
+@click.option("--map", "map_path", default="", help="Map file or map-elites run folder (default: the shipped map).")
+@click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True, help="Trial budget.")
+@click.option("--backend", default=None, help="Backend of the trials (default: the map's).")
+@click.option("--duration", type=float, default=None, help="Trial length [s] (default: the map's episode length).")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--ite-opt", multiple=True, metavar="K=V,...", help="IT&E options: alpha, kappa, length_scale, ...")
+@click.option("--out", type=click.Path(file_okay=False), default=None, help="Run folder (default: runs/<time>_...).")
+@click.option("--gait-out", type=click.Path(dir_okay=False), default=None,
+              help="Also write the recovered gait here (it is always in the run folder as best_gait.json).")
+def adapt(scenario, defects, map_path, trials, backend, duration, seed, ite_opt, out, gait_out):
+    """Recover a damaged robot in a few trials with Intelligent Trial and Error on a behaviour map.
+
+    Each trial plays the map cell whose upper confidence bound is highest and prints its descriptor,
+    the performance the GP predicted and the score measured; the search stops at 90 % of the best
+    prediction or after --trials. The recovered gait can be checked on the other engine with
+    'gaitlab validate RUN/best_gait.json'.
+    """
+    import shutil
+
+    from rich.console import Console
+
+    from gaitlab.core.adapt import map_run_config
+    from gaitlab.core.config import parse_kv
+    from gaitlab.core.defects import parse_defect
+    from gaitlab.core.runner import start_run
+    from gaitlab.optimizers.maps import load_map
+
+    bmap = load_map(map_path or None)
+    opts = {}
+    for item in ite_opt:
+        opts.update(parse_kv(item, "--ite-opt"))
+    cfg = map_run_config(bmap, scenario, trials, seed, backend, duration, tuple(parse_defect(d) for d in defects), opts,
+                         name=f"adapt-{scenario}-s{seed}")
+    console = Console(soft_wrap=True)
+    console.print(f"map {bmap.source}: {bmap.size} gaits in {bmap.cells} cells ({100 * bmap.coverage:.1f} %), "
+                  f"best {bmap.objectives.max():.3f} in {bmap.duration:g} s on the intact robot")
+
+    def progress(rec):
+        console.print(f"trial {rec['generation'] + 1:>3}  cell {rec.get('cell')}  descriptor {rec.get('descriptor')}  "
+                      f"predicted {rec.get('predicted', float('nan')):7.3f}  measured {rec['best_score']:7.3f}  "
+                      f"best {rec['best_so_far']:7.3f}  ({rec['wall_s']:.2f} s)", highlight=False)
+
+    result = start_run(cfg, out=out, progress=progress)
+    console.print(f"recovered: {result.best_score:.3f} after {result.evaluations} trial(s) "
+                  f"({result.stop_reason}); gait: {result.path / 'best_gait.json'}")
+    if gait_out:
+        shutil.copyfile(result.path / "best_gait.json", gait_out)
+
+
+@click.group()
+def bench():
+    """Benchmarks that run many runs and write tables and plots."""
+
+
+@bench.command("adapt")
+@click.option("--scenarios", multiple=True, default=("S1,S2,S3,S4",), show_default=True,
+              help="Scenarios (comma-separated; a family such as all-leg-loss expands).")
+@click.option("--optimizers", multiple=True, default=("ite",), show_default=True,
+              help="Optimizers NAME[:k=v] (comma-separated between optimizers; use ';' inside options).")
+@click.option("--seeds", type=click.IntRange(min=1), default=10, show_default=True, help="Seeds 0..N-1.")
+@click.option("--budget", type=click.IntRange(min=1), default=20, show_default=True, help="Evaluations per run.")
+@click.option("--map", "map_path", default="", help="Map for ite (default: the shipped map).")
+@click.option("--backend", default="mujoco", show_default=True)
+@click.option("--duration", type=float, default=None,
+              help="Episode length [s] (default: 10 for the study's scenarios, the map's otherwise).")
+@click.option("--noise", type=float, default=0.0, show_default=True,
+              help="Servo-command noise std [rad], seeded per run, so that seeds differ for deterministic searches.")
+@click.option("--out", type=click.Path(file_okay=False), default="bench-adapt", show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duration, noise, out, as_json):
+    """Recovery benchmark: each scenario x optimizer x seed as a run folder (resumable), then medians.
+
+    Writes OUT/summary.json, OUT/summary.md and OUT/curves.png (median and interquartile range of the best
+    so far over seeds).
+    """
+    from pathlib import Path
+
+    from gaitlab.core.adapt import plot_bench, run_bench
+    from gaitlab.defects.scenarios import expand
+    from gaitlab.optimizers.maps import load_map
+
+    names = [s.name for item in _split(scenarios) for s in expand(item)]
+    opts = [o.replace(";", ",") for o in _split(optimizers)]
+    bmap = load_map(map_path or None)
+
+    def progress(rec):
+        click.echo(f"[{rec['done']}/{rec['total']}] {rec['scenario']} {rec['optimizer']} seed {rec['seed']}: "
+                   f"final {rec['final']:.3f} ({100 * rec['share']:.0f} % of {rec['reference']}), "
+                   f"evals to 90 % {rec['evals_to_90']}", err=as_json)
+
+    summary = run_bench(names, opts, list(range(seeds)), budget, out, bmap, backend, duration, noise, progress)
+    try:
+        plot_bench(summary["rows"], Path(out) / "curves.png")
+    except ImportError:
+        click.echo("matplotlib is not installed: no curves.png (pip install 'gaitlab[plots]')", err=True)
+    if as_json:
+        click.echo(json.dumps(summary))
+    else:
+        click.echo((Path(out) / "summary.md").read_text())

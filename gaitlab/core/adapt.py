@@ -1,0 +1,324 @@
+"""Damage recovery: ``gaitlab adapt`` (one recovery from a map) and ``gaitlab bench adapt`` (many).
+
+Every recovery is an ordinary run folder (the optimizer, the damaged robot, one evaluation per trial
+for ``ite``), so it can be resumed, reported and validated like any run. The benchmark lays them out as
+``<out>/runs/<scenario>/<optimizer>-s<seed>/`` and, for each scenario, scores the references once:
+
+* ``intact_tripod``: the controller's tripod preset on the intact robot;
+* ``intact_map_best``: the map's best gait on the intact robot (IT&E's "intact performance");
+* ``damaged_tripod`` / ``damaged_map_best``: the same gaits on the damaged robot, before any adaptation.
+
+From each run's ``evaluations.jsonl`` it takes the best score so far after every evaluation (only
+episodes of the scenario's base length: the GA's jittered generations are not comparable), and reports
+the best after k evaluations, the evaluations and wall time to 90 % and 100 % of the intact reference,
+and the final share. ``summary.json`` holds everything; the Markdown table and plots are made from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gaitlab.core.errors import ConfigError
+from gaitlab.core.runner import RunConfig, build_components, resume_run, start_run
+from gaitlab.core.runstore import RunStore
+
+#: Optimizers that search a behaviour-performance map (their reference is the map's best gait).
+MAP_OPTIMIZERS = ("ite",)
+#: Evaluation counts at which the best score is reported.
+CHECKPOINTS = (1, 2, 3, 5, 8, 10, 16, 20, 32, 64, 128, 160, 320, 640)
+STUDY_DURATION = 10.0
+
+
+def score_params(cfg: RunConfig, params: np.ndarray) -> np.ndarray:
+    """(B,) scores of (B, P) ``params`` in the episode of ``cfg`` (robot, damage, controller, backend)."""
+    from gaitlab.core.plugins import get_registry
+
+    comps = build_components(dataclasses.replace(cfg, executor="auto"), get_registry())
+    try:
+        return comps.evaluator(np.atleast_2d(params)).scores
+    finally:
+        comps.close()
+
+
+def map_run_config(bmap, scenario: str, trials: int, seed: int = 0, backend: str | None = None,
+                   duration: float | None = None, defects: tuple = (), optimizer_config: dict | None = None,
+                   name: str = "") -> RunConfig:
+    """The RunConfig of an IT&E recovery: the map's controller and episode, the damaged robot, ``trials``
+    generations of one trial."""
+    opt = {"map": bmap.source, **(optimizer_config or {})}
+    return RunConfig(backend=backend or bmap.backend, controller=bmap.controller,
+                     controller_config=dict(bmap.controller_config), optimizer="ite", optimizer_config=opt,
+                     robot=bmap.robot, scenario=scenario, defects=tuple(defects), generations=int(trials), seed=seed,
+                     duration=float(duration if duration is not None else bmap.duration),
+                     control_dt=bmap.control_dt, name=name)
+
+
+# ------------------------------------------------------------------------------------------ bench
+@dataclass(frozen=True)
+class OptimizerSpec:
+    """``NAME[:k=v,...]``: an optimizer and its options (``ga:init=random``)."""
+
+    label: str
+    name: str
+    options: dict = field(default_factory=dict)
+
+    @classmethod
+    def parse(cls, text: str) -> OptimizerSpec:
+        from gaitlab.core.config import parse_kv
+
+        name, _, rest = text.partition(":")
+        name = name.strip()
+        if not name:
+            raise ConfigError(f"optimizer {text!r}: expected NAME[:key=value,...]")
+        return cls(text.strip(), name, parse_kv(rest, f"optimizer {text!r}"))
+
+    @property
+    def safe(self) -> str:
+        import re
+
+        return re.sub(r"[^A-Za-z0-9_.-]+", "-", self.label).strip("-")
+
+
+def batch_size(registry, spec: OptimizerSpec) -> int:
+    """Evaluations per generation of an optimizer with these options (1 for trial-by-trial ones)."""
+    from gaitlab.core.config import build_config
+
+    cls = registry.get("optimizer", spec.name)
+    conf = build_config(cls.Config, spec.options, f"optimizer {spec.label!r}")
+    for attr in ("pop_size", "batch_size", "popsize"):
+        if hasattr(conf, attr):
+            return int(getattr(conf, attr))
+    return 1
+
+
+def default_duration(scenario: str, bmap) -> float:
+    """The study's 10 s for its scenarios, the map's episode length otherwise."""
+    return STUDY_DURATION if scenario.startswith("study") else bmap.duration
+
+
+def best_curve(store: RunStore, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """(E,) best score so far after each of a run's E evaluations (episodes of other lengths carry the previous
+    best) and (E,) the run's wall time [s] when each was known (its generation's end)."""
+    rows = store.read_evaluations()
+    wall = np.cumsum([m.get("wall_s", 0.0) for m in store.read_metrics()])
+    best, out, t = -np.inf, [], []
+    for r in rows:
+        if abs(float(r["duration"]) - duration) < 1e-9 and np.isfinite(r["score"]):
+            best = max(best, float(r["score"]))
+        out.append(best)
+        g = int(r["generation"])
+        t.append(float(wall[g]) if g < len(wall) else float("nan"))
+    return np.asarray(out, dtype=float), np.asarray(t, dtype=float)
+
+
+def first_reaching(curve: np.ndarray, target: float) -> int | None:
+    """1-based evaluation count at which ``curve`` first reaches ``target`` (None if never)."""
+    hit = np.flatnonzero(curve >= target)
+    return int(hit[0]) + 1 if hit.size else None
+
+
+def _run_one(cfg: RunConfig, path: Path):
+    if (path / "config.json").is_file():
+        return resume_run(path)
+    return start_run(cfg, out=path)
+
+
+def references(scenario: str, duration: float, bmap, backend: str, registry, cache: dict) -> dict[str, float]:
+    """Scores of the tripod preset and of the map's best gait on the intact and the damaged robot."""
+    key = f"{scenario}|{duration}|{backend}"
+    if key in cache:
+        return cache[key]
+    out = {}
+    base = RunConfig(backend=backend, robot=bmap.robot, duration=duration, control_dt=bmap.control_dt)
+    tripod = registry.get("controller", base.controller)
+    from gaitlab.core.runner import build_robot
+
+    tri = tripod(build_robot(bmap.robot), base.controller_config).preset("tripod")
+    best = bmap.solutions[bmap.best()]
+    for label, scen in (("intact", "intact"), ("damaged", scenario)):
+        out[f"{label}_tripod"] = float(score_params(dataclasses.replace(base, scenario=scen), tri)[0])
+        mcfg = dataclasses.replace(base, scenario=scen, controller=bmap.controller,
+                                   controller_config=dict(bmap.controller_config))
+        out[f"{label}_map_best"] = float(score_params(mcfg, best)[0])
+    cache[key] = out
+    return out
+
+
+def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], budget: int, out: str | Path,
+              bmap, backend: str = "mujoco", duration: float | None = None, noise: float = 0.0,
+              progress=None) -> dict[str, Any]:
+    """Run every scenario x optimizer x seed (resuming unfinished runs) and summarise them -> summary dict.
+
+    Args:
+        scenarios: scenario names (families expanded by the caller).
+        optimizers: ``NAME[:k=v]`` specs; ``ite`` uses ``bmap``, the others the study's ``sincos`` law.
+        seeds: run seeds. budget: evaluations per run (rounded up to whole generations).
+        out: the benchmark folder. bmap: the BehaviourMap. duration: episode length [s] (default: 10 s for
+            the study's scenarios, the map's episode length otherwise).
+        noise: std of servo-command noise [rad] added to every trial (``noise:std=..,seed=<run seed>``), so
+            that seeds differ for deterministic searches; 0 for none.
+    """
+    from gaitlab.core.plugins import get_registry
+
+    registry = get_registry()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    specs = [OptimizerSpec.parse(o) for o in optimizers]
+    cache: dict = {}
+    rows = []
+    total = len(scenarios) * len(specs) * len(seeds)
+    done = 0
+    for scen in scenarios:
+        dur = float(duration) if duration is not None else default_duration(scen, bmap)
+        refs = references(scen, dur, bmap, backend, registry, cache)
+        for spec in specs:
+            per_seed = []
+            for seed in seeds:
+                extra = ({"name": "noise", "std": float(noise), "seed": int(seed)},) if noise > 0 else ()
+                path = out / "runs" / scen.replace(":", "_") / f"{spec.safe}-s{seed}"
+                if spec.name in MAP_OPTIMIZERS:
+                    cfg = map_run_config(bmap, scen, budget, seed, backend, dur, extra, dict(spec.options))
+                else:
+                    gens = max(1, math.ceil(budget / batch_size(registry, spec)))
+                    cfg = RunConfig(backend=backend, optimizer=spec.name, optimizer_config=dict(spec.options),
+                                    robot=bmap.robot, scenario=scen, defects=extra, generations=gens, seed=seed,
+                                    duration=dur, control_dt=bmap.control_dt)
+                _run_one(cfg, path)
+                store = RunStore(path)
+                curve, wall = best_curve(store, dur)
+                curve = curve[:budget]
+                per_seed.append(_seed_row(curve, wall[:budget], refs, spec.name, seed))
+                done += 1
+                if progress is not None:
+                    progress({"scenario": scen, "optimizer": spec.label, "seed": seed, "done": done, "total": total,
+                              **per_seed[-1]})
+            rows.append(_summarise(scen, spec, dur, refs, per_seed, budget))
+            _write(out, rows, budget)
+    return {"budget": budget, "backend": backend, "map": bmap.source, "noise": noise, "rows": rows}
+
+
+def _seed_row(curve, wall, refs, name, seed) -> dict:
+    ref_key = "intact_map_best" if name in MAP_OPTIMIZERS else "intact_tripod"
+    ref = refs[ref_key]
+    tri = refs["intact_tripod"]
+    row = {"seed": seed, "evaluations": int(len(curve)), "final": float(curve[-1]) if len(curve) else float("nan"),
+           "curve": [float(x) for x in curve], "reference": ref_key}
+    for pct in (90, 100):
+        k = first_reaching(curve, pct / 100 * ref)
+        row[f"evals_to_{pct}"] = k
+        row[f"wall_to_{pct}"] = float(wall[k - 1]) if k else None
+        k2 = first_reaching(curve, pct / 100 * tri)
+        row[f"evals_to_{pct}_tripod"] = k2
+    row["share"] = row["final"] / ref if ref > 0 else float("nan")
+    row["share_tripod"] = row["final"] / tri if tri > 0 else float("nan")
+    row["best_at"] = {str(k): float(curve[k - 1]) / ref for k in CHECKPOINTS if k <= len(curve)}
+    return row
+
+
+def _median(values) -> float | None:
+    vals = [v for v in values if v is not None and np.isfinite(v)]
+    return float(np.median(vals)) if vals else None
+
+
+def _median_evals(values, budget) -> tuple[float | None, int]:
+    """Median of evaluations-to-target, counting a run that never reached it as above the budget."""
+    n_hit = sum(v is not None for v in values)
+    filled = [v if v is not None else math.inf for v in values]
+    med = float(np.median(filled)) if filled else None
+    return (None if med is None or not np.isfinite(med) else med), n_hit
+
+
+def _summarise(scen, spec, dur, refs, per_seed, budget) -> dict:
+    out = {"scenario": scen, "optimizer": spec.label, "duration": dur, "seeds": len(per_seed), **refs,
+           "reference": per_seed[0]["reference"] if per_seed else "", "per_seed": per_seed}
+    out["median_share"] = _median([r["share"] for r in per_seed])
+    out["median_share_tripod"] = _median([r["share_tripod"] for r in per_seed])
+    for pct in (90, 100):
+        out[f"median_evals_to_{pct}"], out[f"reached_{pct}"] = _median_evals([r[f"evals_to_{pct}"] for r in per_seed], budget)
+        out[f"median_evals_to_{pct}_tripod"], out[f"reached_{pct}_tripod"] = _median_evals(
+            [r[f"evals_to_{pct}_tripod"] for r in per_seed], budget)
+        out[f"median_wall_to_{pct}"] = _median([r[f"wall_to_{pct}"] for r in per_seed])
+    out["median_best_at"] = {k: _median([r["best_at"].get(k) for r in per_seed]) for k in map(str, CHECKPOINTS)
+                             if any(k in r["best_at"] for r in per_seed)}
+    return out
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """The summary as a Markdown table (medians over seeds)."""
+    def f(v, fmt="{:.0f}"):
+        return "-" if v is None else fmt.format(v)
+
+    head = ("| scenario | optimizer | T [s] | seeds | intact reference [m] | undamaged gait on damaged robot | "
+            "median final | evals to 90 % (reached) | evals to 100 % (reached) | median wall to 90 % [s] | "
+            "final, % of intact tripod |\n|---|---|---|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for r in rows:
+        ref_name = "map best" if r["reference"] == "intact_map_best" else "tripod"
+        ref = r[r["reference"]]
+        und = r["damaged_map_best"] if r["reference"] == "intact_map_best" else r["damaged_tripod"]
+        lines.append(
+            f"| {r['scenario']} | {r['optimizer']} | {r['duration']:g} | {r['seeds']} | {ref_name} {ref:.3f} | "
+            f"{und:.3f} ({100 * und / ref:.0f} %) | {f(r['median_share'] and 100 * r['median_share'])} % | "
+            f"{f(r['median_evals_to_90'])} ({r['reached_90']}/{r['seeds']}) | "
+            f"{f(r['median_evals_to_100'])} ({r['reached_100']}/{r['seeds']}) | "
+            f"{f(r['median_wall_to_90'], '{:.1f}')} | {f(r['median_share_tripod'] and 100 * r['median_share_tripod'])} % |")
+    return "\n".join(lines) + "\n"
+
+
+def _write(out: Path, rows: list[dict], budget: int) -> None:
+    from gaitlab.core.gait import write_json_atomic
+
+    write_json_atomic(out / "summary.json", {"schema": "gaitlab.bench_adapt/1", "budget": budget, "rows": rows})
+    (out / "summary.md").write_text(markdown_table(rows), encoding="utf-8")
+
+
+def plot_bench(rows: list[dict], path: str | Path) -> None:
+    """Median and interquartile range over seeds of the best so far (share of the intact reference)
+    against evaluations, one panel per scenario."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scen = list(dict.fromkeys(r["scenario"] for r in rows))
+    fig, axes = plt.subplots(1, len(scen), figsize=(3.6 * len(scen), 3.2), squeeze=False)
+    for ax, s in zip(axes[0], scen):
+        for r in (r for r in rows if r["scenario"] == s):
+            ref = r[r["reference"]]
+            curves = [c["curve"] for c in r["per_seed"] if c["curve"]]
+            if not curves or ref <= 0:
+                continue
+            n = min(len(c) for c in curves)
+            arr = np.array([c[:n] for c in curves]) / ref * 100
+            arr = np.where(np.isfinite(arr), arr, np.nan)
+            x = np.arange(1, n + 1)
+            med = np.nanmedian(arr, axis=0)
+            lo, hi = np.nanpercentile(arr, 25, axis=0), np.nanpercentile(arr, 75, axis=0)
+            line, = ax.plot(x, med, label=r["optimizer"])
+            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2)
+        ax.axhline(90, color="grey", ls=":", lw=1)
+        ax.axhline(100, color="grey", ls="--", lw=1)
+        ax.set_xscale("log")
+        ax.set_title(s)
+        ax.set_xlabel("evaluations (trials)")
+        ax.set_ylim(-20, 160)
+    axes[0][0].set_ylabel("best so far, % of intact reference")
+    axes[0][-1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def load_summary(out: str | Path) -> dict:
+    f = Path(out) / "summary.json"
+    try:
+        return json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{str(f)!r} cannot be read: {exc}") from None

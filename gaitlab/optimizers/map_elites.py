@@ -1,0 +1,184 @@
+"""MAP-Elites: a behaviour-performance map of gaits (Mouret & Clune 2015), the prior of IT&E.
+
+The archive is a pyribs :class:`ribs.archives.GridArchive` over a behaviour measure (by default the
+per-leg ``duty-factor``: L values in [0, 1], ``bins`` cells per leg, so 5^6 = 15,625 cells for the
+hexapod, the discretisation of Cully et al. 2015). Each generation asks ``batch_size`` gaits:
+
+* the first ``random_generations`` generations draw gaits from the controller's init ranges (the
+  first candidate is the run's initial gait, e.g. the tripod preset, when one is given);
+* after that, Iso+LineDD variation (Vassiliades & Mouret 2018) of elites drawn uniformly from the
+  archive: ``x = x_i + iso_sigma * N(0, I) + line_sigma * N(0, 1) * (x_j - x_i)``, in units of each
+  gene's bound range, then a ``redraw_rate`` share of genes redrawn from their init distribution
+  (which also reaches the controller's discrete frequency choices).
+
+Told gaits enter the cell of their measures when they beat its elite. Episodes that flipped or
+diverged are not added. Parents are drawn with this optimizer's own generator from the elites in cell
+order, so a seed fixes the map and a resumed run continues exactly.
+
+The map is an artifact of the run: ``<run>/map.npz`` (see :meth:`MapElites.artifacts`), holding the
+elites' solutions (N, P), objectives (N,), measures (N, M), cell indices (N,), the grid and the
+coverage / QD-score curves; it is read back without pickle by :func:`gaitlab.optimizers.maps.load_map`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gaitlab.core.optimizer import Optimizer
+
+
+@dataclass(frozen=True)
+class MapElitesConfig:
+    """Options of ``map-elites``.
+
+    Attributes:
+        measure: the behaviour measure spec the map is laid over (``duty-factor``).
+        bins: cells per measure dimension.
+        low, high: the range of every measure dimension (duty factors: 0, 1).
+        batch_size: gaits per generation.
+        random_generations: generations of random gaits before variation starts.
+        iso_sigma, line_sigma: Iso+LineDD mutation strengths, in units of each gene's bound range.
+        redraw_rate: share of genes redrawn from their init distribution in each child.
+        qd_offset: objective offset of the QD score (a cell counts ``objective - qd_offset``).
+    """
+
+    measure: str = "duty-factor"
+    bins: int = 5
+    low: float = 0.0
+    high: float = 1.0
+    batch_size: int = 100
+    random_generations: int = 2
+    iso_sigma: float = 0.01
+    line_sigma: float = 0.2
+    redraw_rate: float = 0.02
+    qd_offset: float = -10.0
+
+    def __post_init__(self):
+        if self.bins < 1 or self.batch_size < 1 or self.random_generations < 1:
+            raise ValueError("bins, batch_size and random_generations must be >= 1")
+        if not self.high > self.low:
+            raise ValueError(f"high ({self.high}) must be > low ({self.low})")
+        if self.iso_sigma < 0 or self.line_sigma < 0 or not 0 <= self.redraw_rate <= 1:
+            raise ValueError("iso_sigma and line_sigma must be >= 0, redraw_rate in [0, 1]")
+
+
+class MapElites(Optimizer):
+    """MAP-Elites over a behaviour measure, with a pyribs grid archive and Iso+LineDD variation."""
+
+    name = "map-elites"
+    Config = MapElitesConfig
+
+    def __init__(self, space, config: Any = None, rng: np.random.Generator | None = None,
+                 initial: np.ndarray | None = None):
+        super().__init__(space, config, rng=rng, initial=initial)
+        self.archive = None  # built at the first tell, when the measure's size is known
+        self.curves: dict[str, list] = {"evaluations": [], "coverage": [], "qd_score": [], "elites": [],
+                                        "best": []}
+
+    @classmethod
+    def required_measures(cls, config: Any = None) -> tuple[str, ...]:
+        from gaitlab.core.config import build_config
+
+        return (build_config(MapElitesConfig, config, "optimizer 'map-elites'").measure,)
+
+    # ------------------------------------------------------------------------------ archive
+    def _make_archive(self, m: int):
+        from ribs.archives import GridArchive
+
+        c = self.config
+        return GridArchive(solution_dim=self.space.size, dims=[c.bins] * m, ranges=[(c.low, c.high)] * m,
+                           qd_score_offset=c.qd_offset)
+
+    def elites(self) -> dict[str, np.ndarray]:
+        """The archive's elites in cell order: ``index`` (N,), ``solution`` (N, P), ``objective`` (N,),
+        ``measures`` (N, M); empty arrays before the first tell."""
+        if self.archive is None or self.archive.empty:
+            p = self.space.size
+            return {"index": np.zeros(0, dtype=np.int64), "solution": np.zeros((0, p)),
+                    "objective": np.zeros(0), "measures": np.zeros((0, 0))}
+        d = self.archive.data()
+        order = np.argsort(d["index"])
+        return {"index": np.asarray(d["index"])[order].astype(np.int64),
+                "solution": np.asarray(d["solution"], dtype=float)[order],
+                "objective": np.asarray(d["objective"], dtype=float)[order],
+                "measures": np.asarray(d["measures"], dtype=float)[order]}
+
+    # ------------------------------------------------------------------------------ ask / tell
+    def _ask(self) -> np.ndarray:
+        c = self.config
+        if self.generation < c.random_generations or self.archive is None or self.archive.empty:
+            out = self.space.sample(self.rng, c.batch_size)
+            if self.generation == 0 and self.initial is not None:
+                k = min(len(self.initial), c.batch_size)
+                out[:k] = self.initial[:k]
+            return out
+        sols = self.elites()["solution"]
+        n = len(sols)
+        i = self.rng.integers(n, size=c.batch_size)
+        j = self.rng.integers(n, size=c.batch_size)
+        span = self.space.high - self.space.low
+        x = (sols[i] + c.iso_sigma * span * self.rng.standard_normal((c.batch_size, self.space.size))
+             + c.line_sigma * self.rng.standard_normal((c.batch_size, 1)) * (sols[j] - sols[i]))
+        redraw = self.rng.random(x.shape) < c.redraw_rate
+        rows, cols = np.nonzero(redraw)
+        if cols.size:
+            x[rows, cols] = self.space.sample_gene(self.rng, cols)
+        return self.space.clip(x)
+
+    def _tell(self, params: np.ndarray, scores: np.ndarray, measures: np.ndarray, info: dict) -> None:
+        if measures.shape[1] == 0:
+            raise ValueError(f"optimizer 'map-elites' needs the {self.config.measure!r} measure in tell()")
+        if self.archive is None:
+            self.archive = self._make_archive(measures.shape[1])
+        failed = np.asarray(info.get("flipped", np.zeros(len(scores), bool)), dtype=bool) | \
+            np.asarray(info.get("unstable", np.zeros(len(scores), bool)), dtype=bool) | \
+            ~np.all(np.isfinite(measures), axis=1)
+        ok = ~failed
+        if ok.any():
+            lo, hi = self.config.low, self.config.high
+            self.archive.add(params[ok], scores[ok], np.clip(measures[ok], lo, hi))
+        stats = self.archive.stats
+        self.curves["evaluations"].append(self.evaluations + len(scores))
+        self.curves["coverage"].append(float(stats.coverage))
+        self.curves["qd_score"].append(float(stats.qd_score))
+        self.curves["elites"].append(int(stats.num_elites))
+        self.curves["best"].append(float(stats.obj_max) if stats.num_elites else float("nan"))
+
+    def generation_metrics(self) -> dict:
+        if not self.curves["coverage"]:
+            return {}
+        return {"coverage": self.curves["coverage"][-1], "qd_score": self.curves["qd_score"][-1],
+                "elites": self.curves["elites"][-1]}
+
+    # ------------------------------------------------------------------------------ state
+    def state_dict(self) -> dict:
+        state = super().state_dict()
+        state["own"] = {"elites": self.elites(), "curves": {k: list(v) for k, v in self.curves.items()}}
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        own = state.get("own", {})
+        super().load_state_dict({**state, "own": {}})
+        self.curves = {k: list(v) for k, v in own["curves"].items()}
+        e = own["elites"]
+        self.archive = None
+        if len(e["index"]):
+            self.archive = self._make_archive(np.asarray(e["measures"]).shape[1])
+            self.archive.add(np.asarray(e["solution"]), np.asarray(e["objective"]), np.asarray(e["measures"]))
+
+    def artifacts(self) -> dict[str, dict]:
+        e = self.elites()
+        c = self.config
+        m = e["measures"].shape[1] if e["measures"].ndim == 2 else 0
+        return {"map": {
+            "schema": "gaitlab.map/1", "measure": c.measure, "bins": [c.bins] * m,
+            "ranges": [[c.low, c.high]] * m, "cells": int(c.bins ** m) if m else 0,
+            "index": e["index"], "solution": e["solution"], "objective": e["objective"], "measures": e["measures"],
+            "curve_evaluations": np.asarray(self.curves["evaluations"], dtype=np.int64),
+            "curve_coverage": np.asarray(self.curves["coverage"], dtype=float),
+            "curve_qd_score": np.asarray(self.curves["qd_score"], dtype=float),
+            "curve_best": np.asarray(self.curves["best"], dtype=float),
+        }}

@@ -1,0 +1,118 @@
+"""Behaviour-performance maps on disk: what ``map-elites`` builds and ``ite`` adapts from.
+
+A map is an ``.npz`` written by the run store (``<run>/map.npz``, see
+:meth:`gaitlab.optimizers.map_elites.MapElites.artifacts`) and read here without pickle. It records,
+besides the elites, the episode it was built on (robot, controller and its options, duration, control
+period, backend), so that trials on a damaged robot play the map's gaits the way they were measured.
+
+The default map for the default hexapod ships with gaitlab (:data:`DEFAULT_MAP`); ``gaitlab adapt`` and
+``ite`` load it when no map is given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gaitlab.core.errors import ConfigError
+
+#: File name of the shipped map (package data in ``gaitlab/data/maps``).
+DEFAULT_MAP = "hexapod-sincos-duty.npz"
+
+
+@dataclass(frozen=True, eq=False)
+class BehaviourMap:
+    """A MAP-Elites archive as data.
+
+    Attributes:
+        solutions: (N, P) the elites' parameter vectors (gaits of ``controller``).
+        objectives: (N,) their scores on the intact robot [fitness units, m for ``distance``].
+        measures: (N, M) their behaviour descriptors (per-leg duty factors for ``duty-factor``).
+        index: (N,) their cell indices in the grid.
+        bins: (M,) cells per dimension; ranges: (M, 2) the grid's bounds.
+        measure: the measure spec the map is laid over.
+        controller, controller_config, robot, duration [s], control_dt [s], backend: the episode.
+        curves: coverage / QD-score / best per generation (arrays keyed ``evaluations``, ``coverage``,
+            ``qd_score``, ``best``).
+        source: where it came from (a path).
+    """
+
+    solutions: np.ndarray
+    objectives: np.ndarray
+    measures: np.ndarray
+    index: np.ndarray
+    bins: tuple[int, ...]
+    ranges: np.ndarray
+    measure: str = "duty-factor"
+    controller: str = "sincos"
+    controller_config: dict = field(default_factory=dict)
+    robot: str = "hexapod"
+    duration: float = 5.0
+    control_dt: float = 0.01
+    backend: str = "mujoco"
+    curves: dict = field(default_factory=dict)
+    source: str = ""
+
+    @property
+    def size(self) -> int:
+        """N, the number of elites."""
+        return int(self.objectives.shape[0])
+
+    @property
+    def cells(self) -> int:
+        """Cells of the grid."""
+        return int(np.prod(self.bins)) if len(self.bins) else 0
+
+    @property
+    def coverage(self) -> float:
+        """Share of the grid's cells holding an elite."""
+        return self.size / self.cells if self.cells else 0.0
+
+    def best(self) -> int:
+        """Row of the best elite."""
+        return int(np.argmax(self.objectives))
+
+
+def default_map_path() -> Path:
+    """Path of the map shipped for the default hexapod."""
+    return Path(str(resources.files("gaitlab") / "data" / "maps" / DEFAULT_MAP))
+
+
+def load_map(path: str | Path | None = None) -> BehaviourMap:
+    """Read a map (``None`` or ``""``: the shipped one); a run folder reads its ``map.npz``.
+
+    Raises ConfigError, in one line, for a missing, damaged or pickled file.
+    """
+    from gaitlab.core.artifacts import load_npz
+
+    p = default_map_path() if not path else Path(path)
+    if p.is_dir():
+        p = p / "map.npz"
+    if not p.is_file():
+        hint = " (build one with 'gaitlab run --optimizer map-elites')" if not path else ""
+        raise ConfigError(f"map {str(p)!r} does not exist{hint}")
+    d = load_npz(p)
+    try:
+        if d.get("schema") != "gaitlab.map/1":
+            raise KeyError("schema")
+        run: dict[str, Any] = d.get("run") or {}
+        sol = np.asarray(d["solution"], dtype=float)
+        obj = np.asarray(d["objective"], dtype=float)
+        mea = np.asarray(d["measures"], dtype=float)
+        idx = np.asarray(d["index"], dtype=np.int64)
+        if sol.ndim != 2 or obj.shape != (sol.shape[0],) or mea.shape[0] != sol.shape[0] or idx.shape != obj.shape:
+            raise ValueError("inconsistent shapes")
+        curves = {k[len("curve_"):]: np.asarray(v) for k, v in d.items() if k.startswith("curve_")}
+        return BehaviourMap(
+            solutions=sol, objectives=obj, measures=mea.reshape(sol.shape[0], -1), index=idx,
+            bins=tuple(int(b) for b in d["bins"]), ranges=np.asarray(d["ranges"], dtype=float).reshape(-1, 2),
+            measure=str(d.get("measure", "duty-factor")), controller=str(run.get("controller", "sincos")),
+            controller_config=dict(run.get("controller_config") or {}), robot=str(run.get("robot", "hexapod")),
+            duration=float(run.get("duration", 5.0)), control_dt=float(run.get("control_dt", 0.01)),
+            backend=str(run.get("backend", "mujoco")), curves=curves, source=str(p))
+    except (KeyError, ValueError, TypeError) as exc:
+        raise ConfigError(f"{str(p)!r} is not a gaitlab map ({type(exc).__name__}: {exc})") from None

@@ -1,0 +1,240 @@
+"""Damage recovery: behaviour measures, a small MAP-Elites map built on MuJoCo, IT&E on it, map files.
+
+Small budgets (a few hundred 2 s episodes): what is checked is that each piece does its job on the real
+engine; the recovery numbers themselves come from ``gaitlab bench adapt`` (docs/benchmarks.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from gaitlab.core.errors import ConfigError
+from gaitlab.core.optimizer import Optimizer
+from gaitlab.core.runner import RunConfig, build_components, resume_run, start_run
+from gaitlab.core.runstore import RunStore
+from gaitlab.optimizers.gp import MapPriorGP, matern52
+from gaitlab.optimizers.maps import load_map
+
+pytest.importorskip("ribs")
+
+SHARED = {"shared_frequency": True}
+MAP_CFG = RunConfig(optimizer="map-elites", optimizer_config={"batch_size": 48, "bins": 3},
+                    controller_config=SHARED, duration=2.0, generations=4, seed=0, executor="threads")
+
+
+@pytest.fixture(scope="module")
+def small_map(tmp_path_factory):
+    """A map-elites run of 4 x 48 two-second episodes on MuJoCo (about 190 evaluations)."""
+    path = tmp_path_factory.mktemp("map") / "run"
+    start_run(MAP_CFG, out=path)
+    return path
+
+
+# ------------------------------------------------------------------------------------ the GP
+def test_matern52_by_hand():
+    # k(r) = (1 + sqrt5 r/l + 5 r^2 / (3 l^2)) exp(-sqrt5 r / l); r = 1, l = 1: 4.9027347 * 0.1068780 = 0.5239941
+    k = matern52(np.array([[0.0, 0.0]]), np.array([[0.6, 0.8]]), length_scale=1.0)
+    assert k[0, 0] == pytest.approx(0.5239941, abs=1e-6)
+    assert matern52(np.zeros((1, 3)), np.zeros((1, 3)), 0.4, variance=2.0)[0, 0] == pytest.approx(2.0)
+
+
+def test_gp_posterior_by_hand():
+    # Two candidates one length scale apart, prior means 0.5 and 0.2, no noise; candidate 0 measures 1.5.
+    gp = MapPriorGP(np.array([[0.0], [1.0]]), np.array([0.5, 0.2]), length_scale=1.0, variance=1.0, noise=0.0)
+    mean, std = gp.predict()
+    assert mean == pytest.approx([0.5, 0.2]) and std == pytest.approx([1.0, 1.0])
+    gp.observe(0, 1.5)
+    mean, std = gp.predict()
+    k = 0.5239941  # k(1) from above; the residual +1.0 at candidate 0 moves candidate 1 by k * 1.0
+    assert mean[0] == pytest.approx(1.5, abs=1e-6)
+    assert mean[1] == pytest.approx(0.2 + k, abs=1e-6)
+    assert std[0] == pytest.approx(0.0, abs=1e-5)
+    assert std[1] == pytest.approx(math.sqrt(1 - k * k), abs=1e-6)
+
+
+# ------------------------------------------------------------------------------- measures
+def test_duty_factor_on_mujoco():
+    from gaitlab.core.plugins import get_registry
+
+    reg = get_registry()
+    for scenario, removed in (("intact", None), ("S1", 0)):
+        cfg = RunConfig(scenario=scenario, duration=3.0, measures=("duty-factor", "final-position", "heading",
+                                                                   "body-height"))
+        comps = build_components(cfg, reg)
+        try:
+            tripod = comps.controller.preset("tripod")
+            res = comps.evaluator(np.stack([tripod, tripod]))
+        finally:
+            comps.close()
+        assert res.measures.shape == (2, 6 + 2 + 1 + 1)
+        assert comps.evaluator.measure_labels[:2] == ("duty.FR", "duty.MR")
+        duty = res.measures[0, :6]
+        present = [i for i in range(6) if i != removed]
+        lowest = 0.2 if removed is None else 0.05  # on five legs the tripod rocks: some legs touch less
+        assert np.all((duty[present] > lowest) & (duty[present] < 0.95)), duty  # every leg steps
+        if removed is not None:
+            assert duty[removed] == 0.0  # a removed leg never touches the floor
+        final_x = res.measures[0, 6]
+        assert final_x == pytest.approx(res.scores[0], abs=1e-9)  # distance = final x of the base
+        assert 0.05 < res.measures[0, 9] < 0.3  # mean body height [m]
+
+
+class ToyMapElites(Optimizer):
+    """The seam of issue 11: a MAP-Elites in a dozen lines against tell(params, scores, measures, info)."""
+
+    name = "toy-map-elites"
+
+    @classmethod
+    def required_measures(cls, config=None):
+        return ("duty-factor",)
+
+    def __init__(self, space, config=None, rng=None, initial=None):
+        super().__init__(space, config, rng=rng, initial=initial)
+        self.cells: dict[tuple, tuple[float, np.ndarray]] = {}
+
+    def _ask(self):
+        if not self.cells:
+            return self.space.sample(self.rng, 24)
+        elites = [p for _, p in self.cells.values()]
+        parents = np.array([elites[i] for i in self.rng.integers(len(elites), size=24)])
+        return parents + 0.05 * (self.space.high - self.space.low) * self.rng.standard_normal(parents.shape)
+
+    def _tell(self, params, scores, measures, info):
+        for p, s, m, bad in zip(params, scores, measures, info["flipped"] | info["unstable"]):
+            key = tuple(np.minimum((m * 3).astype(int), 2))
+            if not bad and (key not in self.cells or s > self.cells[key][0]):
+                self.cells[key] = (float(s), p.copy())
+
+
+def test_toy_map_elites_fills_an_archive_from_duty_factors(monkeypatch):
+    from gaitlab.core import plugins
+
+    real = plugins.Registry.get
+
+    def get(self, kind, name):
+        return ToyMapElites if (kind, name) == ("optimizer", "toy-map-elites") else real(self, kind, name)
+
+    monkeypatch.setattr(plugins.Registry, "get", get)
+    from gaitlab.core.plugins import get_registry
+    from gaitlab.core.runner import make_optimizer
+
+    cfg = RunConfig(optimizer="toy-map-elites", controller_config=SHARED, duration=2.0, executor="threads")
+    reg = get_registry()
+    comps = build_components(cfg, reg)
+    try:
+        assert [m.name for m in comps.evaluator.measures] == ["duty-factor"]
+        opt = make_optimizer(cfg, reg, comps.controller)
+        for _ in range(3):
+            params = opt.ask()
+            res = comps.evaluator(params)
+            opt.tell(params, res.scores, res.measures, res.info(2.0))
+    finally:
+        comps.close()
+    assert len(opt.cells) >= 8, sorted(opt.cells)
+
+
+# ------------------------------------------------------------------------------ map-elites
+def test_map_elites_fills_cells_on_mujoco(small_map):
+    bmap = load_map(small_map)
+    assert bmap.size >= 10 and bmap.cells == 3 ** 6
+    assert bmap.solutions.shape == (bmap.size, 91) and bmap.measures.shape == (bmap.size, 6)
+    assert np.all((bmap.measures >= 0) & (bmap.measures <= 1))
+    assert bmap.controller_config == SHARED and bmap.duration == 2.0
+    cov = bmap.curves["coverage"]
+    assert len(cov) == 4 and np.all(np.diff(cov) >= 0) and cov[-1] == pytest.approx(bmap.coverage)
+    assert np.all(np.diff(bmap.curves["qd_score"]) >= 0)
+    metrics = RunStore(small_map).read_metrics()
+    assert [m["elites"] for m in metrics][-1] == bmap.size
+    evals = RunStore(small_map).read_evaluations()
+    assert len(evals) == 4 * 48 and len(evals[0]["measures"]) == 6
+    # every elite is the best evaluation told in its cell
+    best = max(e["score"] for e in evals if e["failure"] is None)
+    assert bmap.objectives.max() == pytest.approx(best)
+
+
+def test_map_elites_resumes_to_the_same_map(small_map, tmp_path):
+    import dataclasses
+
+    part = tmp_path / "part"
+    start_run(dataclasses.replace(MAP_CFG, generations=2), out=part)
+    cfg = json.loads((part / "config.json").read_text())
+    cfg["config"]["generations"] = 4
+    (part / "config.json").write_text(json.dumps(cfg))
+    resume_run(part)
+    a, b = load_map(small_map), load_map(part)
+    assert np.array_equal(a.index, b.index) and np.array_equal(a.solutions, b.solutions)
+    assert np.array_equal(a.objectives, b.objectives)
+    assert len(RunStore(part).read_evaluations()) == 4 * 48
+
+
+# ------------------------------------------------------------------------------------- ite
+def test_ite_improves_over_the_maps_best_prior_gait(small_map, tmp_path):
+    from gaitlab.core.adapt import map_run_config, score_params
+
+    bmap = load_map(small_map)
+    cfg = map_run_config(bmap, "S1", trials=6, optimizer_config={"alpha": 1.0})
+    damaged_best_prior = score_params(cfg, bmap.solutions[bmap.best()])[0]
+    result = start_run(cfg, out=tmp_path / "ite")
+    metrics = RunStore(tmp_path / "ite").read_metrics()
+    assert metrics[0]["cell"] == int(bmap.index[bmap.best()])  # the first trial is the map's best gait
+    assert metrics[0]["best_score"] == pytest.approx(damaged_best_prior)
+    assert result.best_score > damaged_best_prior, (result.best_score, damaged_best_prior)
+    assert {"predicted", "descriptor", "measured", "max_predicted"} <= set(metrics[-1])
+
+
+def test_adapt_cli_and_bench(small_map, tmp_path):
+    from gaitlab.cli import cli
+
+    r = CliRunner().invoke(cli, ["adapt", "--scenario", "S1", "--map", str(small_map), "--trials", "3",
+                                 "--out", str(tmp_path / "a"), "--gait-out", str(tmp_path / "g.json")])
+    assert r.exit_code == 0, r.output
+    assert "trial   1" in r.output and "predicted" in r.output
+    gait = json.loads((tmp_path / "g.json").read_text())
+    assert gait["controller"] == {"name": "sincos", "config": SHARED}
+    r = CliRunner().invoke(cli, ["bench", "adapt", "--scenarios", "S1", "--optimizers", "ite,random:pop_size=2",
+                                 "--seeds", "2", "--budget", "2", "--map", str(small_map), "--out", str(tmp_path / "b")])
+    assert r.exit_code == 0, r.output
+    summary = json.loads((tmp_path / "b" / "summary.json").read_text())
+    rows = {row["optimizer"]: row for row in summary["rows"]}
+    assert set(rows) == {"ite", "random:pop_size=2"}
+    assert rows["ite"]["reference"] == "intact_map_best" and rows["random:pop_size=2"]["reference"] == "intact_tripod"
+    assert all(len(s["curve"]) <= 2 for row in rows.values() for s in row["per_seed"])
+    assert (tmp_path / "b" / "curves.png").stat().st_size > 1000
+    assert "| S1 | ite |" in (tmp_path / "b" / "summary.md").read_text()
+
+
+# ------------------------------------------------------------------------------- map files
+class _Payload:
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.write_text, (Path(self.marker), "pwned"))
+
+
+def test_map_files_load_without_pickle(tmp_path):
+    marker = tmp_path / "marker"
+    bad = tmp_path / "evil.npz"
+    with open(bad, "wb") as f:
+        np.savez(f, solution=np.array([_Payload(str(marker))], dtype=object), objective=np.zeros(1))
+    with pytest.raises(ConfigError, match="pickle"):
+        load_map(bad)
+    assert not marker.exists()
+    (tmp_path / "junk.npz").write_bytes(pickle.dumps({"a": 1}))
+    with pytest.raises(ConfigError):
+        load_map(tmp_path / "junk.npz")
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_map(tmp_path / "none.npz")
+
+
+def test_the_shipped_map_loads():
+    bmap = load_map()
+    assert bmap.size > 0 and bmap.robot == "hexapod" and bmap.controller == "sincos"
+    assert bmap.solutions.shape[1] == 91 and bmap.measures.shape[1] == 6
