@@ -303,8 +303,9 @@ def plugins(as_json):
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON object.")
 def scenarios(as_json):
     """List the named damage scenarios and scenario families."""
-    from gaitlab.defects.scenarios import FAMILIES, SCENARIOS
+    from gaitlab.core.scenarios import scenarios as registered
 
+    SCENARIOS, FAMILIES = registered()
     if as_json:
         click.echo(json.dumps({
             "scenarios": {n: {"description": s.description, "defects": list(s.defects)} for n, s in SCENARIOS.items()},

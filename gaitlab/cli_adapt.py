@@ -92,7 +92,7 @@ def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duratio
     from pathlib import Path
 
     from gaitlab.core.adapt import plot_bench, run_bench
-    from gaitlab.defects.scenarios import expand
+    from gaitlab.core.scenarios import expand
     from gaitlab.optimizers.maps import load_map
 
     names = [s.name for item in _split(scenarios) for s in expand(item)]

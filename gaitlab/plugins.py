@@ -74,6 +74,22 @@ def gaitlab_register_measures(register):
 
 
 @hookimpl
+def gaitlab_register_robots(register):
+    register("hexapod", "gaitlab.robots.spec:hexapod",
+             description="the study's hexapod: 6 legs x 3 joints (coxa, femur, tibia), parametric")
+
+
+@hookimpl
+def gaitlab_register_scenarios(register):
+    from gaitlab.defects.scenarios import FAMILIES, SCENARIOS  # plain data, no engine
+
+    for name, scenario in SCENARIOS.items():
+        register(name, scenario, description=scenario.description)
+    for name, members in FAMILIES.items():
+        register(name, members, description=f"family of {len(members)} scenarios")
+
+
+@hookimpl
 def gaitlab_register_executors(register):
     m = "gaitlab.core.executors"
     register("serial", f"{m}:SerialExecutor", description="one episode after another in this process")

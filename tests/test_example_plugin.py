@@ -40,3 +40,30 @@ def test_example_plugin_registers_and_scores(monkeypatch, tmp_path):
     with MujocoBackend() as be:
         ro = Evaluator(be, be.build(robot), ctrl, distance, duration=3.0)(ctrl.preset("tripod")).rollout
     assert straight(ro)[0] < distance(ro)[0]
+
+
+def test_example_plugin_adds_a_robot_a_scenario_and_a_measure(monkeypatch, tmp_path):
+    monkeypatch.syspath_prepend(str(EXAMPLE))
+    real = plugins._entry_points()
+    ep = importlib.metadata.EntryPoint("straight", "gaitlab_straight.plugin", "gaitlab")
+    monkeypatch.setattr(plugins, "_entry_points", lambda: real + [ep])
+    registry = plugins.get_registry()
+    assert not registry.failures
+    assert "hexapod-long-legs" in registry.names("robot") and "rear-loss" in registry.names("scenario")
+    assert registry.spec("measure", "lateral-drift").plugin == "straight"
+    from gaitlab.core.runner import RunConfig, build_components, start_run
+    from gaitlab.core.runstore import RunStore
+
+    cfg = RunConfig(robot="hexapod-long-legs", scenario="rear-loss", measures=("lateral-drift",), generations=2,
+                    duration=2.0)
+    comps = build_components(cfg, registry)
+    try:
+        robot = comps.robot
+        assert robot.legs[0].tibia.length == 0.15 and list(robot.present) == [True, True, False, False, True, True]
+        res = comps.evaluator(comps.controller.preset("tripod")[None])
+        assert res.measures.shape == (1, 1) and res.measures[0, 0] >= 0
+    finally:
+        comps.close()
+    run = start_run(cfg, out=tmp_path / "run")
+    rows = RunStore(run.path).read_evaluations()
+    assert len(rows) == 16 and rows[0]["measure_labels"] == ["drift"] and len(rows[5]["measures"]) == 1

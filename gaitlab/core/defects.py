@@ -19,7 +19,8 @@ import numpy as np
 
 from gaitlab.core.errors import ConfigError, short_repr
 from gaitlab.core.interfaces import Component
-from gaitlab.robots.spec import JOINT_KINDS, RobotSpec
+from gaitlab.core.robot import JOINT_KINDS
+from gaitlab.core.robot import LeggedRobot as RobotSpec  # defects see the robot through its interface
 
 
 class Defect(Component):
@@ -209,7 +210,7 @@ def parse_defect(text: str) -> dict[str, Any]:
 def damage_specs(gait_defects: list, scenario: str | None, defects: tuple = ()) -> list:
     """The defect specs to apply: the base damage (a given ``scenario``'s, else the gait's own
     ``gait_defects``) followed by the extra ``defects`` (``"NAME:k=v"`` strings or dicts)."""
-    from gaitlab.defects.scenarios import get_scenario
+    from gaitlab.core.scenarios import get_scenario
 
     base = list(gait_defects) if scenario is None else [dict(d) for d in get_scenario(scenario).defects]
     return base + [parse_defect(d) if isinstance(d, str) else dict(d) for d in defects]

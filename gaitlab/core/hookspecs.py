@@ -35,6 +35,8 @@ REGISTER_HOOKS = {
     "fitness": "gaitlab_register_fitnesses",
     "executor": "gaitlab_register_executors",
     "measure": "gaitlab_register_measures",
+    "robot": "gaitlab_register_robots",
+    "scenario": "gaitlab_register_scenarios",
 }
 KINDS = tuple(REGISTER_HOOKS)
 
@@ -73,6 +75,18 @@ def gaitlab_register_executors(register):
 def gaitlab_register_measures(register):
     """Register behaviour measures (subclasses of :class:`gaitlab.core.measures.Measure`): functions of a
     Rollout giving (B, M) values with declared labels and bounds, e.g. per-leg duty factors."""
+
+
+@hookspec
+def gaitlab_register_robots(register):
+    """Register robots: a name and a factory (``"module:function"``) returning a description that implements
+    :class:`gaitlab.core.robot.LeggedRobot` (e.g. a :class:`gaitlab.robots.spec.RobotSpec`)."""
+
+
+@hookspec
+def gaitlab_register_scenarios(register):
+    """Register damage scenarios (:class:`gaitlab.core.scenarios.Scenario`, a name and defect specs) or
+    families of them (a tuple of Scenarios)."""
 
 
 @hookspec

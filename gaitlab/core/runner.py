@@ -28,7 +28,7 @@ class RunConfig:
     Attributes:
         backend, controller, optimizer, fitness: registered component names.
         *_config: their options.
-        robot: robot name (see :data:`gaitlab.robots.ROBOTS`).
+        robot: a registered robot's name (``gaitlab plugins``).
         scenario: a named damage scenario (see ``gaitlab scenarios``); ``defects`` are added to it.
         defects: defect specs ``{"name": ..., **options}`` (or ``"NAME:k=v,..."`` strings).
         generations: optimizer generations.
@@ -103,17 +103,16 @@ class RunConfig:
 
     def defect_specs(self) -> list:
         """The scenario's defects followed by the extra ones."""
-        from gaitlab.defects.scenarios import get_scenario
+        from gaitlab.core.scenarios import get_scenario
 
         return [dict(d) for d in get_scenario(self.scenario).defects] + list(self.defects)
 
 
-def build_robot(name: str):
-    from gaitlab.robots import ROBOTS
+def build_robot(name: str, registry=None):
+    """The registered robot ``name`` (see :func:`gaitlab.core.robot.build_robot`)."""
+    from gaitlab.core.robot import build_robot as build
 
-    if name not in ROBOTS:
-        raise ConfigError(f"unknown robot {name!r}; available: {', '.join(sorted(ROBOTS))}")
-    return ROBOTS[name]()
+    return build(name, registry)
 
 
 def make_backend(registry, name: str, config: dict | None = None):
@@ -156,7 +155,7 @@ def build_components(cfg: RunConfig, registry) -> Components:
     from gaitlab.core.defects import build_defects
     from gaitlab.core.measures import build_measures
 
-    intact = build_robot(cfg.robot)
+    intact = build_robot(cfg.robot, registry)
     defects = build_defects(cfg.defect_specs(), intact, registry)
     robot = defects.robot
     controller = registry.get("controller", cfg.controller)(robot, cfg.controller_config)

@@ -7,20 +7,10 @@ Legs by index: 0 FR, 1 MR, 2 RR, 3 RL, 4 ML, 5 FL (the study's legs 1..6, number
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.core.scenarios import Scenario, expand, get_scenario  # noqa: F401  (re-exported)
 
 LEG_NAMES = ("FR", "MR", "RR", "RL", "ML", "FL")
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A named list of defect specs (``{"name": defect, **options}``)."""
-
-    name: str
-    description: str
-    defects: tuple[dict, ...]
 
 
 def _remove(*legs: int) -> tuple[dict, ...]:
@@ -50,25 +40,3 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in [
 FAMILIES: dict[str, tuple[Scenario, ...]] = {
     "all-leg-loss": tuple(_leg_loss(c) for n in (1, 2) for c in itertools.combinations(range(6), n)),
 }
-
-
-def get_scenario(name: str) -> Scenario:
-    """The scenario ``name`` (a family member ``leg-loss:FR+MR`` too); ConfigError if unknown."""
-    if name in SCENARIOS:
-        return SCENARIOS[name]
-    for members in FAMILIES.values():
-        for s in members:
-            if s.name == name:
-                return s
-    if name in FAMILIES:
-        raise ConfigError(f"scenario {name!r} is a family of {len(FAMILIES[name])} scenarios; pick one, e.g. "
-                          f"{FAMILIES[name][0].name!r} (see 'gaitlab scenarios')")
-    raise ConfigError(f"unknown scenario {name!r}; available: {', '.join(SCENARIOS)}, {', '.join(FAMILIES)} "
-                      "(see 'gaitlab scenarios')")
-
-
-def expand(name: str) -> tuple[Scenario, ...]:
-    """A scenario or a whole family."""
-    if name in FAMILIES:
-        return FAMILIES[name]
-    return (get_scenario(name),)

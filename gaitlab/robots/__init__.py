@@ -4,7 +4,7 @@ from gaitlab.robots.spec import BodySpec, LegSpec, LinkSpec, RobotSpec, ServoSpe
 
 __all__ = ["BodySpec", "LegSpec", "LinkSpec", "RobotSpec", "ServoSpec", "hexapod"]
 
-#: Named robots: name -> factory returning a RobotSpec.
+#: The built-in robots (registered as plugins in gaitlab.plugins): name -> factory returning a RobotSpec.
 ROBOTS = {"hexapod": hexapod}
 
 __all__ += ["ROBOTS"]

@@ -32,8 +32,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from gaitlab.core.errors import ConfigError
+from gaitlab.core.robot import JOINT_KINDS  # noqa: E402  (re-exported)
 
-JOINT_KINDS = ("coxa", "femur", "tibia")
 #: Half-width of the range a locked joint is confined to [rad].
 LOCK_TOLERANCE = 1e-3
 

@@ -1,0 +1,64 @@
+"""Damage scenarios: named lists of defect specs, registered as plugins (``gaitlab_register_scenarios``).
+
+A plugin registers a :class:`Scenario` (``register(name, Scenario(...))`` or ``"module:attr"``) or a family,
+a tuple of Scenarios that ``gaitlab bench`` and ``gaitlab scenarios`` expand (``all-leg-loss``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gaitlab.core.errors import ConfigError, PluginError
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named list of defect specs (``{"name": defect, **options}``)."""
+
+    name: str
+    description: str
+    defects: tuple[dict, ...]
+
+
+def _registered(registry) -> dict[str, object]:
+    out = {}
+    for name in registry.names("scenario"):
+        obj = registry.get("scenario", name)
+        if not (isinstance(obj, Scenario) or (isinstance(obj, tuple) and obj and all(isinstance(s, Scenario) for s in obj))):
+            raise PluginError(f"scenario {name!r} is not a gaitlab.core.scenarios.Scenario or a tuple of them")
+        out[name] = obj
+    return out
+
+
+def scenarios(registry=None) -> tuple[dict[str, Scenario], dict[str, tuple[Scenario, ...]]]:
+    """(named scenarios, families) of every loaded plugin, in registration order."""
+    from gaitlab.core.plugins import get_registry
+
+    reg = _registered(registry if registry is not None else get_registry())
+    single = {n: s for n, s in reg.items() if isinstance(s, Scenario)}
+    families = {n: s for n, s in reg.items() if isinstance(s, tuple)}
+    return single, families
+
+
+def get_scenario(name: str, registry=None) -> Scenario:
+    """The scenario ``name`` (a family member such as ``leg-loss:FR+MR`` too); ConfigError if unknown."""
+    single, families = scenarios(registry)
+    if name in single:
+        return single[name]
+    for members in families.values():
+        for s in members:
+            if s.name == name:
+                return s
+    if name in families:
+        raise ConfigError(f"scenario {name!r} is a family of {len(families[name])} scenarios; pick one, e.g. "
+                          f"{families[name][0].name!r} (see 'gaitlab scenarios')")
+    raise ConfigError(f"unknown scenario {name!r}; available: {', '.join(single)}, {', '.join(families)} "
+                      "(see 'gaitlab scenarios')")
+
+
+def expand(name: str, registry=None) -> tuple[Scenario, ...]:
+    """A scenario, or every member of a family."""
+    _, families = scenarios(registry)
+    if name in families:
+        return families[name]
+    return (get_scenario(name, registry),)
