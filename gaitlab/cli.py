@@ -90,7 +90,7 @@ def run(backend, optimizer, controller, fitness, robot, scenario, defects, gener
     if controller is None:
         from gaitlab.core.plugins import get_registry
 
-        controller = getattr(get_registry().get("optimizer", optimizer), "controller_name", "sincos")
+        controller = get_registry().get("optimizer", optimizer).controller_name or "sincos"
     opt_cfg = dict(optimizer_opt)
     if pop_size is not None:
         opt_cfg["pop_size"] = pop_size

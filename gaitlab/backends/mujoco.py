@@ -16,7 +16,7 @@ import numpy as np
 
 from gaitlab.core.checks import MAX_DISTANCE as EXPLODED_DISTANCE
 from gaitlab.core.checks import MAX_HEIGHT as EXPLODED_HEIGHT
-from gaitlab.core.interfaces import Backend, StepSession
+from gaitlab.core.interfaces import Backend, BackendCapabilities, StepSession
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # dm_control must not try to open an X display
 
@@ -101,7 +101,7 @@ class MujocoBackend(Backend):
 
     name = "mujoco"
     Config = MujocoConfig
-    supports_batch = True
+    capabilities = BackendCapabilities(batch=True, threads=True, timestep=True, step_session=True)
 
     def __init__(self, config=None):
         super().__init__(config)

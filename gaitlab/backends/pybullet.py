@@ -20,7 +20,7 @@ import numpy as np
 from gaitlab.core.checks import MAX_BASE_SPEED, MAX_JOINT_SPEED
 from gaitlab.core.checks import MAX_DISTANCE as EXPLODED_DISTANCE
 from gaitlab.core.checks import MAX_HEIGHT as EXPLODED_HEIGHT
-from gaitlab.core.interfaces import Backend, StepSession
+from gaitlab.core.interfaces import Backend, BackendCapabilities, StepSession
 from gaitlab.core.types import Rollout
 from gaitlab.robots.spec import RobotSpec
 from gaitlab.robots.urdf import urdf_xml
@@ -92,7 +92,7 @@ class PybulletBackend(Backend):
 
     name = "pybullet"
     Config = PybulletConfig
-    supports_batch = False
+    capabilities = BackendCapabilities(batch=False, threads=False, timestep=True, step_session=True)
 
     def __init__(self, config=None):
         super().__init__(config)

@@ -52,7 +52,7 @@ def run_comparison(base: RunConfig, variants: list[Variant], seeds: list[int], o
     runs: dict[str, list[list[dict]]] = {}
     for v in variants:
         cls = registry.get("optimizer", v.optimizer)
-        controller = getattr(cls, "controller_name", None) or base.controller
+        controller = cls.controller_name or base.controller
         runs[v.label] = []
         for seed in seeds:
             cfg = dataclasses.replace(base, optimizer=v.optimizer, optimizer_config=dict(v.options),

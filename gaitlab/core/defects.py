@@ -29,10 +29,17 @@ class Defect(Component):
     Attributes:
         structural: True when ``modify_robot`` changes the model's structure (links, legs), so the
             defect cannot switch on in the middle of an episode.
+        delayed: True when the defect switches on during the episode (``config.at`` [s]): its
+            ``modify_robot`` gives the robot after the fault, not the robot that starts.
+        wraps: True when the defect wraps another one (its extra options go to the inner defect).
+        target_order: run-time defects edit the targets in ascending order (a lock last).
     """
 
     kind = "defect"
     structural: ClassVar[bool] = False
+    delayed: ClassVar[bool] = False
+    wraps: ClassVar[bool] = False
+    target_order: ClassVar[int] = 0
 
     def __init__(self, config: Any = None):
         self._init_config(config)
@@ -133,7 +140,7 @@ class DefectSet:
                         f"defect {d.name!r} conflicts with {claims[key][1]!r}: {_claim_label(key, current)} "
                         f"set twice ({claims[key][0]} and {value})")
                 claims[key] = (value, d.name)
-            current = d.modify_robot(current) if not getattr(d, "delayed", False) else current
+            current = d.modify_robot(current) if not d.delayed else current
 
     @property
     def robot(self) -> RobotSpec:
@@ -145,7 +152,7 @@ class DefectSet:
 
     def fault(self) -> Fault | None:
         """The mid-episode change, if a ``fault-at`` defect asks for one (one fault time per set)."""
-        times = sorted({d.config.at for d in self.defects if getattr(d, "delayed", False)})
+        times = sorted({d.config.at for d in self.defects if d.delayed})
         if not times:
             return None
         if len(times) > 1:
@@ -153,7 +160,7 @@ class DefectSet:
         robot = self.robot
         after = robot
         for d in self.defects:
-            if getattr(d, "delayed", False):
+            if d.delayed:
                 after = d.inner.modify_robot(after)
         if after == robot:
             return None
@@ -165,7 +172,7 @@ class DefectSet:
         """Run-time damage, in the given order except that locks come last (a frozen servo stays frozen
         whatever noise or latency precedes it)."""
         robot = self.robot
-        for d in sorted(self.defects, key=lambda d: getattr(d, "target_order", 0)):  # stable
+        for d in sorted(self.defects, key=lambda d: d.target_order):  # stable
             targets = d.modify_targets(targets, t, robot)
         return targets
 
@@ -228,7 +235,7 @@ def build_defects(specs: list[Any], robot: RobotSpec, registry) -> DefectSet:
             raise ConfigError(f"defect spec {short_repr(spec)}: expected an object with a 'name'")
         options = {k: v for k, v in spec.items() if k != "name"}
         cls = registry.get("defect", spec["name"])
-        if getattr(cls, "wraps", False):
+        if cls.wraps:
             defects.append(cls(options, registry=registry))
         else:
             defects.append(cls(options))

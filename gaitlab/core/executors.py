@@ -2,7 +2,7 @@
 
 * ``serial``: one episode after another in this process (a batching backend gets one thread).
 * ``threads``: the backend's own batched thread pool in this process (MuJoCo: ``mujoco.rollout`` on
-  ``workers`` threads). Needs a backend with ``supports_batch``.
+  ``workers`` threads). Needs a backend whose ``capabilities`` declare ``batch`` and ``threads``.
 * ``processes``: a pool of worker processes. Each worker builds its backend and model **once**, from
   a picklable :class:`EvalRecipe`, and is reused for every generation. A worker that dies (killed, a
   segfault in an engine) breaks the pool: it is rebuilt and the batch retried once; a second death
@@ -21,7 +21,6 @@ Engine-free: nothing here imports an engine; workers import theirs when they bui
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import os
 import pickle
@@ -246,14 +245,14 @@ class Executor(Component):
         """
         out = dict(config or {})
         threads = self.local_threads(backend_cls)
-        if threads is not None and "threads" not in out and _has_option(backend_cls, "threads"):
+        if threads is not None and "threads" not in out and backend_cls.capabilities.threads:
             out["threads"] = threads
         return out
 
     def worker_backend_config(self, backend_cls, config: dict | None) -> dict:
         """The backend options of each remote worker: one thread each (workers already fill the cores)."""
         out = dict(config or {})
-        if "threads" not in out and _has_option(backend_cls, "threads"):
+        if "threads" not in out and backend_cls.capabilities.threads:
             out["threads"] = 1
         return out
 
@@ -311,11 +310,6 @@ class Executor(Component):
         self.close()
 
 
-def _has_option(backend_cls, name: str) -> bool:
-    cfg = getattr(backend_cls, "Config", None)
-    return cfg is not None and dataclasses.is_dataclass(cfg) and any(f.name == name for f in dataclasses.fields(cfg))
-
-
 @dataclass(frozen=True)
 class SerialConfig:
     """The ``serial`` executor has no options."""
@@ -347,9 +341,9 @@ class ThreadsExecutor(Executor):
         return self.workers
 
     def check_backend(self, backend_cls) -> None:
-        if not getattr(backend_cls, "supports_batch", False) or not _has_option(backend_cls, "threads"):
+        if not (backend_cls.capabilities.batch and backend_cls.capabilities.threads):
             raise ConfigError(f"executor 'threads' needs a backend that batches episodes on threads; "
-                              f"backend {getattr(backend_cls, 'name', '?')!r} does not: use --executor processes")
+                              f"backend {backend_cls.name!r} does not: use --executor processes")
 
 
 @dataclass(frozen=True)
@@ -524,7 +518,7 @@ class DaskExecutor(Executor):
 # ------------------------------------------------------------------------------------ resolution
 def default_executor(backend_cls) -> str:
     """``threads`` for a backend that batches on threads (MuJoCo), else ``processes`` (PyBullet)."""
-    if getattr(backend_cls, "supports_batch", False) and _has_option(backend_cls, "threads"):
+    if backend_cls.capabilities.batch and backend_cls.capabilities.threads:
         return "threads"
     return "processes"
 

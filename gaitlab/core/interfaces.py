@@ -34,6 +34,28 @@ class Component:
 
 
 # ---------------------------------------------------------------------------------------- backend
+@dataclass(frozen=True)
+class BackendCapabilities:
+    """What a backend declares it can do; executors and commands read this, they never probe.
+
+    Attributes:
+        batch: ``rollout`` runs a whole (B, T, J) batch in one call faster than episode by episode.
+        threads: the backend's ``Config`` has a ``threads`` option and runs a batch on that many threads
+            in this process (the ``threads`` executor).
+        timestep: the backend's ``Config`` has a ``timestep`` option [s] (``--timestep``).
+        step_session: :meth:`Backend.session` gives a closed-loop step interface (episodic learners).
+        render: :meth:`Backend.render` plays an episode into RGB frames.
+        model_edits: defects may edit this engine's compiled model (``Defect.edit_model``).
+    """
+
+    batch: bool = False
+    threads: bool = False
+    timestep: bool = True
+    step_session: bool = False
+    render: bool = False
+    model_edits: bool = False
+
+
 class Backend(Component, abc.ABC):
     """A physics engine.
 
@@ -43,7 +65,12 @@ class Backend(Component, abc.ABC):
     """
 
     kind = "backend"
-    supports_batch: ClassVar[bool] = False
+    #: What the backend can do, declared (never probed): see :class:`BackendCapabilities`.
+    capabilities: ClassVar[BackendCapabilities] = BackendCapabilities()
+
+    @property
+    def supports_batch(self) -> bool:
+        return self.capabilities.batch
 
     def __init__(self, config: Any = None):
         self._init_config(config)

@@ -39,6 +39,8 @@ class Optimizer(Component, abc.ABC):
     kind = "optimizer"
     #: Names of the attributes (besides the base's) that ``state_dict`` saves.
     state_attrs: ClassVar[tuple[str, ...]] = ()
+    #: The controller this optimizer's parameter vectors belong to ("" for any).
+    controller_name: ClassVar[str] = ""
 
     def __init__(self, space: ParamSpace, config: Any = None, rng: np.random.Generator | None = None,
                  initial: np.ndarray | None = None):
@@ -51,6 +53,7 @@ class Optimizer(Component, abc.ABC):
         self.best_params: np.ndarray | None = None
         self.best_score = -np.inf
         self._pending: np.ndarray | None = None
+        self._comparable = True
 
     # ------------------------------------------------------------------------------ public API
     def ask(self) -> np.ndarray:
@@ -100,7 +103,7 @@ class Optimizer(Component, abc.ABC):
         info = {} if info is None else dict(info)
         self._pending = None
         i = int(np.argmax(scores))
-        if getattr(self, "_comparable", True) and scores[i] > self.best_score:
+        if self._comparable and scores[i] > self.best_score:
             self.best_score = float(scores[i])
             self.best_params = params[i].copy()
         self.evaluations += len(scores)

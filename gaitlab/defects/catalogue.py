@@ -341,7 +341,7 @@ class FaultAt(Defect):
 
             registry = get_registry()
         cls = registry.get("defect", self.config.defect)
-        if getattr(cls, "wraps", False):
+        if cls.wraps:
             raise ConfigError(f"defect {self.name!r}: cannot wrap {self.config.defect!r}")
         if cls.structural:
             raise ConfigError(f"defect {self.name!r}: {self.config.defect!r} changes the robot's structure and "
@@ -362,7 +362,7 @@ class FaultAt(Defect):
 
     @property
     def target_order(self) -> int:
-        return getattr(self.inner, "target_order", 0)
+        return self.inner.target_order
 
     def claims(self, robot):
         return self.inner.claims(robot)

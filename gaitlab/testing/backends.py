@@ -13,9 +13,11 @@ that fails raises ``AssertionError`` naming the backend and the rule.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from gaitlab.core.interfaces import Backend
+from gaitlab.core.interfaces import Backend, BackendCapabilities
 from gaitlab.core.types import Rollout
 
 
@@ -61,6 +63,12 @@ def check_backend(be: Backend, robot=None, control_dt: float = 0.01, duration: f
 
     robot = robot or hexapod()
     _check(isinstance(be, Backend), be, "must be a subclass of gaitlab.core.interfaces.Backend")
+    caps = type(be).capabilities
+    _check(isinstance(caps, BackendCapabilities), be, "`capabilities` must be a BackendCapabilities")
+    options = {f.name for f in dataclasses.fields(be.Config)} if dataclasses.is_dataclass(be.Config) else set()
+    for flag, option in (("threads", "threads"), ("timestep", "timestep")):
+        _check(getattr(caps, flag) == (option in options), be,
+               f"capabilities.{flag} must be True exactly when its Config has a {option!r} option")
     _check(be.timestep > 0, be, "timestep must be > 0")
     n = be.substeps(control_dt)
     _check(n >= 1, be, "substeps(control_dt) must be >= 1")
@@ -89,6 +97,8 @@ def check_backend(be: Backend, robot=None, control_dt: float = 0.01, duration: f
         session = be.session(model)
     except NotImplementedError:
         session = None
+    _check((session is not None) == caps.step_session, be,
+           "capabilities.step_session must be True exactly when session() gives a step interface")
     if session is not None:
         session.reset()
         obs = None
