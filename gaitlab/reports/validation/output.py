@@ -1,0 +1,72 @@
+"""Writing a validation report: ``report.json``, the PNG figures, ``report.html`` (self-contained,
+from the Jinja2 template) and ``report.md``."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+from pathlib import Path
+
+import numpy as np
+
+
+def default_out(label: str, parent: str | Path = "reports") -> Path:
+    """``reports/<timestamp>_validate-<label>``."""
+    from gaitlab.core.runstore import default_run_dir
+
+    return default_run_dir(parent, f"validate-{label}")
+
+
+def json_ready(obj):
+    """Replace NaN / inf by None and numpy scalars by Python ones, recursively."""
+    if isinstance(obj, dict):
+        return {str(k): json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def write_report(out: str | Path, gait=None, runs: dict | None = None,
+                 title: str = "gaitlab validation", command: list | None = None) -> dict[str, Path]:
+    """Write ``report.html`` (self-contained), ``report.md``, ``report.json`` and the PNG figures into ``out``.
+
+    Args:
+        gait: a :class:`~gaitlab.reports.validation.report.GaitReport` or None; runs: the dict of
+            :func:`~gaitlab.reports.validation.report.validate_runs` or None.
+
+    Returns the written files by name.
+    """
+    import json
+
+    from gaitlab.core.runstore import versions
+    from gaitlab.reports import html, plots
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    figures: list[tuple[str, str, bytes]] = []  # (file name, caption, png)
+    if gait is not None:
+        figures += plots.gait_figures(gait)
+    if runs is not None:
+        figures += plots.run_figures(runs)
+    meta = {"title": title, "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "versions": versions(), "command": list(command or [])}
+    data = json_ready({"meta": meta, "gait": gait.data if gait else None, "runs": runs,
+                       "figures": [f for f, _, _ in figures]})
+    files = {}
+    for name, _, png in figures:
+        (out / name).write_bytes(png)
+        files[name] = out / name
+    (out / "report.json").write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    (out / "report.html").write_text(html.render_html(data, figures), encoding="utf-8")
+    (out / "report.md").write_text(html.render_markdown(data, figures), encoding="utf-8")
+    for name in ("report.json", "report.html", "report.md"):
+        files[name] = out / name
+    return files

@@ -1,0 +1,163 @@
+"""Plain-words conclusions of a validation: :func:`verdict` for a gait report, :func:`run_verdict` for
+run folders. Reads the JSON-ready report dicts only. Engine-free."""
+
+from __future__ import annotations
+
+from gaitlab.core.metrics import SLIP_SPEED_THRESHOLD
+from gaitlab.reports.validation.stats import num
+
+#: slip_distance_ratio above which a gait's progress "relies on foot sliding" / shows "noticeable sliding"
+SLIP_RELIES = 0.5
+SLIP_NOTICEABLE = 0.25
+#: relative change of distance across the timestep sweep above which a gait depends on the integrator
+TIMESTEP_SENSITIVE = 0.15
+#: a roll / pitch maximum reached before this time [s] is called a landing transient in the verdict
+TRANSIENT_S = 0.5
+
+
+def _fmt(v, unit: str = "") -> str:
+    """A number with 3 significant figures and its unit; n/a for None, yes / no for booleans."""
+    if v is None:
+        return "n/a"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    s = f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
+    return f"{s} {unit}".strip()
+
+
+def verdict(report: dict) -> list[str]:
+    """Plain-words conclusions of a gait report (a list of sentences): agreement between the engines,
+    diverged / flipped / fallen episodes, foot slip, and the friction and timestep sweeps."""
+    out: list[str] = []
+    engines = report["backends"]
+    metrics = report["metrics"]
+    rows = [r for r in report["comparison"] if not r.get("info")]
+    if len(engines) > 1:
+        agree = [r for r in rows if r["flag"] == "pass"]
+        differ = [r for r in rows if r["flag"] == "warn"]
+        ref = engines[0]
+        out.append(f"{len(agree)} of {len(agree) + len(differ)} compared metrics agree between "
+                   f"{' and '.join(engines)} within their tolerances"
+                   + (f": {', '.join(r['label'] for r in agree)}." if agree else "."))
+        for r in differ:
+            vals = ", ".join(f"{e} {_fmt(num(r['values'][e]) if not isinstance(r['values'][e], bool) else r['values'][e], r['unit'])}"
+                             for e in engines)
+            note = ""
+            diffs = [abs(d) for d in r["diff"].values() if d is not None]
+            if r.get("spread") and diffs and max(diffs) <= 2 * r["spread"]:
+                note = " — but within twice the run-to-run spread over seeds, so not a clear engine difference"
+            if r["metric"] in ("roll_max_deg", "pitch_max_deg"):
+                worst = max(engines, key=lambda e: num(metrics[e].get(r["metric"])) or 0.0)
+                when = num(metrics[worst].get(r["metric"].replace("_deg", "_t_s")))
+                if when is not None and when <= TRANSIENT_S:
+                    note += (f" — {worst}'s maximum comes at t = {when:.2f} s, in the landing transient after "
+                             "the robot is placed")
+            out.append(f"They differ on {r['label']} ({vals}; tolerance {r['tolerance']}){note}.")
+        key = {r["metric"]: r["flag"] for r in rows}
+        if all(key.get(k) == "pass" for k in ("distance_m", "lateral_m", "heading_error_deg", "flipped")):
+            out.append(f"The gait transfers: it walks the same distance in the same direction on every engine "
+                       f"(reference {ref}).")
+        elif key.get("distance_m") == "warn":
+            d = ", ".join(f"{e} {_fmt(metrics[e]['distance_m'], 'm')}" for e in engines)
+            out.append(f"The gait does not transfer as is: the forward distance differs ({d}).")
+    for e in engines:
+        m = metrics[e]
+        ratio = num(m.get("slip_distance_ratio"))
+        share = num(m.get("slip_share_mean"))
+        eps = (report.get("episodes") or {}).get(e) or [m]
+        n_flip, n_fell = sum(bool(x["flipped"]) for x in eps), sum(bool(x["fell"]) for x in eps)
+        n_unstable = sum(bool(x.get("unstable")) for x in eps)
+        if n_unstable:
+            of = f" in {n_unstable} of {len(eps)} episodes" if len(eps) > 1 else ""
+            out.append(f"On {e} the simulation diverged{of} (flagged unstable by the same checks as a run and "
+                       "scored as a failure): those episodes' metrics are not physical.")
+            if n_unstable == len(eps):
+                continue
+        of = f" in {n_flip} of {len(eps)} episodes" if len(eps) > 1 else ""
+        if n_flip:
+            out.append(f"On {e} the robot flipped over{of}.")
+        elif n_fell:
+            of = f" in {n_fell} of {len(eps)} episodes" if len(eps) > 1 else ""
+            out.append(f"On {e} the body fell (dropped below half its start height){of}.")
+        if n_flip == len(eps):
+            continue  # slip per distance means nothing for a robot on its back
+        if ratio is None:
+            out.append(f"On {e} the robot barely moved, so foot slip cannot be set against distance.")
+        elif ratio >= SLIP_RELIES:
+            out.append(f"On {e} the gait's speed relies on foot sliding: each touching foot slid on average "
+                       f"{ratio * 100:.0f} % of the distance the body travelled ({_fmt(share * 100 if share is not None else None, '%')} "
+                       f"of stance time above {SLIP_SPEED_THRESHOLD} m/s).")
+        elif ratio >= SLIP_NOTICEABLE:
+            out.append(f"On {e} the feet slide noticeably: each slid on average {ratio * 100:.0f} % of the "
+                       f"distance travelled ({_fmt(share * 100 if share is not None else None, '%')} of stance time slipping).")
+        else:
+            out.append(f"On {e} the feet mostly grip: slip is {ratio * 100:.0f} % of the distance travelled.")
+    sweeps = report.get("sweeps") or {}
+    for e, points in (sweeps.get("friction") or {}).items():
+        if len(points) < 2:
+            continue
+        nominal = num(metrics[e]["distance_m"])
+        lo, hi = points[0], points[-1]
+        dlo, dhi = num(lo["distance_m"]), num(hi["distance_m"])
+        if nominal is None or dlo is None or dhi is None:
+            continue
+        if dlo > max(nominal, dhi) + 0.05:
+            out.append(f"On {e} the gait goes further on a slippery floor (friction x{lo['factor']:g}: "
+                       f"{_fmt(dlo, 'm')} vs {_fmt(nominal, 'm')} nominal): it gains from sliding (feet that "
+                       "drag or skate brake it less when grip is low).")
+        elif nominal > 0.05 and dlo < 0.5 * nominal:
+            out.append(f"On {e} the gait needs grip: at friction x{lo['factor']:g} it covers "
+                       f"{_fmt(dlo, 'm')} ({dlo / nominal * 100:.0f} % of nominal).")
+        else:
+            out.append(f"On {e} the distance holds up from friction x{lo['factor']:g} to x{hi['factor']:g} "
+                       f"({_fmt(dlo, 'm')} to {_fmt(dhi, 'm')}).")
+        if any(p.get("flipped") for p in points):
+            bad = ", ".join(f"x{p['factor']:g}" for p in points if p.get("flipped"))
+            out.append(f"On {e} the robot flips at friction {bad}.")
+        if any(p.get("failure") == "unstable" for p in points):
+            bad = ", ".join(f"x{p['factor']:g}" for p in points if p.get("failure") == "unstable")
+            out.append(f"On {e} the simulation diverges at friction {bad}.")
+    for e, points in (sweeps.get("timestep") or {}).items():
+        if any(p.get("failure") == "unstable" for p in points):
+            bad = ", ".join(f"{p['timestep'] * 1000:g} ms" for p in points if p.get("failure") == "unstable")
+            out.append(f"On {e} the simulation diverges at timestep {bad}.")
+        d = [num(p["distance_m"]) for p in points]
+        d = [x for x in d if x is not None]
+        if len(d) < 2:
+            continue
+        scale = max(abs(num(metrics[e]["distance_m"]) or 0.0), 0.1)
+        change = (max(d) - min(d)) / scale
+        steps = ", ".join(f"{p['timestep'] * 1000:g} ms: {_fmt(num(p['distance_m']), 'm')}" for p in points)
+        if change > TIMESTEP_SENSITIVE:
+            out.append(f"On {e} the result depends on the integrator step ({steps}; {change * 100:.0f} % change).")
+        else:
+            out.append(f"On {e} the result is converged in the timestep ({steps}).")
+    return out
+
+
+def run_verdict(runs_data: dict) -> list[str]:
+    """Plain-words conclusions of the run-folder part of a report (a list of sentences)."""
+    out = []
+    for r in runs_data["runs"]:
+        for e, reasons in (r.get("failures") or {}).items():
+            for what in ("unstable", "flipped"):
+                n = sum(x == what for x in reasons)
+                if n:
+                    word = "diverged (flagged unstable)" if what == "unstable" else "flipped over"
+                    out.append(f"{r['name']}: {n} of its {r['k']} gait(s) {word} on {e} and are scored as failures.")
+        for e, rho in r["spearman"].items():
+            if rho is None:
+                out.append(f"{r['name']}: rank correlation {r['reference']} vs {e} undefined ({r['k']} gait(s) or ties).")
+                continue
+            word = ("keeps its ordering" if rho >= 0.7 else "partly keeps its ordering" if rho >= 0.3
+                    else "does not keep its ordering")
+            out.append(f"{r['name']} (evolved on {r['origin']}): the ranking of its {r['k']} best gaits "
+                       f"{word} on {e} (Spearman rho = {rho:.2f}).")
+        best = {e: r["scores"][e][0] for e in r["scores"]}
+        if r["origin"] in best:
+            home = best[r["origin"]]
+            for e, v in best.items():
+                if e != r["origin"]:
+                    out.append(f"{r['name']}: its best gait scores {v:.3f} on {e} against {home:.3f} on "
+                               f"{r['origin']} ({(v - home):+.3f}).")
+    return out
