@@ -155,6 +155,32 @@ def transfer_rows(runs: dict) -> tuple[list[str], list[list[str]]]:
     return head, rows
 
 
+def episode_label(seed_index: int, seeds: int) -> str:
+    """``nominal`` for the first episode of an engine, ``noise seed n`` for the others."""
+    return "nominal" if seed_index == 0 else f"noise seed {seed_index}"
+
+
+def failure_rows(gait: dict) -> tuple[list[str], list[list[str]]]:
+    """Every episode (engines x seeds, and the sweep points) that failed as a run would flag it:
+    ``unstable`` (the simulation diverged: the shared checks of :mod:`gaitlab.core.checks`) or
+    ``flipped``. Empty rows when none did."""
+    head = ["engine", "episode", "failure", "forward distance [m]"]
+    rows = []
+    for e in gait["backends"]:
+        reasons = (gait.get("failures") or {}).get(e) or []
+        episodes = (gait.get("episodes") or {}).get(e) or []
+        for i, why in enumerate(reasons):
+            if why:
+                dist = episodes[i].get("distance_m") if i < len(episodes) else None
+                rows.append([e, episode_label(i, gait.get("seeds", 1)), why, fmt(dist)])
+        for kind, xkey in (("friction", "factor"), ("timestep", "timestep")):
+            for p in ((gait.get("sweeps") or {}).get(kind) or {}).get(e) or []:
+                if p.get("failure"):
+                    x = f"x{p[xkey]:g}" if kind == "friction" else f"{p[xkey] * 1000:g} ms"
+                    rows.append([e, f"{kind} sweep {x}", p["failure"], fmt(p.get("distance_m"))])
+    return head, rows
+
+
 def subject_lines(gait: dict) -> list[tuple[str, str]]:
     s = gait["subject"]
     defects = ", ".join(d["name"] + "(" + ", ".join(f"{k}={v}" for k, v in d.items() if k != "name") + ")"
@@ -235,6 +261,11 @@ def render_html(data: dict, figures: list[tuple[str, str, bytes]]) -> str:
             parts.append(f"<h2>Engine comparison of the {_e(gait['subject']['label'])}</h2>")
         parts.append("<h2>Verdict</h2>")
         parts.append('<ul class="verdict">' + "".join(f"<li>{_e(v)}</li>" for v in gait["verdict"]) + "</ul>")
+        fhead, frows = failure_rows(gait)
+        if frows:
+            parts.append("<h2>Failed episodes</h2><p>Flagged as in a run: <b>unstable</b> (the simulation "
+                         "diverged; scored as a failure, its metrics are not physical) or <b>flipped</b>.</p>")
+            parts.append(_table(fhead, frows))
         parts.append("<h2>What was run</h2>")
         parts.append(_table(["", ""], [[k, v] for k, v in subject_lines(gait)], left=2))
         parts.append("<h2>Metrics per engine</h2>")
@@ -304,6 +335,10 @@ def render_markdown(data: dict, figures: list[tuple[str, str, bytes]]) -> str:
     if gait is not None:
         out.append("## Verdict\n")
         out += [f"- {v}" for v in gait["verdict"]]
+        fhead, frows = failure_rows(gait)
+        if frows:
+            out.append("\n## Failed episodes\n")
+            out.append(_md_table(fhead, frows))
         out.append("\n## What was run\n")
         out.append(_md_table(["", ""], [[k, v] for k, v in subject_lines(gait)]))
         out.append("## Metrics per engine\n")
