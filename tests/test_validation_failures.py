@@ -103,3 +103,18 @@ def test_run_verdict_counts_failed_gaits():
     lines = v.run_verdict(runs)
     assert "r: 1 of its 3 gait(s) diverged (flagged unstable) on mujoco and are scored as failures." in lines
     assert "r: 1 of its 3 gait(s) flipped over on mujoco and are scored as failures." in lines
+
+
+# ------------------------------------------------------------------------ the HTML template
+def test_report_template_escapes_and_ships_as_package_data():
+    from importlib import resources
+
+    from gaitlab.reports import html
+
+    assert resources.files("gaitlab.reports").joinpath("templates", html.TEMPLATE).is_file()
+    data = {"meta": {"title": "<script>alert(1)</script>", "created": "now", "versions": {"gaitlab": "0"},
+                     "command": ["gaitlab", "validate", "a&b"]},
+            "gait": None, "runs": None, "figures": []}
+    page = html.render_html(data, [])
+    assert "<script>" not in page and "&lt;script&gt;alert(1)&lt;/script&gt;" in page
+    assert "a&amp;b" in page and page.startswith("<!DOCTYPE html>")

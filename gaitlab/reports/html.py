@@ -1,34 +1,18 @@
 """HTML and Markdown writers of a validation report.
 
-``render_html`` gives one self-contained page: inline CSS, every figure embedded as a
-``data:image/png;base64`` URI, no scripts and no external references (it opens offline and in a
-headless browser). ``render_markdown`` gives the same content with the figures as files next to it.
+``render_html`` gives one self-contained page from the Jinja2 template
+``gaitlab/reports/templates/report.html.j2`` (package data, autoescaped): inline CSS, every figure
+embedded as a ``data:image/png;base64`` URI, no scripts and no external references (it opens offline
+and in a headless browser). The tables are built here as rows of strings and shared with the Markdown
+writer and the terminal summary. ``render_markdown`` gives the same content with the figures as files next to it.
 Both read the JSON-ready report dict of :func:`gaitlab.reports.validation.write_report`.
 """
 
 from __future__ import annotations
 
 import base64
-import html as _html
+import functools
 import math
-
-CSS = """
-body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 24px auto; max-width: 1060px;
-       color: #222; line-height: 1.4; padding: 0 16px; }
-h1 { font-size: 1.6em; margin-bottom: 0.2em; } h2 { border-bottom: 1px solid #ddd; padding-bottom: 4px; margin-top: 1.6em; }
-table { border-collapse: collapse; margin: 8px 0 16px; font-size: 0.88em; }
-th, td { border: 1px solid #ccc; padding: 3px 8px; text-align: right; }
-th { background: #f3f3f3; } td.l, th.l { text-align: left; }
-td.pass { background: #d9f2d9; color: #175e17; font-weight: 600; text-align: center; }
-td.warn { background: #fde2c4; color: #8a4500; font-weight: 600; text-align: center; }
-tr.info td { color: #666; }
-.meta { color: #666; font-size: 0.85em; }
-figure { display: inline-block; margin: 8px 12px 16px 0; vertical-align: top; }
-figure img { max-width: 100%; border: 1px solid #eee; }
-figcaption { font-size: 0.85em; color: #555; max-width: 640px; }
-ul.verdict li { margin: 4px 0; }
-code { background: #f4f4f4; padding: 0 3px; }
-"""
 
 GAIT_FIGURES = ("trajectory.png", "distance.png", "attitude.png", "gait_diagram.png", "foot_slip.png")
 SWEEP_FIGURES = ("sweep_friction.png", "sweep_timestep.png")
@@ -55,10 +39,6 @@ def fmt(v) -> str:
             return f"{v:.3f}"
         return f"{v:.2e}"
     return str(v)
-
-
-def _e(text) -> str:
-    return _html.escape(str(text), quote=True)
 
 
 def _value(metric: str, engine: str, gait: dict) -> str:
@@ -202,94 +182,55 @@ def subject_lines(gait: dict) -> list[tuple[str, str]]:
 
 
 # ----------------------------------------------------------------------------- HTML
-def _table(head, rows, flags=None, info=None, left=1) -> str:
-    out = ["<table><thead><tr>"]
-    out += [f'<th class="{"l" if i < left else ""}">{_e(h)}</th>' for i, h in enumerate(head)]
-    out.append("</tr></thead><tbody>")
-    for k, cells in enumerate(rows):
-        cls = ' class="info"' if info and info[k] else ""
-        out.append(f"<tr{cls}>")
-        for i, c in enumerate(cells):
-            if flags is not None and i == len(cells) - 1 and flags[k] in ("pass", "warn"):
-                out.append(f'<td class="{flags[k]}">{_e(c)}</td>')
-            else:
-                out.append(f'<td class="{"l" if i < left else ""}">{_e(c)}</td>')
-        out.append("</tr>")
-    out.append("</tbody></table>")
-    return "".join(out)
+#: The page template (package data ``gaitlab/reports/templates/``), autoescaped.
+TEMPLATE = "report.html.j2"
 
 
-def _img(name: str, caption: str, data: bytes) -> str:
-    b64 = base64.b64encode(data).decode("ascii")
-    return (f'<figure id="fig-{_e(name[:-4])}"><img alt="{_e(caption)}" src="data:image/png;base64,{b64}">'
-            f"<figcaption>{_e(caption)}</figcaption></figure>")
+@functools.lru_cache(maxsize=1)
+def environment():
+    """The Jinja2 environment of the report templates: package data, autoescape on for ``*.html.j2``,
+    undefined names an error."""
+    import jinja2
+
+    return jinja2.Environment(loader=jinja2.PackageLoader("gaitlab.reports", "templates"),
+                              autoescape=jinja2.select_autoescape(enabled_extensions=("html.j2",),
+                                                                  default_for_string=True),
+                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
+
+
+def html_context(data: dict, figures: list[tuple[str, str, bytes]]) -> dict:
+    """What the page template shows: the report dict, its tables as rows of strings, the figures as
+    base64 PNGs (``{name: {"caption", "b64"}}``)."""
+    meta = data["meta"]
+    gait, runs = data.get("gait"), data.get("runs")
+    ctx = {"meta": meta, "gait": gait, "runs": runs,
+           "versions": ", ".join(f"{k} {v}" for k, v in meta["versions"].items()),
+           "command": " ".join(map(str, meta.get("command") or [])),
+           "figures": {name: {"caption": caption, "b64": base64.b64encode(png).decode("ascii")}
+                       for name, caption, png in figures},
+           "gait_figures": GAIT_FIGURES, "run_figures": RUN_FIGURES}
+    if runs is not None:
+        ctx["run_sections"] = [
+            {"name": r["name"], "origin": r["origin"], "fitness": r["fitness"], "k": r["k"],
+             "duration": f"{r['duration_s']:g}",
+             "rho": ", ".join(f"{r['reference']} vs {e}: {fmt(v)}" for e, v in r["spearman"].items()) or "—",
+             "table": run_rows(r, runs["backends"])} for r in runs["runs"]]
+        ctx["transfer"] = transfer_rows(runs)
+    if gait is not None:
+        ctx["failures"] = failure_rows(gait)
+        ctx["subject"] = [[k, v] for k, v in subject_lines(gait)]
+        ctx["comparison"] = comparison_rows(gait)
+        ctx["per_leg"] = per_leg_rows(gait)
+        if gait.get("sweeps"):
+            ctx["sweep_friction"] = sweep_rows(gait, "friction")
+            ctx["sweep_timestep"] = sweep_rows(gait, "timestep")
+    return ctx
 
 
 def render_html(data: dict, figures: list[tuple[str, str, bytes]]) -> str:
-    figs = {name: (caption, png) for name, caption, png in figures}
-    meta = data["meta"]
-    gait, runs = data.get("gait"), data.get("runs")
-    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-             '<meta name="viewport" content="width=device-width, initial-scale=1">',
-             f"<title>{_e(meta['title'])}</title><style>{CSS}</style></head><body>",
-             f"<h1>{_e(meta['title'])}</h1>",
-             f'<p class="meta">created {_e(meta["created"])} · '
-             + _e(", ".join(f"{k} {v}" for k, v in meta["versions"].items())) + "</p>"]
-    if meta.get("command"):
-        parts.append(f'<p class="meta">command: <code>{_e(" ".join(map(str, meta["command"])))}</code></p>')
-
-    def figure(name):
-        if name in figs:
-            parts.append(_img(name, *figs[name]))
-
-    if runs is not None:
-        parts.append("<h2>Run folders: top gaits on every engine</h2>")
-        parts.append('<ul class="verdict">' + "".join(f"<li>{_e(v)}</li>" for v in runs["verdict"]) + "</ul>")
-        for r in runs["runs"]:
-            rho = ", ".join(f"{r['reference']} vs {e}: {fmt(v)}" for e, v in r["spearman"].items()) or "—"
-            parts.append(f"<h3>{_e(r['name'])}</h3><p>evolved on <b>{_e(r['origin'])}</b> with fitness "
-                         f"<code>{_e(r['fitness'])}</code>; {r['k']} best gait(s), {r['duration_s']:g} s episodes; "
-                         f"Spearman rank correlation of the scores: {_e(rho)}</p>")
-            parts.append(_table(*run_rows(r, runs["backends"])))
-        parts.append("<h3>Transfer matrix</h3><p>Score of each run's best gait (rows: the engine it was evolved "
-                     "on; columns: the engine it is scored on).</p>")
-        parts.append(_table(*transfer_rows(runs)))
-        for name in RUN_FIGURES:
-            figure(name)
-    if gait is not None:
-        if runs is not None:
-            parts.append(f"<h2>Engine comparison of the {_e(gait['subject']['label'])}</h2>")
-        parts.append("<h2>Verdict</h2>")
-        parts.append('<ul class="verdict">' + "".join(f"<li>{_e(v)}</li>" for v in gait["verdict"]) + "</ul>")
-        fhead, frows = failure_rows(gait)
-        if frows:
-            parts.append("<h2>Failed episodes</h2><p>Flagged as in a run: <b>unstable</b> (the simulation "
-                         "diverged; scored as a failure, its metrics are not physical) or <b>flipped</b>.</p>")
-            parts.append(_table(fhead, frows))
-        parts.append("<h2>What was run</h2>")
-        parts.append(_table(["", ""], [[k, v] for k, v in subject_lines(gait)], left=2))
-        parts.append("<h2>Metrics per engine</h2>")
-        parts.append("<p>pass: the engines agree within the tolerance (|difference| &le; max(absolute, relative "
-                     "&times; larger magnitude)); warn: they do not. Grey rows are shown for information.</p>")
-        head, rows, flags, info = comparison_rows(gait)
-        parts.append(_table(head, rows, flags, info))
-        parts.append("<h3>Per leg</h3>")
-        parts.append(_table(*per_leg_rows(gait)))
-        parts.append("<h2>Plots</h2>")
-        for name in GAIT_FIGURES:
-            figure(name)
-        if gait.get("sweeps"):
-            parts.append("<h2>Sensitivity sweeps</h2>")
-            parts.append("<h3>Friction</h3><p>Floor friction multiplied by the factor (the <code>friction</code> "
-                         "defect, on top of the gait's damage).</p>")
-            parts.append(_table(*sweep_rows(gait, "friction")))
-            figure("sweep_friction.png")
-            parts.append("<h3>Timestep</h3><p>The backend's physics timestep; the control period is unchanged.</p>")
-            parts.append(_table(*sweep_rows(gait, "timestep")))
-            figure("sweep_timestep.png")
-    parts.append('<p class="meta">Metric definitions and tolerances: docs/validation.md in the gaitlab '
-                 "repository.</p></body></html>")
-    return "\n".join(parts) + "\n"
+    """The self-contained report page of the JSON-ready report dict ``data`` and its ``figures``
+    ``(file name, caption, PNG bytes)``, from the template :data:`TEMPLATE`."""
+    return environment().get_template(TEMPLATE).render(html_context(data, figures))
 
 
 # ----------------------------------------------------------------------------- Markdown
