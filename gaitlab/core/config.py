@@ -125,10 +125,93 @@ def config_to_dict(config: Any) -> dict[str, Any]:
     return dataclasses.asdict(config)
 
 
-def parse_kv(text: str, where: str) -> dict[str, Any]:
-    """Parse ``"key=value,key=value"`` (CLI shorthand) with JSON-ish scalars.
+#: A value starting with one of these is JSON (a list, an object or a quoted string) and must parse as such.
+_JSON_OPENERS = ("[", "{", '"')
 
-    ``"rate=0.1,init=random,elite=true"`` gives ``{"rate": 0.1, "init": "random", "elite": True}``.
+
+def _cut(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def split_kv_items(text: str, where: str) -> list[str]:
+    """``'a=1,b=[1,2],c={"x":1,"y":2}'`` -> ``["a=1", "b=[1,2]", 'c={"x":1,"y":2}']``: split at commas,
+    except inside a value that starts like JSON (``[``, ``{`` or ``"``), which runs to its matching
+    closing bracket, brace or quote. A comma inside a plain word still separates items.
+
+    Raises:
+        ConfigError: a JSON-like value whose brackets do not balance or whose string is not closed.
+    """
+    items: list[str] = []
+    i, n = 0, len(text)
+    while True:
+        start = i
+        eq = text.find("=", i)
+        comma = text.find(",", i)
+        if eq < 0 or (0 <= comma < eq):  # no value here: "key" alone; parse_kv reports it
+            if comma < 0:
+                items.append(text[start:])
+                return items
+            items.append(text[start:comma])
+            i = comma + 1
+            continue
+        j = eq + 1
+        while j < n and text[j].isspace():
+            j += 1
+        if j < n and text[j] in _JSON_OPENERS:
+            j = _json_end(text, j, where)
+            while j < n and text[j] != ",":
+                j += 1  # trailing characters: json.loads reports them
+        else:
+            j = text.find(",", j)
+            j = n if j < 0 else j
+        items.append(text[start:j])
+        if j >= n:
+            return items
+        i = j + 1
+
+
+def _json_end(text: str, i: int, where: str) -> int:
+    """Index just after the JSON list / object / string that starts at ``text[i]``."""
+    closing = {"[": "]", "{": "}"}
+    stack: list[str] = []
+    in_str = escaped = False
+    for k in range(i, len(text)):
+        ch = text[k]
+        if in_str:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_str = False
+                if not stack:
+                    return k + 1
+        elif ch == '"':
+            in_str = True
+        elif ch in closing:
+            stack.append(closing[ch])
+        elif ch in "]}":
+            if not stack or stack[-1] != ch:
+                raise ConfigError(f"{where}: unbalanced {ch!r} in {short_repr(text[i:])}")
+            stack.pop()
+            if not stack:
+                return k + 1
+    what = "string" if in_str else repr(text[i])
+    raise ConfigError(f"{where}: unclosed {what} in {short_repr(text[i:])}")
+
+
+def parse_kv(text: str, where: str) -> dict[str, Any]:
+    """Parse ``"key=value,key=value"`` (CLI shorthand); each value is JSON where it parses as JSON.
+
+    ``"rate=0.1,init=random,elite=true"`` gives ``{"rate": 0.1, "init": "random", "elite": True}``;
+    lists and objects may contain commas: ``"initial_phases=[0,1.57,3.14],x={"a":1,"b":2}"`` gives
+    ``{"initial_phases": [0, 1.57, 3.14], "x": {"a": 1, "b": 2}}``. Numbers, ``true`` / ``false`` and
+    ``null`` are JSON; any other plain word stays a string. A value that starts like JSON (``[``,
+    ``{`` or ``"``) must be valid JSON.
+
+    Raises:
+        ConfigError: one line naming ``where`` and the key: an item without ``=``, an empty key,
+            unbalanced brackets or a malformed JSON value.
     """
     import json
 
@@ -136,7 +219,7 @@ def parse_kv(text: str, where: str) -> dict[str, Any]:
     text = text.strip()
     if not text:
         return out
-    for item in text.split(","):
+    for item in split_kv_items(text, where):
         if "=" not in item:
             raise ConfigError(f"{where}: expected key=value, got {item!r}")
         key, raw = (s.strip() for s in item.split("=", 1))
@@ -144,7 +227,15 @@ def parse_kv(text: str, where: str) -> dict[str, Any]:
             raise ConfigError(f"{where}: empty key in {item!r}")
         try:
             out[key] = json.loads(raw)
-        except (ValueError, RecursionError):  # not JSON (or too deep, or too many digits): a string
+        except json.JSONDecodeError as exc:
+            if raw.startswith(_JSON_OPENERS):
+                raise ConfigError(f"{where}: {key}={_cut(raw)} is not valid JSON "
+                                  f"({exc.msg} at character {exc.pos + 1})") from None
+            out[key] = raw  # a plain word: a string
+        except (ValueError, RecursionError):  # too deep, or too many digits
+            if raw.startswith(_JSON_OPENERS):
+                raise ConfigError(f"{where}: {key}={_cut(raw)} is not usable JSON "
+                                  "(nested too deeply or a number too long)") from None
             out[key] = raw
     return out
 
