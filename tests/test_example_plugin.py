@@ -43,6 +43,8 @@ def test_example_plugin_registers_and_scores(monkeypatch, tmp_path):
 
 
 def test_example_plugin_adds_a_robot_a_scenario_and_a_measure(monkeypatch, tmp_path):
+    """The package's gaitlab_register_robots, gaitlab_register_scenarios and gaitlab_register_measures hooks:
+    a long-legged hexapod, a rear-leg loss and a lateral-drift measure, used in one run."""
     monkeypatch.syspath_prepend(str(EXAMPLE))
     real = plugins._entry_points()
     ep = importlib.metadata.EntryPoint("straight", "gaitlab_straight.plugin", "gaitlab")

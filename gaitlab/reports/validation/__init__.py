@@ -27,7 +27,15 @@ the shared :class:`~gaitlab.core.evaluate.Evaluator`, so they carry a run's fail
 from gaitlab.reports.validation.output import default_out, json_ready, write_report
 from gaitlab.reports.validation.report import SCHEMA, GaitReport, validate_gait, validate_runs
 from gaitlab.reports.validation.simulate import Engines, EpisodeDefects, SimResult, simulate
-from gaitlab.reports.validation.stats import INFO_METRICS, PER_LEG, TOLERANCES, Tolerance, aggregate, compare, spearman
+from gaitlab.reports.validation.stats import (
+    INFO_METRICS,
+    PER_LEG,
+    TOLERANCES,
+    Tolerance,
+    aggregate,
+    compare,
+    spearman,
+)
 from gaitlab.reports.validation.subject import (
     DEFAULT_FRICTIONS,
     DEFAULT_NOISE_STD,
