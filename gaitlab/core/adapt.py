@@ -92,9 +92,10 @@ def batch_size(registry, spec: OptimizerSpec) -> int:
 
     cls = registry.get("optimizer", spec.name)
     conf = build_config(cls.Config, spec.options, f"optimizer {spec.label!r}")
-    for attr in ("pop_size", "batch_size", "popsize"):
-        if hasattr(conf, attr):
-            return int(getattr(conf, attr))
+    for attr in ("pop_size", "batch_size"):
+        value = getattr(conf, attr, None) if attr in {f.name for f in dataclasses.fields(conf)} else None
+        if value is not None:
+            return int(value)
     return 1
 
 
