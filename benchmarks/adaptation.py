@@ -1,0 +1,82 @@
+"""The damage-recovery benchmark behind docs/benchmarks.md (issue 13), as one resumable script.
+
+    python benchmarks/adaptation.py                  # every experiment, 10 seeds (hours on 2 cores)
+    python benchmarks/adaptation.py --only its       # one experiment (its, leg-losses, light, heavy)
+    python benchmarks/adaptation.py --quick          # a smoke run: 1 seed, 2 trials, S1 only (CI)
+
+Each experiment is a ``gaitlab bench adapt`` into ``<out>/<experiment>/`` (every run a run folder,
+finished runs kept, unfinished ones resumed), so an interrupted benchmark continues where it stopped.
+The summaries (``summary.json``, ``summary.md``, ``curves.png``) are what docs/benchmarks.md quotes.
+
+Experiments (medians over the seeds; ``noise`` = a fixed servo-command offset pattern of 0.02 rad
+std per seed, so that seeds differ for IT&E, which is deterministic on a deterministic simulator):
+
+* ``its``: IT&E on S1-S4 (Cully et al. 2015: 2 / 3 / 8 / ~20 trials), 20 trials, map episode length.
+* ``leg-losses``: IT&E on the 21 one- and two-leg losses, 20 trials.
+* ``light``: the study's light damage from the tripod, 32 evaluations, 10 s: GA (the study's),
+  random search, CMA-ES, IT&E.
+* ``heavy``: the study's heavy damage, 320 evaluations, 10 s: the GA from random (the study's) and
+  IT&E with the shipped map (alpha 1: no early stop).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+EXPERIMENTS = {
+    "its": dict(scenarios=["S1", "S2", "S3", "S4"], optimizers=["ite"], budget=20, noise=0.02),
+    "leg-losses": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02),
+    "light": dict(scenarios=["study-light"], optimizers=["ga", "random:pop_size=8", "cmaes:pop_size=8", "ite"],
+                  budget=32, noise=0.0),
+    "heavy": dict(scenarios=["study-heavy"], optimizers=["ite:alpha=1.0", "ga:init=random"], budget=320, noise=0.0),
+}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="bench-results", help="folder of the experiments' bench folders")
+    ap.add_argument("--only", action="append", choices=sorted(EXPERIMENTS), help="run only these experiments")
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--map", default="", help="map (default: the shipped one)")
+    ap.add_argument("--quick", action="store_true", help="1 seed, 2 trials of IT&E on S1 in a temporary folder")
+    args = ap.parse_args(argv)
+
+    from gaitlab.core.adapt import plot_bench, run_bench
+    from gaitlab.core.scenarios import expand
+    from gaitlab.optimizers.maps import load_map
+
+    bmap = load_map(args.map or None)
+    if args.quick:
+        out = Path(tempfile.mkdtemp(prefix="gaitlab-bench-adapt-"))
+        try:
+            summary = run_bench(["S1"], ["ite"], [0], 2, out, bmap)
+            from gaitlab.core.adapt import markdown_table
+
+            sys.stdout.write(markdown_table(summary["rows"]))
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+        return 0
+    for name in args.only or list(EXPERIMENTS):
+        exp = EXPERIMENTS[name]
+        scenarios = [s.name for item in exp["scenarios"] for s in expand(item)]
+        target = Path(args.out) / name
+        print(f"== {name}: {', '.join(exp['optimizers'])} on {len(scenarios)} scenario(s), {args.seeds} seeds, "
+              f"budget {exp['budget']}", flush=True)
+
+        def progress(rec):
+            print(f"[{rec['done']}/{rec['total']}] {rec['scenario']} {rec['optimizer']} seed {rec['seed']}: "
+                  f"final {rec['final']:.3f} ({100 * rec['share']:.0f} % of {rec['reference']})", flush=True)
+
+        summary = run_bench(scenarios, exp["optimizers"], list(range(args.seeds)), exp["budget"], target, bmap,
+                            noise=exp["noise"], progress=progress)
+        plot_bench(summary["rows"], target / "curves.png")
+        print((target / "summary.md").read_text(), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
