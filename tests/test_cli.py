@@ -37,7 +37,7 @@ def test_run_from_random_init_improves_over_generation_zero(tmp_path, engine):
     gait = json.loads((out / "best_gait.json").read_text())
     assert gait["controller"]["name"] == "sincos" and len(gait["params"]) == 126
     assert gait["scores"][engine] == pytest.approx(metrics[-1]["best_so_far"])
-    assert (out / "checkpoint.pkl").is_file()
+    assert (out / "checkpoint.json").is_file()
 
     # the saved best gait scores the same when evaluated again
     proc = gaitlab("eval", out / "best_gait.json", "--backend", engine, "--json")

@@ -51,6 +51,6 @@ def test_every_optimizer_writes_the_same_run_folder(tmp_path, optimizer, options
     cfg = RunConfig(backend=engine, optimizer=optimizer, optimizer_config=options, generations=2, duration=2.0)
     result = start_run(cfg, out=tmp_path / "run")
     names = sorted(p.name for p in result.path.iterdir())
-    assert {"config.json", "metrics.jsonl", "checkpoint.pkl", "best_gait.json"} <= set(names)
+    assert {"config.json", "metrics.jsonl", "checkpoint.json", "best_gait.json"} <= set(names)
     metrics = RunStore(result.path).read_metrics()
     assert [m["evaluations"] for m in metrics] == [4, 8]

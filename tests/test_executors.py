@@ -231,7 +231,7 @@ def test_cli_worker_that_keeps_dying_stops_cleanly_and_resumes(tmp_path, serial_
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
     assert "worker process died twice" in lines[0] and f"gaitlab resume {out}" in lines[0]
-    assert len(read_metrics(out)) == 1 and (out / "checkpoint.pkl").is_file()  # generation 0 kept
+    assert len(read_metrics(out)) == 1 and (out / "checkpoint.json").is_file()  # generation 0 kept
     proc = gaitlab("resume", out, "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert scores_of(out) == scores_of(serial_run)

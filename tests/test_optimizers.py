@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import pickle
-
 import numpy as np
 import pytest
 
 from gaitlab.core.errors import ConfigError
 from gaitlab.core.optimizer import Optimizer
+from gaitlab.core.plaindata import roundtrip
 from gaitlab.core.plugins import get_registry
 from gaitlab.core.types import ParamSpace
 from gaitlab.testing import check_optimizer
@@ -151,7 +150,7 @@ def test_cmaes_leaves_global_state_alone(tmp_path, monkeypatch):
     for _ in range(3):
         params = opt.ask()
         opt.tell(params, -np.sum(params**2, axis=1))
-    pickle.loads(pickle.dumps(opt.state_dict()))
+    roundtrip(opt.state_dict())
     after = np.random.get_state()
     assert np.array_equal(before[1], after[1]) and before[2] == after[2], "cmaes used numpy's global RNG"
     assert list(tmp_path.iterdir()) == [], "cmaes wrote files"

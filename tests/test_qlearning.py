@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import pickle
 
 import numpy as np
 import pytest
@@ -11,6 +10,7 @@ import pytest
 gym = pytest.importorskip("gymnasium")
 
 from gaitlab.core.errors import ConfigError  # noqa: E402
+from gaitlab.core.plaindata import roundtrip  # noqa: E402
 from gaitlab.optimizers.qlearning import TabularQLearning  # noqa: E402
 
 SEEDS = (0, 1, 2)
@@ -86,7 +86,7 @@ def test_state_round_trip_continues_exactly():
     env = frozen_lake()
     agent = TabularQLearning.for_env(env, rng=7)
     agent.train(env, 200)
-    state = pickle.loads(pickle.dumps(agent.state_dict()))
+    state = roundtrip(agent.state_dict())
     expected = agent.train(env, 200)  # env seed drawn from the agent's RNG: reproducible from its state
     fresh = TabularQLearning.for_env(frozen_lake(), rng=99)
     fresh.load_state_dict(state)

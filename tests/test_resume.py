@@ -99,7 +99,7 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path, reference, mom
     done = len(store.read_metrics())
     assert done < 12
     if moment == "in-first-checkpoint-write":
-        assert not (out / "checkpoint.pkl").exists() and (out / ".checkpoint.pkl.tmp").exists()
+        assert not (out / "checkpoint.json").exists() and (out / ".checkpoint.json.tmp").exists()
     if moment == "torn-metrics-line-4":
         assert not (out / "metrics.jsonl").read_text().endswith("\n")
 
@@ -138,7 +138,7 @@ def test_store_metrics_truncation_and_damage(tmp_path):
     assert (store.path / "metrics.jsonl").read_text().count("\n") == 2
     with pytest.raises(ConfigError, match="holds 2 generations but the checkpoint 3"):
         store.truncate_metrics(3)
-    (store.path / "checkpoint.pkl").write_bytes(b"not a pickle")
+    (store.path / "checkpoint.json").write_bytes(b"not json")
     with pytest.raises(ConfigError, match="damaged"):
         store.load_checkpoint()
     with pytest.raises(ConfigError, match="already exists"):

@@ -219,6 +219,7 @@ def resume_run(path: str | Path, progress: ProgressFn | None = None) -> RunResul
     """Continue a run from its last checkpoint; ends as if it had never stopped."""
     store = RunStore(path)
     cfg = RunConfig.from_dict(store.read_config())
+    store.check_no_pickle()  # before any plugin code runs
     pm, registry = get_plugin_manager()
     comps = build_components(cfg, registry)
     try:

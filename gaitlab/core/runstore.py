@@ -4,7 +4,9 @@ Layout::
 
     <run>/config.json      resolved RunConfig, versions, command line
     <run>/metrics.jsonl    one JSON line per generation, flushed and fsynced as written
-    <run>/checkpoint.pkl   optimizer state (RNG included) after the last finished generation
+    <run>/checkpoint.json  optimizer state (RNG included) after the last finished generation, as plain
+                           data (:mod:`gaitlab.core.plaindata`), with its arrays in
+                           ``checkpoint.<digest>.npz``; never a pickle
     <run>/best_gait.json   the best gait so far, in the gait-file format
     <run>/top_gaits.json   the k best distinct gaits so far (``gaitlab validate RUN_DIR`` reads them)
 """
@@ -15,7 +17,6 @@ import datetime as _dt
 import importlib.metadata
 import json
 import os
-import pickle
 import platform
 import re
 import signal
@@ -23,13 +24,16 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from gaitlab.core import plaindata
 from gaitlab.core.errors import ConfigError
 from gaitlab.core.gait import write_json_atomic
 from gaitlab.core.testhooks import hook_spec
 
 CONFIG = "config.json"
 METRICS = "metrics.jsonl"
-CHECKPOINT = "checkpoint.pkl"
+CHECKPOINT = "checkpoint"  # stem: checkpoint.json + checkpoint.<digest>.npz
+#: The pickle checkpoint of gaitlab before plain-data checkpoints; refused, never unpickled.
+LEGACY_CHECKPOINT = "checkpoint.pkl"
 BEST_GAIT = "best_gait.json"
 TOP_GAITS = "top_gaits.json"
 TOP_K = 10
@@ -76,22 +80,7 @@ def _crash_test_hook(point: str) -> None:
 
 def write_bytes_atomic(path: Path, data: bytes, crash_point: str = "") -> None:
     """Temp file in the same folder, fsync, rename: a reader sees the old or the new file, never half."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    if crash_point:
-        _crash_test_hook(crash_point)
-    os.replace(tmp, path)
-    try:  # make the rename durable
-        fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-    except OSError:
-        pass
+    plaindata.write_bytes_atomic(path, data, (lambda _p: _crash_test_hook(crash_point)) if crash_point else None)
 
 
 class RunStore:
@@ -177,20 +166,47 @@ class RunStore:
 
     # ------------------------------------------------------------------------------ checkpoint
     def save_checkpoint(self, state: dict[str, Any]) -> None:
-        write_bytes_atomic(self.path / CHECKPOINT, pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL),
-                           crash_point="checkpoint")
+        """Write ``state`` (plain data: see :mod:`gaitlab.core.plaindata`) as the run's checkpoint, atomically.
+
+        Raises TypeError naming the offending value when the state is not plain data."""
+        stem = self.path / CHECKPOINT
+        if (hook_spec("GAITLAB_TEST_CRASH") or "").startswith("checkpoint"):  # crash tests
+            real = plaindata.write_bytes_atomic
+
+            def crashing(path, data, before_rename=None):
+                hook = (lambda _p: _crash_test_hook("checkpoint")) if Path(path).suffix == ".json" else before_rename
+                real(path, data, hook)
+
+            plaindata.write_bytes_atomic = crashing
+            try:
+                plaindata.save_plain(stem, state)
+            finally:
+                plaindata.write_bytes_atomic = real
+        else:
+            plaindata.save_plain(stem, state)
+
+    def check_no_pickle(self) -> None:
+        """Refuse a folder holding a pickle checkpoint (an older gaitlab's, or planted): it is never read."""
+        if (self.path / LEGACY_CHECKPOINT).exists():
+            raise ConfigError(f"{str(self.path / LEGACY_CHECKPOINT)!r} is a pickle checkpoint (from gaitlab before "
+                              f"plain-data checkpoints, or planted); it is not loaded, since unpickling can run code: "
+                              f"start the run again")
 
     def load_checkpoint(self) -> dict[str, Any] | None:
-        """The last checkpoint (a dict holding ``"optimizer"``), or None before the first generation ended."""
-        f = self.path / CHECKPOINT
-        if not f.exists():
+        """The last checkpoint (a dict holding ``"optimizer"``), or None before the first generation ended.
+
+        Reads plain data only (JSON, and arrays with ``allow_pickle=False``); a ``checkpoint.pkl`` is
+        refused with ConfigError and never opened."""
+        self.check_no_pickle()
+        stem = self.path / CHECKPOINT
+        if not plaindata.exists_plain(stem):
             return None
         try:
-            state = pickle.loads(f.read_bytes())
-        except Exception:
-            raise ConfigError(f"checkpoint {str(f)!r} is damaged") from None
+            state = plaindata.load_plain(stem)
+        except plaindata.PlainDataError as exc:
+            raise ConfigError(f"checkpoint damaged: {exc}") from None
         if not isinstance(state, dict) or not isinstance(state.get("optimizer"), dict):
-            raise ConfigError(f"checkpoint {str(f)!r} is damaged (no optimizer state)")
+            raise ConfigError(f"checkpoint {str(stem) + '.json'!r} is damaged (no optimizer state)")
         return state
 
     # ------------------------------------------------------------------------------ best gait

@@ -15,11 +15,18 @@ Scores: gaitlab maximises, pycma minimises; the optimizer tells pycma ``-scores`
 NaN / inf scores, arrive as :data:`gaitlab.core.optimizer.FAILED_SCORE` and rank last).
 
 Randomness and state: pycma's sampler draws its N(0, 1) numbers through its ``randn`` option;
-gaitlab sets that option to a small picklable object that draws from ``self.rng``, so every random
-number comes from the optimizer's generator. (pycma's ``seed`` option is not used: it seeds numpy's
-*global* RNG, which would leak state between optimizers and break exact resume.) The ES object
-itself is picklable and is saved in ``state_dict`` together with the normalised solutions of a
-pending ask, so a resumed run continues exactly.
+gaitlab sets that option to a small object that draws from ``self.rng``, so every random number
+comes from the optimizer's generator. (pycma's ``seed`` option is not used: it seeds numpy's
+*global* RNG, which would leak state between optimizers and break exact resume.)
+
+The state is plain data (checkpoints never pickle): not the pycma object but what rebuilds it
+exactly. ``state_dict`` holds the normalised start ``z0`` (P,), the generator's state before the
+first ask, and the (G, B) values told to pycma (``-scores``) of the G generations told so far.
+``load_state_dict`` builds a fresh ES from ``z0`` and replays the G generations: each ask draws the
+same numbers from a generator restored to that first state, each tell gives the recorded values, so
+the rebuilt ES is bit-identical to the saved one (the replayed generator must end in the saved
+state, and a pending ask must give the saved solutions, else the state is refused). Replay costs
+one pycma ask + tell per generation (milliseconds).
 
 Termination: :meth:`CMAES.stop` reports pycma's own termination conditions (``tolfun``,
 ``tolflatfitness``, ...) unless ``cma_stop`` is false.
@@ -29,6 +36,7 @@ pycma is imported lazily, when the optimizer is built.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Literal
 
@@ -65,11 +73,8 @@ class CMAESConfig:
 
 
 class _StandardNormal:
-    """pycma ``randn`` option: ``randn(*shape) -> ndarray`` of N(0, 1) numbers drawn from ``rng``.
-
-    Picklable; the generator is not part of its pickled state (the optimizer rebinds its own
-    ``self.rng`` before every call into pycma), so checkpoints hold the RNG state once.
-    """
+    """pycma ``randn`` option: ``randn(*shape) -> ndarray`` of N(0, 1) numbers drawn from ``rng``
+    (the optimizer rebinds its own ``self.rng`` before every call into pycma)."""
 
     def __init__(self, rng: np.random.Generator | None = None):
         self.rng = rng
@@ -79,8 +84,19 @@ class _StandardNormal:
             raise RuntimeError("cmaes: random generator not bound")
         return self.rng.standard_normal(shape)
 
-    def __getstate__(self) -> dict:
-        return {"rng": None}
+
+#: Bit generators a saved RNG state may name (never an arbitrary attribute of numpy.random).
+_BIT_GENERATORS = {"PCG64": np.random.PCG64, "PCG64DXSM": np.random.PCG64DXSM, "MT19937": np.random.MT19937,
+                   "Philox": np.random.Philox, "SFC64": np.random.SFC64}
+
+
+def _generator_from_state(state: dict) -> np.random.Generator:
+    """A new Generator whose bit generator is in ``state`` (a ``bit_generator.state`` dict)."""
+    if not isinstance(state, dict) or state.get("bit_generator") not in _BIT_GENERATORS:
+        raise ValueError(f"cmaes: unknown RNG state {str(state)[:60]}")
+    rng = np.random.Generator(_BIT_GENERATORS[state["bit_generator"]]())
+    rng.bit_generator.state = state
+    return rng
 
 
 class CMAES(Optimizer):
@@ -92,18 +108,25 @@ class CMAES(Optimizer):
 
     name = "cmaes"
     Config = CMAESConfig
-    state_attrs = ("_es", "_asked")
+    state_attrs = ()  # state_dict / load_state_dict below: the ES is rebuilt by replay
 
     def __init__(self, space, config=None, rng=None, initial=None):
         super().__init__(space, config, rng, initial)
-        import cma  # lazy: gaitlab.core stays free of optional dependencies
-
         self._span = self.space.high - self.space.low  # (P,), 0 for a fixed gene
         x0 = self._start()
-        z0 = np.clip((x0 - self.space.low) / np.where(self._span > 0, self._span, 1.0), 0.0, 1.0)
+        self._z0 = np.clip((x0 - self.space.low) / np.where(self._span > 0, self._span, 1.0), 0.0, 1.0)
+        self._rng0 = copy.deepcopy(self.rng.bit_generator.state)  # before the first draw
+        self._es = self._new_es(self._z0, self.rng)
+        self._asked: list[np.ndarray] | None = None  # B normalised (P,) solutions of the pending ask
+        self._told: list[np.ndarray] = []  # (B,) values told to pycma (-scores), one per generation
+
+    def _new_es(self, z0: np.ndarray, rng: np.random.Generator):
+        """A fresh pycma ES at normalised mean ``z0`` (P,), sampling from ``rng``."""
+        import cma  # lazy: gaitlab.core stays free of optional dependencies
+
         opts = {
             "bounds": [0.0, 1.0],
-            "randn": _StandardNormal(self.rng),
+            "randn": _StandardNormal(rng),
             "seed": float("nan"),  # never touch numpy's global RNG
             "verbose": -9,
             "verb_disp": 0,
@@ -111,8 +134,7 @@ class CMAES(Optimizer):
         }
         if self.config.pop_size is not None:
             opts["popsize"] = self.config.pop_size
-        self._es = cma.CMAEvolutionStrategy(z0, self.config.sigma0, opts)
-        self._asked: list[np.ndarray] | None = None  # B normalised (P,) solutions of the pending ask
+        return cma.CMAEvolutionStrategy(np.array(z0, dtype=float), self.config.sigma0, opts)
 
     def _start(self) -> np.ndarray:
         """(P,) starting mean in parameter units."""
@@ -129,11 +151,11 @@ class CMAES(Optimizer):
         """B, candidates per generation."""
         return int(self._es.popsize)
 
-    def _bind_rng(self) -> None:
-        """Point pycma's sampler at ``self.rng`` (after a load or a copy the ES holds an unbound one)."""
+    def _bind_rng(self, rng: np.random.Generator | None = None) -> None:
+        """Point pycma's sampler at ``rng`` (default ``self.rng``)."""
         for randn in (self._es.opts.get("randn"), getattr(getattr(self._es, "sm", None), "randn", None)):
             if isinstance(randn, _StandardNormal):
-                randn.rng = self.rng
+                randn.rng = self.rng if rng is None else rng
 
     def _to_params(self, z: np.ndarray) -> np.ndarray:
         """(B, P) normalised solutions -> (B, P) parameters."""
@@ -146,7 +168,9 @@ class CMAES(Optimizer):
 
     def _tell(self, params: np.ndarray, scores: np.ndarray) -> None:
         self._bind_rng()
-        self._es.tell(self._asked, (-np.asarray(scores, dtype=float)).tolist())
+        values = -np.asarray(scores, dtype=float)
+        self._es.tell(self._asked, values.tolist())
+        self._told.append(values)
         self._asked = None
 
     def stop(self) -> dict:
@@ -155,6 +179,40 @@ class CMAES(Optimizer):
             return {}
         return {str(k): v for k, v in self._es.stop().items()}
 
+    def state_dict(self) -> dict:
+        """The base state plus ``own``: ``z0`` (P,), ``rng0`` (the generator's state before the first
+        ask), ``told`` (G, B) values told to pycma, ``asked`` (B, P) normalised pending solutions or None."""
+        state = super().state_dict()
+        b = self.pop_size
+        state["own"] = {
+            "z0": self._z0.copy(),
+            "rng0": copy.deepcopy(self._rng0),
+            "told": np.stack(self._told) if self._told else np.zeros((0, b)),
+            "asked": None if self._asked is None else np.stack(self._asked),
+        }
+        return state
+
     def load_state_dict(self, state: dict) -> None:
-        super().load_state_dict(state)
+        """Rebuild the ES by replaying the recorded generations (see the module docstring)."""
+        own = state["own"]
+        z0 = np.asarray(own["z0"], dtype=float)
+        told = np.asarray(own["told"], dtype=float)
+        if z0.shape != (self.space.size,) or told.ndim != 2 or told.shape[0] != state.get("generation"):
+            raise ValueError(f"cmaes: state with z0 {z0.shape} and told {told.shape} does not fit "
+                             f"{self.space.size} genes and generation {state.get('generation')!r}")
+        super().load_state_dict({**state, "own": {}})
+        replay = _generator_from_state(own["rng0"])
+        es = self._new_es(z0, replay)
+        for values in told:
+            es.tell([np.asarray(z, dtype=float) for z in es.ask()], values.tolist())
+        asked = None
+        if own.get("asked") is not None:
+            asked = [np.asarray(z, dtype=float) for z in es.ask()]
+            if not np.array_equal(np.stack(asked), np.asarray(own["asked"], dtype=float)):
+                raise ValueError("cmaes: the replayed generations do not give the saved pending ask")
+        if replay.bit_generator.state != self.rng.bit_generator.state:
+            raise ValueError("cmaes: the replayed generations do not end in the saved RNG state")
+        self._es, self._z0, self._rng0 = es, z0, copy.deepcopy(own["rng0"])
+        self._told = [row.copy() for row in told]
+        self._asked = asked
         self._bind_rng()

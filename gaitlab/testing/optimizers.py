@@ -16,7 +16,6 @@ cheap deterministic score, so they take milliseconds for a typical optimizer.
 from __future__ import annotations
 
 import dataclasses
-import pickle
 import random
 from typing import Any
 
@@ -71,8 +70,9 @@ def check_optimizer(cls: type[Optimizer], space: ParamSpace | None = None, confi
     determinism by seed (two instances seeded ``default_rng(0)``, interleaved, with numpy's and
     Python's global RNGs disturbed between calls, give identical asks), tell before ask and a
     second ask before tell raise OrderError, NaN / inf scores are handled as failures, state
-    round-trip (after a tell and in the middle of a generation, through pickle, into a fresh
-    instance with another seed) continues identically, and the best-so-far is monotone and equals
+    round-trip (after a tell and in the middle of a generation, through the plain-data encoding that
+    checkpoints use -- JSON and numpy arrays, no pickle: :func:`gaitlab.core.plaindata.roundtrip` --
+    into a fresh instance with another seed) continues identically, and the best-so-far is monotone and equals
     the best finite score told.
 
     Raises:
@@ -241,10 +241,13 @@ def _check_nan(make, space, score, label) -> None:
 
 
 def _roundtrip(state: dict, label: str) -> dict:
+    from gaitlab.core.plaindata import roundtrip
+
     try:
-        return pickle.loads(pickle.dumps(state))
+        return roundtrip(state)
     except Exception as exc:
-        _fail(label, "state_dict() must be picklable (checkpoints are pickled)", f"{type(exc).__name__}: {exc}")
+        _fail(label, "state_dict() must be plain data (None, bool, int, float, str, list, tuple, dict, numpy "
+                     "arrays: checkpoints are JSON + .npz, never pickle)", f"{type(exc).__name__}: {exc}")
     raise AssertionError  # unreachable
 
 
