@@ -12,9 +12,11 @@ import numpy as np
 import pytest
 
 from gaitlab.core import plaindata
+from gaitlab.core.episodic import EpisodicLearner
 from gaitlab.core.plaindata import PlainDataError, load_plain, roundtrip, save_plain
 from gaitlab.core.runner import RunConfig, make_optimizer
 from gaitlab.core.runstore import RunStore
+from gaitlab.testing.optimizers import synthetic_info, synthetic_measures
 
 
 def same(a, b) -> bool:
@@ -118,7 +120,7 @@ class _Payload:
         return (open, (self.path, "w"))
 
 
-@pytest.mark.parametrize("name,extra", [("ga", {}), ("random", {}), ("cmaes", {}),
+@pytest.mark.parametrize("name,extra", [("ga", {}), ("random", {}), ("cmaes", {}), ("map-elites", {}),
                                         ("qlearning", {"controller": "poses"})])
 def test_checkpoint_states_are_plain_data(name, extra):
     """The state of every built-in optimizer (CMA-ES's pycma object included) survives the plain encoding
@@ -129,10 +131,10 @@ def test_checkpoint_states_are_plain_data(name, extra):
     cfg = RunConfig(optimizer=name, **extra)
     controller = registry.get("controller", cfg.controller)(__import__("gaitlab.robots", fromlist=["hexapod"]).hexapod())
     opt = make_optimizer(cfg, registry, controller)
-    if not getattr(opt, "episodic", False):
+    if not isinstance(opt, EpisodicLearner):
         for _ in range(2):
             p = opt.ask()
-            opt.tell(p, -np.sum(p**2, axis=1))
+            opt.tell(p, -np.sum(p**2, axis=1), synthetic_measures(opt.space, p, 6), synthetic_info(len(p)))
         opt.ask()
     state = opt.state_dict()
     assert same(roundtrip(state), state)
