@@ -218,12 +218,11 @@ def _with_progress(fn, total: int, quiet: bool):
 def eval_cmd(gait_file, preset, controller, backend, robot, scenario, defects, duration, timestep, backend_opt,
              as_json):
     """Score a saved gait (GAIT_FILE) or a preset on a backend and print its metrics."""
-    from gaitlab.core.defects import build_defects, damage_specs
-    from gaitlab.core.evaluate import Evaluator
+    from gaitlab.core.defects import damage_specs
+    from gaitlab.core.episode import EpisodeSpec, build_episode
     from gaitlab.core.gait import Gait, check_params, load_gait
     from gaitlab.core.metrics import basic_metrics
     from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import build_robot, make_backend
 
     if (gait_file is None) == (preset is None):
         raise click.UsageError("give either a GAIT_FILE or --preset NAME")
@@ -232,23 +231,25 @@ def eval_cmd(gait_file, preset, controller, backend, robot, scenario, defects, d
         gait = load_gait(gait_file)
     else:
         gait = Gait(controller=controller, params=None)
-    damage = build_defects(damage_specs(gait.defects, scenario, defects), build_robot(robot or gait.robot), registry)
-    robot_spec = damage.robot
-    ctrl = registry.get("controller", gait.controller)(robot_spec, gait.controller_config)
-    if preset is not None:
-        params = ctrl.preset(preset)
-        source = f"preset {preset!r} of {ctrl.name!r}"
-    else:
-        params = check_params(gait, ctrl, where=f"gait file {gait_file!r}")
-        source = f"gait file {gait_file}"
-    fitness = registry.get("fitness", "distance")()
     be_cfg = dict(backend_opt)
     if timestep is not None:
         be_cfg["timestep"] = timestep
     dur = duration if duration is not None else gait.duration
-    with make_backend(registry, backend, be_cfg) as be:
-        model = be.build(robot_spec)
-        result = Evaluator(be, model, ctrl, fitness, dur, gait.control_dt, defects=damage)(params)
+    spec = EpisodeSpec(robot=robot or gait.robot, defects=tuple(damage_specs(gait.defects, scenario, defects)),
+                       controller=gait.controller, controller_config=dict(gait.controller_config), backend=backend,
+                       backend_config=be_cfg, duration=dur, control_dt=gait.control_dt)
+    ep = build_episode(spec, registry)
+    try:
+        ctrl, damage, robot_spec = ep.controller, ep.defects, ep.robot
+        if preset is not None:
+            params = ctrl.preset(preset)
+            source = f"preset {preset!r} of {ctrl.name!r}"
+        else:
+            params = check_params(gait, ctrl, where=f"gait file {gait_file!r}")
+            source = f"gait file {gait_file}"
+        result = ep.evaluator(params)
+    finally:
+        ep.close()
     out = {"source": source, "backend": backend, "controller": ctrl.name, "robot": robot_spec.name,
            "defects": damage.describe(), "duration_s": dur, "score": float(result.scores[0]),
            **basic_metrics(result.rollout, 0, mass=robot_spec.total_mass)}

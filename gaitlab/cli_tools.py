@@ -55,26 +55,27 @@ def plot():
 @click.option("--out", required=True, type=click.Path(dir_okay=False), help="PNG file to write.")
 def plot_gait(gait_file, preset, controller, backend, scenario, duration, window, out):
     """Joint trajectories and the foot-contact (gait) diagram of a gait played on a backend."""
-    from gaitlab.core.defects import build_defects, damage_specs
-    from gaitlab.core.evaluate import Evaluator
+    from gaitlab.core.defects import damage_specs
+    from gaitlab.core.episode import EpisodeSpec, build_episode
     from gaitlab.core.gait import Gait, check_params, load_gait
     from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import build_robot, make_backend
     from gaitlab.reports.gaitplot import gait_figure
 
     if (gait_file is None) == (preset is None):
         raise click.UsageError("give either a GAIT_FILE or --preset NAME")
     registry = get_registry()
     gait = load_gait(gait_file) if gait_file else Gait(controller=controller, params=None)
-    damage = build_defects(damage_specs(gait.defects, scenario), build_robot(gait.robot), registry)
-    ctrl = registry.get("controller", gait.controller)(damage.robot, gait.controller_config)
-    params = ctrl.preset(preset) if preset else check_params(gait, ctrl, where=f"gait file {gait_file!r}")
     dur = duration or gait.duration
-    with make_backend(registry, backend) as be:
-        ev = Evaluator(be, be.build(damage.robot), ctrl, registry.get("fitness", "distance")(), dur, gait.control_dt,
-                       defects=damage)
+    ep = build_episode(EpisodeSpec(robot=gait.robot, defects=tuple(damage_specs(gait.defects, scenario)),
+                                   controller=gait.controller, controller_config=dict(gait.controller_config),
+                                   backend=backend, duration=dur, control_dt=gait.control_dt), registry)
+    try:
+        ctrl, damage, ev = ep.controller, ep.defects, ep.evaluator
+        params = ctrl.preset(preset) if preset else check_params(gait, ctrl, where=f"gait file {gait_file!r}")
         targets = ev.targets(params[None])[0]
         res = ev(params[None])
+    finally:
+        ep.close()
     ro = res.rollout
     label = f"preset {preset!r}" if preset else str(gait_file)
     fig = gait_figure(ro.t, targets, ro.joint_pos[0], ro.foot_contact[0], damage.robot.leg_names,

@@ -46,7 +46,7 @@ def population(robot):
 
 
 def recipe_for(engine, robot, **backend_config):
-    return EvalRecipe(backend=engine, backend_config=backend_config, robot=robot, defects=DEFECTS,
+    return EvalRecipe(backend=engine, backend_config=backend_config, robot=robot.name, defects=DEFECTS,
                       duration=DURATION)
 
 
@@ -127,7 +127,7 @@ def test_dask_local_cluster_gives_bit_identical_scores(engine, robot, population
 
 
 def test_a_worker_that_cannot_build_reports_the_real_error(robot, population):
-    bad = EvalRecipe(backend="no-such-engine", backend_config={}, robot=robot)
+    bad = EvalRecipe(backend="no-such-engine", backend_config={}, robot=robot.name)
     with ProcessExecutor(workers=1).bind(bad) as ex, pytest.raises(PluginError, match="no-such-engine"):
         ex.evaluate(population)
 

@@ -4,7 +4,7 @@
 * ``threads``: the backend's own batched thread pool in this process (MuJoCo: ``mujoco.rollout`` on
   ``workers`` threads). Needs a backend whose ``capabilities`` declare ``batch`` and ``threads``.
 * ``processes``: a pool of worker processes. Each worker builds its backend and model **once**, from
-  a picklable :class:`EvalRecipe`, and is reused for every generation. A worker that dies (killed, a
+  a picklable :class:`~gaitlab.core.episode.EpisodeSpec` (its "recipe"), and is reused for every generation. A worker that dies (killed, a
   segfault in an engine) breaks the pool: it is rebuilt and the batch retried once; a second death
   raises :class:`WorkerError`, which a run turns into a clean stop with its last checkpoint intact.
 * ``dask``: Dask distributed workers (a scheduler at ``address``, or a LocalCluster started here);
@@ -21,17 +21,16 @@ Engine-free: nothing here imports an engine; workers import theirs when they bui
 
 from __future__ import annotations
 
-import hashlib
 import os
-import pickle
 import signal
 import threading
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
+from gaitlab.core.episode import EpisodeSpec, build_episode
 from gaitlab.core.errors import ConfigError, GaitlabError
 from gaitlab.core.interfaces import Component
 
@@ -56,71 +55,13 @@ def available_cores() -> int:
 
 
 # ------------------------------------------------------------------------------------------ recipe
-@dataclass(frozen=True)
-class EvalRecipe:
-    """Everything a worker needs to rebuild a run's evaluation: picklable and engine-free.
-
-    Attributes:
-        backend, backend_config: the backend's registered name and options (as the worker uses them).
-        robot: the **intact** RobotSpec; the worker applies ``defects`` to it, as the run did, which
-            gives the damaged robot and the run-time part of the defects (latency, noise, faults).
-        defects: defect specs ``{"name": ..., **options}``.
-        controller, controller_config, fitness, fitness_config: registered names and options.
-        duration: default episode length [s]; control_dt: control period [s].
-    """
-
-    backend: str
-    backend_config: dict
-    robot: Any
-    defects: tuple = ()
-    controller: str = "sincos"
-    controller_config: dict = field(default_factory=dict)
-    fitness: str = "distance"
-    fitness_config: dict = field(default_factory=dict)
-    duration: float = 10.0
-    control_dt: float = 0.01
-    measures: tuple = ()
-
-    @classmethod
-    def for_run(cls, cfg, robot, defect_specs, backend_config: dict, measures: tuple = ()) -> EvalRecipe:
-        """The recipe of a :class:`~gaitlab.core.runner.RunConfig` on the intact ``robot``."""
-        return cls(backend=cfg.backend, backend_config=dict(backend_config), robot=robot,
-                   defects=tuple(dict(d) if isinstance(d, dict) else d for d in defect_specs),
-                   controller=cfg.controller,
-                   controller_config=dict(cfg.controller_config), fitness=cfg.fitness,
-                   fitness_config=dict(cfg.fitness_config), duration=float(cfg.duration),
-                   control_dt=float(cfg.control_dt), measures=tuple(measures))
-
-    def key(self) -> str:
-        """A digest identifying the recipe (workers cache their simulator under it)."""
-        return hashlib.sha1(pickle.dumps(self, protocol=4)).hexdigest()
+#: What a worker rebuilds its evaluation from (an alias kept for plugins written against round one).
+EvalRecipe = EpisodeSpec
 
 
-def build_evaluator(recipe: EvalRecipe):
-    """Build the backend, model, controller, fitness and defects of ``recipe`` -> a local Evaluator."""
-    from gaitlab.core.defects import build_defects
-    from gaitlab.core.errors import PluginError
-    from gaitlab.core.evaluate import Evaluator
-    from gaitlab.core.measures import build_measures
-    from gaitlab.core.plugins import get_registry
-
-    registry = get_registry()
-    defects = build_defects(list(recipe.defects), recipe.robot, registry)
-    robot = defects.robot
-    controller = registry.get("controller", recipe.controller)(robot, recipe.controller_config)
-    fitness = registry.get("fitness", recipe.fitness)(recipe.fitness_config)
-    measures = build_measures(registry, recipe.measures, robot)
-    try:
-        backend = registry.get("backend", recipe.backend)(recipe.backend_config)
-    except ImportError as exc:
-        raise PluginError(f"backend {recipe.backend!r} cannot start in a worker: {exc}") from exc
-    try:
-        model = backend.build(robot)
-        return Evaluator(backend, model, controller, fitness, recipe.duration, recipe.control_dt, defects=defects,
-                         measures=measures)
-    except BaseException:
-        backend.close()
-        raise
+def build_evaluator(spec: EpisodeSpec):
+    """Build ``spec``'s episode in this worker -> its local Evaluator (see :func:`gaitlab.core.episode.build_episode`)."""
+    return build_episode(spec).evaluator
 
 
 # ---------------------------------------------------------------------------------- worker side
@@ -128,7 +69,7 @@ _local = threading.local()  # one simulator per worker thread (a Dask worker may
 _init_errors: dict[str, BaseException] = {}
 
 
-def worker_evaluator(key: str, recipe: EvalRecipe):
+def worker_evaluator(key: str, recipe: EpisodeSpec):
     """This worker thread's Evaluator for ``recipe``, built on first use and then reused.
 
     Keeps the two most recent recipes; older ones are closed.
@@ -148,7 +89,7 @@ def worker_evaluator(key: str, recipe: EvalRecipe):
     return ev
 
 
-def _init_worker(key: str, recipe: EvalRecipe) -> None:
+def _init_worker(key: str, recipe: EpisodeSpec) -> None:
     """Process-pool initializer: build the simulator now. An error is kept and raised by the first task,
     so it reaches the caller as itself instead of as a broken pool. Ctrl-C is left to the parent, which
     stops the pool."""
@@ -164,7 +105,7 @@ class ChunkTask:
     """One contiguous slice of a batch, evaluated by one worker."""
 
     key: str
-    recipe: EvalRecipe
+    recipe: EpisodeSpec
     params: np.ndarray  # (b, P)
     duration: float | None
     with_rollout: bool
@@ -215,7 +156,7 @@ class Executor(Component):
 
     Local executors (``remote = False``) run in this process through the backend; they only choose how
     many threads a batching backend uses (:meth:`backend_config`). Remote executors evaluate chunks of
-    a batch in workers that rebuild the simulator from an :class:`EvalRecipe` (:meth:`bind`).
+    a batch in workers that rebuild the simulator from an :class:`~gaitlab.core.episode.EpisodeSpec` (:meth:`bind`).
     """
 
     kind = "executor"
@@ -226,7 +167,7 @@ class Executor(Component):
         if workers < 0:
             raise ConfigError(f"executor {self.name!r}: workers must be >= 0 (0: one per core), got {workers}")
         self.workers = int(workers) or available_cores()
-        self.recipe: EvalRecipe | None = None
+        self.recipe: EpisodeSpec | None = None
         self.batches = 0
 
     @property
@@ -260,7 +201,7 @@ class Executor(Component):
         """Raise ConfigError if this executor cannot drive ``backend_cls``."""
 
     # ---------------------------------------------------------------------------- remote side
-    def bind(self, recipe: EvalRecipe) -> Executor:
+    def bind(self, recipe: EpisodeSpec) -> Executor:
         """Give a remote executor the recipe its workers build (they start on the first batch)."""
         self.recipe = recipe
         return self

@@ -65,6 +65,8 @@ def build_robot(name: str, registry=None) -> LeggedRobot:
     from gaitlab.core.errors import ConfigError, PluginError
     from gaitlab.core.plugins import get_registry
 
+    if not isinstance(name, str):
+        raise ConfigError(f"robot: expected a registered robot's name, got a {type(name).__name__}")
     registry = registry if registry is not None else get_registry()
     names = registry.names("robot")
     if name not in names:

@@ -12,10 +12,11 @@ from typing import Any
 import numpy as np
 
 from gaitlab.core.config import build_config
+from gaitlab.core.episode import EpisodeSpec, build_episode, make_backend  # noqa: F401  (make_backend re-exported)
 from gaitlab.core.episodic import EpisodicLearner
-from gaitlab.core.errors import ConfigError, PluginError, short_repr
+from gaitlab.core.errors import ConfigError, short_repr
 from gaitlab.core.evaluate import Evaluator
-from gaitlab.core.executors import EvalRecipe, WorkerError, make_executor
+from gaitlab.core.executors import WorkerError, make_executor
 from gaitlab.core.gait import Gait
 from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
 from gaitlab.core.runstore import RunStore, default_run_dir
@@ -115,14 +116,6 @@ def build_robot(name: str, registry=None):
     return build(name, registry)
 
 
-def make_backend(registry, name: str, config: dict | None = None):
-    cls = registry.get("backend", name)
-    try:
-        return cls(config)
-    except ImportError as exc:
-        raise PluginError(f"backend {name!r} cannot start: {exc}") from exc
-
-
 @dataclass
 class Components:
     """The live pieces of a run; ``robot`` is the damaged robot as built."""
@@ -151,34 +144,39 @@ def measure_specs(cfg: RunConfig, registry) -> list:
     return needed + [m for m in cfg.measures if parse_measure(m)[0] not in names]
 
 
-def build_components(cfg: RunConfig, registry) -> Components:
-    from gaitlab.core.defects import build_defects
-    from gaitlab.core.measures import build_measures
+def episode_spec(cfg: RunConfig, registry, backend_config: dict | None = None) -> EpisodeSpec:
+    """The EpisodeSpec of a run: its robot, the scenario's and extra defects, controller, backend, fitness,
+    the measures its optimizer needs and its own, duration and control period."""
+    return EpisodeSpec(robot=cfg.robot, defects=tuple(cfg.defect_specs()), controller=cfg.controller,
+                       controller_config=dict(cfg.controller_config), backend=cfg.backend,
+                       backend_config=dict(cfg.backend_config if backend_config is None else backend_config),
+                       fitness=cfg.fitness, fitness_config=dict(cfg.fitness_config),
+                       measures=tuple(measure_specs(cfg, registry)), duration=float(cfg.duration),
+                       control_dt=float(cfg.control_dt))
 
-    intact = build_robot(cfg.robot, registry)
-    defects = build_defects(cfg.defect_specs(), intact, registry)
-    robot = defects.robot
-    controller = registry.get("controller", cfg.controller)(robot, cfg.controller_config)
-    fitness = registry.get("fitness", cfg.fitness)(cfg.fitness_config)
-    specs = measure_specs(cfg, registry)
-    measures = build_measures(registry, specs, robot)
+
+def build_components(cfg: RunConfig, registry) -> Components:
+    """The live pieces of a run: its executor and the episode built by :func:`gaitlab.core.episode.build_episode`."""
+    import dataclasses as _dc
+
     backend_cls = registry.get("backend", cfg.backend)
     executor = make_executor(registry, cfg.executor, cfg.workers, cfg.executor_config, backend_cls)
-    backend = make_backend(registry, cfg.backend, executor.backend_config(backend_cls, cfg.backend_config))
+    spec = episode_spec(cfg, registry, executor.backend_config(backend_cls, cfg.backend_config))
     try:
-        model = backend.build(robot)
-        if executor.remote:  # workers rebuild the same evaluation from a picklable recipe
-            executor.bind(EvalRecipe.for_run(cfg, intact, cfg.defect_specs(),
-                                             executor.worker_backend_config(backend_cls, cfg.backend_config),
-                                             measures=tuple(specs)))
-            executor.start()  # e.g. reach the Dask scheduler now, before a run folder is made
-        evaluator = Evaluator(backend, model, controller, fitness, cfg.duration, cfg.control_dt, defects=defects,
-                              executor=executor, measures=measures)
+        if executor.remote:  # workers rebuild the same episode from its (picklable, engine-free) spec
+            executor.bind(_dc.replace(spec, backend_config=executor.worker_backend_config(backend_cls,
+                                                                                          cfg.backend_config)))
+        ep = build_episode(spec, registry, executor=executor)
+        if executor.remote:
+            try:
+                executor.start()  # e.g. reach the Dask scheduler now, before a run folder is made
+            except BaseException:
+                ep.close()
+                raise
     except BaseException:
         executor.close()
-        backend.close()
         raise
-    return Components(robot, backend, model, controller, fitness, evaluator, defects, executor)
+    return Components(ep.robot, ep.backend, ep.model, ep.controller, ep.fitness, ep.evaluator, ep.defects, executor)
 
 
 def make_optimizer(cfg: RunConfig, registry, controller):
