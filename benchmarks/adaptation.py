@@ -13,10 +13,10 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
 
 * ``its``: IT&E on S1-S4 (Cully et al. 2015: 2 / 3 / 8 / ~20 trials), 20 trials, map episode length.
 * ``leg-losses``: IT&E on the 21 one- and two-leg losses, 20 trials.
-* ``light``: the study's light damage from the tripod, 32 evaluations, 10 s: GA (the study's),
-  random search, CMA-ES, IT&E.
+* ``light``: the study's light damage from the tripod, 32 evaluations, 10 s: GA (the study's, uniform and
+  single-point crossover), random search, CMA-ES, IT&E.
 * ``heavy``: the study's heavy damage, 320 evaluations, 10 s: the GA from random (the study's) and
-  IT&E with the shipped map (alpha 1: no early stop).
+  IT&E with the shipped map (alpha 1: it stops only once its best trial matches the best prediction).
 """
 
 from __future__ import annotations
@@ -30,7 +30,8 @@ from pathlib import Path
 EXPERIMENTS = {
     "its": dict(scenarios=["S1", "S2", "S3", "S4"], optimizers=["ite"], budget=20, noise=0.02),
     "leg-losses": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02),
-    "light": dict(scenarios=["study-light"], optimizers=["ga", "random:pop_size=8", "cmaes:pop_size=8", "ite"],
+    "light": dict(scenarios=["study-light"], optimizers=["ga", "ga:crossover=single-point", "random:pop_size=8",
+                                                        "cmaes:pop_size=8", "ite"],
                   budget=32, noise=0.0),
     "heavy": dict(scenarios=["study-heavy"], optimizers=["ite:alpha=1.0", "ga:init=random"], budget=320, noise=0.0),
 }
