@@ -229,7 +229,8 @@ def _median(values) -> float | None:
 
 
 def _median_evals(values, budget) -> tuple[float | None, int]:
-    """Median of evaluations-to-target, counting a run that never reached it as above the budget."""
+    """Median of evaluations (or seconds) to a target, counting a run that never reached it as infinite
+    (None when more than half never did), and how many reached it."""
     n_hit = sum(v is not None for v in values)
     filled = [v if v is not None else math.inf for v in values]
     med = float(np.median(filled)) if filled else None
@@ -245,7 +246,7 @@ def _summarise(scen, spec, dur, refs, per_seed, budget) -> dict:
         out[f"median_evals_to_{pct}"], out[f"reached_{pct}"] = _median_evals([r[f"evals_to_{pct}"] for r in per_seed], budget)
         out[f"median_evals_to_{pct}_tripod"], out[f"reached_{pct}_tripod"] = _median_evals(
             [r[f"evals_to_{pct}_tripod"] for r in per_seed], budget)
-        out[f"median_wall_to_{pct}"] = _median([r[f"wall_to_{pct}"] for r in per_seed])
+        out[f"median_wall_to_{pct}"], _ = _median_evals([r[f"wall_to_{pct}"] for r in per_seed], budget)
     out["median_best_at"] = {k: _median([r["best_at"].get(k) for r in per_seed]) for k in map(str, CHECKPOINTS)
                              if any(k in r["best_at"] for r in per_seed)}
     return out
