@@ -96,7 +96,10 @@ class IntelligentTrialAndError(Optimizer):
         return self.map.solutions[i][None].copy()
 
     def episode_duration(self, base: float) -> float:
-        self.scale = float(base) / self.map.duration
+        scale = float(base) / self.map.duration
+        if scale != self.scale:  # the first trial's choice is scale-free (argmax of the prior); its prediction is not
+            self.scale = scale
+            self._last["predicted"] = float(self.predict()[0][self._last["row"]])
         return base
 
     def _tell(self, params: np.ndarray, scores: np.ndarray, measures: np.ndarray, info: dict) -> None:
