@@ -41,7 +41,25 @@ def gaits(robot, as_json):
 
 @click.group()
 def plot():
-    """Figures: a gait's joint trajectories and gait diagram, a run's learning curve."""
+    """Figures: a gait's joint trajectories and gait diagram, a run's learning curve, a behaviour map."""
+
+
+@plot.command("map")
+@click.argument("map_path", required=False, default="")
+@click.option("--out", required=True, type=click.Path(dir_okay=False), help="PNG file to write.")
+def plot_map(map_path, out):
+    """A behaviour-performance map (a map file or a map-elites run folder; default: the shipped map):
+    coverage and QD score against evaluations, and the best elite over pairs of duty factors."""
+    from gaitlab.optimizers.maps import load_map
+    from gaitlab.reports.plots import map_figure
+
+    from gaitlab.core.robot import build_robot
+
+    bmap = load_map(map_path or None)
+    legs = build_robot(bmap.robot).leg_names if bmap.measure == "duty-factor" else ()
+    fig = map_figure(bmap, title=f"{bmap.robot} {bmap.controller} map, {bmap.duration:g} s episodes", labels=legs)
+    fig.savefig(out, dpi=100)
+    click.echo(out)
 
 
 @plot.command("gait")

@@ -189,6 +189,15 @@ def test_ite_improves_over_the_maps_best_prior_gait(small_map, tmp_path):
     assert {"predicted", "descriptor", "measured", "max_predicted"} <= set(metrics[-1])
 
 
+def test_plot_map(small_map, tmp_path):
+    pytest.importorskip("matplotlib")
+    from gaitlab.cli import cli
+
+    r = CliRunner().invoke(cli, ["plot", "map", str(small_map), "--out", str(tmp_path / "map.png")])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "map.png").stat().st_size > 5000
+
+
 def test_adapt_cli_and_bench(small_map, tmp_path):
     from gaitlab.cli import cli
 

@@ -247,3 +247,46 @@ def run_figures(runs: dict) -> list[tuple[str, str, bytes]]:
                     "evolved on) scored on every engine (columns).", transfer_matrix(runs)))
     return out
 
+
+
+def map_figure(bmap, title: str = "", labels: tuple[str, ...] = ()) -> Figure:
+    """A behaviour-performance map: coverage and QD score against evaluations, and the elites' performance
+    over pairs of descriptor dimensions (the best elite of each pair of bins: front legs, middle legs, rear
+    legs for the hexapod's duty factors)."""
+    import numpy as np
+    from matplotlib.figure import Figure as _Figure
+
+    m = bmap.measures.shape[1]
+    pairs = [(i, m - 1 - i) for i in range(m // 2)] or [(0, 0)]
+    fig = _Figure(figsize=(3.3 * (1 + len(pairs)), 3.2))
+    axes = fig.subplots(1, 1 + len(pairs), squeeze=False)[0]
+    c = bmap.curves
+    ax = axes[0]
+    if "evaluations" in c and len(c["evaluations"]):
+        ax.plot(c["evaluations"], 100 * np.asarray(c["coverage"]), color="C0", lw=2.5)
+        ax.set_ylabel("coverage [% of cells]", color="C0")
+        ax2 = ax.twinx()
+        ax2.plot(c["evaluations"], c["qd_score"], color="C1", ls="--")
+        ax2.set_ylabel("QD score", color="C1")
+    ax.set_xlabel("evaluations")
+    ax.set_title(f"{bmap.size} elites, {100 * bmap.coverage:.1f} % of {bmap.cells}", fontsize=9)
+    labels = list(labels) if len(labels) == m else [f"d{i}" for i in range(m)]
+    bins = bmap.bins
+    vmax = float(np.max(bmap.objectives)) if bmap.size else 1.0
+    for ax, (i, j) in zip(axes[1:], pairs):
+        grid = np.full((bins[j], bins[i]), np.nan)
+        lo, hi = bmap.ranges[:, 0], bmap.ranges[:, 1]
+        bi = np.clip(((bmap.measures[:, i] - lo[i]) / (hi[i] - lo[i]) * bins[i]).astype(int), 0, bins[i] - 1)
+        bj = np.clip(((bmap.measures[:, j] - lo[j]) / (hi[j] - lo[j]) * bins[j]).astype(int), 0, bins[j] - 1)
+        for a, b, v in zip(bi, bj, bmap.objectives):
+            if not np.isfinite(grid[b, a]) or v > grid[b, a]:
+                grid[b, a] = v
+        im = ax.imshow(grid, origin="lower", extent=(lo[i], hi[i], lo[j], hi[j]), vmin=0, vmax=vmax,
+                       cmap="viridis", aspect="auto")
+        ax.set_xlabel(f"duty factor {labels[i]}")
+        ax.set_ylabel(f"duty factor {labels[j]}")
+        fig.colorbar(im, ax=ax, fraction=0.046, label="best elite [m]")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
