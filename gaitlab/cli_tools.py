@@ -50,10 +50,9 @@ def plot():
 def plot_map(map_path, out):
     """A behaviour-performance map (a map file or a map-elites run folder; default: the shipped map):
     coverage and QD score against evaluations, and the best elite over pairs of duty factors."""
+    from gaitlab.core.robot import build_robot
     from gaitlab.optimizers.maps import load_map
     from gaitlab.reports.plots import map_figure
-
-    from gaitlab.core.robot import build_robot
 
     bmap = load_map(map_path or None)
     legs = build_robot(bmap.robot).leg_names if bmap.measure == "duty-factor" else ()

@@ -266,3 +266,38 @@ def test_a_frozen_servo_stays_frozen_whatever_the_order(robot, registry):
                   ["noise:std=0.05", "lock-joint:leg=0,joint=coxa,angle=null"]):
         y = damaged(robot, registry, *specs).modify_targets(x, t)
         assert np.ptp(y[0, :, 0]) == 0.0 and np.ptp(y[0, :, 1]) > 0.05
+
+
+def test_payload_edits_both_engines_models_alike():
+    """A model-level defect: a 1 kg load 10 cm behind and 5 cm left of the body centre. Both engines compile
+    the described mass, the centre of mass moves by m d / M, and the tripod's distance changes alike."""
+    from gaitlab.core.plugins import get_registry
+    from gaitlab.core.runner import RunConfig, build_components
+    from gaitlab.testing import check_defect
+    from gaitlab.robots import hexapod
+    from gaitlab.testing.defects import engine_mass_properties
+
+    registry = get_registry()
+    payload = registry.get("defect", "payload")({"mass": 1.0, "x": -0.1, "y": 0.05})
+    robot = hexapod()
+    damaged = check_defect(payload, robot)  # includes check_model_edits: mass and COM agree on both engines
+    assert damaged.total_mass == pytest.approx(robot.total_mass + 1.0)
+    before, after = engine_mass_properties(robot), engine_mass_properties(damaged)
+    for engine in ("mujoco", "pybullet"):
+        shift = after[engine][1] - before[engine][1]
+        assert shift[:2] == pytest.approx([-0.1 / damaged.total_mass, 0.05 / damaged.total_mass], abs=1e-6)
+    scores = {}
+    for engine in ("mujoco", "pybullet"):
+        for label, defects in (("intact", ()), ("payload", ({"name": "payload", "mass": 1.0, "x": -0.1},))):
+            comps = build_components(RunConfig(backend=engine, defects=defects, duration=4.0, executor="serial"),
+                                     registry)
+            try:
+                scores[engine, label] = float(comps.evaluator(comps.controller.preset("tripod")[None]).scores[0])
+            finally:
+                comps.close()
+    for engine in ("mujoco", "pybullet"):
+        assert scores[engine, "payload"] != scores[engine, "intact"]
+    change = {e: scores[e, "payload"] - scores[e, "intact"] for e in ("mujoco", "pybullet")}
+    assert np.sign(change["mujoco"]) == np.sign(change["pybullet"]), (scores, change)
+    with pytest.raises(ConfigError, match="one per robot"):
+        payload.modify_robot(damaged)

@@ -101,7 +101,8 @@ class MujocoBackend(Backend):
 
     name = "mujoco"
     Config = MujocoConfig
-    capabilities = BackendCapabilities(batch=True, threads=True, timestep=True, step_session=True)
+    capabilities = BackendCapabilities(batch=True, threads=True, timestep=True, step_session=True,
+                                       model_edits=True)
 
     def __init__(self, config=None):
         super().__init__(config)

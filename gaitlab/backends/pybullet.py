@@ -92,7 +92,8 @@ class PybulletBackend(Backend):
 
     name = "pybullet"
     Config = PybulletConfig
-    capabilities = BackendCapabilities(batch=False, threads=False, timestep=True, step_session=True)
+    capabilities = BackendCapabilities(batch=False, threads=False, timestep=True, step_session=True,
+                                       model_edits=True)
 
     def __init__(self, config=None):
         super().__init__(config)

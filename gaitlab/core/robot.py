@@ -60,6 +60,27 @@ class LeggedRobot(Protocol):
         """(J,) the pose the robot starts in [rad]."""
 
 
+class ModelEdit:
+    """An edit of each engine's model that the robot description cannot express (e.g. a payload off the
+    centre of mass): a defect attaches it to the robot it returns, and each backend applies it to the model
+    it emits for that robot (MJCF before MuJoCo compiles it, URDF before PyBullet loads it).
+
+    Subclasses are frozen dataclasses (hashable, compared by value) and implement the engines they support;
+    ``gaitlab.testing.check_model_edits`` checks that both engines then agree (mass, centre of mass).
+    """
+
+    #: Mass the edit adds to the robot [kg] (counted in ``total_mass``).
+    added_mass: float = 0.0
+
+    def apply_mjcf(self, root) -> None:
+        """Edit the dm-control ``mjcf`` model ``root`` in place (its torso body is ``torso``)."""
+        raise NotImplementedError(f"{type(self).__name__} has no MuJoCo edit")
+
+    def apply_urdf(self, text: str) -> str:
+        """The edited URDF text (its base link is ``torso``)."""
+        raise NotImplementedError(f"{type(self).__name__} has no URDF edit")
+
+
 def build_robot(name: str, registry=None) -> LeggedRobot:
     """The robot registered as ``name`` (a factory call); ConfigError naming the robots there are."""
     from gaitlab.core.errors import ConfigError, PluginError

@@ -15,6 +15,7 @@ import numpy as np
 from gaitlab.core.config import build_config
 from gaitlab.core.defects import Defect, joint_kind_index, present_leg
 from gaitlab.core.errors import ConfigError
+from gaitlab.core.robot import ModelEdit
 from gaitlab.robots.spec import JOINT_KINDS, LinkSpec, RobotSpec
 
 
@@ -307,6 +308,74 @@ class Noise(Defect):
         return np.clip(targets + noise[None], lim[:, 0], lim[:, 1])
 
 
+# ------------------------------------------------------------------------------ payload
+@dataclass(frozen=True)
+class PayloadEdit(ModelEdit):
+    """A point-like mass (a sphere of radius ``radius``) rigidly fixed to the torso at ``offset`` [m]."""
+
+    mass: float
+    offset: tuple[float, float, float]
+    radius: float = 0.02
+
+    @property
+    def added_mass(self) -> float:
+        return self.mass
+
+    def _inertia(self) -> float:
+        return 0.4 * self.mass * self.radius ** 2  # solid sphere [kg m^2]
+
+    def apply_mjcf(self, root) -> None:
+        torso = root.find("body", "torso")
+        i = self._inertia()
+        body = torso.add("body", name="payload", pos=list(self.offset))
+        body.add("inertial", pos=[0, 0, 0], mass=self.mass, diaginertia=[i, i, i])
+        body.add("geom", type="sphere", size=[self.radius], contype=0, conaffinity=0, mass=0,
+                 rgba=[0.9, 0.5, 0.1, 1])
+
+    def apply_urdf(self, text: str) -> str:
+        i = self._inertia()
+        xyz = " ".join(f"{float(v):.10g}" for v in self.offset)
+        link = (f'  <link name="payload">\n    <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="{self.mass:.10g}"/>'
+                f'<inertia ixx="{i:.10g}" ixy="0" ixz="0" iyy="{i:.10g}" iyz="0" izz="{i:.10g}"/></inertial>\n'
+                f'    <visual><geometry><sphere radius="{self.radius:.10g}"/></geometry></visual>\n  </link>\n'
+                f'  <joint name="payload_mount" type="fixed"><parent link="torso"/><child link="payload"/>'
+                f'<origin xyz="{xyz}" rpy="0 0 0"/></joint>\n')
+        head, sep, tail = text.rpartition("</robot>")
+        return head + link + sep + tail
+
+
+@dataclass(frozen=True)
+class PayloadConfig:
+    """Attributes: mass: the load [kg] (> 0); x, y, z: its position in the torso frame [m] (x forward,
+    y left, z up; the body is 0.24 x 0.14 x 0.05 m)."""
+
+    mass: float = 0.5
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.03
+
+    def __post_init__(self):
+        if not 0 < self.mass <= 20:
+            raise ConfigError(f"mass must be in (0, 20] kg, got {self.mass}")
+        if not all(abs(v) <= 1.0 for v in (self.x, self.y, self.z)):
+            raise ConfigError("the payload offset must be within 1 m of the torso centre")
+
+
+class Payload(Defect):
+    """A load strapped to the body, off its centre of mass: an edit of each engine's model (a mass fixed to
+    the torso), not of the robot description, so both engines get the same mass at the same place."""
+
+    name = "payload"
+    Config = PayloadConfig
+
+    def modify_robot(self, robot):
+        c = self.config
+        if any(isinstance(e, PayloadEdit) for e in robot.model_edits):
+            raise ConfigError("defect 'payload': the robot already carries a payload (one per robot)")
+        edit = PayloadEdit(float(c.mass), (float(c.x), float(c.y), float(c.z)))
+        return replace(robot, model_edits=tuple(robot.model_edits) + (edit,))
+
+
 # ------------------------------------------------------------------------------ timing
 @dataclass(frozen=True)
 class FaultAtConfig:
@@ -374,5 +443,5 @@ class FaultAt(Defect):
         return {"name": self.name, "at": self.config.at, "defect": self.config.defect, **vars(self.inner.config)}
 
 
-__all__ = ["FaultAt", "FreeJoint", "Friction", "JOINT_KINDS", "Latency", "LockJoint", "Noise", "RemoveLeg",
+__all__ = ["FaultAt", "Payload", "PayloadEdit", "FreeJoint", "Friction", "JOINT_KINDS", "Latency", "LockJoint", "Noise", "RemoveLeg",
            "RobotSpec", "ShortenLeg", "WeakMotor"]

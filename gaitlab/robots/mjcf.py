@@ -169,6 +169,8 @@ def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int
     for leg in robot.legs:
         if leg.present:
             root.sensor.add("touch", name=f"touch.{leg.name}", site=f"{leg.name}.foot")
+    for model_edit in robot.model_edits:  # engine-level edits a defect attached (a payload)
+        model_edit.apply_mjcf(root)
     return root
 
 

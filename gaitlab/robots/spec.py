@@ -193,6 +193,8 @@ class RobotSpec:
         floor_friction: sliding friction coefficient of the floor; the contact coefficient of a foot is
             ``foot_friction * floor_friction`` on every engine.
         spawn_clearance: gap between the lowest foot and the floor when the robot is placed [m].
+        model_edits: :class:`gaitlab.core.robot.ModelEdit` s the backends apply to the models they emit
+            (a payload); defects add them.
     """
 
     name: str = "hexapod"
@@ -200,6 +202,7 @@ class RobotSpec:
     legs: tuple[LegSpec, ...] = ()
     floor_friction: float = 1.0
     spawn_clearance: float = 0.002
+    model_edits: tuple = ()
     metadata: dict = field(default_factory=dict, compare=False, hash=False)
 
     def __post_init__(self) -> None:
@@ -265,8 +268,9 @@ class RobotSpec:
 
     @property
     def total_mass(self) -> float:
-        """Body plus attached legs [kg]."""
-        return self.body.mass + sum(leg.mass for leg in self.legs if leg.present)
+        """Body plus attached legs plus what model edits add (a payload) [kg]."""
+        return (self.body.mass + sum(leg.mass for leg in self.legs if leg.present)
+                + sum(e.added_mass for e in self.model_edits))
 
     @property
     def standing_height(self) -> float:

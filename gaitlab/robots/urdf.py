@@ -75,4 +75,7 @@ def urdf_xml(robot: RobotSpec) -> str:
             f'<origin xyz="0 0 {-leg.tibia.length:.10g}" rpy="0 0 0"/></joint>\n'
         )
     parts.append("</robot>\n")
-    return "".join(parts)
+    text = "".join(parts)
+    for model_edit in robot.model_edits:  # engine-level edits a defect attached (a payload)
+        text = model_edit.apply_urdf(text)
+    return text

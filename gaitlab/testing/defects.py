@@ -59,4 +59,61 @@ def check_defect(defect: Defect, robot: RobotSpec | None = None, registry=None) 
            "to_spec() must return {'name': NAME, **options}")
     rebuilt = build_defects([spec], robot, registry)
     _check(rebuilt.robot == damaged, defect, "build_defects(to_spec()) must rebuild the same damage")
+    if tuple(damaged.model_edits) != tuple(robot.model_edits):
+        check_model_edits(defect, robot)
     return damaged
+
+
+def engine_mass_properties(robot, engines=("mujoco", "pybullet")) -> dict[str, tuple[float, np.ndarray]]:
+    """Per installed engine: (total mass [kg], centre of mass (3,) [m] in the world) of ``robot`` as that engine
+    compiled it, at the initial pose."""
+    import importlib.util
+
+    out = {}
+    if "mujoco" in engines and importlib.util.find_spec("mujoco") and importlib.util.find_spec("dm_control"):
+        import mujoco
+
+        from gaitlab.backends.mujoco import MujocoBackend
+
+        with MujocoBackend() as be:
+            m = be.build(robot)
+            data = mujoco.MjData(m.model)
+            mujoco.mj_setState(m.model, data, m.initial_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            mujoco.mj_forward(m.model, data)
+            torso = m.model.body("torso").id
+            out["mujoco"] = (float(m.model.body_subtreemass[torso]), np.array(data.subtree_com[torso]))
+    if "pybullet" in engines and importlib.util.find_spec("pybullet"):
+        from gaitlab.backends.pybullet import PybulletBackend
+
+        with PybulletBackend() as be:
+            m = be.build(robot)
+            p, cid = be._p, be._client
+            masses, coms = [], []
+            for link in range(-1, p.getNumJoints(m.body, physicsClientId=cid)):
+                masses.append(p.getDynamicsInfo(m.body, link, physicsClientId=cid)[0])
+                if link < 0:
+                    coms.append(p.getBasePositionAndOrientation(m.body, physicsClientId=cid)[0])
+                else:
+                    coms.append(p.getLinkState(m.body, link, computeForwardKinematics=True, physicsClientId=cid)[0])
+            masses = np.array(masses)
+            out["pybullet"] = (float(masses.sum()), (masses[:, None] * np.array(coms)).sum(0) / masses.sum())
+    return out
+
+
+def check_model_edits(defect: Defect, robot: RobotSpec | None = None, tol_mass: float = 1e-6,
+                      tol_com: float = 1e-3) -> None:
+    """A defect that edits the engines' models: both engines compile the same total mass (the robot
+    description's ``total_mass``) and the same centre of mass (within ``tol_com`` [m]), at the initial pose.
+    Engines that are not installed are skipped."""
+    from gaitlab.robots import hexapod
+
+    robot = robot or hexapod()
+    damaged = defect.modify_robot(robot)
+    props = engine_mass_properties(damaged)
+    for engine, (mass, _) in props.items():
+        _check(abs(mass - damaged.total_mass) <= tol_mass, defect,
+               f"{engine} compiles {mass:.6f} kg, the robot description says {damaged.total_mass:.6f} kg")
+    if len(props) == 2:
+        (_, ca), (_, cb) = props["mujoco"], props["pybullet"]
+        _check(np.all(np.abs(ca - cb) <= tol_com), defect,
+               f"the engines' centres of mass differ: MuJoCo {np.round(ca, 4)}, PyBullet {np.round(cb, 4)}")
