@@ -61,6 +61,7 @@ def gaitlab_register_defects(register):
     register("friction", f"{m}:Friction", description="floor (or one foot's) friction scaled")
     register("latency", f"{m}:Latency", description="servo commands arrive late")
     register("noise", f"{m}:Noise", description="Gaussian noise on servo commands")
+    register("push", f"{m}:PushDefect", description="a horizontal shove of the body at time t (a run-time force)")
     register("payload", f"{m}:Payload", description="a load fixed to the body at an offset (an edit of each engine's model)")
     register("fault-at", f"{m}:FaultAt", description="any non-structural defect switched on mid-episode")
 

@@ -44,7 +44,8 @@ def test_core_imports_no_plugin_module():
 
 
 def test_core_does_not_probe_capabilities():
-    pattern = re.compile(r"""(getattr|hasattr)\([^,]+,\s*["'](%s)["']""" % "|".join(CAPABILITY_NAMES))
+    names = "|".join(CAPABILITY_NAMES)
+    pattern = re.compile(r"""(getattr|hasattr)\([^,]+,\s*["'](""" + names + r""")["']""")
     hits = [f"{p.relative_to(PKG)}:{i + 1}" for p in _py(PKG / "core")
             for i, line in enumerate(p.read_text().splitlines()) if pattern.search(line)]
     assert not hits, hits

@@ -21,6 +21,7 @@ DEFECT_CONFIGS = {
     "noise": {"std": 0.02, "seed": 3},
     "fault-at": {"at": 1.0, "defect": "weak-motor", "leg": 0, "factor": 0.2},
     "payload": {"mass": 0.8, "x": 0.05, "y": -0.03, "z": 0.03},
+    "push": {"at": 1.0, "impulse": 0.5, "direction": 45.0},
 }
 
 

@@ -273,8 +273,8 @@ def test_payload_edits_both_engines_models_alike():
     the described mass, the centre of mass moves by m d / M, and the tripod's distance changes alike."""
     from gaitlab.core.plugins import get_registry
     from gaitlab.core.runner import RunConfig, build_components
-    from gaitlab.testing import check_defect
     from gaitlab.robots import hexapod
+    from gaitlab.testing import check_defect
     from gaitlab.testing.defects import engine_mass_properties
 
     registry = get_registry()
@@ -301,3 +301,27 @@ def test_payload_edits_both_engines_models_alike():
     assert np.sign(change["mujoco"]) == np.sign(change["pybullet"]), (scores, change)
     with pytest.raises(ConfigError, match="one per robot"):
         payload.modify_robot(damaged)
+
+
+def test_push_shoves_the_body_alike_on_both_engines():
+    """A 1 N s shove to the left at t = 1 s of the robot standing still: both engines move the body left by
+    the same ~1 cm within 0.1 s, and nothing before the push changes."""
+    from gaitlab.core.plugins import get_registry
+    from gaitlab.core.runner import RunConfig, build_components
+
+    registry = get_registry()
+    moved = {}
+    for engine in ("mujoco", "pybullet"):
+        paths = []
+        for defects in ((), ({"name": "push", "at": 1.0, "impulse": 1.0, "direction": 90.0, "duration": 0.05},)):
+            comps = build_components(RunConfig(backend=engine, defects=defects, duration=1.2, executor="serial"),
+                                     registry)
+            try:
+                standing = np.zeros((1, comps.controller.space.size))
+                paths.append(comps.evaluator(standing).rollout.base_pos[0])
+            finally:
+                comps.close()
+        assert np.array_equal(paths[0][:99], paths[1][:99])  # the push starts at t = 1 s (sample 99)
+        moved[engine] = paths[1][106] - paths[0][106]
+        assert moved[engine][1] > 0.005 and abs(moved[engine][0]) < 0.3 * moved[engine][1], moved
+    assert moved["mujoco"][1] == pytest.approx(moved["pybullet"][1], rel=0.2), moved

@@ -102,7 +102,7 @@ class MujocoBackend(Backend):
     name = "mujoco"
     Config = MujocoConfig
     capabilities = BackendCapabilities(batch=True, threads=True, timestep=True, step_session=True,
-                                       model_edits=True)
+                                       model_edits=True, pushes=True)
 
     def __init__(self, config=None):
         super().__init__(config)
@@ -164,7 +164,7 @@ class MujocoBackend(Backend):
             datas[key] = (model.model, self._mujoco.MjData(model.model))
         return datas[key][1]
 
-    def rollout(self, model: MujocoModel, targets: np.ndarray, control_dt: float, fault=None) -> Rollout:
+    def rollout(self, model: MujocoModel, targets: np.ndarray, control_dt: float, fault=None, pushes=()) -> Rollout:
         targets = np.asarray(targets, dtype=float)
         robot = model.robot
         if targets.ndim != 3 or targets.shape[2] != robot.n_joints:
@@ -176,7 +176,7 @@ class MujocoBackend(Backend):
         starts = range(0, targets.shape[0], chunk)
 
         def run(i: int) -> Rollout:
-            return self._rollout_chunk(model, targets[i:i + chunk], n_sub, control_dt, k_fault, after)
+            return self._rollout_chunk(model, targets[i:i + chunk], n_sub, control_dt, k_fault, after, pushes)
 
         if self.threads > 1 and len(starts) > 1:
             if self._pool is None:
@@ -199,13 +199,32 @@ class MujocoBackend(Backend):
             cache[robot] = after
         return cache[robot]
 
-    def _play(self, model: MujocoModel, initial: np.ndarray, control: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """mujoco.rollout of (B, N, nu) controls from (B, nstate) states -> states, sensors (B, N, .), on the
-        calling thread (it releases the GIL, so the threads of :meth:`rollout` run in parallel)."""
-        return self._rollout_mod.rollout(model.model, self._thread_data(model), initial, control)
+    def _play(self, model: MujocoModel, initial: np.ndarray, control: np.ndarray,
+              spec: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """mujoco.rollout of (B, N, nu) controls (or of the ``spec`` control vectors) from (B, nstate) states ->
+        states, sensors (B, N, .), on the calling thread (it releases the GIL, so the threads of
+        :meth:`rollout` run in parallel)."""
+        if spec is None:
+            return self._rollout_mod.rollout(model.model, self._thread_data(model), initial, control)
+        return self._rollout_mod.rollout(model.model, self._thread_data(model), initial, control, control_spec=spec)
+
+    def _with_pushes(self, model: MujocoModel, control: np.ndarray, pushes) -> tuple[np.ndarray, int]:
+        """(B, N, nu) controls -> (B, N, nu + 6 nbody) controls with the pushes as applied body wrenches
+        (``xfrc_applied`` of the torso) and their mjtState spec."""
+        mj = self._mujoco
+        m = model.model
+        b, n, nu = control.shape
+        xfrc = np.zeros((n, m.nbody, 6))
+        torso = m.body("torso").id
+        for push in pushes:
+            first, last = push.steps(self.config.timestep)
+            xfrc[max(first, 0):max(min(last, n), 0), torso, :3] += np.asarray(push.force, dtype=float)
+        wrench = np.broadcast_to(xfrc.reshape(1, n, -1), (b, n, m.nbody * 6))
+        spec = int(mj.mjtState.mjSTATE_CTRL) | int(mj.mjtState.mjSTATE_XFRC_APPLIED)
+        return np.ascontiguousarray(np.concatenate([control, wrench], axis=2)), spec
 
     def _rollout_chunk(self, model: MujocoModel, targets: np.ndarray, n_sub: int, control_dt: float,
-                       k_fault: int | None = None, after: MujocoModel | None = None) -> Rollout:
+                       k_fault: int | None = None, after: MujocoModel | None = None, pushes=()) -> Rollout:
         robot = model.robot
         b, t_ctrl, n_j = targets.shape
         jp = robot.joint_present
@@ -215,15 +234,18 @@ class MujocoBackend(Backend):
         control = np.repeat(np.ascontiguousarray(targets[:, :, jp]), n_sub, axis=1)
         control = np.concatenate([control, control[:, -1:]], axis=1)
         initial = np.broadcast_to(model.initial_state, (b, model.initial_state.size))
+        spec = None
+        if pushes:
+            control, spec = self._with_pushes(model, control, pushes)
         if k_fault is None:
-            state, sens = self._play(model, initial, control)
+            state, sens = self._play(model, initial, control, spec)
             diverged = self._diverged(initial, state)
         else:  # the damaged model continues from the state the intact one reached
             cut = k_fault * n_sub
-            state, sens_a = self._play(model, initial, np.ascontiguousarray(control[:, :cut]))
+            state, sens_a = self._play(model, initial, np.ascontiguousarray(control[:, :cut]), spec)
             diverged = self._diverged(initial, state)
             initial = np.ascontiguousarray(state[:, -1])
-            state, sens_b = self._play(after, initial, np.ascontiguousarray(control[:, cut:]))
+            state, sens_b = self._play(after, initial, np.ascontiguousarray(control[:, cut:]), spec)
             diverged |= self._diverged(initial, state)
             sens = np.concatenate([sens_a, sens_b], axis=1)
         sens = sens[:, n_sub::n_sub]  # the state at the end of each control step: (B, T, S)

@@ -93,7 +93,7 @@ class PybulletBackend(Backend):
     name = "pybullet"
     Config = PybulletConfig
     capabilities = BackendCapabilities(batch=False, threads=False, timestep=True, step_session=True,
-                                       model_edits=True)
+                                       model_edits=True, pushes=True)
 
     def __init__(self, config=None):
         super().__init__(config)
@@ -190,7 +190,7 @@ class PybulletBackend(Backend):
         for j, q in zip(model.joints, q0):
             p.resetJointState(model.body, j, float(q), 0.0, physicsClientId=cid)
 
-    def rollout(self, model: PybulletModel, targets: np.ndarray, control_dt: float, fault=None) -> Rollout:
+    def rollout(self, model: PybulletModel, targets: np.ndarray, control_dt: float, fault=None, pushes=()) -> Rollout:
         targets = np.asarray(targets, dtype=float)
         robot = model.robot
         if targets.ndim != 3 or targets.shape[2] != robot.n_joints:
@@ -212,7 +212,7 @@ class PybulletBackend(Backend):
         }
         unstable = np.zeros(b, dtype=bool)
         for i in range(b):
-            ep = self._episode(model, targets[i][:, jp], n_sub, k_fault, fault.robot if fault else None)
+            ep = self._episode(model, targets[i][:, jp], n_sub, k_fault, fault.robot if fault else None, pushes)
             unstable[i] = ep.pop("unstable")
             for key in ("joint_pos", "joint_vel", "joint_torque"):
                 out[key][i][:, jp] = ep[key]
@@ -224,18 +224,23 @@ class PybulletBackend(Backend):
         return Rollout(t=control_dt * np.arange(1, t_ctrl + 1), base_start=start, unstable=unstable,
                        engine=self.name, **out)
 
-    def _servo_steps(self, model: PybulletModel, target: list, servos: list, n_sub: int, states) -> tuple:
+    def _servo_steps(self, model: PybulletModel, target: list, servos: list, n_sub: int, states,
+                     forces: list | None = None) -> tuple:
         """Hold ``target`` (J' floats) [rad] for ``n_sub`` physics steps under the PD servo law.
 
         ``states`` are the joint states before the first step; returns the states after the last one
         and the (J',) torques [N m] of the last step. The law is computed in plain floats (for 18
         joints cheaper than numpy's per-call overhead; the same IEEE operations as
-        ``clip(kp (q* - q) - kv dq, -tau_max, tau_max)``).
+        ``clip(kp (q* - q) - kv dq, -tau_max, tau_max)``). ``forces``: optional per-step (3,) world-frame
+        forces [N] (or None) on the base's centre of mass (pushes).
         """
         p, cid, body, joints = self._p, self._client, model.body, model.joints
         torque_mode = p.TORQUE_CONTROL
         tau: list = []
-        for _ in range(n_sub):
+        for step in range(n_sub):
+            if forces is not None and forces[step] is not None:
+                com = p.getBasePositionAndOrientation(body, physicsClientId=cid)[0]
+                p.applyExternalForce(body, -1, forces[step], com, p.WORLD_FRAME, physicsClientId=cid)
             tau = []
             for (q, dq, _, _), q_star, (kp, kv, tmax) in zip(states, target, servos):
                 f = kp * (q_star - q) - kv * dq
@@ -245,8 +250,20 @@ class PybulletBackend(Backend):
             states = p.getJointStates(body, joints, physicsClientId=cid)
         return states, tau
 
+    def _push_forces(self, pushes, n_sub: int) -> dict[int, list]:
+        """Control step -> (n_sub,) per-physics-step forces (3 floats or None) of the pushes acting in it."""
+        out: dict[int, list] = {}
+        for push in pushes:
+            first, last = push.steps(self.config.timestep)
+            for step in range(max(first, 0), last):
+                k, sub = divmod(step, n_sub)
+                row = out.setdefault(k, [None] * n_sub)
+                prev = row[sub] or (0.0, 0.0, 0.0)
+                row[sub] = tuple(a + float(b) for a, b in zip(prev, push.force))
+        return out
+
     def _episode(self, model: PybulletModel, targets: np.ndarray, n_sub: int, k_fault: int | None = None,
-                 robot_after: RobotSpec | None = None) -> dict:
+                 robot_after: RobotSpec | None = None, pushes=()) -> dict:
         """One episode: targets (T, J') for the present joints -> per-step records."""
         p, cid = self._p, self._client
         body, joints, feet = model.body, model.joints, model.feet
@@ -278,11 +295,12 @@ class PybulletBackend(Backend):
         # states are read once per physics step: they drive the next step's servos and, at the end of a
         # control step, the record.
         states = p.getJointStates(body, joints, physicsClientId=cid)
+        push_forces = self._push_forces(pushes, n_sub)
         for k in range(t_ctrl):
             if k == k_fault:
                 self._apply_dynamics(model, robot_after)
                 servos = model.servo_list()
-            states, tau = self._servo_steps(model, rows[k], servos, n_sub, states)
+            states, tau = self._servo_steps(model, rows[k], servos, n_sub, states, push_forces.get(k))
             q, dq = [s[0] for s in states], [s[1] for s in states]
             q_rec += q
             dq_rec += dq

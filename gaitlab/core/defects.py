@@ -23,6 +23,25 @@ from gaitlab.core.robot import JOINT_KINDS
 from gaitlab.core.robot import LeggedRobot as RobotSpec  # defects see the robot through its interface
 
 
+@dataclass(frozen=True)
+class Push:
+    """A horizontal (or any) force on the body's centre of mass during an episode.
+
+    Attributes:
+        time: when it starts [s]; duration: how long it lasts [s];
+        force: (3,) world-frame force [N] (the impulse is ``force * duration`` [N s]).
+    """
+
+    time: float
+    duration: float
+    force: tuple[float, float, float]
+
+    def steps(self, timestep: float) -> tuple[int, int]:
+        """[first, last) physics steps (of ``timestep`` [s]) during which the force acts."""
+        first = int(round(self.time / timestep))
+        return first, first + max(1, int(round(self.duration / timestep)))
+
+
 class Defect(Component):
     """Base class of defect plugins; subclasses override one or both phases.
 
@@ -54,6 +73,11 @@ class Defect(Component):
     def modify_targets(self, targets: np.ndarray, t: np.ndarray, robot: RobotSpec) -> np.ndarray:
         """(B, T, J) joint targets [rad] at times t (T,) [s] -> damaged targets (default: unchanged)."""
         return targets
+
+    def pushes(self, robot: RobotSpec) -> tuple[Push, ...]:
+        """Forces on the body during the episode (a shove), played by backends that declare
+        ``capabilities.pushes`` (default: none)."""
+        return ()
 
     def claims(self, robot: RobotSpec) -> dict[tuple[str, int], Any]:
         """What this defect sets, for conflict checks: e.g. ``{("lock", j): angle}``."""
@@ -141,6 +165,11 @@ class DefectSet:
                         f"set twice ({claims[key][0]} and {value})")
                 claims[key] = (value, d.name)
             current = d.modify_robot(current) if not d.delayed else current
+
+    def pushes(self) -> tuple[Push, ...]:
+        """Every defect's pushes, in time order."""
+        robot = self.robot
+        return tuple(sorted((p for d in self.defects for p in d.pushes(robot)), key=lambda p: p.time))
 
     @property
     def robot(self) -> RobotSpec:

@@ -92,6 +92,10 @@ class Evaluator:
         self.control_dt = float(control_dt)
         self.defects = defects
         self.fault = defects.fault() if defects else None
+        self.pushes = defects.pushes() if defects else ()
+        if self.pushes and not type(backend).capabilities.pushes:
+            raise ConfigError(f"backend {backend.name!r} cannot play pushes (defect 'push'): its capabilities "
+                              "do not declare them")
         backend.substeps(control_dt)  # validates the control period against the timestep
         control_times(self.duration, self.control_dt)  # and the episode length, before a run starts
 
@@ -117,7 +121,10 @@ class Evaluator:
         if self.executor is not None and self.executor.remote:
             return self.executor.evaluate(params, duration, with_rollout)
         targets = self.targets(params, duration)
-        rollout = self.backend.rollout(self.model, targets, self.control_dt, fault=self.fault)
+        if self.pushes:
+            rollout = self.backend.rollout(self.model, targets, self.control_dt, fault=self.fault, pushes=self.pushes)
+        else:
+            rollout = self.backend.rollout(self.model, targets, self.control_dt, fault=self.fault)
         # plugin boundary: shapes checked, diverged episodes flagged unstable for every engine
         rollout = check_rollout(rollout, self.backend.name, *targets.shape, self.controller.robot.n_legs)
         scores = check_scores(self.fitness(rollout), self.fitness.name, rollout)

@@ -45,7 +45,10 @@ class BackendCapabilities:
         timestep: the backend's ``Config`` has a ``timestep`` option [s] (``--timestep``).
         step_session: :meth:`Backend.session` gives a closed-loop step interface (episodic learners).
         render: :meth:`Backend.render` plays an episode into RGB frames.
-        model_edits: defects may edit this engine's compiled model (``Defect.edit_model``).
+        model_edits: the backend applies the robot's ``model_edits`` (:class:`gaitlab.core.robot.ModelEdit`)
+            to the model it emits (a payload).
+        pushes: ``rollout`` accepts ``pushes`` (:class:`gaitlab.core.defects.Push`: forces on the body during
+            the episode).
     """
 
     batch: bool = False
@@ -54,6 +57,7 @@ class BackendCapabilities:
     step_session: bool = False
     render: bool = False
     model_edits: bool = False
+    pushes: bool = False
 
 
 class Backend(Component, abc.ABC):

@@ -7,13 +7,14 @@ Legs are given by index (0-based, ``0`` = FR, the study's leg 1) or by name (``"
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
 
 from gaitlab.core.config import build_config
-from gaitlab.core.defects import Defect, joint_kind_index, present_leg
+from gaitlab.core.defects import Defect, Push, joint_kind_index, present_leg
 from gaitlab.core.errors import ConfigError
 from gaitlab.core.robot import ModelEdit
 from gaitlab.robots.spec import JOINT_KINDS, LinkSpec, RobotSpec
@@ -376,6 +377,41 @@ class Payload(Defect):
         return replace(robot, model_edits=tuple(robot.model_edits) + (edit,))
 
 
+# ------------------------------------------------------------------------------ push
+@dataclass(frozen=True)
+class PushConfig:
+    """Attributes: at: when the shove starts [s] (> 0); impulse: its size [N s]; direction: its heading in
+    the horizontal plane [deg] (0 = forward +x, 90 = left +y); duration: how long the force acts [s]."""
+
+    at: float = 2.0
+    impulse: float = 1.0
+    direction: float = 90.0
+    duration: float = 0.05
+
+    def __post_init__(self):
+        if not self.at > 0:
+            raise ConfigError(f"at must be > 0 s, got {self.at}")
+        if not 0 < self.impulse <= 50:
+            raise ConfigError(f"impulse must be in (0, 50] N s, got {self.impulse}")
+        if not 0 < self.duration <= 1:
+            raise ConfigError(f"duration must be in (0, 1] s, got {self.duration}")
+
+
+class PushDefect(Defect):
+    """A horizontal shove of the body at time ``at``: ``impulse / duration`` newtons on the torso's centre of
+    mass for ``duration`` seconds, in the world frame (a run-time force, played by backends that declare
+    ``capabilities.pushes``)."""
+
+    name = "push"
+    Config = PushConfig
+
+    def pushes(self, robot):
+        c = self.config
+        a = math.radians(c.direction)
+        f = c.impulse / c.duration
+        return (Push(float(c.at), float(c.duration), (f * math.cos(a), f * math.sin(a), 0.0)),)
+
+
 # ------------------------------------------------------------------------------ timing
 @dataclass(frozen=True)
 class FaultAtConfig:
@@ -443,5 +479,5 @@ class FaultAt(Defect):
         return {"name": self.name, "at": self.config.at, "defect": self.config.defect, **vars(self.inner.config)}
 
 
-__all__ = ["FaultAt", "Payload", "PayloadEdit", "FreeJoint", "Friction", "JOINT_KINDS", "Latency", "LockJoint", "Noise", "RemoveLeg",
+__all__ = ["FaultAt", "Payload", "PayloadEdit", "PushDefect", "FreeJoint", "Friction", "JOINT_KINDS", "Latency", "LockJoint", "Noise", "RemoveLeg",
            "RobotSpec", "ShortenLeg", "WeakMotor"]
