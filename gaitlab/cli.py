@@ -1,7 +1,15 @@
 """The ``gaitlab`` command line. Thin: parses options, builds configs, calls :mod:`gaitlab.core`.
 
-Every user error (bad option, bad file, missing engine) ends in one line on stderr and exit status 2;
-``gaitlab --debug ...`` (or GAITLAB_DEBUG=1) shows the traceback instead.
+Every error ends in one line on stderr; ``gaitlab --debug ...`` (or GAITLAB_DEBUG=1) shows the traceback
+instead. Exit status:
+
+* 0: done;
+* 1: internal error (a bug in gaitlab itself);
+* 2: user error: a bad option, file, run folder or plugin name, a missing engine, a budget exceeded;
+* 3: worker processes died twice on the same batch (the run folder can be resumed);
+* 4: a plugin raised, or returned a value of the wrong kind: ``<kind> '<name>' (package <dist>) raised
+  <Type>: <message>`` (:mod:`gaitlab.core.faults`);
+* 130: interrupted (Ctrl-C).
 """
 
 from __future__ import annotations

@@ -18,6 +18,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from gaitlab.core.errors import ConfigError, short_repr
+from gaitlab.core.faults import bad_value, plugin_code
 from gaitlab.core.interfaces import Component
 from gaitlab.robots.spec import JOINT_KINDS, RobotSpec
 
@@ -125,21 +126,25 @@ class DefectSet:
         claims: dict[tuple[str, int], tuple[Any, str]] = {}
         current = robot
         for d in self.defects:
-            d.check(current)
-            for key, value in d.claims(current).items():
+            with plugin_code(d):
+                d.check(current)
+                claimed = d.claims(current)
+            if not isinstance(claimed, dict):
+                raise bad_value(d, f"{type(claimed).__name__} from claims, expected a dict")
+            for key, value in claimed.items():
                 if key in claims and claims[key][0] != value:
                     raise ConfigError(
                         f"defect {d.name!r} conflicts with {claims[key][1]!r}: {_claim_label(key, current)} "
                         f"set twice ({claims[key][0]} and {value})")
                 claims[key] = (value, d.name)
-            current = d.modify_robot(current) if not getattr(d, "delayed", False) else current
+            current = _modify_robot(d, current) if not getattr(d, "delayed", False) else current
 
     @property
     def robot(self) -> RobotSpec:
         """The robot as built at t = 0 (defects that switch on later not yet applied)."""
         robot = self.intact
         for d in self.defects:
-            robot = d.modify_robot(robot)
+            robot = _modify_robot(d, robot)
         return robot
 
     def fault(self) -> Fault | None:
@@ -153,7 +158,7 @@ class DefectSet:
         after = robot
         for d in self.defects:
             if getattr(d, "delayed", False):
-                after = d.inner.modify_robot(after)
+                after = _modify_robot(d.inner, after)
         if after == robot:
             return None
         if not same_structure(robot, after):
@@ -165,7 +170,12 @@ class DefectSet:
         whatever noise or latency precedes it)."""
         robot = self.robot
         for d in sorted(self.defects, key=lambda d: getattr(d, "target_order", 0)):  # stable
-            targets = d.modify_targets(targets, t, robot)
+            shape = np.shape(targets)
+            with plugin_code(d):
+                targets = d.modify_targets(targets, t, robot)
+            if not isinstance(targets, np.ndarray) or targets.shape != shape:
+                what = (f"shape {targets.shape}" if isinstance(targets, np.ndarray) else type(targets).__name__)
+                raise bad_value(d, f"{what} from modify_targets, expected an ndarray of shape {shape}")
         return targets
 
     def specs(self) -> list[dict[str, Any]]:
@@ -176,6 +186,15 @@ class DefectSet:
 
     def describe(self) -> str:
         return " + ".join(d.describe() for d in self.defects) or "intact"
+
+
+def _modify_robot(defect: Defect, robot: RobotSpec) -> RobotSpec:
+    """``defect.modify_robot(robot)``, its exceptions and a returned non-RobotSpec reported as its fault."""
+    with plugin_code(defect):
+        out = defect.modify_robot(robot)
+    if not isinstance(out, RobotSpec):
+        raise bad_value(defect, f"{type(out).__name__} from modify_robot, expected a RobotSpec")
+    return out
 
 
 def _claim_label(key: tuple[str, int], robot: RobotSpec) -> str:
@@ -227,8 +246,6 @@ def build_defects(specs: list[Any], robot: RobotSpec, registry) -> DefectSet:
             raise ConfigError(f"defect spec {short_repr(spec)}: expected an object with a 'name'")
         options = {k: v for k, v in spec.items() if k != "name"}
         cls = registry.get("defect", spec["name"])
-        if getattr(cls, "wraps", False):
-            defects.append(cls(options, registry=registry))
-        else:
-            defects.append(cls(options))
+        with plugin_code(cls, "defect"):
+            defects.append(cls(options, registry=registry) if getattr(cls, "wraps", False) else cls(options))
     return DefectSet(defects, robot)

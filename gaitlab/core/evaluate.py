@@ -8,6 +8,7 @@ import numpy as np
 
 from gaitlab.core.checks import check_rollout, check_scores
 from gaitlab.core.errors import ConfigError, PluginError
+from gaitlab.core.faults import bad_value, plugin_code
 from gaitlab.core.fitness import failure_reasons
 from gaitlab.core.interfaces import Backend, Controller, Fitness
 from gaitlab.core.types import Rollout
@@ -79,7 +80,10 @@ class Evaluator:
     def targets(self, params: np.ndarray, duration: float | None = None) -> np.ndarray:
         """(B, T, J) joint targets for (B, P) params, checked at the controller boundary."""
         t = control_times(self.duration if duration is None else duration, self.control_dt)
-        targets = self.controller.trajectory(params, t)
+        with plugin_code(self.controller):
+            targets = self.controller.trajectory(params, t)
+        if not isinstance(targets, np.ndarray):
+            raise bad_value(self.controller, f"{type(targets).__name__} from trajectory, expected an ndarray")
         expected = (params.shape[0], t.size, self.controller.robot.n_joints)
         if targets.shape != expected:
             raise PluginError(f"controller {self.controller.name!r} returned shape {targets.shape}, expected {expected}")
@@ -98,8 +102,11 @@ class Evaluator:
         if self.executor is not None and self.executor.remote:
             return self.executor.evaluate(params, duration, with_rollout)
         targets = self.targets(params, duration)
-        rollout = self.backend.rollout(self.model, targets, self.control_dt, fault=self.fault)
+        with plugin_code(self.backend):
+            rollout = self.backend.rollout(self.model, targets, self.control_dt, fault=self.fault)
         # plugin boundary: shapes checked, diverged episodes flagged unstable for every engine
         rollout = check_rollout(rollout, self.backend.name, *targets.shape, self.controller.robot.n_legs)
-        scores = check_scores(self.fitness(rollout), self.fitness.name, rollout)
+        with plugin_code(self.fitness):
+            raw = self.fitness(rollout)
+        scores = check_scores(raw, self.fitness.name, rollout)
         return EvalResult(scores=scores, rollout=rollout, failures=failure_reasons(rollout))

@@ -58,9 +58,12 @@ class Optimizer(Component, abc.ABC):
         if self._pending is not None:
             raise OrderError(f"optimizer {self.name!r}: ask() called twice without tell()")
         from gaitlab.core.errors import PluginError
+        from gaitlab.core.faults import plugin_code
 
+        with plugin_code(self):
+            raw = self._ask()
         try:
-            params = np.asarray(self._ask(), dtype=float)
+            params = np.asarray(raw, dtype=float)
         except (TypeError, ValueError) as exc:
             raise PluginError(f"optimizer {self.name!r} asked something that is not numbers: {exc}") from None
         if params.ndim != 2 or params.shape[0] < 1 or params.shape[1] != self.space.size:
@@ -92,7 +95,10 @@ class Optimizer(Component, abc.ABC):
             self.best_score = float(scores[i])
             self.best_params = params[i].copy()
         self.evaluations += len(scores)
-        self._tell(params, scores)
+        from gaitlab.core.faults import plugin_code
+
+        with plugin_code(self):  # an exception in the subclass is reported as that plugin's fault
+            self._tell(params, scores)
         self.generation += 1
 
     def stop(self) -> dict:

@@ -25,6 +25,7 @@ import pluggy
 
 from gaitlab.core import hookspecs
 from gaitlab.core.errors import PluginError
+from gaitlab.core.faults import remember
 
 ENTRY_POINT_GROUP = "gaitlab"
 BUILTIN = "builtin"
@@ -79,6 +80,7 @@ class PluginSpec:
             return self._loaded
         if not isinstance(self.target, str):
             self._loaded = self.target
+            remember(self._loaded, self.kind, self.name, self.package)
             return self._loaded
         ok, reason = self.status()
         if not ok:
@@ -93,6 +95,7 @@ class PluginSpec:
                 f"{self.kind} {self.name!r} (plugin {self.plugin!r}) failed to load: {type(exc).__name__}: {exc}"
             ) from exc
         self._loaded = obj
+        remember(obj, self.kind, self.name, self.package)
         return obj
 
 

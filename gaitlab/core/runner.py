@@ -15,6 +15,7 @@ from gaitlab.core.config import build_config
 from gaitlab.core.errors import ConfigError, PluginError, short_repr
 from gaitlab.core.evaluate import Evaluator
 from gaitlab.core.executors import EvalRecipe, WorkerError, make_executor
+from gaitlab.core.faults import plugin_code
 from gaitlab.core.gait import Gait
 from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
 from gaitlab.core.runstore import RunStore, default_run_dir
@@ -114,10 +115,11 @@ def build_robot(name: str):
 
 def make_backend(registry, name: str, config: dict | None = None):
     cls = registry.get("backend", name)
-    try:
-        return cls(config)
-    except ImportError as exc:
-        raise PluginError(f"backend {name!r} cannot start: {exc}") from exc
+    with plugin_code(cls, "backend"):
+        try:
+            return cls(config)
+        except ImportError as exc:
+            raise PluginError(f"backend {name!r} cannot start: {exc}") from exc
 
 
 @dataclass
@@ -145,13 +147,18 @@ def build_components(cfg: RunConfig, registry) -> Components:
     intact = build_robot(cfg.robot)
     defects = build_defects(cfg.defect_specs(), intact, registry)
     robot = defects.robot
-    controller = registry.get("controller", cfg.controller)(robot, cfg.controller_config)
-    fitness = registry.get("fitness", cfg.fitness)(cfg.fitness_config)
+    controller_cls = registry.get("controller", cfg.controller)
+    with plugin_code(controller_cls, "controller"):
+        controller = controller_cls(robot, cfg.controller_config)
+    fitness_cls = registry.get("fitness", cfg.fitness)
+    with plugin_code(fitness_cls, "fitness"):
+        fitness = fitness_cls(cfg.fitness_config)
     backend_cls = registry.get("backend", cfg.backend)
     executor = make_executor(registry, cfg.executor, cfg.workers, cfg.executor_config, backend_cls)
     backend = make_backend(registry, cfg.backend, executor.backend_config(backend_cls, cfg.backend_config))
     try:
-        model = backend.build(robot)
+        with plugin_code(backend):
+            model = backend.build(robot)
         if executor.remote:  # workers rebuild the same evaluation from a picklable recipe
             executor.bind(EvalRecipe.for_run(cfg, intact, cfg.defect_specs(),
                                              executor.worker_backend_config(backend_cls, cfg.backend_config)))
@@ -169,11 +176,13 @@ def make_optimizer(cfg: RunConfig, registry, controller):
     """The run's optimizer, seeded from the master seed, starting from the controller's tripod preset."""
     cls = registry.get("optimizer", cfg.optimizer)
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(1)[0])
-    presets = controller.presets()
+    with plugin_code(controller):
+        presets = controller.presets()
     initial = presets.get("tripod")
-    if getattr(cls, "episodic", False):
-        return cls(controller.space, cfg.optimizer_config, rng=rng, controller=controller)
-    return cls(controller.space, cfg.optimizer_config, rng=rng, initial=initial)
+    with plugin_code(cls, "optimizer"):
+        if getattr(cls, "episodic", False):
+            return cls(controller.space, cfg.optimizer_config, rng=rng, controller=controller)
+        return cls(controller.space, cfg.optimizer_config, rng=rng, initial=initial)
 
 
 @dataclass

@@ -1,0 +1,157 @@
+"""Fault attribution: an exception raised inside a plugin's code names the plugin and its package.
+
+A test plugin package ``gaitlab-faulty-plugin`` (a module on sys.path advertised as an entry point of a
+distribution of that name) registers components that raise in ``ask``, ``tell``, ``trajectory``, a
+defect's ``modify_targets``, a fitness, or return the wrong type from ``modify_robot``. Each ``gaitlab
+run`` must end in exactly one line ``gaitlab: error: <kind> '<name>' (package <dist>) raised <Type>: <msg>``
+with exit status 4; ``--debug`` gives the traceback.
+"""
+
+from __future__ import annotations
+
+import pickle
+import textwrap
+import types
+
+import pytest
+
+from gaitlab.core import plugins
+from gaitlab.core.faults import EXIT_PLUGIN_FAULT, PluginFault
+
+PACKAGE = "gaitlab-faulty-plugin"
+
+PLUGIN = textwrap.dedent('''
+    import numpy as np
+
+    from gaitlab.controllers.sincos import SinCosController
+    from gaitlab.core.defects import Defect
+    from gaitlab.core.fitness import DistanceFitness
+    from gaitlab.core.hookspecs import hookimpl
+    from gaitlab.optimizers.random_search import RandomSearch
+
+
+    class AskBoom(RandomSearch):
+        name = "ask-boom"
+
+        def _ask(self):
+            return 1 / 0
+
+
+    class TellBoom(RandomSearch):
+        name = "tell-boom"
+
+        def _tell(self, params, scores):
+            raise KeyError("no such gene")
+
+
+    class TrajectoryBoom(SinCosController):
+        name = "traj-boom"
+
+        def trajectory(self, params, t):
+            raise RuntimeError("oscillator\\nexploded")
+
+
+    class TargetsBoom(Defect):
+        name = "targets-boom"
+
+        def modify_targets(self, targets, t, robot):
+            raise ValueError("bad servo")
+
+
+    class RobotBad(Defect):
+        name = "robot-bad"
+
+        def modify_robot(self, robot):
+            return 42
+
+
+    class FitnessBoom(DistanceFitness):
+        name = "fit-boom"
+
+        def __call__(self, rollout):
+            raise ArithmeticError("negative distance")
+
+
+    @hookimpl
+    def gaitlab_register_optimizers(register):
+        register("ask-boom", AskBoom)
+        register("tell-boom", TellBoom)
+
+
+    @hookimpl
+    def gaitlab_register_controllers(register):
+        register("traj-boom", TrajectoryBoom)
+
+
+    @hookimpl
+    def gaitlab_register_defects(register):
+        register("targets-boom", TargetsBoom)
+        register("robot-bad", RobotBad)
+
+
+    @hookimpl
+    def gaitlab_register_fitnesses(register):
+        register("fit-boom", FitnessBoom)
+''')
+
+
+@pytest.fixture
+def faulty(tmp_path, monkeypatch):
+    (tmp_path / "gaitlab_faulty_plugin.py").write_text(PLUGIN)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    real = plugins._entry_points()
+
+    def load():
+        import gaitlab_faulty_plugin
+
+        return gaitlab_faulty_plugin
+
+    fake = types.SimpleNamespace(name="faulty", dist=types.SimpleNamespace(name=PACKAGE), load=load)
+    monkeypatch.setattr(plugins, "_entry_points", lambda: real + [fake])
+    return tmp_path
+
+
+BASE = ["run", "--generations", "2", "--duration", "0.5", "--executor", "serial", "--quiet"]
+CASES = {
+    "ask": (["--optimizer", "ask-boom", "--pop-size", "4"], "optimizer 'ask-boom'", "ZeroDivisionError: division by zero"),
+    "tell": (["--optimizer", "tell-boom", "--pop-size", "4"], "optimizer 'tell-boom'", "KeyError: 'no such gene'"),
+    "trajectory": (["--controller", "traj-boom", "--pop-size", "4"], "controller 'traj-boom'",
+                   "RuntimeError: oscillator exploded"),
+    "defect-hook": (["--defect", "targets-boom", "--pop-size", "4"], "defect 'targets-boom'", "ValueError: bad servo"),
+    "fitness": (["--fitness", "fit-boom", "--pop-size", "4"], "fitness 'fit-boom'", "ArithmeticError: negative distance"),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_a_raising_plugin_is_named_with_its_package(faulty, tmp_path, capsys, case):
+    from gaitlab.cli import main
+
+    extra, who, what = CASES[case]
+    rc = main([*BASE, *extra, "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err.strip()
+    assert rc == EXIT_PLUGIN_FAULT == 4, err
+    assert err == f"gaitlab: error: {who} (package {PACKAGE}) raised {what}", err
+
+
+def test_a_wrong_return_value_of_a_defect_is_named(faulty, tmp_path, capsys):
+    from gaitlab.cli import main
+
+    rc = main([*BASE, "--defect", "robot-bad", "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 4 and err == (f"gaitlab: error: defect 'robot-bad' (package {PACKAGE}) returned int from "
+                               f"modify_robot, expected a RobotSpec"), err
+
+
+def test_debug_shows_the_plugins_traceback(faulty, tmp_path, capsys):
+    from gaitlab.cli import main
+
+    rc = main(["--debug", *BASE, "--optimizer", "ask-boom", "--pop-size", "4", "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert rc == 4
+    assert "Traceback" in err and "return 1 / 0" in err and "gaitlab_faulty_plugin.py" in err
+
+
+def test_faults_cross_process_boundaries_intact():
+    fault = PluginFault("fitness", "x", "pkg", "raised ValueError: v")
+    back = pickle.loads(pickle.dumps(fault))
+    assert str(back) == str(fault) == "fitness 'x' (package pkg) raised ValueError: v" and back.exit_code == 4
