@@ -76,11 +76,14 @@ class Episode:
 
 def make_backend(registry, name: str, config: dict | None = None):
     """A started backend ``name`` with ``config``; PluginError naming it if its engine cannot start."""
+    from gaitlab.core.faults import plugin_code
+
     cls = registry.get("backend", name)
-    try:
-        return cls(config)
-    except ImportError as exc:
-        raise PluginError(f"backend {name!r} cannot start: {exc}") from exc
+    with plugin_code(cls, "backend"):
+        try:
+            return cls(config)
+        except ImportError as exc:
+            raise PluginError(f"backend {name!r} cannot start: {exc}") from exc
 
 
 def build_episode(spec: EpisodeSpec, registry=None, *, backend=None, executor=None) -> Episode:
@@ -94,6 +97,7 @@ def build_episode(spec: EpisodeSpec, registry=None, *, backend=None, executor=No
     """
     from gaitlab.core.defects import build_defects
     from gaitlab.core.evaluate import Evaluator
+    from gaitlab.core.faults import plugin_code
     from gaitlab.core.measures import build_measures
     from gaitlab.core.plugins import get_registry
     from gaitlab.core.robot import build_robot
@@ -102,13 +106,18 @@ def build_episode(spec: EpisodeSpec, registry=None, *, backend=None, executor=No
     intact = build_robot(spec.robot, registry)
     defects = build_defects(list(spec.defects), intact, registry)
     robot = defects.robot
-    controller = registry.get("controller", spec.controller)(robot, spec.controller_config)
-    fitness = registry.get("fitness", spec.fitness)(spec.fitness_config)
+    controller_cls = registry.get("controller", spec.controller)
+    with plugin_code(controller_cls, "controller"):  # a plugin's exception is reported as its fault
+        controller = controller_cls(robot, spec.controller_config)
+    fitness_cls = registry.get("fitness", spec.fitness)
+    with plugin_code(fitness_cls, "fitness"):
+        fitness = fitness_cls(spec.fitness_config)
     measures = build_measures(registry, spec.measures, robot)
     owns = backend is None
     backend = make_backend(registry, spec.backend, spec.backend_config) if owns else backend
     try:
-        model = backend.build(robot)
+        with plugin_code(backend):
+            model = backend.build(robot)
         evaluator = Evaluator(backend, model, controller, fitness, spec.duration, spec.control_dt, defects=defects,
                               executor=executor, measures=measures)
     except BaseException:

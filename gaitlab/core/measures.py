@@ -183,11 +183,13 @@ def compute_measures(measures: list[Measure], rollout: Rollout) -> np.ndarray:
     stable episode (diverged episodes get NaN rows, as their Rollouts are unreliable).
     """
     from gaitlab.core.errors import PluginError
+    from gaitlab.core.faults import plugin_code
 
     b = rollout.batch_size
     cols = []
     for m in measures:
-        vals = np.asarray(m(rollout), dtype=float)
+        with plugin_code(m):  # an exception in a measure is reported as that plugin's fault
+            vals = np.asarray(m(rollout), dtype=float)
         if vals.shape != (b, m.size):
             raise PluginError(f"measure {m.name!r} returned shape {vals.shape}, expected {(b, m.size)}")
         vals = np.where(rollout.unstable[:, None], np.nan, vals)

@@ -17,6 +17,7 @@ from gaitlab.core.episodic import EpisodicLearner
 from gaitlab.core.errors import ConfigError, short_repr
 from gaitlab.core.evaluate import Evaluator
 from gaitlab.core.executors import WorkerError, make_executor
+from gaitlab.core.faults import plugin_code
 from gaitlab.core.gait import Gait
 from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
 from gaitlab.core.runstore import RunStore, default_run_dir
@@ -183,11 +184,13 @@ def make_optimizer(cfg: RunConfig, registry, controller):
     """The run's optimizer, seeded from the master seed, starting from the controller's tripod preset."""
     cls = registry.get("optimizer", cfg.optimizer)
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(1)[0])
-    presets = controller.presets()
+    with plugin_code(controller):
+        presets = controller.presets()
     initial = presets.get("tripod")
-    if isinstance(cls, type) and issubclass(cls, EpisodicLearner):
-        return cls(controller.space, cfg.optimizer_config, rng=rng, controller=controller)
-    return cls(controller.space, cfg.optimizer_config, rng=rng, initial=initial)
+    with plugin_code(cls, "optimizer"):
+        if isinstance(cls, type) and issubclass(cls, EpisodicLearner):
+            return cls(controller.space, cfg.optimizer_config, rng=rng, controller=controller)
+        return cls(controller.space, cfg.optimizer_config, rng=rng, initial=initial)
 
 
 @dataclass
