@@ -40,7 +40,7 @@ PLUGIN = textwrap.dedent('''
     class TellBoom(RandomSearch):
         name = "tell-boom"
 
-        def _tell(self, params, scores):
+        def _tell(self, params, scores, measures, info):
             raise KeyError("no such gene")
 
 
