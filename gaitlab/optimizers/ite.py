@@ -8,8 +8,11 @@ on the damaged robot; each trial plays the gait of the cell with the highest upp
 the best trial reaches ``alpha`` (90 %) of the best predicted performance, or when the run's trial budget
 (its generations) is spent.
 
-One generation = one trial = one episode (B = 1). A map built on episodes of ``T_map`` seconds gives, for
-trials of ``T`` seconds, a prior of ``objective * T / T_map`` (distance at the map's speed).
+One generation = one trial = one episode (B = 1). The GP works in speed [m/s], as in the paper (whose
+hyperparameters, Matern 5/2 with length scale 0.4, noise variance 0.001, kappa 0.05, alpha 0.9, are the
+defaults): the map's distances are divided by its episode length, a trial's score by the trial's, so trials
+may be longer than the map's episodes (the study's 10 s against a 5 s map). Predictions are reported in the
+trial's score units (speed x trial length).
 """
 
 from __future__ import annotations
@@ -34,8 +37,8 @@ class IteConfig:
         alpha: stop once the best trial reaches this share of the best predicted performance.
         kappa: UCB exploration weight.
         length_scale: Matern 5/2 length scale, in descriptor units.
-        variance: kernel signal variance [score^2]; noise: observation noise variance [score^2].
-        floor: trial scores below it enter the GP as ``floor`` (a flipped robot scores -10 by the
+        variance: kernel signal variance [(m/s)^2]; noise: observation noise variance [(m/s)^2].
+        floor: trial scores [m] below it enter the GP as ``floor`` (a flipped robot scores -10 by the
             fitness's convention, but it walked nowhere: as a performance it is 0 m, and a -10 outlier
             would drag down the prediction of every cell around it).
     """
@@ -71,22 +74,26 @@ class IntelligentTrialAndError(Optimizer):
                               f"has {space.size}: run with the map's controller and options")
         if self.map.size == 0:
             raise ConfigError(f"optimizer 'ite': the map {self.map.source!r} is empty")
-        self.scale = 1.0  # trial length / map episode length, set by episode_duration
+        self.trial_duration = self.map.duration  # [s], set by episode_duration before each trial is scored
         self.tested: list[int] = []
         self.measured: list[float] = []
+        self.durations: list[float] = []
         self._last: dict = {}
 
     # ------------------------------------------------------------------------------ the GP
     def _gp(self) -> MapPriorGP:
         c = self.config
-        gp = MapPriorGP(self.map.measures, self.map.objectives * self.scale, c.length_scale, c.variance, c.noise)
-        for i, v in zip(self.tested, self.measured):
-            gp.observe(i, max(v, self.config.floor))
+        gp = MapPriorGP(self.map.measures, self.map.objectives / self.map.duration, c.length_scale, c.variance,
+                        c.noise)
+        for i, v, d in zip(self.tested, self.measured, self.durations):
+            gp.observe(i, max(v, self.config.floor) / d)
         return gp
 
     def predict(self) -> tuple[np.ndarray, np.ndarray]:
-        """(N,) predicted performance on the damaged robot of every map cell and (N,) its uncertainty."""
-        return self._gp().predict()
+        """(N,) predicted performance on the damaged robot of every map cell, in trial score units [m over the
+        trial], and (N,) its standard deviation in the same units."""
+        mean, std = self._gp().predict()
+        return mean * self.trial_duration, std * self.trial_duration
 
     def _ask(self) -> np.ndarray:
         mean, std = self.predict()
@@ -96,9 +103,8 @@ class IntelligentTrialAndError(Optimizer):
         return self.map.solutions[i][None].copy()
 
     def episode_duration(self, base: float) -> float:
-        scale = float(base) / self.map.duration
-        if scale != self.scale:  # the first trial's choice is scale-free (argmax of the prior); its prediction is not
-            self.scale = scale
+        if float(base) != self.trial_duration:  # the choice is the same in any units; the reported prediction not
+            self.trial_duration = float(base)
             self._last["predicted"] = float(self.predict()[0][self._last["row"]])
         return base
 
@@ -106,6 +112,7 @@ class IntelligentTrialAndError(Optimizer):
         row = self._last["row"]
         self.tested.append(row)
         self.measured.append(float(scores[0]))
+        self.durations.append(float(info.get("duration", self.trial_duration)))
         self._last["measured"] = float(scores[0])
         mean, _ = self.predict()
         self._last["max_predicted"] = float(mean.max())
@@ -124,7 +131,8 @@ class IntelligentTrialAndError(Optimizer):
     # ------------------------------------------------------------------------------ state
     def state_dict(self) -> dict:
         state = super().state_dict()
-        state["own"] = {"tested": list(self.tested), "measured": list(self.measured), "scale": self.scale,
+        state["own"] = {"tested": list(self.tested), "measured": list(self.measured),
+                        "durations": list(self.durations), "trial_duration": self.trial_duration,
                         "last": dict(self._last), "map_size": self.map.size}
         return state
 
@@ -135,5 +143,6 @@ class IntelligentTrialAndError(Optimizer):
             raise ValueError("the checkpoint was made with another map")
         self.tested = [int(i) for i in own["tested"]]
         self.measured = [float(v) for v in own["measured"]]
-        self.scale = float(own["scale"])
+        self.durations = [float(v) for v in own["durations"]]
+        self.trial_duration = float(own["trial_duration"])
         self._last = dict(own["last"])
