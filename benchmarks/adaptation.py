@@ -12,6 +12,8 @@ Experiments (medians over the seeds; ``noise`` = a fixed servo-command offset pa
 std per seed, so that seeds differ for IT&E, which is deterministic on a deterministic simulator):
 
 * ``its``: IT&E on S1-S4 (Cully et al. 2015: 2 / 3 / 8 / ~20 trials), 20 trials, map episode length.
+* ``its-pybullet``: the same with the trials on PyBullet (the map is MuJoCo's): the map as a simulator's prior
+  and the other engine as the "real" robot, which is how IT&E is meant to be used.
 * ``leg-losses``: IT&E on the 21 one- and two-leg losses, 20 trials.
 * ``light``: the study's light damage from the tripod, 32 evaluations, 10 s: GA (the study's, uniform and
   single-point crossover), random search, CMA-ES, IT&E.
@@ -29,6 +31,8 @@ from pathlib import Path
 
 EXPERIMENTS = {
     "its": dict(scenarios=["S1", "S2", "S3", "S4"], optimizers=["ite"], budget=20, noise=0.02),
+    "its-pybullet": dict(scenarios=["S1", "S2", "S3", "S4"], optimizers=["ite"], budget=20, noise=0.02,
+                         backend="pybullet"),
     "leg-losses": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02),
     "light": dict(scenarios=["study-light"], optimizers=["ga", "ga:crossover=single-point", "random:pop_size=8",
                                                         "cmaes:pop_size=8", "ite"],
@@ -73,7 +77,7 @@ def main(argv=None) -> int:
                   f"final {rec['final']:.3f} ({100 * rec['share']:.0f} % of {rec['reference']})", flush=True)
 
         summary = run_bench(scenarios, exp["optimizers"], list(range(args.seeds)), exp["budget"], target, bmap,
-                            noise=exp["noise"], progress=progress)
+                            backend=exp.get("backend", "mujoco"), noise=exp["noise"], progress=progress)
         plot_bench(summary["rows"], target / "curves.png")
         print((target / "summary.md").read_text(), flush=True)
     return 0
