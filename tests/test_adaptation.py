@@ -247,3 +247,58 @@ def test_the_shipped_map_loads():
     bmap = load_map()
     assert bmap.size > 0 and bmap.robot == "hexapod" and bmap.controller == "sincos"
     assert bmap.solutions.shape[1] == 91 and bmap.measures.shape[1] == 6
+
+
+# ------------------------------------------------------------------------------ statistics
+def test_bench_statistics_by_hand(tmp_path):
+    from gaitlab.core.adapt import _median_evals, _seed_row, _to_budget, first_reaching, markdown_table
+
+    curve, wall = _to_budget(np.array([0.2, 0.5, 0.95]), np.array([1.0, 2.0, 3.0]), budget=6)
+    assert curve.tolist() == [0.2, 0.5, 0.95, 0.95, 0.95, 0.95] and wall[-1] == 3.0  # stopped early: best kept
+    assert first_reaching(curve, 0.9) == 3 and first_reaching(curve, 1.0) is None
+    refs = {"intact_tripod": 1.0, "damaged_tripod": 0.4, "intact_map_best": 2.0, "damaged_map_best": 0.5}
+    row = _seed_row(curve, wall, refs, "ite", 0)
+    assert row["reference"] == "intact_map_best" and row["share"] == pytest.approx(0.475)
+    assert row["evals_to_90"] is None and row["evals_to_90_tripod"] == 3 and row["wall_to_90"] is None
+    # a seed that never reached the target counts as infinite: the median of (2, 4, never) is 4, of (2, never,
+    # never) none
+    assert _median_evals([2, 4, None], 10) == (4.0, 2)
+    assert _median_evals([2, None, None], 10) == (None, 1)
+    table = markdown_table([{"scenario": "S1", "optimizer": "ite", "duration": 5.0, "seeds": 3, **refs,
+                             "reference": "intact_map_best", "median_share": 0.5, "median_share_tripod": 1.0,
+                             "median_evals_to_90": None, "reached_90": 1, "median_evals_to_100": 2.5,
+                             "reached_100": 2, "median_wall_to_90": None, "median_evals_to_100_tripod": 3.0,
+                             "reached_100_tripod": 3}])
+    assert "| S1 | ite | 5 | 3 | map best 2.000 | 0.500 (25 %) | 50 % | - (1/3) | 2.5 (2/3) | - | 100 % | 3 (3/3) |" \
+        in table
+
+
+def test_bench_refuses_a_folder_made_with_other_settings(small_map, tmp_path):
+    from gaitlab.core.adapt import run_bench
+
+    bmap = load_map(small_map)
+    run_bench(["S1"], ["ite"], [0], 1, tmp_path, bmap)
+    with pytest.raises(ConfigError, match="other settings"):
+        run_bench(["S1"], ["ite"], [0], 1, tmp_path, bmap, noise=0.02)
+
+
+def test_map_elites_uses_its_own_measure_columns(tmp_path):
+    import dataclasses
+
+    cfg = dataclasses.replace(MAP_CFG, generations=1, optimizer_config={"batch_size": 8, "bins": 3},
+                              measures=("heading",))
+    start_run(cfg, out=tmp_path / "r")
+    bmap = load_map(tmp_path / "r")
+    assert bmap.measures.shape[1] == 6 and bmap.cells == 3 ** 6  # heading is recorded, not mapped
+    assert bmap.curves["evaluations"].tolist() == [8]
+    assert len(RunStore(tmp_path / "r").read_evaluations()[0]["measures"]) == 7
+
+
+def test_payload_and_push_cannot_switch_mid_episode():
+    from gaitlab.core.defects import build_defects
+    from gaitlab.core.plugins import get_registry
+    from gaitlab.robots import hexapod
+
+    for inner, why in (("defect=payload,mass=1.0", "structure"), ("defect=push,impulse=1.0", "already timed")):
+        with pytest.raises(ConfigError, match=why):
+            build_defects([f"fault-at:at=1,{inner}"], hexapod(), get_registry()).fault()

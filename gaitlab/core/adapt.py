@@ -55,6 +55,7 @@ def map_run_config(bmap, scenario: str, trials: int, seed: int = 0, backend: str
     opt = {"map": bmap.source, **(optimizer_config or {})}
     return RunConfig(backend=backend or bmap.backend, controller=bmap.controller,
                      controller_config=dict(bmap.controller_config), optimizer="ite", optimizer_config=opt,
+                     fitness=bmap.fitness, fitness_config=dict(bmap.fitness_config),
                      robot=bmap.robot, scenario=scenario, defects=tuple(defects), generations=int(trials), seed=seed,
                      duration=float(duration if duration is not None else bmap.duration),
                      control_dt=bmap.control_dt, name=name)
@@ -92,9 +93,13 @@ def batch_size(registry, spec: OptimizerSpec) -> int:
 
     cls = registry.get("optimizer", spec.name)
     conf = build_config(cls.Config, spec.options, f"optimizer {spec.label!r}")
+    fields = {f.name for f in dataclasses.fields(conf)}
     for attr in ("pop_size", "batch_size"):
-        value = getattr(conf, attr, None) if attr in {f.name for f in dataclasses.fields(conf)} else None
-        if value is not None:
+        if attr in fields:
+            value = getattr(conf, attr)
+            if value is None:
+                raise ConfigError(f"optimizer {spec.label!r}: give {attr}=N, so that a budget of evaluations "
+                                  "is a number of generations")
             return int(value)
     return 1
 
@@ -125,14 +130,27 @@ def first_reaching(curve: np.ndarray, target: float) -> int | None:
     return int(hit[0]) + 1 if hit.size else None
 
 
+def _comparable(config: dict) -> dict:
+    """A run config as JSON data, less where it ran (executor, workers) and its label."""
+    data = json.loads(json.dumps(config))
+    return {k: v for k, v in data.items() if k not in ("executor", "workers", "executor_config", "name")}
+
+
 def _run_one(cfg: RunConfig, path: Path):
+    """Run ``cfg`` into ``path``, or continue the run already there if it was made with the same settings."""
     if (path / "config.json").is_file():
+        stored = RunStore(path).read_config()
+        if _comparable(stored) != _comparable(cfg.to_dict()):
+            raise ConfigError(f"{str(path)!r} holds a run made with other settings (budget, noise, duration, map "
+                              "or backend): benchmark into another --out folder")
         return resume_run(path)
     return start_run(cfg, out=path)
 
 
 def references(scenario: str, duration: float, bmap, backend: str, registry, cache: dict) -> dict[str, float]:
-    """Scores of the tripod preset and of the map's best gait on the intact and the damaged robot."""
+    """Scores [fitness units: m for ``distance``] of the tripod preset and of the map's best gait on the intact
+    and on the damaged robot, in ``duration`` [s] episodes on ``backend``: keys ``intact_tripod``,
+    ``damaged_tripod``, ``intact_map_best``, ``damaged_map_best`` (cached per scenario, duration, backend)."""
     key = f"{scenario}|{duration}|{backend}"
     if key in cache:
         return cache[key]
@@ -164,7 +182,13 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
         out: the benchmark folder. bmap: the BehaviourMap. duration: episode length [s] (default: 10 s for
             the study's scenarios, the map's episode length otherwise).
         noise: std of servo-command noise [rad] added to every trial (``noise:std=..,seed=<run seed>``), so
-            that seeds differ for deterministic searches; 0 for none.
+            that seeds differ for deterministic searches; 0 for none. The references are scored on the
+            nominal (noise-free) robot.
+
+    Returns:
+        ``{"budget", "backend", "map", "noise", "rows"}``; a row per scenario x optimizer with the references
+        [m], the medians over seeds and ``per_seed`` (each seed's best-so-far curve [m], shares, evaluations
+        and wall time [s] to 90 % / 100 % of its reference, stop reason).
     """
     from gaitlab.core.plugins import get_registry
 
@@ -191,11 +215,12 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
                     cfg = RunConfig(backend=backend, optimizer=spec.name, optimizer_config=dict(spec.options),
                                     robot=bmap.robot, scenario=scen, defects=extra, generations=gens, seed=seed,
                                     duration=dur, control_dt=bmap.control_dt)
-                _run_one(cfg, path)
+                result = _run_one(cfg, path)
                 store = RunStore(path)
                 curve, wall = best_curve(store, dur)
-                curve = curve[:budget]
-                per_seed.append(_seed_row(curve, wall[:budget], refs, spec.name, seed))
+                curve, wall = _to_budget(curve[:budget], wall[:budget], budget)
+                per_seed.append(_seed_row(curve, wall, refs, spec.name, seed))
+                per_seed[-1]["stop_reason"] = result.stop_reason
                 done += 1
                 if progress is not None:
                     progress({"scenario": scen, "optimizer": spec.label, "seed": seed, "done": done, "total": total,
@@ -203,6 +228,15 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
             rows.append(_summarise(scen, spec, dur, refs, per_seed, budget))
             _write(out, rows, budget)
     return {"budget": budget, "backend": backend, "map": bmap.source, "noise": noise, "rows": rows}
+
+
+def _to_budget(curve: np.ndarray, wall: np.ndarray, budget: int) -> tuple[np.ndarray, np.ndarray]:
+    """A run that stopped early (IT&E at its target) keeps its best: the curve extended to the budget with its
+    last value, so that medians over seeds and plots never drop the seeds that finished first."""
+    if 0 < len(curve) < budget:
+        curve = np.concatenate([curve, np.full(budget - len(curve), curve[-1])])
+        wall = np.concatenate([wall, np.full(budget - len(wall), wall[-1])])
+    return curve, wall
 
 
 def _seed_row(curve, wall, refs, name, seed) -> dict:
@@ -224,7 +258,8 @@ def _seed_row(curve, wall, refs, name, seed) -> dict:
 
 
 def _median(values) -> float | None:
-    vals = [v for v in values if v is not None and np.isfinite(v)]
+    """Median of the values (None and NaN left out; -inf, a run with no comparable episode, counts as the worst)."""
+    vals = [v for v in values if v is not None and not np.isnan(v)]
     return float(np.median(vals)) if vals else None
 
 
@@ -253,24 +288,37 @@ def _summarise(scen, spec, dur, refs, per_seed, budget) -> dict:
 
 
 def markdown_table(rows: list[dict]) -> str:
-    """The summary as a Markdown table (medians over seeds)."""
-    def f(v, fmt="{:.0f}"):
-        return "-" if v is None else fmt.format(v)
+    """The summary as a Markdown table (medians over seeds).
 
-    head = ("| scenario | optimizer | T [s] | seeds | intact reference [m] | undamaged gait on damaged robot | "
-            "median final | evals to 90 % (reached) | evals to 100 % (reached) | median wall to 90 % [s] | "
-            "final, % of intact tripod |\n|---|---|---|---|---|---|---|---|---|---|---|")
+    Each optimizer is measured against its own intact reference (the map's best gait for a map-based one,
+    the tripod for the others) *and* against the intact tripod, the study's reference, in separate columns.
+    Evaluations to a target: the median over seeds, a seed that never reached it counting as infinite ("-"
+    when more than half never did); in brackets how many seeds reached it. Wall time: the run's own time
+    per generation, summed up to the evaluation that reached 90 % (no model building, no I/O).
+    """
+    def f(v, fmt="{:g}"):
+        return "-" if v is None or not np.isfinite(v) else fmt.format(v)
+
+    def pct(v):
+        return "-" if v is None or not np.isfinite(v) else f"{100 * v:.0f} %"
+
+    head = ("| scenario | optimizer | T [s] | seeds | own reference: intact [m] | undamaged gait, damaged robot | "
+            "median final, % of own reference | evals to 90 % of own (reached) | evals to 100 % of own (reached) "
+            "| wall to 90 % of own [s] | median final, % of intact tripod | evals to 100 % of intact tripod "
+            "(reached) |\n|---|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     for r in rows:
         ref_name = "map best" if r["reference"] == "intact_map_best" else "tripod"
         ref = r[r["reference"]]
         und = r["damaged_map_best"] if r["reference"] == "intact_map_best" else r["damaged_tripod"]
+        und_pct = f" ({100 * und / ref:.0f} %)" if ref > 0 else ""
         lines.append(
             f"| {r['scenario']} | {r['optimizer']} | {r['duration']:g} | {r['seeds']} | {ref_name} {ref:.3f} | "
-            f"{und:.3f} ({100 * und / ref:.0f} %) | {f(r['median_share'] and 100 * r['median_share'])} % | "
+            f"{und:.3f}{und_pct} | {pct(r['median_share'])} | "
             f"{f(r['median_evals_to_90'])} ({r['reached_90']}/{r['seeds']}) | "
             f"{f(r['median_evals_to_100'])} ({r['reached_100']}/{r['seeds']}) | "
-            f"{f(r['median_wall_to_90'], '{:.1f}')} | {f(r['median_share_tripod'] and 100 * r['median_share_tripod'])} % |")
+            f"{f(r['median_wall_to_90'], '{:.1f}')} | {pct(r['median_share_tripod'])} | "
+            f"{f(r['median_evals_to_100_tripod'])} ({r['reached_100_tripod']}/{r['seeds']}) |")
     return "\n".join(lines) + "\n"
 
 
@@ -297,7 +345,7 @@ def plot_bench(rows: list[dict], path: str | Path) -> None:
             curves = [c["curve"] for c in r["per_seed"] if c["curve"]]
             if not curves or ref <= 0:
                 continue
-            n = min(len(c) for c in curves)
+            n = min(len(c) for c in curves)  # every curve runs to the budget (see _to_budget)
             arr = np.array([c[:n] for c in curves]) / ref * 100
             arr = np.where(np.isfinite(arr), arr, np.nan)
             x = np.arange(1, n + 1)
@@ -319,6 +367,7 @@ def plot_bench(rows: list[dict], path: str | Path) -> None:
 
 
 def load_summary(out: str | Path) -> dict:
+    """The ``summary.json`` of a benchmark folder (see :func:`run_bench`)."""
     f = Path(out) / "summary.json"
     try:
         return json.loads(f.read_text(encoding="utf-8"))

@@ -44,6 +44,13 @@ def load_npz(path: str | Path) -> dict[str, Any]:
     """
     path = Path(path)
     try:
+        with open(path, "rb") as f:
+            magic = f.read(4)
+    except OSError as exc:
+        raise ConfigError(f"{str(path)!r} cannot be read: {exc.strerror or exc}") from None
+    if magic != b"PK\x03\x04":  # an .npz is a zip archive
+        raise ConfigError(f"{str(path)!r} is not a numpy .npz archive")
+    try:
         with np.load(path, allow_pickle=False) as z:
             out = {k: z[k] for k in z.files}
     except ValueError as exc:

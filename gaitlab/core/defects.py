@@ -135,7 +135,7 @@ class Fault:
 
 def same_structure(a: RobotSpec, b: RobotSpec) -> bool:
     """True when ``b`` differs from ``a`` only in servos, locks and friction (switchable mid-episode)."""
-    if a.n_legs != b.n_legs or a.body != b.body:
+    if a.n_legs != b.n_legs or a.body != b.body or tuple(a.model_edits) != tuple(b.model_edits):
         return False
     for la, lb in zip(a.legs, b.legs):
         if (la.present, la.links, la.mount, la.yaw, la.foot_radius, la.foot_mass) != (

@@ -97,6 +97,9 @@ class Evaluator:
         if self.pushes and not type(backend).capabilities.pushes:
             raise ConfigError(f"backend {backend.name!r} cannot play pushes (defect 'push'): its capabilities "
                               "do not declare them")
+        late = [p for p in self.pushes if p.time >= self.duration]
+        if late:
+            raise ConfigError(f"a push at t = {late[0].time:g} s starts after the {self.duration:g} s episode ends")
         backend.substeps(control_dt)  # validates the control period against the timestep
         control_times(self.duration, self.control_dt)  # and the episode length, before a run starts
 
@@ -138,6 +141,15 @@ class Evaluator:
         scores = check_scores(raw, self.fitness.name, rollout)
         measures = compute_measures(self.measures, rollout)
         return EvalResult(scores=scores, rollout=rollout, failures=failure_reasons(rollout), measures=measures)
+
+    @property
+    def measure_columns(self) -> dict[str, tuple[int, int]]:
+        """Measure name -> [start, stop) columns of ``EvalResult.measures``."""
+        out, i = {}, 0
+        for m in self.measures:
+            out[m.name] = (i, i + m.size)
+            i += m.size
+        return out
 
     @property
     def measure_labels(self) -> tuple[str, ...]:

@@ -89,7 +89,8 @@ class Optimizer(Component, abc.ABC):
                 :meth:`required_measures` (then any the run adds); (B, 0) when none. NaN rows are
                 episodes whose simulation diverged.
             info: per-episode flags and the episode length: ``failures`` (B,) ``"flipped"`` /
-                ``"unstable"`` / None, ``flipped`` (B,) bool, ``unstable`` (B,) bool, ``duration`` [s].
+                ``"unstable"`` / None, ``flipped`` (B,) bool, ``unstable`` (B,) bool, ``duration`` [s]; from a
+                run also ``measure_columns``: measure name -> [start, stop) columns of ``measures``.
         """
         if self._pending is None:
             raise OrderError(f"optimizer {self.name!r}: tell() called before ask()")

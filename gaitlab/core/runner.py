@@ -301,7 +301,9 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
                 raise WorkerError(f"{exc}; the run stopped after {optimizer.generation} finished generation(s) with "
                                   f"its checkpoint intact: continue it with 'gaitlab resume {store.path}'") from exc
             before = optimizer.best_score
-            optimizer.tell(params, result.scores, result.measures, result.info(duration))
+            info = result.info(duration)
+            info["measure_columns"] = comps.evaluator.measure_columns
+            optimizer.tell(params, result.scores, result.measures, info)
             if optimizer.best_score > before:
                 best_duration = duration  # the episode length the best score was measured on
         scores = result.scores

@@ -368,6 +368,7 @@ class Payload(Defect):
 
     name = "payload"
     Config = PayloadConfig
+    structural = True  # the engines' models gain a body: it cannot appear mid-episode
 
     def modify_robot(self, robot):
         c = self.config
@@ -455,6 +456,8 @@ class FaultAt(Defect):
 
     def check(self, robot):
         self.inner.check(robot)
+        if self.inner.pushes(robot):
+            raise ConfigError(f"defect {self.name!r}: {self.config.defect!r} is already timed (use its own 'at')")
 
     def modify_targets(self, targets, t, robot):
         k = int(np.searchsorted(t, self.config.at - 1e-9))

@@ -54,8 +54,8 @@ class IteConfig:
     def __post_init__(self):
         if not 0 < self.alpha <= 1:
             raise ValueError(f"alpha must be in (0, 1], got {self.alpha}")
-        if self.kappa < 0 or not self.length_scale > 0 or not self.variance > 0 or self.noise < 0:
-            raise ValueError("kappa and noise must be >= 0, length_scale and variance > 0")
+        if self.kappa < 0 or not self.length_scale > 0 or not self.variance > 0 or not self.noise > 0:
+            raise ValueError("kappa must be >= 0, length_scale, variance and noise > 0")
 
 
 class IntelligentTrialAndError(Optimizer):
@@ -68,12 +68,12 @@ class IntelligentTrialAndError(Optimizer):
                  initial: np.ndarray | None = None):
         super().__init__(space, config, rng=rng, initial=initial)
         self.map = load_map(self.config.map or None)
+        if self.map.size == 0:
+            raise ConfigError(f"optimizer 'ite': the map {self.map.source!r} is empty")
         if self.map.solutions.shape[1] != space.size:
             raise ConfigError(f"optimizer 'ite': the map {self.map.source!r} holds gaits of {self.map.solutions.shape[1]} "
                               f"parameters ({self.map.controller} {self.map.controller_config}), the run's controller "
                               f"has {space.size}: run with the map's controller and options")
-        if self.map.size == 0:
-            raise ConfigError(f"optimizer 'ite': the map {self.map.source!r} is empty")
         self.trial_duration = self.map.duration  # [s], set by episode_duration before each trial is scored
         self.tested: list[int] = []
         self.measured: list[float] = []

@@ -131,6 +131,9 @@ class MapElites(Optimizer):
     def _tell(self, params: np.ndarray, scores: np.ndarray, measures: np.ndarray, info: dict) -> None:
         if measures.shape[1] == 0:
             raise ValueError(f"optimizer 'map-elites' needs the {self.config.measure!r} measure in tell()")
+        own = info.get("measure_columns", {}).get(self.config.measure)
+        if own is not None:  # the run may compute other measures after this optimizer's own
+            measures = measures[:, own[0]:own[1]]
         if self.archive is None:
             self.archive = self._make_archive(measures.shape[1])
         failed = np.asarray(info.get("flipped", np.zeros(len(scores), bool)), dtype=bool) | \
@@ -141,7 +144,7 @@ class MapElites(Optimizer):
             lo, hi = self.config.low, self.config.high
             self.archive.add(params[ok], scores[ok], np.clip(measures[ok], lo, hi))
         stats = self.archive.stats
-        self.curves["evaluations"].append(self.evaluations + len(scores))
+        self.curves["evaluations"].append(self.evaluations)  # the base class has counted this batch
         self.curves["coverage"].append(float(stats.coverage))
         self.curves["qd_score"].append(float(stats.qd_score))
         self.curves["elites"].append(int(stats.num_elites))
@@ -172,11 +175,12 @@ class MapElites(Optimizer):
     def artifacts(self) -> dict[str, dict]:
         e = self.elites()
         c = self.config
-        m = e["measures"].shape[1] if e["measures"].ndim == 2 else 0
+        m = self.archive.measure_dim if self.archive is not None else 0
         return {"map": {
             "schema": "gaitlab.map/1", "measure": c.measure, "bins": [c.bins] * m,
             "ranges": [[c.low, c.high]] * m, "cells": int(c.bins ** m) if m else 0,
-            "index": e["index"], "solution": e["solution"], "objective": e["objective"], "measures": e["measures"],
+            "index": e["index"], "solution": e["solution"], "objective": e["objective"],
+            "measures": e["measures"].reshape(len(e["index"]), m),
             "curve_evaluations": np.asarray(self.curves["evaluations"], dtype=np.int64),
             "curve_coverage": np.asarray(self.curves["coverage"], dtype=float),
             "curve_qd_score": np.asarray(self.curves["qd_score"], dtype=float),

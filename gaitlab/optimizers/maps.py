@@ -35,7 +35,8 @@ class BehaviourMap:
         index: (N,) their cell indices in the grid.
         bins: (M,) cells per dimension; ranges: (M, 2) the grid's bounds.
         measure: the measure spec the map is laid over.
-        controller, controller_config, robot, duration [s], control_dt [s], backend: the episode.
+        controller, controller_config, robot, duration [s], control_dt [s], backend, fitness, fitness_config:
+            the episode the elites were scored in.
         curves: coverage / QD-score / best per generation (arrays keyed ``evaluations``, ``coverage``,
             ``qd_score``, ``best``).
         source: where it came from (a path).
@@ -54,6 +55,8 @@ class BehaviourMap:
     duration: float = 5.0
     control_dt: float = 0.01
     backend: str = "mujoco"
+    fitness: str = "distance"
+    fitness_config: dict = field(default_factory=dict)
     curves: dict = field(default_factory=dict)
     source: str = ""
 
@@ -106,13 +109,16 @@ def load_map(path: str | Path | None = None) -> BehaviourMap:
         idx = np.asarray(d["index"], dtype=np.int64)
         if sol.ndim != 2 or obj.shape != (sol.shape[0],) or mea.shape[0] != sol.shape[0] or idx.shape != obj.shape:
             raise ValueError("inconsistent shapes")
+        n_dims = len(d["bins"])
+        mea = mea.reshape(sol.shape[0], n_dims)
         curves = {k[len("curve_"):]: np.asarray(v) for k, v in d.items() if k.startswith("curve_")}
         return BehaviourMap(
-            solutions=sol, objectives=obj, measures=mea.reshape(sol.shape[0], -1), index=idx,
+            solutions=sol, objectives=obj, measures=mea, index=idx,
             bins=tuple(int(b) for b in d["bins"]), ranges=np.asarray(d["ranges"], dtype=float).reshape(-1, 2),
             measure=str(d.get("measure", "duty-factor")), controller=str(run.get("controller", "sincos")),
             controller_config=dict(run.get("controller_config") or {}), robot=str(run.get("robot", "hexapod")),
             duration=float(run.get("duration", 5.0)), control_dt=float(run.get("control_dt", 0.01)),
-            backend=str(run.get("backend", "mujoco")), curves=curves, source=str(p))
+            backend=str(run.get("backend", "mujoco")), fitness=str(run.get("fitness", "distance")),
+            fitness_config=dict(run.get("fitness_config") or {}), curves=curves, source=str(p))
     except (KeyError, ValueError, TypeError) as exc:
         raise ConfigError(f"{str(p)!r} is not a gaitlab map ({type(exc).__name__}: {exc})") from None
