@@ -60,6 +60,9 @@ def adapt(scenario, defects, map_path, trials, backend, duration, seed, ite_opt,
     console.print(f"recovered: {result.best_score:.3f} after {result.evaluations} trial(s) "
                   f"({result.stop_reason}); gait: {result.path / 'best_gait.json'}")
     if gait_out:
+        from pathlib import Path
+
+        Path(gait_out).parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(result.path / "best_gait.json", gait_out)
 
 
@@ -79,7 +82,7 @@ def bench():
 @click.option("--backend", default="mujoco", show_default=True)
 @click.option("--duration", type=float, default=None,
               help="Episode length [s] (default: 10 for the study's scenarios, the map's otherwise).")
-@click.option("--noise", type=float, default=0.0, show_default=True,
+@click.option("--noise", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
               help="Servo-command noise std [rad], seeded per run, so that seeds differ for deterministic searches.")
 @click.option("--out", type=click.Path(file_okay=False), default="bench-adapt", show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")

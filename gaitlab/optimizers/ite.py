@@ -133,13 +133,13 @@ class IntelligentTrialAndError(Optimizer):
         state = super().state_dict()
         state["own"] = {"tested": list(self.tested), "measured": list(self.measured),
                         "durations": list(self.durations), "trial_duration": self.trial_duration,
-                        "last": dict(self._last), "map_size": self.map.size}
+                        "last": dict(self._last), "map_digest": self.map.digest()}
         return state
 
     def load_state_dict(self, state: dict) -> None:
         own = state.get("own", {})
         super().load_state_dict({**state, "own": {}})
-        if own.get("map_size") != self.map.size:
+        if own.get("map_digest") != self.map.digest():
             raise ValueError("the checkpoint was made with another map")
         self.tested = [int(i) for i in own["tested"]]
         self.measured = [float(v) for v in own["measured"]]

@@ -79,6 +79,15 @@ class BehaviourMap:
         """Row of the best elite."""
         return int(np.argmax(self.objectives))
 
+    def digest(self) -> str:
+        """A digest of the elites (cells, gaits, scores, descriptors): which map a checkpoint was made with."""
+        import hashlib
+
+        h = hashlib.sha1()
+        for a in (self.index, self.solutions, self.objectives, self.measures):
+            h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()
+
 
 def default_map_path() -> Path:
     """Path of the map shipped for the default hexapod."""
