@@ -60,6 +60,8 @@ def _console():
 @click.option("--scenario", default="intact", show_default=True, help="Named damage scenario (see 'gaitlab scenarios').")
 @click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...",
               help="A defect, repeatable (e.g. lock-joint:leg=0,joint=tibia,angle=0.3).")
+@click.option("--measure", "measures", multiple=True, metavar="NAME[:K=V,...]",
+              help="Behaviour measures recorded with every evaluation (repeatable; see 'gaitlab plugins').")
 @click.option("--generations", type=int, default=30, show_default=True, help="Generations to run.")
 @click.option("--pop-size", type=int, default=None, help="Population size (optimizer option pop_size; GA: 8).")
 @click.option("--init", "init", type=click.Choice(["tripod", "random"]), default=None,
@@ -88,7 +90,8 @@ def _console():
 @click.option("--config", "config_file", type=click.Path(dir_okay=False), default=None, metavar="FILE.json",
               help="Start from a RunConfig JSON object (or a run folder's config.json); options given here "
                    "override its fields, and '-opt' options its option keys.")
-def run(backend, optimizer, controller, fitness, robot, scenario, defects, generations, pop_size, init, seed, duration,
+def run(backend, optimizer, controller, fitness, robot, scenario, defects, measures, generations, pop_size, init, seed,
+        duration,
         control_dt, timestep, backend_opt, optimizer_opt, controller_opt, fitness_opt, executor, workers, address,
         executor_opt, out, runs_dir, name, quiet, config_file):
     """Run an optimizer on a backend and write a run folder (config, metrics, checkpoint, best gait)."""
@@ -115,7 +118,7 @@ def run(backend, optimizer, controller, fitness, robot, scenario, defects, gener
                     optimizer=optimizer, optimizer_config=opt_cfg, fitness=fitness, fitness_config=fitness_opt,
                     robot=robot, scenario=scenario, defects=tuple(parse_defect(d) for d in defects),
                     generations=generations, seed=seed, duration=duration, control_dt=control_dt, name=name,
-                    executor=executor, workers=workers, executor_config=ex_cfg)
+                    executor=executor, workers=workers, executor_config=ex_cfg, measures=tuple(measures))
     if config_file is not None:
         cfg = _with_config_file(config_file, cfg, click.get_current_context())
     result = _with_progress(lambda progress: start_run(cfg, out=out, runs_dir=runs_dir, progress=progress),
