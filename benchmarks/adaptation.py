@@ -17,6 +17,7 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
 * ``leg-losses``: IT&E on the 21 one- and two-leg losses, 20 trials.
 * ``light``: the study's light damage from the tripod, 32 evaluations, 10 s: GA (the study's, uniform and
   single-point crossover), random search, CMA-ES, IT&E.
+* ``light-pybullet``: the study's GA and IT&E on the light damage with PyBullet as the engine.
 * ``heavy``: the study's heavy damage, 320 evaluations, 10 s: the GA from random (the study's) and
   IT&E with the shipped map (alpha 1: it stops only once its best trial matches the best prediction).
 """
@@ -37,6 +38,8 @@ EXPERIMENTS = {
     "light": dict(scenarios=["study-light"], optimizers=["ga", "ga:crossover=single-point", "random:pop_size=8",
                                                         "cmaes:pop_size=8", "ite"],
                   budget=32, noise=0.0),
+    "light-pybullet": dict(scenarios=["study-light"], optimizers=["ga", "ite"], budget=32, noise=0.0,
+                           backend="pybullet"),
     "heavy": dict(scenarios=["study-heavy"], optimizers=["ite:alpha=1.0", "ga:init=random"], budget=320, noise=0.0),
 }
 
