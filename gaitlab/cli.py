@@ -142,6 +142,32 @@ def resume(run_dir, quiet):
                      f"run folder: {result.path}")
 
 
+@cli.command()
+@click.argument("runs_dir", required=False, default="runs", type=click.Path(file_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON list.")
+def runs(runs_dir, as_json):
+    """List the runs in RUNS_DIR (default: runs): state (complete, interrupted, failed, running),
+    generations and best score."""
+    from gaitlab.core.runstore import list_runs
+
+    rows = list_runs(runs_dir)
+    if as_json:
+        click.echo(json.dumps(rows))
+        return
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title=f"runs in {escape(str(runs_dir))}")
+    for col in ("run", "state", "generations", "best score", "optimizer", "backend"):
+        table.add_column(col)
+    for r in rows:
+        gens = f"{r['generations']}/{r['total']}" if r["total"] is not None else str(r["generations"])
+        best = "-" if r["best_score"] is None else f"{r['best_score']:.4f}"
+        table.add_row(escape(os.path.basename(r["run"])), r["state"], gens, best, escape(r["optimizer"]),
+                      escape(r["backend"]))
+    _console().print(table)
+
+
 #: RunConfig dict fields -> the 'run' options that fill them (CLI keys override the file's keys).
 _CONFIG_DICT_OPTIONS = {
     "backend_config": ("backend_opt", "timestep"),

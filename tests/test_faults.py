@@ -131,6 +131,7 @@ def test_a_raising_plugin_is_named_with_its_package(faulty, tmp_path, capsys, ca
     err = capsys.readouterr().err.strip()
     assert rc == EXIT_PLUGIN_FAULT == 4, err
     assert err == f"gaitlab: error: {who} (package {PACKAGE}) raised {what}", err
+    assert not (tmp_path / "run").exists(), "a run that failed in its first generation left its folder"
 
 
 def test_a_wrong_return_value_of_a_defect_is_named(faulty, tmp_path, capsys):

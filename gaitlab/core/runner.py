@@ -18,7 +18,7 @@ from gaitlab.core.executors import EvalRecipe, WorkerError, make_executor
 from gaitlab.core.faults import plugin_code
 from gaitlab.core.gait import Gait
 from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
-from gaitlab.core.runstore import RunStore, default_run_dir
+from gaitlab.core.runstore import RunStore
 
 
 @dataclass(frozen=True)
@@ -210,18 +210,41 @@ ProgressFn = Callable[[dict[str, Any]], None]
 
 def start_run(cfg: RunConfig, out: str | Path | None = None, runs_dir: str | Path = "runs",
               progress: ProgressFn | None = None) -> RunResult:
-    """Create a run folder and run ``cfg`` to the end (see :func:`continue_run`)."""
-    path = Path(out) if out is not None else default_run_dir(runs_dir, cfg.label)
+    """Create a run folder (``out``, or a new ``<runs_dir>/<timestamp>_<label>``) and run ``cfg`` to the end.
+
+    The folder is locked while the run goes on. A run that fails before it records its first generation
+    removes its folder; one that fails later keeps it, marked ``failed`` (``gaitlab resume`` continues it).
+    """
     pm, registry = get_plugin_manager()
     # Build everything before creating the folder, so a bad option leaves nothing behind.
     comps = build_components(cfg, registry)
+    store = None
     try:
         optimizer = make_optimizer(cfg, registry, comps.controller)
         cfg = dataclasses.replace(cfg, executor=comps.executor.name)  # record the executor used
-        store = RunStore.create(path, cfg.to_dict())
-        return _loop(cfg, store, comps, optimizer, pm, progress)
+        store = (RunStore.create(out, cfg.to_dict()) if out is not None
+                 else RunStore.create_unique(runs_dir, cfg.label, cfg.to_dict()))
+        return _run_to_end(cfg, store, comps, optimizer, pm, progress)
     finally:
         comps.close()
+        if store is not None:
+            store.close()
+
+
+def _run_to_end(cfg, store: RunStore, comps, optimizer, pm, progress, best_duration=None,
+                new: bool = True) -> RunResult:
+    """:func:`_loop`, with the run's end recorded in its folder (``status.json``); a ``new`` run that failed
+    before recording a generation is removed (a Ctrl-C or a kill leaves it, resumable)."""
+    try:
+        result = _loop(cfg, store, comps, optimizer, pm, progress, best_duration)
+    except Exception as exc:
+        if new and not store.read_metrics():
+            store.remove()
+        else:
+            store.write_status("failed", error=f"{type(exc).__name__}: {exc}")
+        raise
+    store.write_status("complete", stop_reason=result.stop_reason, generations=result.generations)
+    return result
 
 
 def resume_run(path: str | Path, progress: ProgressFn | None = None) -> RunResult:
@@ -229,6 +252,14 @@ def resume_run(path: str | Path, progress: ProgressFn | None = None) -> RunResul
     store = RunStore(path)
     cfg = RunConfig.from_dict(store.read_config())
     store.check_no_pickle()  # before any plugin code runs
+    store.lock()  # one process per run folder
+    try:
+        return _resume_locked(store, cfg, progress)
+    finally:
+        store.close()
+
+
+def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None) -> RunResult:
     pm, registry = get_plugin_manager()
     comps = build_components(cfg, registry)
     try:
@@ -249,7 +280,8 @@ def resume_run(path: str | Path, progress: ProgressFn | None = None) -> RunResul
                 return RunResult(store.path, best_score, best_params, optimizer.generation, optimizer.evaluations,
                                  reason, already_complete=True)
         store.truncate_metrics(optimizer.generation)
-        return _loop(cfg, store, comps, optimizer, pm, progress, best_duration)
+        store.clear_status()
+        return _run_to_end(cfg, store, comps, optimizer, pm, progress, best_duration, new=False)
     finally:
         comps.close()
 

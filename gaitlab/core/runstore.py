@@ -9,16 +9,24 @@ Layout::
                            ``checkpoint.<digest>.npz``; never a pickle
     <run>/best_gait.json   the best gait so far, in the gait-file format
     <run>/top_gaits.json   the k best distinct gaits so far (``gaitlab validate RUN_DIR`` reads them)
+    <run>/status.json      written when the run ends: ``{"state": "complete" | "failed", ...}``
+    <run>/run.lock         held (``fcntl.flock``) by the process that runs or resumes the folder
+
+A run folder is used by one process at a time: :meth:`RunStore.lock` takes an exclusive, non-blocking
+lock on ``run.lock`` (released by the kernel when the process ends, even when killed), and a second
+``run`` / ``resume`` of the folder is refused. :func:`list_runs` reads a folder of runs without locking.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import fcntl
 import importlib.metadata
 import json
 import os
 import platform
 import re
+import shutil
 import signal
 import sys
 from pathlib import Path
@@ -36,6 +44,10 @@ CHECKPOINT = "checkpoint"  # stem: checkpoint.json + checkpoint.<digest>.npz
 LEGACY_CHECKPOINT = "checkpoint.pkl"
 BEST_GAIT = "best_gait.json"
 TOP_GAITS = "top_gaits.json"
+STATUS = "status.json"
+LOCK = "run.lock"
+#: Longest label kept in a default run folder name [characters] (file systems allow 255 bytes).
+MAX_LABEL = 80
 TOP_K = 10
 
 
@@ -50,15 +62,25 @@ def versions() -> dict[str, str]:
     return out
 
 
-def default_run_dir(parent: str | os.PathLike, name: str) -> Path:
-    """``<parent>/<UTC timestamp>_<name>``; a numeric suffix keeps it unique."""
+def _run_dir_base(parent: str | os.PathLike, name: str) -> Path:
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S")
-    safe = re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-") or "run"
-    base = Path(parent) / f"{stamp}_{safe}"
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-.")[:MAX_LABEL].strip("-.") or "run"
+    return Path(parent) / f"{stamp}_{safe}"
+
+
+def default_run_dir(parent: str | os.PathLike, name: str) -> Path:
+    """``<parent>/<UTC timestamp>_<name>`` (name cut to :data:`MAX_LABEL`); a numeric suffix keeps it unique.
+
+    Only a suggestion: two processes may get the same answer. :meth:`RunStore.create_unique` makes the
+    folder atomically instead."""
+    base = _run_dir_base(parent, name)
     path, k = base, 1
-    while path.exists():
-        k += 1
-        path = base.with_name(f"{base.name}-{k}")
+    try:
+        while path.exists():
+            k += 1
+            path = base.with_name(f"{base.name}-{k}")
+    except OSError as exc:
+        raise ConfigError(f"cannot use runs folder {str(parent)!r}: {exc.strerror or exc}") from None
     return path
 
 
@@ -88,25 +110,129 @@ class RunStore:
 
     def __init__(self, path: str | os.PathLike):
         self.path = Path(path)
+        self._lock_fd: int | None = None
+        self._created = False  # this store made the folder (remove() may delete it)
 
     # ------------------------------------------------------------------------------ creation
     @classmethod
     def create(cls, path: str | os.PathLike, config: dict[str, Any]) -> RunStore:
-        """Make a new run folder; refuses one that already holds a run (never overwrites)."""
+        """Make a new run folder at ``path`` and lock it; refuses one that already holds a run (never
+        overwrites) or that another process is creating."""
         p = Path(path)
-        if p.exists() and (not p.is_dir() or any(p.iterdir())):
-            raise ConfigError(f"run folder {str(p)!r} already exists and is not empty; "
-                              f"choose another --out, or continue it with 'gaitlab resume {p}'")
         store = cls(p)
+        try:
+            if p.exists() and (not p.is_dir() or any(f.name != LOCK for f in p.iterdir())):
+                raise ConfigError(f"run folder {str(p)!r} already exists and is not empty; "
+                                  f"choose another --out, or continue it with 'gaitlab resume {p}'")
+            store._created = not p.exists()
+            p.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"cannot create run folder {str(p)!r}: {exc.strerror or exc}") from None
+        store.lock()
+        if any(f.name != LOCK for f in p.iterdir()):  # another process got there between the check and the lock
+            store.close()
+            raise ConfigError(f"run folder {str(p)!r} already exists and is not empty; choose another --out")
+        store._write_new(config)
+        return store
+
+    @classmethod
+    def create_unique(cls, parent: str | os.PathLike, name: str, config: dict[str, Any]) -> RunStore:
+        """Make and lock a new folder ``<parent>/<UTC timestamp>_<name>[-k]``; the ``mkdir`` that succeeds
+        decides, so runs started in the same second (in any processes) get distinct folders."""
+        base = _run_dir_base(parent, name)
+        for k in range(1, 10_000):
+            p = base if k == 1 else base.with_name(f"{base.name}-{k}")
+            try:
+                p.parent.mkdir(parents=True, exist_ok=True)
+                p.mkdir()
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                raise ConfigError(f"cannot create run folder {str(p)!r}: {exc.strerror or exc}") from None
+            store = cls(p)
+            store._created = True
+            store.lock()
+            store._write_new(config)
+            return store
+        raise ConfigError(f"cannot create a run folder {str(base)!r}: too many with that name")
+
+    def _write_new(self, config: dict[str, Any]) -> None:
         meta = {"config": config, "versions": versions(), "command": sys.argv,
                 "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
         try:
-            p.mkdir(parents=True, exist_ok=True)
-            write_json_atomic(p / CONFIG, meta)
-            (p / METRICS).touch()
+            write_json_atomic(self.path / CONFIG, meta)
+            (self.path / METRICS).touch()
         except OSError as exc:
-            raise ConfigError(f"cannot create run folder {str(p)!r}: {exc.strerror or exc}") from None
-        return store
+            self.remove()
+            raise ConfigError(f"cannot create run folder {str(self.path)!r}: {exc.strerror or exc}") from None
+
+    # ------------------------------------------------------------------------------ lock, status
+    def lock(self) -> None:
+        """Take the folder's lock (exclusive, non-blocking); ConfigError when another process holds it."""
+        if self._lock_fd is not None:
+            return
+        try:
+            fd = os.open(self.path / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise ConfigError(f"cannot lock run folder {str(self.path)!r}: {exc.strerror or exc}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            pid = os.read(fd, 32).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise ConfigError(f"run folder {str(self.path)!r} is in use by another gaitlab process (pid {pid}); "
+                              f"wait for it to end") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._lock_fd = fd
+
+    def close(self) -> None:
+        """Release the lock (idempotent)."""
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    def is_locked(self) -> bool:
+        """True while another process holds the folder's lock (a run or resume in progress)."""
+        if self._lock_fd is not None:
+            return False
+        try:
+            fd = os.open(self.path / LOCK, os.O_RDONLY)
+        except OSError:
+            return False
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError:
+            return True
+        finally:
+            os.close(fd)
+        return False
+
+    def remove(self) -> None:
+        """Delete what this run wrote (the folder itself if this store made it): for a run that failed
+        before its first generation, so that no folder is left that ``resume`` cannot continue."""
+        if self._created:
+            shutil.rmtree(self.path, ignore_errors=True)
+        else:
+            for f in self.path.iterdir():
+                if f.is_file() or f.is_symlink():
+                    f.unlink(missing_ok=True)
+        self.close()
+
+    def write_status(self, state: str, **fields: Any) -> None:
+        """Record how the run ended: ``complete`` (with the stop reason) or ``failed`` (with the error)."""
+        write_json_atomic(self.path / STATUS, {"state": state, **fields,
+                                               "time": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")})
+
+    def clear_status(self) -> None:
+        (self.path / STATUS).unlink(missing_ok=True)
+
+    def read_status(self) -> dict[str, Any]:
+        try:
+            status = json.loads((self.path / STATUS).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return {}
+        return status if isinstance(status, dict) else {}
 
     def read_config(self) -> dict[str, Any]:
         f = self.path / CONFIG
@@ -255,3 +381,44 @@ class RunStore:
             seen[key] = gait
         best = sorted(seen.values(), key=lambda g: -g["scores"][cfg.backend])[:k]
         write_json_atomic(self.path / TOP_GAITS, {"schema": "gaitlab.top_gaits/1", "k": k, "gaits": best})
+
+
+def run_summary(path: str | os.PathLike) -> dict[str, Any]:
+    """One run folder at a glance: ``state`` (``running``, ``complete``, ``failed``, ``interrupted`` or
+    ``damaged``), ``generations`` done and ``total``, ``best_score`` (best so far, None before the first
+    generation), ``optimizer``, ``backend``; read without taking the lock."""
+    store = RunStore(path)
+    row: dict[str, Any] = {"run": str(store.path), "state": "damaged", "generations": 0, "total": None,
+                           "best_score": None, "optimizer": "", "backend": ""}
+    try:
+        config = store.read_config()
+        records = store.read_metrics()
+    except (ConfigError, OSError, ValueError):
+        return row
+    total = config.get("generations")
+    row.update(total=total if isinstance(total, int) else None, generations=len(records),
+               optimizer=str(config.get("optimizer", "")), backend=str(config.get("backend", "")))
+    if records and isinstance(records[-1].get("best_so_far"), (int, float)):
+        row["best_score"] = float(records[-1]["best_so_far"])
+    status = store.read_status().get("state")
+    if store.is_locked():
+        row["state"] = "running"
+    elif status in ("complete", "failed"):
+        row["state"] = status
+    elif isinstance(total, int) and len(records) >= total:
+        row["state"] = "complete"
+    else:
+        row["state"] = "interrupted"
+    return row
+
+
+def list_runs(parent: str | os.PathLike) -> list[dict[str, Any]]:
+    """:func:`run_summary` of every run folder (a folder holding ``config.json``) in ``parent``, by name."""
+    p = Path(parent)
+    if not p.is_dir():
+        raise ConfigError(f"runs folder {str(p)!r} does not exist")
+    try:
+        folders = sorted(f for f in p.iterdir() if f.is_dir() and (f / CONFIG).is_file())
+    except OSError as exc:
+        raise ConfigError(f"cannot read runs folder {str(p)!r}: {exc.strerror or exc}") from None
+    return [run_summary(f) for f in folders]
