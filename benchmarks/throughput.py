@@ -1,7 +1,7 @@
 """Throughput of gaitlab's population evaluation against the engines' own limits (issue 6).
 
     python benchmarks/throughput.py                 # full benchmark, writes docs/performance.md
-    python benchmarks/throughput.py --quick --out - # a smaller one, table on stdout only
+    python benchmarks/throughput.py --quick --out - # a small one (~30 s), table on stdout only (CI runs it)
 
 Every comparison is made in one run, on the same compiled model, timestep and population, with the
 measurements interleaved (limit, gaitlab, limit, gaitlab, ...) so that load from other processes on
@@ -153,6 +153,9 @@ def bench_mujoco(pop: int, duration: float, repeats: int) -> dict:
     n_sub = be_all.substeps(ev_all.control_dt)
 
     controls = np.repeat(ev_all.targets(params)[:, :, robot.joint_present], n_sub, axis=1)  # precomputed
+    # plus one step, as the backend plays it: MuJoCo computes the sensors of step i from the state before
+    # it, so the state after the last of T n_sub steps is read at sensor index T n_sub
+    controls = np.ascontiguousarray(np.concatenate([controls, controls[:, -1:]], axis=1))
     b, n_steps, _ = controls.shape
     initial = np.tile(model.initial_state, (b, 1))
     state = np.empty((b, n_steps, model.initial_state.size))
@@ -172,10 +175,14 @@ def bench_mujoco(pop: int, duration: float, repeats: int) -> dict:
     def gaitlab_one():
         generation_record(ev_one(params))
 
-    # the rollouts agree with the limit's (same model, same controls)
+    # the rollouts agree with the limit's (same model, same controls): the base position at the end of
+    # the episode is the sensor reading after the last step
     check = ev_all(params[:2])
     limit_all()
-    assert np.array_equal(check.rollout.base_pos[:, -1], sens[:2, -1, model.layout["base_pos"]])
+    got, want = check.rollout.base_pos[:, -1], sens[:2, -1, model.layout["base_pos"]]
+    if not np.array_equal(got, want):
+        raise SystemExit(f"MuJoCo sanity check failed: gaitlab's final base positions {got.tolist()} differ "
+                         f"from the bare mujoco.rollout's {want.tolist()}")
 
     gaitlab_all()  # warm-up: threads, MjData, page faults
     limit_all()
@@ -297,8 +304,8 @@ def bench_pybullet(pop: int, duration: float, repeats: int, workers: tuple[int, 
 
     from gaitlab.backends.pybullet import PybulletBackend
     from gaitlab.controllers.sincos import SinCosController
+    from gaitlab.core.episode import EpisodeSpec
     from gaitlab.core.evaluate import Evaluator
-    from gaitlab.core.executors import EvalRecipe
     from gaitlab.core.fitness import DistanceFitness
     from gaitlab.robots import hexapod
 
@@ -310,7 +317,7 @@ def bench_pybullet(pop: int, duration: float, repeats: int, workers: tuple[int, 
         ev = Evaluator(be, be.build(robot), ctrl, DistanceFitness(), duration)
         targets = ev.targets(params)[:, :, robot.joint_present]
         n_sub = be.substeps(ev.control_dt)
-    recipe = EvalRecipe(backend="pybullet", backend_config=backend_config, robot=robot, duration=duration)
+    recipe = EpisodeSpec(backend="pybullet", backend_config=backend_config, robot=robot.name, duration=duration)
     ctx = multiprocessing.get_context("spawn")
     out: dict = {"pop": pop, "duration": duration, "physics_steps": int(targets.shape[0] * targets.shape[1] * n_sub),
                  "repeats": repeats}
@@ -352,9 +359,10 @@ def _memory_child(engine: str, pop: int, duration: float) -> dict:
             before = peak_rss_mb()
             generation_record(ev(params))
             return {"engine": engine, "worker_mb": peak_rss_mb(), "before_eval_mb": before}
-    from gaitlab.core.executors import EvalRecipe, ProcessExecutor
+    from gaitlab.core.episode import EpisodeSpec
+    from gaitlab.core.executors import ProcessExecutor
 
-    recipe = EvalRecipe(backend="pybullet", backend_config={}, robot=robot, duration=duration)
+    recipe = EpisodeSpec(backend="pybullet", robot=robot.name, duration=duration)
     with ProcessExecutor(workers=cores()).bind(recipe) as ex:
         generation_record(ex.evaluate(params))
         workers = [peak_rss_mb(pid) for pid in pool_pids(ex._pool)]
@@ -513,7 +521,7 @@ def report(info: dict, mj: dict, pb: dict, mem: dict, ga: dict, load_start: floa
         "turned into arrays after the episode: keeping PyBullet's per-step tuples alive had the garbage "
         "collector rescanning them (~7 % of the episode). Same IEEE operations and values, so Rollouts "
         "are bit-identical to the former numpy loop (checked field by field).",
-        "* Workers build their backend and model once (`EvalRecipe` in the pool initializer, or cached per "
+        "* Workers build their backend and model once (`EpisodeSpec` in the pool initializer, or cached per "
         "recipe on a Dask worker) and are reused for every generation.",
         "",
     ]
@@ -544,7 +552,7 @@ def main(argv=None) -> int:
         print(json.dumps(_memory_child(args.memory_child, args.pop, args.duration)))
         return 0
     if args.quick:
-        args.pop, args.duration, args.repeats, args.pb_repeats, args.ga_generations = 16, 3.0, 3, 2, 10
+        args.pop, args.duration, args.repeats, args.pb_repeats, args.ga_generations = 8, 1.0, 2, 1, 3
     skip = set(args.skip.split(","))
     info = machine()
     load_start = load()

@@ -15,9 +15,11 @@ instead. Exit status:
 from __future__ import annotations
 
 import json
+import logging
 import os
 import sys
 import traceback
+import warnings
 
 import click
 
@@ -388,9 +390,33 @@ def _load_plugin_commands() -> None:
         print(f"gaitlab: warning: plugin commands not loaded: {exc}", file=sys.stderr)
 
 
+class _StderrHandler(logging.Handler):
+    """Records of the ``gaitlab`` logger as ``gaitlab: warning: ...`` lines on the current stderr."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            print(f"gaitlab: {record.levelname.lower()}: {record.getMessage()}", file=sys.stderr)
+        except Exception:  # noqa: BLE001 - logging must never break a run
+            self.handleError(record)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.warn`` from any code (plugins' hooks included): one prefixed line on stderr."""
+    print(f"gaitlab: warning: {category.__name__}: {message}", file=sys.stderr)
+
+
+def _setup_warnings() -> None:
+    logger = logging.getLogger("gaitlab")
+    if not any(isinstance(h, _StderrHandler) for h in logger.handlers):
+        logger.addHandler(_StderrHandler(logging.WARNING))
+    logger.propagate = False
+    warnings.showwarning = _show_warning
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script: one-line errors, exit status 2 for user errors."""
     args = list(sys.argv[1:] if argv is None else argv)
+    _setup_warnings()
     # --debug is an option of the group: only the words before the subcommand count
     head = args[: next((i for i, a in enumerate(args) if not a.startswith("-")), len(args))]
     debug = "--debug" in head or bool(os.environ.get("GAITLAB_DEBUG"))

@@ -156,3 +156,41 @@ def test_faults_cross_process_boundaries_intact():
     fault = PluginFault("fitness", "x", "pkg", "raised ValueError: v")
     back = pickle.loads(pickle.dumps(fault))
     assert str(back) == str(fault) == "fitness 'x' (package pkg) raised ValueError: v" and back.exit_code == 4
+
+
+
+HOOKS = textwrap.dedent('''
+    import warnings
+
+    from gaitlab.core.hookspecs import hookimpl
+
+
+    @hookimpl
+    def gaitlab_generation_done(run, record):
+        warnings.warn("careful with generation %d" % record["generation"])
+        raise RuntimeError("logger offline")
+''')
+
+
+def test_warnings_of_hooks_go_to_stderr_prefixed(tmp_path, monkeypatch, capsys):
+    from gaitlab.cli import main
+
+    (tmp_path / "gaitlab_noisy_hooks.py").write_text(HOOKS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    real = plugins._entry_points()
+
+    def load():
+        import gaitlab_noisy_hooks
+
+        return gaitlab_noisy_hooks
+
+    fake = types.SimpleNamespace(name="noisy", dist=types.SimpleNamespace(name="noisy-pkg"), load=load)
+    monkeypatch.setattr(plugins, "_entry_points", lambda: real + [fake])
+    rc = main([*BASE, "--generations", "1", "--pop-size", "4", "--out", str(tmp_path / "run")])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    assert "gaitlab: warning" not in out and "careful" not in out
+    lines = err.strip().splitlines()
+    assert "gaitlab: warning: UserWarning: careful with generation 0" in lines, lines
+    assert ("gaitlab: warning: plugin 'noisy' failed in gaitlab_generation_done: RuntimeError: logger offline"
+            in lines), lines

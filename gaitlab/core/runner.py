@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -21,6 +22,9 @@ from gaitlab.core.faults import plugin_code
 from gaitlab.core.gait import Gait
 from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
 from gaitlab.core.runstore import RunStore
+
+#: Warnings of a run (a lifecycle hook that failed, ...): the CLI prints them on stderr as 'gaitlab: warning: ...'.
+log = logging.getLogger("gaitlab")
 
 
 @dataclass(frozen=True)
@@ -316,7 +320,7 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
     ctx = RunContext(store.path, cfg, store)
     best_duration = cfg.duration if best_duration is None else best_duration
     for err in call_lifecycle(pm, "gaitlab_run_started", run=ctx):
-        print(f"warning: {err}")
+        log.warning("%s", err)
     t_start = time.perf_counter()
     stop_reason = "generations"
     while optimizer.generation < cfg.generations:
@@ -372,7 +376,7 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
         store.save_checkpoint({"optimizer": optimizer.state_dict(), "generation": optimizer.generation,
                                "best_duration": best_duration})
         for err in call_lifecycle(pm, "gaitlab_generation_done", run=ctx, record=record):
-            print(f"warning: {err}")
+            log.warning("%s", err)
         if progress is not None:
             progress(record)
         reasons = optimizer.stop()
@@ -383,5 +387,5 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
     summary = {"best_score": best_score, "generations": optimizer.generation, "evaluations": optimizer.evaluations,
                "stop_reason": stop_reason, "wall_s": round(time.perf_counter() - t_start, 3)}
     for err in call_lifecycle(pm, "gaitlab_run_finished", run=ctx, summary=summary):
-        print(f"warning: {err}")
+        log.warning("%s", err)
     return RunResult(store.path, best_score, best_params, optimizer.generation, optimizer.evaluations, stop_reason)
