@@ -143,8 +143,19 @@ def _run_one(cfg: RunConfig, path: Path):
         if _comparable(stored) != _comparable(cfg.to_dict()):
             raise ConfigError(f"{str(path)!r} holds a run made with other settings (budget, noise, duration, map "
                               "or backend): benchmark into another --out folder")
+        status = RunStore(path).read_status()
+        done = len(RunStore(path).read_metrics())
+        if status.get("state") == "complete" or done >= cfg.generations:  # finished: read, don't resume
+            return _Finished(status.get("stop_reason", "generations"))
         return resume_run(path)
     return start_run(cfg, out=path)
+
+
+@dataclass
+class _Finished:
+    """What ``_run_one`` says of a run folder that was already complete."""
+
+    stop_reason: str
 
 
 def references(scenario: str, duration: float, bmap, backend: str, registry, cache: dict) -> dict[str, float]:
