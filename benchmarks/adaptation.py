@@ -12,6 +12,8 @@ Experiments (medians over the seeds; ``noise`` = a fixed servo-command offset pa
 std per seed, so that seeds differ for IT&E, which is deterministic on a deterministic simulator):
 
 * ``its``: IT&E on S1-S4 (Cully et al. 2015: 2 / 3 / 8 / ~20 trials), 20 trials, map episode length.
+* ``its-exact``: the same without servo noise: IT&E on a deterministic simulator is deterministic, so every
+  seed gives the same trials (the median is that run).
 * ``its-pybullet``: the same with the trials on PyBullet (the map is MuJoCo's): the map as a simulator's prior
   and the other engine as the "real" robot, which is how IT&E is meant to be used.
 * ``leg-losses``: IT&E on the 21 one- and two-leg losses, 20 trials.
@@ -32,6 +34,7 @@ from pathlib import Path
 
 EXPERIMENTS = {
     "its": dict(scenarios=["S1", "S2", "S3", "S4"], optimizers=["ite"], budget=20, noise=0.02),
+    "its-exact": dict(scenarios=["S1", "S2", "S3", "S4"], optimizers=["ite"], budget=20, noise=0.0),
     "its-pybullet": dict(scenarios=["S1", "S2", "S3", "S4"], optimizers=["ite"], budget=20, noise=0.02,
                          backend="pybullet"),
     "leg-losses": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02),
