@@ -21,7 +21,7 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
   single-point crossover), random search, CMA-ES, IT&E.
 * ``light-pybullet``: the study's GA and IT&E on the light damage with PyBullet as the engine.
 * ``heavy``: the study's heavy damage, 320 evaluations, 10 s: the GA from random (the study's) and
-  IT&E with the shipped map (alpha 1: it stops only once its best trial matches the best prediction).
+  IT&E with the shipped map (it stops at 90 % of its best prediction, usually long before the budget).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ EXPERIMENTS = {
                   budget=32, noise=0.0),
     "light-pybullet": dict(scenarios=["study-light"], optimizers=["ga", "ite"], budget=32, noise=0.0,
                            backend="pybullet"),
-    "heavy": dict(scenarios=["study-heavy"], optimizers=["ite:alpha=1.0", "ga:init=random"], budget=320, noise=0.0),
+    "heavy": dict(scenarios=["study-heavy"], optimizers=["ite", "ga:init=random"], budget=320, noise=0.0),
 }
 
 
