@@ -109,6 +109,23 @@ def write_bytes_atomic(path: Path, data: bytes, crash_point: str = "") -> None:
     plaindata.write_bytes_atomic(path, data, (lambda _p: _crash_test_hook(crash_point)) if crash_point else None)
 
 
+def _read_jsonl(path: Path) -> list[tuple[str, dict[str, Any]]]:
+    """(line, object) of each complete JSON-object line of ``path``, up to the first that is not one (a line torn
+    by a kill); [] when the file does not exist."""
+    if not path.exists():
+        return []
+    out = []
+    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+        try:
+            record = json.loads(line)
+        except ValueError:
+            break
+        if not isinstance(record, dict):
+            break
+        out.append((line, record))
+    return out
+
+
 class RunStore:
     """Reads and writes one run folder."""
 
@@ -270,19 +287,7 @@ class RunStore:
 
     def read_metrics(self) -> list[dict[str, Any]]:
         """Every complete line of metrics.jsonl (a torn last line from a crash is ignored)."""
-        f = self.path / METRICS
-        if not f.exists():
-            return []
-        out = []
-        for line in f.read_text(encoding="utf-8", errors="replace").splitlines():
-            try:
-                record = json.loads(line)
-            except ValueError:
-                break
-            if not isinstance(record, dict):
-                break
-            out.append(record)
-        return out
+        return [record for _, record in _read_jsonl(self.path / METRICS)]
 
     def truncate_metrics(self, generations: int) -> None:
         """Keep the first ``generations`` records (those covered by the checkpoint); drops the lines of a
@@ -320,19 +325,7 @@ class RunStore:
 
     def read_evaluations(self) -> list[dict[str, Any]]:
         """Every complete line of evaluations.jsonl, in order."""
-        f = self.path / EVALUATIONS
-        if not f.exists():
-            return []
-        out = []
-        for line in f.read_text(encoding="utf-8", errors="replace").splitlines():
-            try:
-                row = json.loads(line)
-            except ValueError:
-                break
-            if not isinstance(row, dict):
-                break
-            out.append(row)
-        return out
+        return [row for _, row in _read_jsonl(self.path / EVALUATIONS)]
 
     def truncate_evaluations(self, generations: int) -> None:
         """Keep the evaluations of the first ``generations`` generations (those the checkpoint covers)."""
@@ -340,12 +333,8 @@ class RunStore:
         if not f.exists():
             return
         keep = []
-        for line in f.read_text(encoding="utf-8", errors="replace").splitlines():
-            try:
-                row = json.loads(line)
-            except ValueError:
-                break
-            if not isinstance(row, dict) or not isinstance(row.get("generation"), int) or row["generation"] >= generations:
+        for line, row in _read_jsonl(f):
+            if not isinstance(row.get("generation"), int) or row["generation"] >= generations:
                 break
             keep.append(line + "\n")
         write_bytes_atomic(f, "".join(keep).encode())
