@@ -1,0 +1,132 @@
+"""The worker side of remote executors: the simulator each worker builds once, the chunk task, the
+test kill hook and the batch split."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gaitlab.core.episode import EpisodeSpec, build_episode
+from gaitlab.core.errors import GaitlabError
+
+#: Environment hook for tests: ``"at=N"`` kills (SIGKILL) the worker that evaluates a chunk of the
+#: N-th batch (0-based) and every later one; ``"at=N,once=PATH"`` does so only while PATH does not
+#: exist (the dying worker creates it first), so the retry succeeds.
+KILL_ENV = "GAITLAB_TEST_KILL_WORKER"
+
+
+class WorkerError(GaitlabError):
+    """Worker processes died twice on the same batch; the run stops (it can be resumed)."""
+
+    exit_code = 3
+
+
+def available_cores() -> int:
+    """CPU cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+# ------------------------------------------------------------------------------------------ recipe
+#: What a worker rebuilds its evaluation from (an alias kept for plugins written against round one).
+EvalRecipe = EpisodeSpec
+
+
+def build_evaluator(spec: EpisodeSpec):
+    """Build ``spec``'s episode in this worker -> its local Evaluator (see :func:`gaitlab.core.episode.build_episode`)."""
+    return build_episode(spec).evaluator
+
+
+# ---------------------------------------------------------------------------------- worker side
+_local = threading.local()  # one simulator per worker thread (a Dask worker may run several threads)
+_init_errors: dict[str, BaseException] = {}
+
+
+def worker_evaluator(key: str, recipe: EpisodeSpec):
+    """This worker thread's Evaluator for ``recipe``, built on first use and then reused.
+
+    Keeps the two most recent recipes; older ones are closed.
+    """
+    cache = getattr(_local, "evaluators", None)
+    if cache is None:
+        cache = _local.evaluators = {}
+    ev = cache.get(key)
+    if ev is None:
+        if key in _init_errors:
+            raise _init_errors.pop(key)
+        ev = build_evaluator(recipe)
+        while len(cache) >= 2:
+            old = cache.pop(next(iter(cache)))
+            old.backend.close()
+        cache[key] = ev
+    return ev
+
+
+def _init_worker(key: str, recipe: EpisodeSpec) -> None:
+    """Process-pool initializer: build the simulator now. An error is kept and raised by the first task,
+    so it reaches the caller as itself instead of as a broken pool. Ctrl-C is left to the parent, which
+    stops the pool."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        worker_evaluator(key, recipe)
+    except BaseException as exc:  # noqa: BLE001 - re-raised by the first task
+        _init_errors[key] = exc
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """One contiguous slice of a batch, evaluated by one worker."""
+
+    key: str
+    recipe: EpisodeSpec
+    params: np.ndarray  # (b, P)
+    duration: float | None
+    with_rollout: bool
+    batch: int  # the executor's batch counter (0, 1, ...)
+    start: int  # index of the first row in the batch
+
+
+def _maybe_die(batch: int) -> None:
+    """Crash tests only (needs ``GAITLAB_TESTING=1``, see :mod:`gaitlab.core.testhooks`)."""
+    from gaitlab.core.testhooks import hook_spec
+
+    spec = hook_spec(KILL_ENV)
+    if not spec:
+        return
+    from gaitlab.core.config import parse_kv
+
+    opts = parse_kv(spec, KILL_ENV)
+    if batch < int(opts.get("at", 0)):
+        return
+    marker = opts.get("once")
+    if marker is not None:
+        try:
+            fd = os.open(str(marker), os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            return
+        os.close(fd)
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def evaluate_chunk(task: ChunkTask) -> tuple[np.ndarray, list, Any, np.ndarray]:
+    """Worker side: (scores (b,), failures, Rollout or None, measures (b, M)) of one chunk."""
+    ev = worker_evaluator(task.key, task.recipe)
+    _maybe_die(task.batch)
+    res = ev(task.params, task.duration)
+    return res.scores, res.failures, res.rollout if task.with_rollout else None, res.measures
+
+
+def split_batch(n: int, parts: int) -> list[slice]:
+    """``n`` rows as at most ``parts`` contiguous, non-empty slices of near-equal size, in order."""
+    parts = max(1, min(int(parts), n))
+    bounds = np.linspace(0, n, parts + 1).round().astype(int)
+    return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+
