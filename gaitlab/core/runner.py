@@ -27,6 +27,18 @@ from gaitlab.core.runstore import RunStore
 log = logging.getLogger("gaitlab")
 
 
+def _check_finite(value: Any, where: str) -> None:
+    """ConfigError if a number anywhere in an option value is NaN or infinite (it would mean nothing)."""
+    if isinstance(value, float) and not np.isfinite(value):
+        raise ConfigError(f"{where}: {value} is not a finite number")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_finite(v, f"{where}.{k}")
+    elif isinstance(value, (list, tuple)):
+        for v in value:
+            _check_finite(v, where)
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Everything that fixes a run (with the seed, the same config gives the same scores).
@@ -82,6 +94,8 @@ class RunConfig:
             raise ConfigError(f"control_dt must be > 0 s, got {self.control_dt}")
         if self.workers < 0:
             raise ConfigError(f"workers must be >= 0 (0: every core), got {self.workers}")
+        for name in ("backend_config", "controller_config", "optimizer_config", "fitness_config", "executor_config"):
+            _check_finite(getattr(self, name), name)
         for d in self.defects:  # the specs themselves are checked against the robot when the run is built
             if isinstance(d, str):
                 from gaitlab.core.defects import parse_defect
