@@ -39,7 +39,8 @@ VALID_GAIT = {"schema": SCHEMA, "controller": {"name": "sincos", "config": {}}, 
 GAIT_FIELDS = set(VALID_GAIT)
 RUN_FIELDS = set(RunConfig().to_dict())
 
-SETTINGS = dict(deadline=2000, database=None, suppress_health_check=[HealthCheck.too_slow])
+# derandomize: the same examples on every run, so that CI is reproducible (fuzz locally with more examples)
+SETTINGS = dict(deadline=2000, database=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 
 
 def check_error(exc: BaseException) -> None:
