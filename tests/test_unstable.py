@@ -7,10 +7,10 @@ import importlib.metadata
 import json
 import subprocess
 import sys
-import textwrap
 
 import numpy as np
 import pytest
+from plugin_sources import ABSURD_GAINS  # noqa: E402  (tests/ is on sys.path)
 
 from gaitlab.core import plugins
 from gaitlab.core.checks import MAX_BASE_SPEED, check_rollout, unstable_episodes
@@ -18,33 +18,6 @@ from gaitlab.core.defects import build_defects
 from gaitlab.core.evaluate import Evaluator
 from gaitlab.core.types import Rollout
 from gaitlab.robots import hexapod
-
-# A defect plugin that makes every servo absurdly stiff and strong: the physics explodes on any engine.
-ABSURD_GAINS = textwrap.dedent('''
-    from dataclasses import dataclass, replace
-
-    from gaitlab.core.defects import Defect
-    from gaitlab.core.hookspecs import hookimpl
-
-
-    @dataclass(frozen=True)
-    class AbsurdGainsConfig:
-        kp: float = 1e6
-
-
-    class AbsurdGains(Defect):
-        name = "absurd-gains"
-        Config = AbsurdGainsConfig
-
-        def modify_robot(self, robot):
-            servos = lambda leg: tuple(replace(s, kp=self.config.kp, kv=0.0, torque_limit=1e9) for s in leg.servos)
-            return replace(robot, legs=tuple(replace(leg, servos=servos(leg)) for leg in robot.legs))
-
-
-    @hookimpl
-    def gaitlab_register_defects(register):
-        register("absurd-gains", AbsurdGains, description="test only: servo gains that blow up the physics")
-''')
 
 
 @pytest.fixture
