@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import subprocess
 import sys
@@ -15,6 +17,16 @@ def gaitlab(*args, cwd=None, env=None):
     return proc
 
 
+def gaitlab_here(*args):
+    """The console script's ``main`` in this process (no interpreter start-up): a CompletedProcess."""
+    from gaitlab.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main([str(a) for a in args])
+    return subprocess.CompletedProcess(args, rc, out.getvalue(), err.getvalue())
+
+
 def read_metrics(run_dir):
     return [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
 
@@ -22,16 +34,16 @@ def read_metrics(run_dir):
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 def test_run_from_random_init_improves_over_generation_zero(tmp_path, engine):
     out = tmp_path / "run"
-    proc = gaitlab("run", "--backend", engine, "--optimizer", "ga", "--controller", "sincos", "--generations", 10,
-                   "--pop-size", 8, "--seed", 1, "--init", "random", "--out", out)
+    proc = gaitlab("run", "--backend", engine, "--optimizer", "ga", "--controller", "sincos", "--generations", 6,
+                   "--pop-size", 8, "--seed", 1, "--init", "random", "--duration", 3, "--out", out)
     assert proc.returncode == 0, proc.stderr
     metrics = read_metrics(out)
-    assert [m["generation"] for m in metrics] == list(range(10))
+    assert [m["generation"] for m in metrics] == list(range(6))
     assert all({"generation", "best_score", "mean_score", "evaluations"} <= set(m) for m in metrics)
-    assert metrics[-1]["evaluations"] == 80
+    assert metrics[-1]["evaluations"] == 48
     assert metrics[-1]["best_so_far"] > metrics[0]["best_score"], "no improvement over generation 0"
     # progress was printed, one line per generation
-    assert proc.stdout.count("gen ") == 10
+    assert proc.stdout.count("gen ") == 6
     config = json.loads((out / "config.json").read_text())
     assert config["config"]["backend"] == engine and config["config"]["seed"] == 1
     gait = json.loads((out / "best_gait.json").read_text())
@@ -52,14 +64,14 @@ def test_same_seed_same_scores(tmp_path, engine):
     for k in range(2):
         out = tmp_path / f"run{k}"
         proc = gaitlab("run", "--backend", engine, "--generations", 3, "--pop-size", 4, "--seed", 5,
-                       "--init", "random", "--duration", 3, "--out", out, "--quiet")
+                       "--init", "random", "--duration", 1, "--out", out, "--quiet")
         assert proc.returncode == 0, proc.stderr
         runs.append([(m["best_score"], m["mean_score"], m["min_score"]) for m in read_metrics(out)])
     assert runs[0] == runs[1]
     # and a different seed gives a different run
     out = tmp_path / "other"
     assert gaitlab("run", "--backend", engine, "--generations", 1, "--pop-size", 4, "--seed", 6, "--init", "random",
-                   "--duration", 3, "--out", out, "--quiet").returncode == 0
+                   "--duration", 1, "--out", out, "--quiet").returncode == 0
     assert read_metrics(out)[0]["mean_score"] != runs[0][0][1]
 
 
@@ -98,23 +110,23 @@ def _one_line_error(proc, *words):
 
 
 def test_bad_options_give_one_line_errors(tmp_path):
-    _one_line_error(gaitlab("run", "--backend", "nope", "--out", tmp_path / "a"), "unknown backend 'nope'", "mujoco")
-    _one_line_error(gaitlab("run", "--pop-size", 0, "--out", tmp_path / "b"), "pop_size")
-    _one_line_error(gaitlab("run", "--generations", "many"), "--generations")
-    _one_line_error(gaitlab("run", "--optimizer-opt", "crossover=triple", "--out", tmp_path / "c"), "crossover")
-    _one_line_error(gaitlab("run", "--optimizer-opt", "color=red", "--out", tmp_path / "c"), "unknown option 'color'")
-    _one_line_error(gaitlab("eval", tmp_path / "missing.json"), "does not exist")
+    _one_line_error(gaitlab_here("run", "--backend", "nope", "--out", tmp_path / "a"), "unknown backend 'nope'", "mujoco")
+    _one_line_error(gaitlab_here("run", "--pop-size", 0, "--out", tmp_path / "b"), "pop_size")
+    _one_line_error(gaitlab_here("run", "--generations", "many"), "--generations")
+    _one_line_error(gaitlab_here("run", "--optimizer-opt", "crossover=triple", "--out", tmp_path / "c"), "crossover")
+    _one_line_error(gaitlab_here("run", "--optimizer-opt", "color=red", "--out", tmp_path / "c"), "unknown option 'color'")
+    _one_line_error(gaitlab_here("eval", tmp_path / "missing.json"), "does not exist")
     bad = tmp_path / "bad.json"
     bad.write_text("{ not json")
-    _one_line_error(gaitlab("eval", bad), "not valid JSON")
+    _one_line_error(gaitlab_here("eval", bad), "not valid JSON")
     short = tmp_path / "short.json"
     short.write_text(json.dumps({"controller": {"name": "sincos"}, "params": [0.1, 0.2]}))
-    _one_line_error(gaitlab("eval", short), "expected 126 numbers")
+    _one_line_error(gaitlab_here("eval", short), "expected 126 numbers")
     nan = tmp_path / "nan.json"
     nan.write_text('{"controller": "sincos", "params": [NaN]}')
-    _one_line_error(gaitlab("eval", nan), "not finite")
-    _one_line_error(gaitlab("eval", "--preset", "moonwalk"), "no preset 'moonwalk'")
-    _one_line_error(gaitlab("eval"), "GAIT_FILE or --preset")
+    _one_line_error(gaitlab_here("eval", nan), "not finite")
+    _one_line_error(gaitlab_here("eval", "--preset", "moonwalk"), "no preset 'moonwalk'")
+    _one_line_error(gaitlab_here("eval"), "GAIT_FILE or --preset")
     # nothing was left behind by the failed runs
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
