@@ -131,6 +131,19 @@ def load() -> float:
 
 
 # ------------------------------------------------------------------------------------ MuJoCo
+def episode_recipe(backend: str, backend_config: dict, robot, duration: float):
+    """What worker processes build their episode from: an ``EpisodeSpec`` (round two on), or the
+    ``EvalRecipe`` of round one, so that ``benchmarks/revisions.py`` can run this script against an older
+    checkout of gaitlab."""
+    try:
+        from gaitlab.core.episode import EpisodeSpec
+    except ImportError:  # round one
+        from gaitlab.core.executors import EvalRecipe
+
+        return EvalRecipe(backend=backend, backend_config=backend_config, robot=robot, duration=duration)
+    return EpisodeSpec(backend=backend, backend_config=backend_config, robot=robot.name, duration=duration)
+
+
 def bench_mujoco(pop: int, duration: float, repeats: int) -> dict:
     import mujoco
     from mujoco import rollout as mj_rollout
@@ -304,7 +317,6 @@ def bench_pybullet(pop: int, duration: float, repeats: int, workers: tuple[int, 
 
     from gaitlab.backends.pybullet import PybulletBackend
     from gaitlab.controllers.sincos import SinCosController
-    from gaitlab.core.episode import EpisodeSpec
     from gaitlab.core.evaluate import Evaluator
     from gaitlab.core.fitness import DistanceFitness
     from gaitlab.robots import hexapod
@@ -317,7 +329,7 @@ def bench_pybullet(pop: int, duration: float, repeats: int, workers: tuple[int, 
         ev = Evaluator(be, be.build(robot), ctrl, DistanceFitness(), duration)
         targets = ev.targets(params)[:, :, robot.joint_present]
         n_sub = be.substeps(ev.control_dt)
-    recipe = EpisodeSpec(backend="pybullet", backend_config=backend_config, robot=robot.name, duration=duration)
+    recipe = episode_recipe("pybullet", backend_config, robot, duration)
     ctx = multiprocessing.get_context("spawn")
     out: dict = {"pop": pop, "duration": duration, "physics_steps": int(targets.shape[0] * targets.shape[1] * n_sub),
                  "repeats": repeats}
@@ -359,10 +371,9 @@ def _memory_child(engine: str, pop: int, duration: float) -> dict:
             before = peak_rss_mb()
             generation_record(ev(params))
             return {"engine": engine, "worker_mb": peak_rss_mb(), "before_eval_mb": before}
-    from gaitlab.core.episode import EpisodeSpec
     from gaitlab.core.executors import ProcessExecutor
 
-    recipe = EpisodeSpec(backend="pybullet", robot=robot.name, duration=duration)
+    recipe = episode_recipe("pybullet", {}, robot, duration)
     with ProcessExecutor(workers=cores()).bind(recipe) as ex:
         generation_record(ex.evaluate(params))
         workers = [peak_rss_mb(pid) for pid in pool_pids(ex._pool)]
