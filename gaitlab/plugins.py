@@ -40,6 +40,8 @@ def gaitlab_register_optimizers(register):
              description="MAP-Elites behaviour-performance map over per-leg duty factors (pyribs grid archive)")
     register("ite", "gaitlab.optimizers.ite:IntelligentTrialAndError",
              description="Intelligent Trial and Error: GP with a map as prior (Matern 5/2, UCB), one trial a generation")
+    register("map-ga", "gaitlab.optimizers.map_ga:MapSeededGA",
+             description="The study's GA started from the best of a map's elites spread over behaviour space")
 
 
 @hookimpl

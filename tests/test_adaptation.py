@@ -189,6 +189,39 @@ def test_ite_improves_over_the_maps_best_prior_gait(small_map, tmp_path):
     assert {"predicted", "descriptor", "measured", "max_predicted"} <= set(metrics[-1])
 
 
+def test_spread_elites_picks_far_apart_walkers():
+    from gaitlab.optimizers.map_ga import spread_elites
+
+    rng = np.random.default_rng(0)
+    measures = rng.random((300, 6))
+    objectives = rng.normal(size=300)
+    picks = spread_elites(measures, objectives, 20, np.random.default_rng(1))
+    assert len(set(picks.tolist())) == 20
+    assert (objectives[picks] >= np.median(objectives)).all()  # walkers only
+    d = np.linalg.norm(measures[picks][:, None] - measures[picks][None], axis=2)
+    spread = d[np.triu_indices(20, 1)].min()
+    rand = rng.choice(np.flatnonzero(objectives >= np.median(objectives)), 20, replace=False)
+    d_rand = np.linalg.norm(measures[rand][:, None] - measures[rand][None], axis=2)
+    assert spread > d_rand[np.triu_indices(20, 1)].min()  # farther apart than a random draw
+
+
+def test_map_ga_screens_the_map_then_evolves_the_best(small_map, tmp_path):
+    from gaitlab.core.adapt import map_run_config
+
+    bmap = load_map(small_map)
+    cfg = map_run_config(bmap, "S1", 4, optimizer="map-ga", optimizer_config={"screen": 16, "pop_size": 8})
+    start_run(cfg, out=tmp_path / "mg")
+    rows = RunStore(tmp_path / "mg").read_evaluations()
+    assert len(rows) == 32
+    screened = np.array([r["params"] for r in rows[:16]])
+    match = [np.flatnonzero(np.all(np.isclose(bmap.solutions, p), axis=1)) for p in screened]
+    assert all(len(m) == 1 for m in match)  # the first two generations are map elites, each once
+    assert len({int(m[0]) for m in match}) == 16
+    top4 = np.argsort([-r["score"] for r in rows[:16]], kind="stable")[:4]
+    parents = np.array([r["params"] for r in rows[16:20]])
+    assert np.allclose(parents, screened[top4])  # the GA starts from the best screened gaits
+
+
 def test_plot_map(small_map, tmp_path):
     pytest.importorskip("matplotlib")
     from gaitlab.cli import cli

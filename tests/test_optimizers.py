@@ -45,6 +45,8 @@ def config_for(name: str, space: ParamSpace, score=None) -> dict | None:
     """The config optimizer ``name`` needs on ``space`` (``ite``: a map of gaits of that space)."""
     if name == "ite":
         return {"map": str(synthetic_map(space, score))}
+    if name == "map-ga":
+        return {"map": str(synthetic_map(space, score)), "screen": 16}
     return CONFIGS.get(name)
 
 

@@ -30,7 +30,7 @@ from gaitlab.core.runner import RunConfig, build_components, resume_run, start_r
 from gaitlab.core.runstore import RunStore
 
 #: Optimizers that search a behaviour-performance map (their reference is the map's best gait).
-MAP_OPTIMIZERS = ("ite",)
+MAP_OPTIMIZERS = ("ite", "map-ga")  # optimizers that search a map: they run with its controller
 #: Evaluation counts at which the best score is reported.
 CHECKPOINTS = (1, 2, 3, 5, 8, 10, 16, 20, 32, 64, 128, 160, 320, 640)
 STUDY_DURATION = 10.0
@@ -49,12 +49,12 @@ def score_params(cfg: RunConfig, params: np.ndarray) -> np.ndarray:
 
 def map_run_config(bmap, scenario: str, trials: int, seed: int = 0, backend: str | None = None,
                    duration: float | None = None, defects: tuple = (), optimizer_config: dict | None = None,
-                   name: str = "") -> RunConfig:
-    """The RunConfig of an IT&E recovery: the map's controller and episode, the damaged robot, ``trials``
-    generations of one trial."""
+                   name: str = "", optimizer: str = "ite") -> RunConfig:
+    """The RunConfig of a recovery that searches ``bmap`` (``ite``: ``trials`` generations of one trial; others:
+    ``trials`` generations): the map's controller and episode, the damaged robot."""
     opt = {"map": bmap.source, **(optimizer_config or {})}
     return RunConfig(backend=backend or bmap.backend, controller=bmap.controller,
-                     controller_config=dict(bmap.controller_config), optimizer="ite", optimizer_config=opt,
+                     controller_config=dict(bmap.controller_config), optimizer=optimizer, optimizer_config=opt,
                      fitness=bmap.fitness, fitness_config=dict(bmap.fitness_config),
                      robot=bmap.robot, scenario=scenario, defects=tuple(defects), generations=int(trials), seed=seed,
                      duration=float(duration if duration is not None else bmap.duration),
@@ -219,10 +219,11 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
             for seed in seeds:
                 extra = ({"name": "noise", "std": float(noise), "seed": int(seed)},) if noise > 0 else ()
                 path = out / "runs" / scen.replace(":", "_") / f"{spec.safe}-s{seed}"
+                gens = max(1, math.ceil(budget / batch_size(registry, spec)))
                 if spec.name in MAP_OPTIMIZERS:
-                    cfg = map_run_config(bmap, scen, budget, seed, backend, dur, extra, dict(spec.options))
+                    cfg = map_run_config(bmap, scen, gens, seed, backend, dur, extra, dict(spec.options),
+                                         optimizer=spec.name)
                 else:
-                    gens = max(1, math.ceil(budget / batch_size(registry, spec)))
                     cfg = RunConfig(backend=backend, optimizer=spec.name, optimizer_config=dict(spec.options),
                                     robot=bmap.robot, scenario=scen, defects=extra, generations=gens, seed=seed,
                                     duration=dur, control_dt=bmap.control_dt)
