@@ -102,7 +102,7 @@ class MujocoBackend(Backend):
     name = "mujoco"
     Config = MujocoConfig
     capabilities = BackendCapabilities(batch=True, threads=True, timestep=True, step_session=True,
-                                       model_edits=True, pushes=True)
+                                       render=True, model_edits=True, pushes=True)
 
     def __init__(self, config=None):
         super().__init__(config)
@@ -301,6 +301,12 @@ class MujocoBackend(Backend):
 
     def session(self, model: MujocoModel) -> MujocoSession:
         return MujocoSession(self._mujoco, model)
+
+    def render(self, model: MujocoModel, states, camera, options) -> np.ndarray:
+        """(F, H, W, 3) uint8 frames of poses of ``model``'s robot (:mod:`gaitlab.backends.render_mujoco`)."""
+        from gaitlab.backends.render_mujoco import render_frames
+
+        return render_frames(self._mujoco, model, states, camera, options)
 
     def close(self) -> None:
         if self._pool is not None:

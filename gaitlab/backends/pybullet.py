@@ -93,7 +93,7 @@ class PybulletBackend(Backend):
     name = "pybullet"
     Config = PybulletConfig
     capabilities = BackendCapabilities(batch=False, threads=False, timestep=True, step_session=True,
-                                       model_edits=True, pushes=True)
+                                       render=True, model_edits=True, pushes=True)
 
     def __init__(self, config=None):
         super().__init__(config)
@@ -337,6 +337,13 @@ class PybulletBackend(Backend):
 
     def session(self, model: PybulletModel) -> PybulletSession:
         return PybulletSession(self, model)
+
+    def render(self, model: PybulletModel, states, camera, options) -> np.ndarray:
+        """(F, H, W, 3) uint8 frames of poses of ``model``'s robot, drawn by TinyRenderer in a client of their
+        own (:mod:`gaitlab.backends.render_pybullet`)."""
+        from gaitlab.backends.render_pybullet import render_frames
+
+        return render_frames(self._p, self.urdf(model.robot), model, states, camera, options)
 
     def close(self) -> None:
         if self._client is not None:

@@ -128,6 +128,22 @@ class Backend(Component, abc.ABC):
         """A closed-loop step interface on ``model`` (for learners that act on observations)."""
         raise NotImplementedError(f"backend {self.name!r} has no step interface")
 
+    def render(self, model: Any, states, camera, options) -> np.ndarray:
+        """Draw poses of ``model``'s robot (declare ``capabilities.render``; see :mod:`gaitlab.core.render`).
+
+        Args:
+            model: from :meth:`build`.
+            states: :class:`gaitlab.core.render.FrameStates`: F base poses and joint angles (sampled from
+                a Rollout) and the robot(s) to draw, damage marked.
+            camera: :class:`gaitlab.core.render.CameraPath`: the camera of every frame.
+            options: :class:`gaitlab.core.render.RenderOptions`: size, quality.
+
+        Returns:
+            (F, H, W, 3) uint8 RGB frames. Must not step the physics or change ``model``'s dynamics: a
+            rendered episode is the evaluated one.
+        """
+        raise NotImplementedError(f"backend {self.name!r} cannot render")
+
     def close(self) -> None:
         """Release engine resources (idempotent)."""
 

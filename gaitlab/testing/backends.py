@@ -7,7 +7,8 @@ Call :func:`check_backend` from a plugin's test suite with a backend instance::
 
 It builds the default hexapod (and a damaged copy), plays short open-loop episodes and checks the
 Rollout record every backend must return: shapes, units and time base, determinism, the servo torque
-limit, removed legs, and (when the backend has one) the step interface against ``rollout``. Each rule
+limit, removed legs, (when the backend has one) the step interface against ``rollout``, and (when it
+declares ``capabilities.render``) the frames of ``render``. Each rule
 that fails raises ``AssertionError`` naming the backend and the rule.
 """
 
@@ -108,9 +109,37 @@ def check_backend(be: Backend, robot=None, control_dt: float = 0.01, duration: f
                "session.step must reproduce rollout (same model, same targets)")
         _check(np.allclose(session.reset()["base_pos"], ro.base_start[0], atol=1e-6), be,
                "session.reset must return to the initial state")
+    if caps.render:
+        check_render(be, model, ro, robot, targets, control_dt)
     # a removed leg keeps its slot: zeros and no contact
     damaged = robot.with_leg(1, present=False)
     ro_d = be.rollout(be.build(damaged), targets[:1], control_dt)
     check_rollout_record(be, ro_d, damaged, 1, t, control_dt)
     _check(not ro_d.foot_contact[0, :, 1].any() and np.all(ro_d.joint_torque[0, :, 3:6] == 0), be,
            "a removed leg must report no contact and zero torque")
+
+
+def check_render(be: Backend, model, ro: Rollout, robot, targets: np.ndarray, control_dt: float) -> None:
+    """``render`` (declared by ``capabilities.render``) draws a few poses of ``ro`` into (F, H, W, 3) uint8
+    frames that are not blank and differ as the robot moves, and leaves the physics as it was (the same
+    targets give the same rollout afterwards). Skipped with a warning where the engine cannot render here
+    (:class:`gaitlab.core.render.RenderUnavailable`: no headless GL library)."""
+    import warnings
+
+    from gaitlab.core.render import RenderOptions, RenderUnavailable, follow_camera, frame_states
+
+    options = RenderOptions(width=48, height=32, fps=5.0, follow=False)
+    states = frame_states(ro, 0, robot, options.fps, control_dt)
+    camera = follow_camera([states.base_pos], options, start=ro.base_start[0])
+    try:
+        frames = be.render(model, states, camera, options)
+    except RenderUnavailable as exc:
+        warnings.warn(f"backend {be.name!r}: render not checked: {exc}", stacklevel=2)
+        return
+    _check(isinstance(frames, np.ndarray) and frames.dtype == np.uint8
+           and frames.shape == (len(states), options.height, options.width, 3), be,
+           f"render must return uint8 frames of shape {(len(states), options.height, options.width, 3)}")
+    _check(all(frames[f].std() > 2 for f in range(len(frames))), be, "rendered frames must not be blank")
+    _check(not np.array_equal(frames[0], frames[-1]), be, "rendered frames must change as the robot moves")
+    again = be.rollout(model, targets, control_dt)
+    _check(np.array_equal(again.base_pos, ro.base_pos), be, "render must not change the physics of later rollouts")

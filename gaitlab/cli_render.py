@@ -1,0 +1,98 @@
+"""CLI command ``render`` (registered in gaitlab/cli.py): a video of a gait walking. Heavy imports stay inside."""
+
+from __future__ import annotations
+
+import click
+
+from gaitlab.core.errors import ConfigError
+
+
+def gait_and_params(gait_file, preset, controller):
+    """(Gait, how to get its params from the built controller, a label) of a gait file or a preset."""
+    from gaitlab.core.gait import Gait, check_params, load_gait
+
+    if (gait_file is None) == (preset is None):
+        raise click.UsageError("give either a GAIT_FILE or --preset NAME")
+    if gait_file is not None:
+        gait = load_gait(gait_file)
+        return gait, (lambda ctrl: check_params(gait, ctrl, where=f"gait file {gait_file!r}")), str(gait_file)
+    gait = Gait(controller=controller, params=None)
+    return gait, (lambda ctrl: ctrl.preset(preset)), f"preset {preset!r}"
+
+
+def render_clips(gait, params_of, backends: list[str], options, robot=None, scenario=None, defects=(),
+                 duration=None, backend_config=None, registry=None):
+    """Build the gait's episode on each backend (as ``gaitlab eval`` does) and render it; list of Clips."""
+    from gaitlab.core.defects import damage_specs
+    from gaitlab.core.episode import EpisodeSpec, build_episode
+    from gaitlab.core.plugins import get_registry
+    from gaitlab.core.render import render_episodes
+
+    registry = registry or get_registry()
+    specs = [EpisodeSpec(robot=robot or gait.robot, defects=tuple(damage_specs(gait.defects, scenario, defects)),
+                         controller=gait.controller, controller_config=dict(gait.controller_config), backend=b,
+                         backend_config=dict(backend_config or {}), duration=duration or gait.duration,
+                         control_dt=gait.control_dt) for b in backends]
+    episodes = []
+    try:
+        for spec in specs:
+            episodes.append(build_episode(spec, registry))
+        params = params_of(episodes[0].controller)
+        return render_episodes(episodes, params, options)
+    finally:
+        for ep in episodes:
+            ep.close()
+
+
+@click.command()
+@click.argument("gait_file", required=False, type=click.Path(dir_okay=False))
+@click.option("--preset", default=None, help="Render a controller preset instead of a gait file (e.g. tripod).")
+@click.option("--controller", default="sincos", show_default=True, help="Controller of --preset.")
+@click.option("--backend", default="mujoco", show_default=True, help="Physics backend that plays and draws it.")
+@click.option("--side-by-side", "side_by_side", is_flag=True,
+              help="Both engines (--backends) in one video: same gait, same camera, synchronised, labelled.")
+@click.option("--backends", default="mujoco,pybullet", show_default=True, help="Engines of --side-by-side.")
+@click.option("--robot", default=None, help="Robot (default: the gait's, or hexapod).")
+@click.option("--scenario", default=None, help="Damage scenario instead of the defects the gait was found for.")
+@click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...",
+              help="A defect added to the gait's (or the scenario's) damage, repeatable.")
+@click.option("--duration", type=float, default=None, help="Episode (and video) length [s] (default: the gait's).")
+@click.option("--timestep", type=float, default=None, help="Physics timestep [s].")
+@click.option("--out", required=True, type=click.Path(dir_okay=False), help="Video file: .mp4, .webm or .gif.")
+@click.option("--fps", type=float, default=25.0, show_default=True, help="Frames per second.")
+@click.option("--width", type=int, default=320, show_default=True, help="Frame width [pixels] (per engine).")
+@click.option("--height", type=int, default=240, show_default=True, help="Frame height [pixels].")
+@click.option("--quality", type=click.Choice(["fast", "high"]), default="fast", show_default=True,
+              help="fast: no shadows, no multisampling (software GL); high: shadows and 4x multisampling.")
+@click.option("--camera-distance", type=float, default=1.0, show_default=True, help="Camera distance [m].")
+@click.option("--azimuth", type=float, default=135.0, show_default=True, help="Camera azimuth [deg] (0: along +x).")
+@click.option("--elevation", type=float, default=-25.0, show_default=True, help="Camera elevation [deg].")
+@click.option("--fixed-camera", is_flag=True, help="Keep the camera on the start point (default: follow the robot).")
+@click.option("--no-overlay", is_flag=True, help="No time / distance / label text on the frames.")
+def render(gait_file, preset, controller, backend, side_by_side, backends, robot, scenario, defects, duration,
+           timestep, out, fps, width, height, quality, camera_distance, azimuth, elevation, fixed_camera,
+           no_overlay):
+    """Play a saved gait (GAIT_FILE) or a preset on a backend and write a video of it.
+
+    The episode is evaluated exactly as 'gaitlab eval' does (the printed score is that evaluation's); the
+    frames are its states, drawn headless (MuJoCo: EGL or OSMesa, MUJOCO_GL; PyBullet: TinyRenderer).
+    """
+    from gaitlab.core.render import RenderOptions
+    from gaitlab.reports.video import GAP, clip_frames, video_format, write_video
+
+    engines = [b.strip() for b in backends.split(",") if b.strip()] if side_by_side else [backend]
+    if side_by_side and len(engines) < 2:
+        raise ConfigError(f"--side-by-side needs two or more --backends, got {backends!r}")
+    options = RenderOptions(width=width, height=height, fps=fps, quality=quality, distance=camera_distance,
+                            azimuth=azimuth, elevation=elevation, follow=not fixed_camera)
+    total_width = len(engines) * width + GAP * (len(engines) - 1)
+    video_format(out, total_width, height)  # a bad extension or a missing encoder fails before the work
+    gait, params_of, source = gait_and_params(gait_file, preset, controller)
+    be_cfg = {"timestep": timestep} if timestep is not None else {}
+    clips = render_clips(gait, params_of, engines, options, robot=robot, scenario=scenario, defects=defects,
+                         duration=duration, backend_config=be_cfg)
+    frames = clip_frames(clips, overlay=not no_overlay)
+    write_video(out, frames, fps)
+    scores = ", ".join(f"{c.engine} {c.score:.4f}" + (f" ({c.failure})" if c.failure else "") for c in clips)
+    click.echo(f"{out}: {frames.shape[0]} frames {frames.shape[2]}x{frames.shape[1]} at {fps:g} fps; {source} "
+               f"on {clips[0].info['defects']}; score {scores}")
