@@ -89,13 +89,15 @@ def _console():
               help="Parent of the default run folder.")
 @click.option("--name", default="", help="Label of the run folder.")
 @click.option("--quiet", is_flag=True, help="No per-generation lines.")
+@click.option("--no-report", is_flag=True,
+              help="Do not write the run report (report.html, report.md) at the end (also: GAITLAB_NO_REPORT=1).")
 @click.option("--config", "config_file", type=click.Path(dir_okay=False), default=None, metavar="FILE.json",
               help="Start from a RunConfig JSON object (or a run folder's config.json); options given here "
                    "override its fields, and '-opt' options its option keys.")
 def run(backend, optimizer, controller, fitness, robot, scenario, defects, measures, generations, pop_size, init, seed,
         duration,
         control_dt, timestep, backend_opt, optimizer_opt, controller_opt, fitness_opt, executor, workers, address,
-        executor_opt, out, runs_dir, name, quiet, config_file):
+        executor_opt, out, runs_dir, name, quiet, no_report, config_file):
     """Run an optimizer on a backend and write a run folder (config, metrics, checkpoint, best gait)."""
     from gaitlab.core.defects import parse_defect
     from gaitlab.core.runner import RunConfig, start_run
@@ -127,12 +129,28 @@ def run(backend, optimizer, controller, fitness, robot, scenario, defects, measu
                             cfg.generations, quiet)
     _console().print(f"best score {result.best_score:.4f} after {result.generations} generations "
                      f"({result.evaluations} evaluations); run folder: {result.path}")
+    _end_of_run_report(result.path, no_report)
+
+
+def _end_of_run_report(path, no_report: bool) -> None:
+    """The run report at the end of 'run' / 'resume', unless --no-report or GAITLAB_NO_REPORT=1; a report
+    that cannot be made is a warning (the run itself is complete)."""
+    if no_report or os.environ.get("GAITLAB_NO_REPORT", "") not in ("", "0"):
+        return
+    from gaitlab.reports.run_report import report_or_warning
+
+    page, why = report_or_warning(path)
+    if page is not None:
+        _console().print(f"report: {page}")
+    else:
+        print(f"gaitlab: warning: {why}", file=sys.stderr)
 
 
 @cli.command()
 @click.argument("run_dir", type=click.Path(file_okay=False))
 @click.option("--quiet", is_flag=True, help="No per-generation lines.")
-def resume(run_dir, quiet):
+@click.option("--no-report", is_flag=True, help="Do not write the run report at the end (also: GAITLAB_NO_REPORT=1).")
+def resume(run_dir, quiet, no_report):
     """Continue an interrupted run from its last checkpoint."""
     from gaitlab.core.runner import RunConfig, resume_run
     from gaitlab.core.runstore import RunStore
@@ -145,6 +163,7 @@ def resume(run_dir, quiet):
         return
     _console().print(f"best score {result.best_score:.4f} after {result.generations} generations; "
                      f"run folder: {result.path}")
+    _end_of_run_report(result.path, no_report)
 
 
 @cli.command()
@@ -373,7 +392,7 @@ def scenarios(as_json):
 from gaitlab.reports.cli import validate; cli.add_command(validate)  # noqa: E402, E702, I001
 from gaitlab.cli_tools import compare, gaits, plot; [cli.add_command(c) for c in (gaits, plot, compare)]  # noqa: E402, E702, I001
 from gaitlab.cli_adapt import adapt, bench; [cli.add_command(c) for c in (adapt, bench)]  # noqa: E402, E702, I001
-from gaitlab.cli_render import render; cli.add_command(render)  # noqa: E402, E702, I001
+from gaitlab.cli_render import render, report; [cli.add_command(c) for c in (render, report)]  # noqa: E402, E702, I001
 
 
 # ------------------------------------------------------------------------------------------ main

@@ -96,3 +96,32 @@ def render(gait_file, preset, controller, backend, side_by_side, backends, robot
     scores = ", ".join(f"{c.engine} {c.score:.4f}" + (f" ({c.failure})" if c.failure else "") for c in clips)
     click.echo(f"{out}: {frames.shape[0]} frames {frames.shape[2]}x{frames.shape[1]} at {fps:g} fps; {source} "
                f"on {clips[0].info['defects']}; score {scores}")
+
+
+def _size(ctx, param, value):
+    """click callback: ``"WxH"`` -> (W, H) pixels."""
+    try:
+        w, h = (int(v) for v in value.lower().split("x"))
+    except ValueError:
+        raise click.BadParameter(f"expected WIDTHxHEIGHT, got {value!r}") from None
+    if w < 16 or h < 16 or w % 2 or h % 2:
+        raise click.BadParameter(f"width and height must be even and >= 16, got {value!r}")
+    return w, h
+
+
+@click.command()
+@click.argument("run_dir", type=click.Path(file_okay=False))
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Folder of report.html, report.md and report_files/ (default: the run folder).")
+@click.option("--no-clip", is_flag=True, help="No video of the best gait.")
+@click.option("--clip-size", default="240x180", show_default=True, callback=_size, help="Clip frame size WxH.")
+@click.option("--clip-fps", type=float, default=15.0, show_default=True, help="Clip frames per second.")
+@click.option("--clip-duration", type=float, default=None, help="Clip length [s] (default: the gait's episode).")
+def report(run_dir, out, no_clip, clip_size, clip_fps, clip_duration):
+    """Write the report of a run folder: report.html (self-contained: the score per generation, population
+    diversity, the best gait's path, gait diagram and clip, the damage, the config) and report.md."""
+    from gaitlab.reports.run_report import ReportOptions, write_run_report
+
+    options = ReportOptions(clip=not no_clip, clip_size=clip_size, clip_fps=clip_fps, clip_duration=clip_duration)
+    files = write_run_report(run_dir, out, options)
+    click.echo(f"report: {files['report.html']} (and {files['report.md'].name})")

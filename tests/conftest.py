@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
+
+# 'gaitlab run' writes its run report at the end; the many tests that start runs do not need it (it costs
+# seconds of plotting and rendering each). The report's own tests take this variable out of their env.
+os.environ.setdefault("GAITLAB_NO_REPORT", "1")
 
 from gaitlab.robots import hexapod
 
