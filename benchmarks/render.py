@@ -74,13 +74,18 @@ def main(argv=None) -> int:
     import gaitlab.backends.mujoco  # noqa: F401  (imports are not part of a clip's time)
     import gaitlab.backends.pybullet  # noqa: F401
     import gaitlab.reports.video  # noqa: F401
+    from gaitlab.core.render import RenderUnavailable
 
     load0 = os.getloadavg()[0]
     rows = []
     with tempfile.TemporaryDirectory(prefix="gaitlab-render-bench-") as tmp:
         for backend, quality in cases:
-            runs = [measure(backend, args.duration, width, height, args.fps, quality, Path(tmp))
-                    for _ in range(args.repeats)]
+            try:
+                runs = [measure(backend, args.duration, width, height, args.fps, quality, Path(tmp))
+                        for _ in range(args.repeats)]
+            except RenderUnavailable as exc:  # no headless GL library here: say so, measure the rest
+                print(f"{backend} {quality}: skipped: {exc}", file=sys.stderr)
+                continue
             med = {k: statistics.median(r[k] for r in runs) if isinstance(runs[0][k], float) else runs[0][k]
                    for k in runs[0]}
             rows.append(med)
@@ -104,8 +109,8 @@ def main(argv=None) -> int:
         print(f"| {r['backend']} | {r['quality']} | {r['frames']} | {r['build_s']:.2f} s | {r['eval_s']:.2f} s | "
               f"{r['draw_s']:.2f} s | {r['overlay_s']:.2f} s | {r['encode_s']:.2f} s | **{r['total_s']:.2f} s** | "
               f"{r['frames'] / r['draw_s']:.0f} | {r['cpu_s']:.2f} s | {r['bytes'] / 1e3:.0f} kB |")
-    mj = next(r for r in rows if r["backend"] == "mujoco" and r["quality"] == "fast")
-    if not args.quick:
+    mj = next((r for r in rows if r["backend"] == "mujoco" and r["quality"] == "fast"), None)
+    if not args.quick and mj is not None:
         ok = "met" if mj["total_s"] < TARGET_S else "NOT met"
         print(f"\nTarget: a 10 s clip at 320x240 on MuJoCo in under {TARGET_S:g} s: {ok} ({mj['total_s']:.2f} s).")
     return 0
