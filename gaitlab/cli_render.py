@@ -125,3 +125,48 @@ def report(run_dir, out, no_clip, clip_size, clip_fps, clip_duration):
     options = ReportOptions(clip=not no_clip, clip_size=clip_size, clip_fps=clip_fps, clip_duration=clip_duration)
     files = write_run_report(run_dir, out, options)
     click.echo(f"report: {files['report.html']} (and {files['report.md'].name})")
+
+
+@click.command()
+@click.argument("gait_file", required=False, type=click.Path(dir_okay=False))
+@click.option("--preset", default=None, help="View a controller preset instead of a gait file (e.g. tripod).")
+@click.option("--controller", default="sincos", show_default=True, help="Controller of --preset.")
+@click.option("--robot", default=None, help="Robot (default: the gait's, or hexapod).")
+@click.option("--scenario", default=None, help="Damage scenario instead of the defects the gait was found for.")
+@click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...", help="A defect added, repeatable.")
+@click.option("--duration", type=float, default=None, help="Episode length [s] (default: the gait's).")
+@click.option("--speed", type=float, default=1.0, show_default=True, help="Playback speed (1: real time).")
+@click.option("--once", is_flag=True, help="Play the episode once (default: loop until the window is closed).")
+def view(gait_file, preset, controller, robot, scenario, defects, duration, speed, once):
+    """Watch a gait in MuJoCo's interactive viewer (needs a display): the evaluated episode, replayed."""
+    import os
+
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ConfigError("gaitlab view needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); without one, "
+                          "write a video: gaitlab render ... --out walk.mp4")
+    if not speed > 0:
+        raise ConfigError(f"--speed must be > 0, got {speed}")
+    os.environ.setdefault("MUJOCO_GL", "glfw")  # the viewer's window, before mujoco is imported
+    from gaitlab.core.defects import damage_specs
+    from gaitlab.core.episode import EpisodeSpec, build_episode
+    from gaitlab.core.plugins import get_registry
+    from gaitlab.core.render import frame_states
+
+    gait, params_of, source = gait_and_params(gait_file, preset, controller)
+    spec = EpisodeSpec(robot=robot or gait.robot, defects=tuple(damage_specs(gait.defects, scenario, defects)),
+                       controller=gait.controller, controller_config=dict(gait.controller_config), backend="mujoco",
+                       duration=duration or gait.duration, control_dt=gait.control_dt)
+    ep = build_episode(spec, get_registry())
+    try:
+        params = params_of(ep.controller)
+        result = ep.evaluator(params[None])
+        states = frame_states(result.rollout, 0, ep.robot, 1.0 / ep.evaluator.control_dt, ep.evaluator.control_dt,
+                              intact=ep.intact, fault=ep.evaluator.fault)
+        click.echo(f"{source} on {ep.defects.describe()}: score {result.scores[0]:.4f}; close the window to stop")
+        import mujoco
+
+        from gaitlab.backends.render_mujoco import view as mujoco_view
+
+        mujoco_view(mujoco, ep.model, states, speed=speed, loop=not once)
+    finally:
+        ep.close()

@@ -129,3 +129,10 @@ def test_render_command_writes_a_video_that_decodes_back(tmp_path, capsys, can_r
 def test_render_command_bad_input_is_one_line(tmp_path, capsys, args, message):
     rc, _, err = _main(["render", *args], capsys)
     assert rc == 2 and message in err and err.count("\n") == 1, err
+
+
+def test_view_without_a_display_says_so(capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    rc, _, err = _main(["view", "--preset", "tripod"], capsys)
+    assert rc == 2 and "needs a display" in err and "gaitlab render" in err and err.count("\n") == 1

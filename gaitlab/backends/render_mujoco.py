@@ -186,3 +186,34 @@ def render_frames(mujoco, model, states: FrameStates, camera: CameraPath, option
     finally:
         renderer.close()
     return frames
+
+
+def view(mujoco, model, states: FrameStates, speed: float = 1.0, loop: bool = True) -> None:
+    """Replay ``states`` on a copy of ``model`` (a MujocoModel) in MuJoCo's interactive passive viewer, in
+    real time x ``speed``, until the window is closed (or once through when ``loop`` is False). Needs a
+    display (GLFW)."""
+    import time
+
+    import mujoco.viewer
+
+    m = copy.copy(model.model)
+    free, jadr = _qpos_addresses(mujoco, m, model.robot)
+    jp = np.asarray(states.robot.joint_present)
+    _paint(mujoco, m, states.robot, states.intact)
+    data = mujoco.MjData(m)
+    with mujoco.viewer.launch_passive(m, data) as handle:
+        while handle.is_running():
+            start = time.perf_counter()
+            for f in range(len(states)):
+                if not handle.is_running():
+                    return
+                data.qpos[free:free + 3] = states.base_pos[f]
+                data.qpos[free + 3:free + 7] = states.base_quat[f]
+                data.qpos[jadr] = states.joint_pos[f][jp]
+                mujoco.mj_forward(m, data)
+                handle.sync()
+                wait = states.t[f] / speed - (time.perf_counter() - start)
+                if wait > 0:
+                    time.sleep(wait)
+            if not loop:
+                return
