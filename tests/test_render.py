@@ -131,6 +131,18 @@ def test_render_command_bad_input_is_one_line(tmp_path, capsys, args, message):
     assert rc == 2 and message in err and err.count("\n") == 1, err
 
 
+def test_webm_decodes_back(tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    from gaitlab.reports.video import write_video
+
+    frames = np.full((6, 48, 64, 3), 230, dtype=np.uint8)
+    for f in range(6):  # a dark square moving right
+        frames[f, 16:32, 8 * f:8 * f + 16] = 20
+    back = iio.imread(write_video(tmp_path / "clip.webm", frames, 10.0))
+    assert back.shape == (6, 48, 64, 3)
+    assert np.abs(back.astype(int) - frames).mean() < 8
+
+
 def test_view_without_a_display_says_so(capsys, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
