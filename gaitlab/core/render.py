@@ -169,8 +169,22 @@ def frame_states(rollout, i: int, robot, fps: float, control_dt: float, intact=N
     if fault is not None:
         after = np.flatnonzero(t >= fault.time)
         switch = int(after[0]) if after.size else None
-    return FrameStates(t=t, base_pos=rollout.base_pos[i, k], base_quat=rollout.base_quat[i, k],
-                       joint_pos=rollout.joint_pos[i, k], robot=robot, intact=intact, switch=switch,
+    pos, quat, q = (np.array(a[i, k], dtype=float) for a in (rollout.base_pos, rollout.base_quat, rollout.joint_pos))
+    # a diverged episode: past its last valid sample (NaN, or the zeros of an engine that stopped recording)
+    # the robot is drawn as it was then
+    valid = (np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(q), axis=1)
+             & (np.abs(np.linalg.norm(np.nan_to_num(quat), axis=1) - 1) < 1e-3))
+    if not valid.all():
+        good = np.flatnonzero(valid)
+        src = np.maximum.accumulate(np.where(valid, np.arange(valid.size), -1))
+        if good.size == 0:
+            pos[:] = rollout.base_start[i]
+            quat[:] = (1.0, 0.0, 0.0, 0.0)
+            q[:] = 0.0
+        else:
+            src = np.where(src < 0, good[0], src)
+            pos, quat, q = pos[src], quat[src], q[src]
+    return FrameStates(t=t, base_pos=pos, base_quat=quat, joint_pos=q, robot=robot, intact=intact, switch=switch,
                        robot_after=fault.robot if fault is not None else None)
 
 
