@@ -20,19 +20,27 @@ def gait_and_params(gait_file, preset, controller):
     return gait, (lambda ctrl: ctrl.preset(preset)), f"preset {preset!r}"
 
 
+def gait_episode(gait, backend: str, robot=None, scenario=None, defects=(), duration=None, backend_config=None):
+    """The EpisodeSpec of a gait as ``gaitlab eval`` builds it: the gait's robot and damage (or
+    ``scenario``'s), plus extra ``defects``, on ``backend``."""
+    from gaitlab.core.defects import damage_specs
+    from gaitlab.core.episode import EpisodeSpec
+
+    return EpisodeSpec(robot=robot or gait.robot, defects=tuple(damage_specs(gait.defects, scenario, defects)),
+                       controller=gait.controller, controller_config=dict(gait.controller_config), backend=backend,
+                       backend_config=dict(backend_config or {}), duration=duration or gait.duration,
+                       control_dt=gait.control_dt)
+
+
 def render_clips(gait, params_of, backends: list[str], options, robot=None, scenario=None, defects=(),
                  duration=None, backend_config=None, registry=None):
     """Build the gait's episode on each backend (as ``gaitlab eval`` does) and render it; list of Clips."""
-    from gaitlab.core.defects import damage_specs
-    from gaitlab.core.episode import EpisodeSpec, build_episode
+    from gaitlab.core.episode import build_episode
     from gaitlab.core.plugins import get_registry
     from gaitlab.core.render import render_episodes
 
     registry = registry or get_registry()
-    specs = [EpisodeSpec(robot=robot or gait.robot, defects=tuple(damage_specs(gait.defects, scenario, defects)),
-                         controller=gait.controller, controller_config=dict(gait.controller_config), backend=b,
-                         backend_config=dict(backend_config or {}), duration=duration or gait.duration,
-                         control_dt=gait.control_dt) for b in backends]
+    specs = [gait_episode(gait, b, robot, scenario, defects, duration, backend_config) for b in backends]
     episodes = []
     try:
         for spec in specs:
@@ -147,16 +155,12 @@ def view(gait_file, preset, controller, robot, scenario, defects, duration, spee
     if not speed > 0:
         raise ConfigError(f"--speed must be > 0, got {speed}")
     os.environ.setdefault("MUJOCO_GL", "glfw")  # the viewer's window, before mujoco is imported
-    from gaitlab.core.defects import damage_specs
-    from gaitlab.core.episode import EpisodeSpec, build_episode
+    from gaitlab.core.episode import build_episode
     from gaitlab.core.plugins import get_registry
     from gaitlab.core.render import frame_states
 
     gait, params_of, source = gait_and_params(gait_file, preset, controller)
-    spec = EpisodeSpec(robot=robot or gait.robot, defects=tuple(damage_specs(gait.defects, scenario, defects)),
-                       controller=gait.controller, controller_config=dict(gait.controller_config), backend="mujoco",
-                       duration=duration or gait.duration, control_dt=gait.control_dt)
-    ep = build_episode(spec, get_registry())
+    ep = build_episode(gait_episode(gait, "mujoco", robot, scenario, defects, duration), get_registry())
     try:
         params = params_of(ep.controller)
         result = ep.evaluator(params[None])

@@ -39,6 +39,7 @@ EXTRA_GEOMS = 2 * int(2 * GRID_HALF / GRID_STEP + 2) + 2 * int(2 * MAJOR_HALF / 
 
 
 def unavailable_message(exc: BaseException) -> str:
+    """One line saying why MuJoCo cannot render here (``exc``: what creating its GL context raised)."""
     gl = os.environ.get("MUJOCO_GL", "egl")
     return (f"MuJoCo cannot render offscreen with MUJOCO_GL={gl} ({type(exc).__name__}: {exc}); headless rendering "
             "needs libEGL with Mesa (Debian: libegl1 libegl-mesa0) for MUJOCO_GL=egl, or libosmesa6 for "
