@@ -56,6 +56,8 @@ def _render_model(mujoco, model, options: RenderOptions, fovy: float):
     high = options.quality == "high"
     vis.quality.shadowsize = 4096 if high else 0
     vis.quality.offsamples = 4 if high else 0
+    if not high:  # coarser capsules and spheres, one floor quad: a third less software rasterisation, alike at 320x240
+        vis.quality.numslices, vis.quality.numstacks, vis.quality.numquads = 12, 6, 1
     vis.headlight.ambient[:] = (0.3, 0.3, 0.3)
     vis.headlight.diffuse[:] = (0.25, 0.25, 0.25)
     if m.nlight:

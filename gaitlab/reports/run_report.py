@@ -363,3 +363,6 @@ def report_or_warning(run_dir, options: ReportOptions | None = None) -> tuple[Pa
         return None, f"run report not written ({exc}; pip install 'gaitlab[plots]')"
     except GaitlabError as exc:
         return None, f"run report not written: {exc}"
+    except Exception as exc:  # noqa: BLE001 - the run is complete; a failing report must not hide that
+        return None, (f"run report not written: internal error {type(exc).__name__}: {exc} "
+                      f"('gaitlab --debug report {run_dir}' shows the traceback)")

@@ -57,30 +57,36 @@ def _font(size: int):
 
 def annotate(frames: np.ndarray, t: np.ndarray, distance: np.ndarray, label: str = "", note: str = "") -> np.ndarray:
     """Frames (F, H, W, 3) uint8 with ``label`` (top left), the time ``t`` (F,) [s] (top right), the forward
-    ``distance`` (F,) [m] (bottom left) and ``note`` (bottom right) drawn on dark boxes; a new array."""
+    ``distance`` (F,) [m] (bottom left) and ``note`` (bottom right) drawn on dark boxes; a new array.
+
+    Each text is drawn with Pillow on the small patch it covers, not on the whole frame."""
     from PIL import Image, ImageDraw
 
-    out = np.empty_like(frames)
-    h = frames.shape[1]
+    out = frames.copy()
+    n, h, w = frames.shape[:3]
     font = _font(max(9, round(h / 18)))
     pad = max(2, h // 80)
 
-    def text(draw, x, y, s, anchor):
-        box = draw.textbbox((x, y), s, font=font, anchor=anchor)
-        draw.rectangle((box[0] - pad, box[1] - pad, box[2] + pad, box[3] + pad), fill=(0, 0, 0, 150))
-        draw.text((x, y), s, font=font, fill=(255, 255, 255, 255), anchor=anchor)
+    def text(f: int, s: str, right: bool, bottom: bool) -> None:
+        left, top, r, b = font.getbbox(s)
+        tw, th = r - left + 2 * pad, b - top + 2 * pad
+        x0 = w - 2 * pad - tw if right else pad
+        y0 = h - 2 * pad - th if bottom else pad
+        x0, y0 = max(x0, 0), max(y0, 0)
+        x1, y1 = min(x0 + tw, w), min(y0 + th, h)
+        patch = Image.fromarray(out[f, y0:y1, x0:x1])
+        draw = ImageDraw.Draw(patch, "RGBA")
+        draw.rectangle((0, 0, tw, th), fill=(0, 0, 0, 150))
+        draw.text((pad - left, pad - top), s, font=font, fill=(255, 255, 255, 255))
+        out[f, y0:y1, x0:x1] = np.asarray(patch)
 
-    for f in range(frames.shape[0]):
-        img = Image.fromarray(frames[f])
-        draw = ImageDraw.Draw(img, "RGBA")
-        w = img.width
+    for f in range(n):
         if label:
-            text(draw, 2 * pad, 2 * pad, label, "la")
-        text(draw, w - 2 * pad, 2 * pad, f"t {t[f]:5.2f} s", "ra")
-        text(draw, 2 * pad, h - 2 * pad, f"distance {distance[f]:+.2f} m", "ld")
+            text(f, label, False, False)
+        text(f, f"t {t[f]:5.2f} s", True, False)
+        text(f, f"distance {distance[f]:+.2f} m", False, True)
         if note:
-            text(draw, w - 2 * pad, h - 2 * pad, note, "rd")
-        out[f] = np.asarray(img)
+            text(f, note, True, True)
     return out
 
 
