@@ -7,8 +7,9 @@ from :mod:`gaitlab.robots.marks`); a floor grid and the stumps of removed legs a
 as decorative geoms each frame.
 
 ``MUJOCO_GL`` picks the GL platform (``egl`` by default in gaitlab, ``osmesa`` as an alternative); on a
-machine without a GPU Mesa's software renderer draws about 50-90 frames per second at 320x240 in the
-``fast`` quality (no shadow map, no multisampling, no reflections).
+machine without a GPU Mesa's software renderer takes about 15 ms of CPU a frame at 320x240 in the
+``fast`` quality (no shadow map, no multisampling, no reflections, coarse tessellation;
+docs/performance.md).
 """
 
 from __future__ import annotations
