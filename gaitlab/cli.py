@@ -89,13 +89,15 @@ def _console():
               help="Parent of the default run folder.")
 @click.option("--name", default="", help="Label of the run folder.")
 @click.option("--quiet", is_flag=True, help="No per-generation lines.")
+@click.option("--no-report", is_flag=True,
+              help="Do not write the run report (report.html, report.md) at the end (also: GAITLAB_NO_REPORT=1).")
 @click.option("--config", "config_file", type=click.Path(dir_okay=False), default=None, metavar="FILE.json",
               help="Start from a RunConfig JSON object (or a run folder's config.json); options given here "
                    "override its fields, and '-opt' options its option keys.")
 def run(backend, optimizer, controller, fitness, robot, scenario, defects, measures, generations, pop_size, init, seed,
         duration,
         control_dt, timestep, backend_opt, optimizer_opt, controller_opt, fitness_opt, executor, workers, address,
-        executor_opt, out, runs_dir, name, quiet, config_file):
+        executor_opt, out, runs_dir, name, quiet, no_report, config_file):
     """Run an optimizer on a backend and write a run folder (config, metrics, checkpoint, best gait)."""
     from gaitlab.core.defects import parse_defect
     from gaitlab.core.runner import RunConfig, start_run
@@ -127,12 +129,28 @@ def run(backend, optimizer, controller, fitness, robot, scenario, defects, measu
                             cfg.generations, quiet)
     _console().print(f"best score {result.best_score:.4f} after {result.generations} generations "
                      f"({result.evaluations} evaluations); run folder: {result.path}")
+    _end_of_run_report(result.path, no_report)
+
+
+def _end_of_run_report(path, no_report: bool) -> None:
+    """The run report at the end of 'run' / 'resume', unless --no-report or GAITLAB_NO_REPORT=1; a report
+    that cannot be made is a warning (the run itself is complete)."""
+    if no_report or os.environ.get("GAITLAB_NO_REPORT", "") not in ("", "0"):
+        return
+    from gaitlab.reports.run_report import report_or_warning
+
+    page, why = report_or_warning(path)
+    if page is not None:
+        _console().print(f"report: {page}")
+    else:
+        print(f"gaitlab: warning: {why}", file=sys.stderr)
 
 
 @cli.command()
 @click.argument("run_dir", type=click.Path(file_okay=False))
 @click.option("--quiet", is_flag=True, help="No per-generation lines.")
-def resume(run_dir, quiet):
+@click.option("--no-report", is_flag=True, help="Do not write the run report at the end (also: GAITLAB_NO_REPORT=1).")
+def resume(run_dir, quiet, no_report):
     """Continue an interrupted run from its last checkpoint."""
     from gaitlab.core.runner import RunConfig, resume_run
     from gaitlab.core.runstore import RunStore
@@ -145,6 +163,7 @@ def resume(run_dir, quiet):
         return
     _console().print(f"best score {result.best_score:.4f} after {result.generations} generations; "
                      f"run folder: {result.path}")
+    _end_of_run_report(result.path, no_report)
 
 
 @cli.command()
@@ -213,29 +232,68 @@ def _with_config_file(path, cfg, ctx):
     return build_config(type(cfg), merged, f"config file {str(path)!r}")
 
 
-def _with_progress(fn, total: int, quiet: bool):
-    """Call ``fn(progress_callback)``: a rich bar on a terminal, plain lines otherwise."""
-    console = _console()
+class _Pace:
+    """Evaluations per second and the time left, from the records seen since the command started [s]."""
 
-    def line(rec):
+    def __init__(self, total: int):
+        import time
+
+        self.total, self.clock = total, time.perf_counter
+        self.t0, self.first = self.clock(), None  # the first record seen: (generation, evaluations)
+
+    def update(self, rec) -> tuple[float, float | None]:
+        """(evaluations / s, seconds left or None) after ``rec``."""
+        now = self.clock()
+        if self.first is None:  # a resumed run starts counting at its first new generation
+            self.first = (rec["generation"], rec["evaluations"])
+        gens = rec["generation"] - self.first[0] + 1
+        elapsed = max(now - self.t0, 1e-9)
+        # a resumed run counts the evaluations after its first new generation (the total includes the old ones)
+        evals = rec["evaluations"] if self.first[0] == 0 else rec["evaluations"] - self.first[1]
+        rate = evals / elapsed
+        left = self.total - rec["generation"] - 1
+        return rate, (elapsed / gens * left if gens > 0 else None)
+
+
+def _fmt_eta(seconds: float | None) -> str:
+    if seconds is None:
+        return "-"
+    m, s = divmod(int(round(seconds)), 60)
+    h, m = divmod(m, 60)
+    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+
+
+def _with_progress(fn, total: int, quiet: bool):
+    """Call ``fn(progress_callback)``: a rich bar (generation, evaluations per second, best so far, ETA) on
+    a terminal, plain lines with the same numbers otherwise."""
+    console = _console()
+    pace = _Pace(total)
+
+    def line(rec, rate, eta):
         return (f"gen {rec['generation'] + 1:>4}/{total}  best {rec['best_score']:8.4f}  "
                 f"mean {rec['mean_score']:8.4f}  best so far {rec['best_so_far']:8.4f}  "
                 f"evals {rec['evaluations']:>6}  flipped {rec['flipped']}  unstable {rec.get('unstable', 0)}  "
-                f"{rec['wall_s']:.2f} s")
+                f"{rec['wall_s']:.2f} s  {rate:.1f} evals/s  ETA {_fmt_eta(eta)}")
 
     if quiet:
         return fn(None)
     if not console.is_terminal:
-        return fn(lambda rec: print(line(rec), flush=True))
+        def plain(rec):
+            print(line(rec, *pace.update(rec)), flush=True)
+
+        return fn(plain)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(TextColumn("generation"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TextColumn("ETA {task.fields[eta]}"), TextColumn("{task.fields[rate]}"),
                   TextColumn("{task.fields[best]}"), console=console) as bar:
-        task = bar.add_task("run", total=total, best="")
+        task = bar.add_task("run", total=total, best="", rate="", eta="-")
 
         def progress(rec):
-            bar.console.print(line(rec))
-            bar.update(task, completed=rec["generation"] + 1, best=f"best {rec['best_so_far']:.4f}")
+            rate, eta = pace.update(rec)
+            bar.console.print(line(rec, rate, eta))
+            bar.update(task, completed=rec["generation"] + 1, best=f"best so far {rec['best_so_far']:.4f}",
+                       rate=f"{rate:.1f} evals/s", eta=_fmt_eta(eta))
 
         return fn(progress)
 
@@ -373,6 +431,7 @@ def scenarios(as_json):
 from gaitlab.reports.cli import validate; cli.add_command(validate)  # noqa: E402, E702, I001
 from gaitlab.cli_tools import compare, gaits, plot; [cli.add_command(c) for c in (gaits, plot, compare)]  # noqa: E402, E702, I001
 from gaitlab.cli_adapt import adapt, bench; [cli.add_command(c) for c in (adapt, bench)]  # noqa: E402, E702, I001
+from gaitlab.cli_render import render, report, view; [cli.add_command(c) for c in (render, report, view)]  # noqa: E402, E702, I001
 
 
 # ------------------------------------------------------------------------------------------ main
