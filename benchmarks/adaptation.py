@@ -22,7 +22,7 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
 * ``light-pybullet``: the study's GA and IT&E on the light damage with PyBullet as the engine.
 * ``heavy``: the study's heavy damage, 320 evaluations, 10 s: the GA from random (the study's) and
   IT&E with the shipped map (it stops at 90 % of its best prediction, usually long before the budget).
-* ``heavy-map``: the same damage and budget for ``map-ga``: 64 of the shipped map's elites spread over
+* ``heavy-map``: the same damage and budget for ``map-ga``: 64, 128 or 256 of the shipped map's elites spread over
   behaviour space screened on the damaged robot, then the study's GA from the best 8.
 """
 
@@ -46,7 +46,8 @@ EXPERIMENTS = {
     "light-pybullet": dict(scenarios=["study-light"], optimizers=["ga", "ite"], budget=32, noise=0.0,
                            backend="pybullet"),
     "heavy": dict(scenarios=["study-heavy"], optimizers=["ite", "ga:init=random"], budget=320, noise=0.0),
-    "heavy-map": dict(scenarios=["study-heavy"], optimizers=["map-ga"], budget=320, noise=0.0),
+    "heavy-map": dict(scenarios=["study-heavy"], optimizers=["map-ga", "map-ga:screen=128", "map-ga:screen=256"],
+                      budget=320, noise=0.0),
 }
 
 
