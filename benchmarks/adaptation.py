@@ -23,7 +23,8 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
 * ``heavy``: the study's heavy damage, 320 evaluations, 10 s: the GA from random (the study's) and
   IT&E with the shipped map (it stops at 90 % of its best prediction, usually long before the budget).
 * ``heavy-map``: the same damage and budget for ``map-ga``: 64, 128 or 256 of the shipped map's elites spread over
-  behaviour space screened on the damaged robot, then the study's GA from the best 8.
+  behaviour space screened on the damaged robot, then the study's GA from the best 8 (or a (mu + lambda) GA that
+  does not re-score its parents, with redraw or Gaussian mutation).
 """
 
 from __future__ import annotations
@@ -46,8 +47,10 @@ EXPERIMENTS = {
     "light-pybullet": dict(scenarios=["study-light"], optimizers=["ga", "ite"], budget=32, noise=0.0,
                            backend="pybullet"),
     "heavy": dict(scenarios=["study-heavy"], optimizers=["ite", "ga:init=random"], budget=320, noise=0.0),
-    "heavy-map": dict(scenarios=["study-heavy"], optimizers=["map-ga", "map-ga:screen=128", "map-ga:screen=256"],
-                      budget=320, noise=0.0),
+    "heavy-map": dict(scenarios=["study-heavy"], optimizers=[
+        "map-ga", "map-ga:screen=128", "map-ga:screen=256", "map-ga:screen=128,rescore=false,tmax_jitter=false",
+        "map-ga:screen=128,rescore=false,tmax_jitter=false,mutation=gaussian,mutation_sigma=0.05"],
+        budget=320, noise=0.0),
 }
 
 

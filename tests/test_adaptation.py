@@ -222,6 +222,29 @@ def test_map_ga_screens_the_map_then_evolves_the_best(small_map, tmp_path):
     assert np.allclose(parents, screened[top4])  # the GA starts from the best screened gaits
 
 
+def test_map_ga_without_rescoring_keeps_the_best_seen(small_map):
+    from gaitlab.controllers.sincos import SinCosController
+    from gaitlab.optimizers.map_ga import MapSeededGA
+    from gaitlab.robots import hexapod
+
+    bmap = load_map(small_map)
+    space = SinCosController(hexapod(), bmap.controller_config).space
+    with pytest.raises(ConfigError, match="tmax_jitter"):
+        MapSeededGA(space, {"map": str(small_map), "screen": 8, "rescore": False}, rng=np.random.default_rng(0))
+    opt = MapSeededGA(space, {"map": str(small_map), "screen": 8, "rescore": False, "tmax_jitter": False}, rng=np.random.default_rng(0))
+    score = lambda x: -np.abs(x - space.low).sum(axis=1)  # noqa: E731  any deterministic score
+    screened = opt.ask()
+    opt.tell(screened, score(screened))
+    seen = [(screened, score(screened))]
+    for _ in range(3):
+        children = opt.ask()
+        assert len(children) == 8 and not any(np.all(np.isclose(screened, c), axis=1).any() for c in children)
+        opt.tell(children, score(children))
+        seen.append((children, score(children)))
+    all_scores = np.concatenate([s for _, s in seen])
+    assert np.allclose(np.sort(opt.scores)[::-1], np.sort(all_scores)[::-1][:8])  # the 8 best seen survive
+
+
 def test_plot_map(small_map, tmp_path):
     pytest.importorskip("matplotlib")
     from gaitlab.cli import cli

@@ -32,16 +32,23 @@ class MapGAConfig(GAConfig):
     Attributes:
         map: path of the map (``.npz`` or a map-elites run folder); empty: the map shipped with gaitlab.
         screen: elites evaluated before the GA starts (a multiple of ``pop_size``, at least ``pop_size``).
+        rescore: re-score the kept parents every generation, as the study's GA does (needed when t_max is
+            jittered). ``false`` (with ``tmax_jitter=false``): a (mu + lambda) GA on a deterministic engine,
+            every evaluation a new child; the ``pop_size`` best gaits seen so far breed.
     """
 
     init: str = "map"
     map: str = ""
     screen: int = 64
+    rescore: bool = True
 
     def __post_init__(self):
         super().__post_init__()
         if self.screen < self.pop_size or self.screen % self.pop_size:
             raise ConfigError(f"screen must be a positive multiple of pop_size ({self.pop_size}), got {self.screen}")
+        if not self.rescore and self.tmax_jitter:
+            raise ConfigError("rescore=false keeps the parents' scores, which a jittered t_max makes incomparable: "
+                              "give tmax_jitter=false too")
 
 
 def spread_elites(measures: np.ndarray, objectives: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -101,9 +108,22 @@ class MapSeededGA(GeneticAlgorithm):
             k = len(self.screened_scores)
             rows = self.screen_rows[k: k + self.config.pop_size]
             return np.clip(self.map.solutions[rows], self.space.low, self.space.high)
-        return super()._ask()
+        if self.config.rescore:
+            return super()._ask()
+        order = np.argsort(-self.scores, kind="stable")
+        parents = self.population[order[: self.n_keep]]
+        children = np.empty((self.config.pop_size, self.space.size))
+        for k in range(self.config.pop_size):
+            a, b = self.rng.choice(len(parents), size=2, replace=len(parents) < 2)
+            children[k] = self._crossover(parents[a], parents[b])
+        return self._mutate(children)
 
     def _tell(self, params: np.ndarray, scores: np.ndarray, measures: np.ndarray, info: dict) -> None:
+        if not self.screening and not self.config.rescore:  # (mu + lambda): the best pop_size seen survive
+            pool, pool_scores = np.concatenate([self.population, params]), np.concatenate([self.scores, scores])
+            top = np.argsort(-pool_scores, kind="stable")[: self.config.pop_size]
+            self.population, self.scores = pool[top], pool_scores[top]
+            return
         if not self.screening:
             return super()._tell(params, scores, measures, info)
         self.screened = np.concatenate([self.screened, params])
