@@ -79,6 +79,12 @@ def gaitlab_register_measures(register):
 def gaitlab_register_robots(register):
     register("hexapod", "gaitlab.robots.spec:hexapod",
              description="the study's hexapod: 6 legs x 3 joints (coxa, femur, tibia), parametric")
+    register("quadruped", "gaitlab.robots.spec:quadruped",
+             description="4 legs x 3 joints, the hexapod's parts without the middle legs, parametric")
+    register("octopod", "gaitlab.robots.spec:octopod",
+             description="8 legs x 3 joints on a longer body, parametric")
+    register("imported", "gaitlab.robots.imported:import_robot",
+             description="a legged robot from an MJCF or URDF file (option path=FILE; or --robot FILE)")
 
 
 @hookimpl

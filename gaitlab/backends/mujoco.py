@@ -123,6 +123,10 @@ class MujocoBackend(Backend):
 
     # ---------------------------------------------------------------------------- build
     def build(self, robot: RobotSpec) -> MujocoModel:
+        from gaitlab.robots.imported import ImportedRobot
+
+        if isinstance(robot, ImportedRobot):
+            return self._build_imported(robot)
         from dm_control import mjcf
 
         mujoco = self._mujoco
@@ -144,6 +148,36 @@ class MujocoBackend(Backend):
         mujoco.mj_getState(model, data, state, spec)
         return MujocoModel(robot=robot, physics=physics, model=model, initial_state=state,
                            layout=sensor_layout(robot))
+
+    def _build_imported(self, robot) -> MujocoModel:
+        """Compile a robot imported from a model file (:func:`gaitlab.robots.imported.mujoco_spec`)."""
+        from dm_control.mujoco import Physics, wrapper
+
+        from gaitlab.core.errors import ConfigError
+        from gaitlab.robots.imported import mujoco_spec
+
+        mujoco = self._mujoco
+        spec = mujoco_spec(robot, timestep=self.config.timestep, solver_iterations=self.config.solver_iterations)
+        try:
+            model = spec.compile()
+        except Exception as exc:
+            raise ConfigError(f"mujoco cannot compile {robot.path}: {' '.join(str(exc).split())}") from exc
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        data = mujoco.MjData(model)
+        mujoco.mj_resetData(model, data)
+        for name, value in zip(robot.file_joint_names, robot.initial_joint_angles()):
+            data.qpos[model.joint(name).qposadr[0]] = value
+        mujoco.mj_forward(model, data)
+        kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state = np.empty(mujoco.mj_stateSize(model, kind))
+        mujoco.mj_getState(model, data, state, kind)
+        physics = Physics.from_model(wrapper.MjModel(model))
+        return MujocoModel(robot=robot, physics=physics, model=model, initial_state=state,
+                           layout=sensor_layout(robot))
+
+    def model_mass(self, model: MujocoModel) -> float:
+        """Total mass of the compiled robot [kg] (what MuJoCo simulates; the floor has none)."""
+        return float(np.sum(model.model.body_mass))
 
     def xml(self, robot: RobotSpec) -> str:
         """The MJCF text this backend compiles for ``robot``."""
@@ -318,7 +352,7 @@ class MujocoSession(StepSession):
         self.data = mujoco.MjData(model.model)
         self._jp = model.robot.joint_present
         m = model.model
-        names = np.array(model.robot.joint_names)[self._jp]
+        names = np.array(getattr(model.robot, "file_joint_names", model.robot.joint_names))[self._jp]
         self._qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in names], dtype=int)
         self._vadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in names], dtype=int)
         self.reset()

@@ -81,6 +81,10 @@ class PybulletModel:
     tau_max: np.ndarray
     z0: float
     dynamics_of: RobotSpec | None = None  # the robot whose servos / limits / friction are applied
+    #: an imported robot's base: its centre of mass (3,) and inertial frame (x, y, z, w) in the base link
+    #: frame (PyBullet reports the inertial frame; a Rollout gives the link frame). None: they coincide.
+    base_inertial: tuple | None = None
+    foot_points: np.ndarray | None = None  # (L', 3) an imported robot's foot points in the foot link frames [m]
 
     def servo_list(self) -> list[tuple[float, float, float]]:
         """(kp, kv, tau_max) of each present joint, as floats, for the servo loop."""
@@ -122,6 +126,12 @@ class PybulletBackend(Backend):
     # ---------------------------------------------------------------------------- build
     def build(self, robot: RobotSpec) -> PybulletModel:
         """Load ``robot`` (replacing whatever this backend had loaded before)."""
+        from gaitlab.robots.imported import ImportedRobot
+
+        if isinstance(robot, ImportedRobot):
+            from gaitlab.backends.pybullet_import import build_imported
+
+            return build_imported(self, robot)
         p = self._p
         cid = self._connect()
         plane_shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
@@ -174,6 +184,12 @@ class PybulletBackend(Backend):
                                  physicsClientId=cid)
         model.dynamics_of = robot
 
+    def model_mass(self, model: PybulletModel) -> float:
+        """Total mass of the loaded robot [kg] (what PyBullet simulates)."""
+        from gaitlab.backends.pybullet_import import model_mass
+
+        return model_mass(self, model)
+
     def urdf(self, robot: RobotSpec) -> str:
         """The URDF text this backend loads for ``robot``."""
         return urdf_xml(robot)
@@ -184,7 +200,12 @@ class PybulletBackend(Backend):
         p, cid = self._p, self._client
         if model.dynamics_of is not model.robot:
             self._apply_dynamics(model, model.robot)
-        p.resetBasePositionAndOrientation(model.body, [0, 0, model.z0], [0, 0, 0, 1], physicsClientId=cid)
+        if model.base_inertial is None:
+            p.resetBasePositionAndOrientation(model.body, [0, 0, model.z0], [0, 0, 0, 1], physicsClientId=cid)
+        else:  # the centre of mass and inertial frame of the base standing upright at z0
+            com, orn = model.base_inertial
+            p.resetBasePositionAndOrientation(model.body, [com[0], com[1], model.z0 + com[2]], orn,
+                                              physicsClientId=cid)
         p.resetBaseVelocity(model.body, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
         q0 = model.robot.initial_joint_angles()[model.robot.joint_present]
         for j, q in zip(model.joints, q0):
@@ -288,6 +309,7 @@ class PybulletBackend(Backend):
         # the record, as flat lists of floats turned into arrays after the loop: no per-step containers are
         # kept, so the garbage collector has nothing to scan while the episode runs
         q_rec, dq_rec, tau_rec, base_rec, foot_rec = [], [], [], [], []
+        orn_rec = [] if model.foot_points is not None else None  # foot link orientations (imported robots)
         done = 0
         last = (0.0, 0.0, model.z0)
         # The inner loop is the servo law in plain floats: for 18 joints Python arithmetic is cheaper than
@@ -308,9 +330,13 @@ class PybulletBackend(Backend):
             pos, orn = get_base(body, physicsClientId=cid)
             base_rec += pos
             base_rec += orn
-            for ls in get_links(body, feet, computeLinkVelocity=1, physicsClientId=cid):
+            links = get_links(body, feet, computeLinkVelocity=1, physicsClientId=cid)
+            for ls in links:
                 foot_rec += ls[4]
                 foot_rec += ls[6]
+            if orn_rec is not None:
+                for ls in links:
+                    orn_rec += ls[5]
             for c in get_contacts(bodyA=body, bodyB=model.plane, physicsClientId=cid):
                 slot = foot_slot.get(c[3])
                 if slot is not None:
@@ -332,6 +358,10 @@ class PybulletBackend(Backend):
             foot = np.reshape(foot_rec, (done, nf, 6))
             rec["foot_pos"][:done] = foot[..., :3]
             rec["foot_vel"][:done] = foot[..., 3:]
+            if model.base_inertial is not None:  # an imported robot: link frames, not inertial frames
+                from gaitlab.backends.pybullet_import import link_frames
+
+                link_frames(model, rec, done, orn_rec)
         rec["unstable"] = unstable
         return rec
 

@@ -40,6 +40,7 @@ import numpy as np
 from gaitlab.controllers.gaits import gait_phases
 from gaitlab.core.errors import ConfigError
 from gaitlab.core.interfaces import Controller
+from gaitlab.core.robot import require_three_joint_legs
 from gaitlab.core.types import ParamSpace
 
 NETWORK_GENES = ("omega", "coupling")
@@ -85,6 +86,7 @@ class CPGController(Controller):
 
     def __init__(self, robot, config=None):
         super().__init__(robot, config)
+        require_three_joint_legs(robot, self.name)
         n_legs = robot.n_legs
         if self.config.initial_phases is not None and len(self.config.initial_phases) != n_legs:
             raise ConfigError(

@@ -25,6 +25,7 @@ import numpy as np
 
 from gaitlab.core.errors import ConfigError
 from gaitlab.core.interfaces import Controller
+from gaitlab.core.robot import require_three_joint_legs
 from gaitlab.core.types import ParamSpace
 
 POSES = ("back-down", "front-down", "lifted")
@@ -67,6 +68,7 @@ class PosesController(Controller):
 
     def __init__(self, robot, config=None):
         super().__init__(robot, config)
+        require_three_joint_legs(robot, self.name)
         n_l = robot.n_legs
         if self.config.groups == "tripod":
             self.group_of_leg = np.arange(n_l) % 2  # legs 1, 3, 5 (even index) vs 2, 4, 6

@@ -26,6 +26,7 @@ from typing import Literal
 import numpy as np
 
 from gaitlab.core.interfaces import Controller
+from gaitlab.core.robot import require_three_joint_legs
 from gaitlab.core.types import ParamSpace
 from gaitlab.robots.spec import JOINT_KINDS
 
@@ -62,6 +63,7 @@ class SinCosController(Controller):
 
     def __init__(self, robot, config=None):
         super().__init__(robot, config)
+        require_three_joint_legs(robot, self.name)
         self._source, self._shift = self._leg_map()
         self.free_legs = sorted(set(self._source.tolist()))
         self.space = self._make_space()

@@ -1,4 +1,5 @@
-"""The simplest joint law: theta_i(t) = A_i sin(B_i t + C_i), per joint.
+"""The simplest joint law: theta_i(t) = A_i sin(B_i t + C_i), per joint (about the robot's ``neutral_pose``
+where it has one: an imported robot's standing pose; the parametric robots' is all zero).
 
 Parameters are laid out joint-major, 3 genes per joint (one "joint chromosome"):
 ``[A, B, C]`` for joint 0, then joint 1, ... : P = 3 J (54 for the hexapod).
@@ -21,6 +22,7 @@ import numpy as np
 from gaitlab.controllers.gaits import gait_phases
 from gaitlab.controllers.sincos import BOUNDS, FREQUENCY_CHOICES, INIT
 from gaitlab.core.interfaces import Controller
+from gaitlab.core.robot import three_joint_legs
 from gaitlab.core.types import ParamSpace
 
 GENES = ("A", "B", "C")
@@ -45,6 +47,9 @@ class SineController(Controller):
     def __init__(self, robot, config=None):
         super().__init__(robot, config)
         self.space = self._make_space()
+        # a robot that stands in a pose other than all-zero angles (an imported one) oscillates about it
+        neutral = getattr(robot, "neutral_pose", None)
+        self._neutral = None if neutral is None else np.asarray(neutral, dtype=float).reshape(self.n_joints)
 
     def _make_space(self) -> ParamSpace:
         names, low, high, ilo, ihi, choices = [], [], [], [], [], {}
@@ -71,10 +76,13 @@ class SineController(Controller):
         b = params.shape[0]
         p = params.reshape(b, self.n_joints, 3)[:, None]  # (B, 1, J, 3)
         tt = t[None, :, None]  # (1, T, 1)
-        return p[..., 0] * np.sin(p[..., 1] * tt + p[..., 2])
+        q = p[..., 0] * np.sin(p[..., 1] * tt + p[..., 2])
+        return q if self._neutral is None else q + self._neutral
 
     # ------------------------------------------------------------------------------ presets
     def presets(self) -> dict[str, np.ndarray]:
+        if not three_joint_legs(self.robot):  # the gait law below moves a coxa, a femur and a tibia
+            return {}
         return {"tripod": self.tripod(), "ripple": self.ripple(), "wave": self.wave()}
 
     def gait(self, phases: np.ndarray, omega: float = 6.0, coxa_amp: float = 0.35,

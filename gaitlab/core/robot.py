@@ -60,6 +60,22 @@ class LeggedRobot(Protocol):
         """(J,) the pose the robot starts in [rad]."""
 
 
+def three_joint_legs(robot) -> bool:
+    """Every leg of ``robot`` is a coxa-femur-tibia chain of the parametric description (J = 3 L), what the
+    gait presets and the leg-structured controllers (``sincos``, ``cpg``, ``poses``) are written for."""
+    return robot.n_joints == 3 * robot.n_legs and all(hasattr(leg, "tibia") for leg in getattr(robot, "legs", ()))
+
+
+def require_three_joint_legs(robot, controller: str) -> None:
+    """ConfigError unless :func:`three_joint_legs` (one line naming the controller and the robot)."""
+    from gaitlab.core.errors import ConfigError
+
+    if not three_joint_legs(robot):
+        raise ConfigError(f"controller {controller!r} drives parametric legs of three joints (coxa, femur, tibia); "
+                          f"robot {robot.name!r} has {robot.n_joints} joints on {robot.n_legs} legs: use "
+                          "controller 'sine'")
+
+
 class ModelEdit:
     """An edit of each engine's model that the robot description cannot express (e.g. a payload off the
     centre of mass): a defect attaches it to the robot it returns, and each backend applies it to the model
@@ -81,23 +97,76 @@ class ModelEdit:
         raise NotImplementedError(f"{type(self).__name__} has no URDF edit")
 
 
+#: File name endings that ``--robot`` reads as a model file to import (robot ``imported``, option ``path``).
+MODEL_SUFFIXES = (".xml", ".mjcf", ".urdf")
+
+
+def parse_robot(text: str) -> tuple[str, dict]:
+    """``"NAME"``, ``"NAME:key=value,..."`` or a model file ``"path/to/model.xml"`` (``.urdf``, ``.mjcf``;
+    options after ``:`` too, as in ``ant.xml:kp=50``) -> (registered name, options)."""
+    from gaitlab.core.config import parse_kv
+    from gaitlab.core.errors import ConfigError
+
+    if not isinstance(text, str):
+        raise ConfigError(f"robot: expected a registered robot's name, got a {type(text).__name__}")
+    head, sep, rest = text.partition(":")
+    for suffix in MODEL_SUFFIXES:  # a path may hold ':' itself: split at the ':' after the suffix
+        at = text.lower().find(suffix + ":")
+        if text.lower().endswith(suffix) or at >= 0:
+            end = len(text) if text.lower().endswith(suffix) else at + len(suffix)
+            head, sep, rest = text[:end], text[end:end + 1], text[end + 1:]
+            options = parse_kv(rest, f"robot {head!r}") if sep else {}
+            if "path" in options:
+                raise ConfigError(f"robot {head!r}: 'path' is the file itself, not an option")
+            return "imported", {"path": head, **options}
+    name = head.strip()
+    if not name:
+        raise ConfigError(f"robot {text!r}: expected NAME, NAME:key=value,... or a model file (.xml, .urdf)")
+    return name, (parse_kv(rest, f"robot {name!r}") if sep else {})
+
+
+def _check_options(name: str, factory, options: dict) -> None:
+    """ConfigError for an option the factory does not take (its keyword parameters are the options)."""
+    import inspect
+
+    from gaitlab.core.errors import ConfigError
+
+    if not options:
+        return
+    try:
+        params = inspect.signature(factory).parameters
+    except (TypeError, ValueError):  # a builtin or a C callable: let the call decide
+        return
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    known = [n for n, p in params.items() if n != "name" and p.kind in
+             (inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+    for key in options:
+        if key not in known:
+            raise ConfigError(f"robot {name!r}: unknown option {key!r}; options: {', '.join(known) or 'none'}")
+
+
 def build_robot(name: str, registry=None) -> LeggedRobot:
-    """The robot registered as ``name`` (a factory call); ConfigError naming the robots there are."""
+    """The robot ``name`` names (see :func:`parse_robot`) built by its registered factory, called with the
+    options as keyword arguments; ConfigError naming the robots there are, or a bad option."""
     from gaitlab.core.errors import ConfigError, PluginError
     from gaitlab.core.plugins import get_registry
 
-    if not isinstance(name, str):
-        raise ConfigError(f"robot: expected a registered robot's name, got a {type(name).__name__}")
+    key, options = parse_robot(name)
     registry = registry if registry is not None else get_registry()
     names = registry.names("robot")
-    if name not in names:
-        raise ConfigError(f"unknown robot {name!r}; available: {', '.join(names) or 'none'}")
-    factory = registry.get("robot", name)
+    if key not in names:
+        raise ConfigError(f"unknown robot {key!r}; available: {', '.join(names) or 'none'} "
+                          "(or a model file: .xml, .urdf)")
+    factory = registry.get("robot", key)
+    _check_options(key, factory, options)
     try:
-        robot = factory()
+        robot = factory(**options)
+    except ConfigError:
+        raise
     except Exception as exc:
-        raise PluginError(f"robot {name!r} could not be built: {type(exc).__name__}: {exc}") from exc
+        raise PluginError(f"robot {key!r} could not be built: {type(exc).__name__}: {exc}") from exc
     if not isinstance(robot, LeggedRobot):
-        raise PluginError(f"robot {name!r}: its factory returned {type(robot).__name__}, not a legged robot "
+        raise PluginError(f"robot {key!r}: its factory returned {type(robot).__name__}, not a legged robot "
                           "(see gaitlab.core.robot.LeggedRobot)")
     return robot

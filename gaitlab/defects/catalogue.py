@@ -25,6 +25,14 @@ def _scaled(link: LinkSpec, fraction: float) -> LinkSpec:
     return replace(link, length=link.length * fraction, mass=link.mass * fraction)
 
 
+def _parametric(defect, robot) -> None:
+    """ConfigError unless ``robot`` is a parametric RobotSpec (what this defect edits)."""
+    if not isinstance(robot, RobotSpec):
+        raise ConfigError(f"defect {defect.name!r} edits the parametric robot description and cannot apply to "
+                          f"robot {getattr(robot, 'name', '?')!r} ({type(robot).__name__}); on imported robots "
+                          "use 'latency' or 'noise'")
+
+
 # ------------------------------------------------------------------------------ structural
 @dataclass(frozen=True)
 class ShortenLegConfig:
@@ -50,6 +58,7 @@ class ShortenLeg(Defect):
     structural = True
 
     def check(self, robot):
+        _parametric(self, robot)
         present_leg(robot, self.config.leg, f"defect {self.name!r}: option 'leg'")
 
     def modify_robot(self, robot):
@@ -79,6 +88,7 @@ class RemoveLeg(Defect):
     structural = True
 
     def check(self, robot):
+        _parametric(self, robot)
         i = present_leg(robot, self.config.leg, f"defect {self.name!r}: option 'leg'")
         if robot.present.sum() <= 1 and robot.legs[i].present:
             raise ConfigError(f"defect {self.name!r}: cannot remove the last leg")
@@ -115,6 +125,7 @@ class LockJoint(Defect):
         return i, joint_kind_index(self.config.joint, f"{where}: option 'joint'")
 
     def check(self, robot):
+        _parametric(self, robot)
         i, j = self._joint(robot)
         lo, hi = robot.legs[i].limits[j]
         if self.config.angle is not None and not lo <= self.config.angle <= hi:
@@ -160,6 +171,7 @@ class FreeJoint(Defect):
         return present_leg(robot, self.config.leg, f"{where}: option 'leg'"), joint_kind_index(self.config.joint, where)
 
     def check(self, robot):
+        _parametric(self, robot)
         self._joint(robot)
 
     def modify_robot(self, robot):
@@ -202,6 +214,7 @@ class WeakMotor(Defect):
         return i, list(js)
 
     def check(self, robot):
+        _parametric(self, robot)
         self._joints(robot)
 
     def modify_robot(self, robot):
@@ -239,6 +252,7 @@ class Friction(Defect):
     Config = FrictionConfig
 
     def check(self, robot):
+        _parametric(self, robot)
         if self.config.leg is not None:
             present_leg(robot, self.config.leg, f"defect {self.name!r}: option 'leg'")
 
@@ -370,6 +384,9 @@ class Payload(Defect):
     Config = PayloadConfig
     structural = True  # the engines' models gain a body: it cannot appear mid-episode
 
+    def check(self, robot):
+        _parametric(self, robot)
+
     def modify_robot(self, robot):
         c = self.config
         if any(isinstance(e, PayloadEdit) for e in robot.model_edits):
@@ -405,6 +422,9 @@ class PushDefect(Defect):
 
     name = "push"
     Config = PushConfig
+
+    def check(self, robot):
+        _parametric(self, robot)
 
     def pushes(self, robot):
         c = self.config

@@ -80,7 +80,8 @@ class GeneticAlgorithm(Optimizer):
     def __init__(self, space, config=None, rng=None, initial=None):
         super().__init__(space, config, rng, initial)
         if self.config.init == "tripod" and self.initial is None:
-            raise ConfigError("optimizer 'ga': init 'tripod' needs a preset gait of the controller")
+            raise ConfigError("optimizer 'ga': init 'tripod' needs a preset gait of the controller (none for this "
+                              "robot and controller): use --init random")
         self.population: np.ndarray | None = None  # (N, P), last told
         self.scores: np.ndarray | None = None  # (N,)
 

@@ -342,8 +342,12 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- presets
-def hexapod(name: str = "hexapod", **overrides) -> RobotSpec:
+def hexapod(name: str = "hexapod", *, coxa: float | None = None, femur: float | None = None,
+            tibia: float | None = None, mass: float | None = None, kp: float | None = None,
+            torque_limit: float | None = None, foot_friction: float | None = None, **overrides) -> RobotSpec:
     """The default 18-DOF research hexapod (about 0.24 m x 0.14 m body, 2.34 kg).
+
+    ``coxa`` ... ``foot_friction``: sizes, see :func:`resized`; ``overrides``: RobotSpec fields.
 
     Legs are numbered around the body as in the study, so legs 1, 3, 5 and 2, 4, 6 form the two
     tripods: index 0 FR (front right), 1 MR, 2 RR, 3 RL (rear left), 4 ML, 5 FL.
@@ -358,4 +362,83 @@ def hexapod(name: str = "hexapod", **overrides) -> RobotSpec:
         ("FL", (hx, hy, 0.0), math.pi / 4),
     ]
     legs = tuple(LegSpec(name=n, mount=m, yaw=y) for n, m, y in mounts)
-    return RobotSpec(name=name, legs=legs, **overrides)
+    return resized(RobotSpec(name=name, legs=legs, **overrides), coxa=coxa, femur=femur, tibia=tibia, mass=mass,
+                   kp=kp, torque_limit=torque_limit, foot_friction=foot_friction)
+
+
+def quadruped(name: str = "quadruped", *, coxa: float | None = None, femur: float | None = None,
+              tibia: float | None = None, mass: float | None = None, kp: float | None = None,
+              torque_limit: float | None = None, foot_friction: float | None = None) -> RobotSpec:
+    """A 12-DOF quadruped from the hexapod's parts: the same body and legs, the middle pair left out
+    (1.96 kg). Legs around the body: 0 FR, 1 RR, 2 RL, 3 FL; the alternating groups {FR, RL} and
+    {RR, FL} are the diagonal pairs of a trot. ``coxa`` ... ``foot_friction``: see :func:`resized`.
+    """
+    hx, hy = 0.10, 0.06
+    mounts = [
+        ("FR", (hx, -hy, 0.0), -math.pi / 4),
+        ("RR", (-hx, -hy, 0.0), -3 * math.pi / 4),
+        ("RL", (-hx, hy, 0.0), 3 * math.pi / 4),
+        ("FL", (hx, hy, 0.0), math.pi / 4),
+    ]
+    legs = tuple(LegSpec(name=n, mount=m, yaw=y) for n, m, y in mounts)
+    return resized(RobotSpec(name=name, legs=legs), coxa=coxa, femur=femur, tibia=tibia, mass=mass, kp=kp,
+                   torque_limit=torque_limit, foot_friction=foot_friction)
+
+
+def octopod(name: str = "octopod", *, coxa: float | None = None, femur: float | None = None,
+            tibia: float | None = None, mass: float | None = None, kp: float | None = None,
+            torque_limit: float | None = None, foot_friction: float | None = None) -> RobotSpec:
+    """A 24-DOF octopod: a body 0.34 m long (1.7 kg) with four of the hexapod's legs per side (3.22 kg).
+
+    Legs around the body: 0 R1 (front right) .. 3 R4 (rear right), 4 L4 (rear left) .. 7 L1 (front
+    left); mounts 0.10 m apart, fanned out from 45 deg (front) to 135 deg (rear) in steps of 30 deg.
+    The alternating groups (even and odd indices) are {R1, R3, L4, L2} and {R2, R4, L3, L1}.
+    ``coxa`` ... ``foot_friction``: see :func:`resized`.
+    """
+    xs = (0.15, 0.05, -0.05, -0.15)
+    ys = (0.06, 0.07, 0.07, 0.06)
+    yaws = tuple(math.radians(a) for a in (45.0, 75.0, 105.0, 135.0))
+    right = [(f"R{k + 1}", (xs[k], -ys[k], 0.0), -yaws[k]) for k in range(4)]
+    left = [(f"L{k + 1}", (xs[k], ys[k], 0.0), yaws[k]) for k in reversed(range(4))]
+    legs = tuple(LegSpec(name=n, mount=m, yaw=y) for n, m, y in right + left)
+    body = BodySpec(size=(0.34, 0.14, 0.05), mass=1.7)
+    return resized(RobotSpec(name=name, body=body, legs=legs), coxa=coxa, femur=femur, tibia=tibia, mass=mass, kp=kp,
+                   torque_limit=torque_limit, foot_friction=foot_friction)
+
+
+def resized(robot: RobotSpec, *, coxa: float | None = None, femur: float | None = None,
+            tibia: float | None = None, mass: float | None = None, kp: float | None = None,
+            torque_limit: float | None = None, foot_friction: float | None = None) -> RobotSpec:
+    """``robot`` with the sizes given (the options of ``--robot NAME:key=value,...``); None keeps a value.
+
+    Args:
+        coxa, femur, tibia: segment lengths of every leg [m] (the mass of a segment is kept).
+        mass: total mass [kg]; every part's mass (and inertia) is scaled by ``mass / total_mass``.
+        kp: servo gain of every joint [N m / rad]; torque_limit: servo torque limit [N m].
+        foot_friction: sliding friction coefficient of every foot.
+    """
+    def num(value, what: str) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+            raise ConfigError(f"robot {robot.name!r}: option {what!r} must be a positive number, got {value!r}")
+        return float(value)
+
+    scale = num(mass, "mass") / robot.total_mass if mass is not None else 1.0
+    legs = []
+    for leg in robot.legs:
+        changes: dict = {}
+        for kind, length in (("coxa", coxa), ("femur", femur), ("tibia", tibia)):
+            link = getattr(leg, kind)
+            changes[kind] = replace(link, length=num(length, kind) if length is not None else link.length,
+                                    mass=link.mass * scale)
+        changes["foot_mass"] = leg.foot_mass * scale
+        if foot_friction is not None:
+            changes["foot_friction"] = num(foot_friction, "foot_friction")
+        if kp is not None or torque_limit is not None:
+            changes["servos"] = tuple(replace(s, kp=num(kp, "kp") if kp is not None else s.kp,
+                                              torque_limit=(num(torque_limit, "torque_limit")
+                                                            if torque_limit is not None else s.torque_limit))
+                                      for s in leg.servos)
+        legs.append(replace(leg, **changes))
+    if all(v is None for v in (coxa, femur, tibia, mass, kp, torque_limit, foot_friction)):
+        return robot  # the very same description (bit-identical models)
+    return replace(robot, body=replace(robot.body, mass=robot.body.mass * scale), legs=tuple(legs))

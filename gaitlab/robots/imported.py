@@ -1,0 +1,623 @@
+"""Legged robots that gaitlab did not write: import of an MJCF or URDF model file.
+
+:func:`import_robot` reads a model through MuJoCo's compiler (``mujoco.MjSpec``, which reads MJCF and URDF
+alike) and finds, engine-neutrally described in an :class:`ImportedRobot`:
+
+* the **floating base**: the body with a free joint, else the root body of the tree (URDF's root link);
+* the **legs**: every subtree of the base that holds hinge joints and ends in a body that reaches the
+  floor (its lowest point, at the initial pose, within a quarter of the body height of the robot's
+  lowest point). In each subtree the foot is the end body reached through the most hinges (ties: the
+  lowest); the leg's joints are the hinges on the path base -> foot, base outwards, any number of them;
+* the **servos**: a position actuator of the file (MJCF ``position`` / ``general`` with an affine bias)
+  gives kp, kv and the torque limit; else the torque limit is the file's (``effort`` of a URDF joint,
+  ``gear x ctrlrange`` of an MJCF motor, a joint's ``actuatorfrcrange``), else ``g m reach`` (the torque
+  that holds the whole robot on one leg at full reach), and kp = torque_limit / 0.2 rad, kv = 0.00625 s
+  kp (the ratios of gaitlab's hexapod servos). ``kp``, ``kv``, ``torque_limit`` options override them;
+* hinges off the leg chains and slide or ball joints are made rigid (reported by ``gaitlab robot inspect``).
+
+Legs are named from their hip position (the first hinge's anchor, base frame, +x forward, +y left):
+two per side ``FR RR RL FL``, three ``FR MR RR RL ML FL``, else ``R1 .. Rn, Ln .. L1`` (front to rear on
+the right, rear to front on the left), and ordered around the body that way, as the parametric robots
+(so the alternating leg groups of gaitlab's gaits are its diagonal pairs). A TOML leg map (option
+``legs=FILE``) names the legs and their joints where the guess is wrong or ambiguous::
+
+    [legs]
+    FR = ["FR_hip_joint", "FR_upper_joint", "FR_lower_joint"]   # hinges, base outwards
+    FL = ["FL_hip_joint", "FL_upper_joint", "FL_lower_joint"]
+    [feet]           # optional: the foot body of a leg (default: the deepest body below its last joint)
+    FR = "FR_toe"
+
+The engines build their models from the file itself (``gaitlab.backends``): MuJoCo compiles MJCF and
+URDF; PyBullet loads URDF, and MJCF through ``loadMJCF`` only where that is faithful (same mass, same
+joints, no joint armature), else it refuses in one line.
+
+Units: metres, kilograms, radians, newton-metres, seconds.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gaitlab.core.errors import ConfigError
+
+GRAVITY = 9.81
+#: Joint error at which a derived servo saturates [rad] (the hexapod: 1.5 N m / 8 N m/rad = 0.19 rad).
+SATURATION_ERROR = 0.2
+#: kv / kp of derived servos [s] (the hexapod: 0.05 / 8).
+DAMPING_RATIO = 0.00625
+#: Gap between the lowest point of the robot and the floor when it is placed [m].
+SPAWN_CLEARANCE = 0.002
+
+
+@dataclass(frozen=True)
+class ImportedJoint:
+    """An actuated hinge of an imported robot.
+
+    Attributes:
+        name: gaitlab's name ``"<leg>.<file name>"``; file_name: its name in the model file.
+        limits: (low, high) [rad] (+-pi for a joint without limits).
+        kp [N m/rad], kv [N m s/rad], torque_limit [N m]: the position servo.
+        initial: the angle the robot starts in [rad].
+        servo_source: where the servo comes from (``file position actuator``, ``file motor``, ``URDF
+            effort``, ``derived``, ``option``).
+    """
+
+    name: str
+    file_name: str
+    limits: tuple[float, float]
+    kp: float
+    kv: float
+    torque_limit: float
+    servo_source: str
+    initial: float = 0.0
+
+
+@dataclass(frozen=True)
+class ImportedLeg:
+    """A leg of an imported robot.
+
+    Attributes:
+        name: e.g. ``"FR"``; joints: its joints' file names, base outwards; foot: the foot body's name.
+        mount: (3,) hip position (first hinge anchor) in the base frame at the initial pose [m].
+        foot_point: (3,) the foot's contact point in the foot body's frame [m].
+        foot_radius: radius of the touch volume around ``foot_point`` [m].
+        present: False when the leg has been removed.
+    """
+
+    name: str
+    joints: tuple[str, ...]
+    foot: str
+    mount: tuple[float, float, float]
+    foot_point: tuple[float, float, float]
+    foot_radius: float
+    present: bool = True
+
+    @property
+    def side(self) -> int:
+        """+1 for a left leg (mount y > 0), -1 for a right leg."""
+        return 1 if self.mount[1] > 0 else -1
+
+
+@dataclass(frozen=True)
+class ImportedRobot:
+    """A legged robot read from a model file (implements :class:`gaitlab.core.robot.LeggedRobot`).
+
+    Attributes:
+        name: the model's name; path: the absolute path of the file; format: ``mjcf`` or ``urdf``.
+        base: name of the floating base body (link); base_has_freejoint: the file gives it a free joint.
+        legs: (L,) the legs, around the body; joints: (J,) the actuated hinges, leg-major.
+        mass: total mass [kg]; spawn_height: base height at which the robot is placed [m].
+        base_com: (3,) the base's centre of mass in its frame [m] (base_pos of a Rollout is the frame's origin).
+        armature: the largest armature (rotor inertia) of a leg joint [kg m^2] (PyBullet has none).
+        rigid: file joints made rigid (off the leg chains, or not hinges), with the reason.
+        notes: what the import could not map, for ``inspect``.
+    """
+
+    name: str
+    path: str
+    format: str
+    base: str
+    base_has_freejoint: bool
+    legs: tuple[ImportedLeg, ...]
+    joints: tuple[ImportedJoint, ...]
+    mass: float
+    spawn_height: float
+    base_com: tuple[float, float, float]
+    armature: float = 0.0
+    rigid: tuple[tuple[str, str], ...] = ()
+    notes: tuple[str, ...] = ()
+    model_edits: tuple = ()
+    metadata: dict = field(default_factory=dict, compare=False, hash=False)
+
+    # ------------------------------------------------------------------ LeggedRobot
+    @property
+    def n_legs(self) -> int:
+        return len(self.legs)
+
+    @property
+    def leg_names(self) -> tuple[str, ...]:
+        return tuple(leg.name for leg in self.legs)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joints)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints)
+
+    @property
+    def file_joint_names(self) -> tuple[str, ...]:
+        """(J,) the joints' names in the model file (what the engines call them)."""
+        return tuple(j.file_name for j in self.joints)
+
+    @property
+    def leg_joints(self) -> tuple[tuple[int, ...], ...]:
+        """(L,) per leg the indices of its joints in the joint vector."""
+        out, k = [], 0
+        for leg in self.legs:
+            out.append(tuple(range(k, k + len(leg.joints))))
+            k += len(leg.joints)
+        return tuple(out)
+
+    @property
+    def present(self) -> np.ndarray:
+        return np.array([leg.present for leg in self.legs], dtype=bool)
+
+    @property
+    def joint_present(self) -> np.ndarray:
+        return np.repeat(self.present, [len(leg.joints) for leg in self.legs])
+
+    @property
+    def joint_limits(self) -> np.ndarray:
+        """(J, 2) [rad]."""
+        return np.array([j.limits for j in self.joints], dtype=float)
+
+    nominal_joint_limits = joint_limits
+
+    @property
+    def total_mass(self) -> float:
+        return self.mass
+
+    def initial_joint_angles(self) -> np.ndarray:
+        """(J,) the standing pose [rad]: option ``pose``, else zero moved into each joint's range."""
+        return np.array([j.initial for j in self.joints], dtype=float)
+
+    @property
+    def neutral_pose(self) -> np.ndarray:
+        """(J,) the angles the ``sine`` controller oscillates about [rad]: the initial pose."""
+        return self.initial_joint_angles()
+
+    def spawn_clearance(self) -> float:
+        return SPAWN_CLEARANCE
+
+
+# ---------------------------------------------------------------------------------------------- reading
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError as exc:  # the importer reads models through MuJoCo's compiler
+        raise ConfigError(f"importing a model file needs mujoco (pip install 'gaitlab[mujoco]'): {exc}") from exc
+    return mujoco
+
+
+def model_format(path: str | os.PathLike) -> str:
+    """``urdf`` or ``mjcf`` from the file name (``.urdf``; ``.xml`` / ``.mjcf``)."""
+    return "urdf" if str(path).lower().endswith(".urdf") else "mjcf"
+
+
+def load_spec(path: str | os.PathLike):
+    """``mujoco.MjSpec`` of the file (static links kept as bodies: a URDF foot on a fixed joint stays a
+    body); ConfigError in one line if MuJoCo cannot read it."""
+    mujoco = _mujoco()
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:
+        raise ConfigError(f"mujoco cannot read {path}: {_one_line(exc)}") from exc
+    spec.compiler.fusestatic = False
+    return spec
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:300]
+
+
+def compile_spec(spec, path) -> object:
+    try:
+        return spec.compile()
+    except Exception as exc:
+        raise ConfigError(f"mujoco cannot compile {path}: {_one_line(exc)}") from exc
+
+
+def find_base(spec, model) -> tuple[str, bool]:
+    """(base body name, whether it has a free joint already)."""
+    mujoco = _mujoco()
+    for j in range(model.njnt):
+        if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE):
+            return model.body(int(model.jnt_bodyid[j])).name, True
+    roots = [b for b in range(1, model.nbody) if model.body_parentid[b] == 0]
+    roots = [b for b in roots if any(model.body_parentid[c] == b for c in range(model.nbody))] or roots
+    if not roots:
+        raise ConfigError("the model has no body")
+    heaviest = max(roots, key=lambda b: model.body_subtreemass[b])
+    return model.body(heaviest).name, False
+
+
+def _geom_lowest(model, data, g: int) -> float:
+    """Lowest world z of geom ``g`` [m] (its bounding box in the geom frame, turned to the world)."""
+    c, h = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+    rot = data.geom_xmat[g].reshape(3, 3)
+    return float(data.geom_xpos[g, 2] + rot[2] @ c - np.abs(rot[2]) @ h)
+
+
+def _collides(model, g: int) -> bool:
+    return bool(model.geom_contype[g] or model.geom_conaffinity[g])
+
+
+def _leg_names(mounts: np.ndarray) -> tuple[list[int], list[str]]:
+    """Order around the body and names of legs with (L, 3) hip positions (see the module docstring)."""
+    right = [i for i in range(len(mounts)) if mounts[i, 1] < 0]
+    left = [i for i in range(len(mounts)) if mounts[i, 1] > 0]
+    right.sort(key=lambda i: -mounts[i, 0])  # front to rear
+    left.sort(key=lambda i: -mounts[i, 0])
+    names: dict[int, str] = {}
+    for side, legs in (("R", right), ("L", left)):
+        n = len(legs)
+        letters = {1: ["F"], 2: ["F", "R"], 3: ["F", "M", "R"]}.get(n)
+        for k, i in enumerate(legs):
+            names[i] = f"{letters[k]}{side}" if letters else f"{side}{k + 1}"
+    order = right + left[::-1]
+    return order, [names[i] for i in order]
+
+
+def _read_leg_map(path: str) -> tuple[dict[str, list[str]], dict[str, str]]:
+    import tomllib
+
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"leg map {path}: {_one_line(exc)}") from exc
+    legs, feet = data.get("legs"), data.get("feet", {})
+    if not isinstance(legs, dict) or not legs or not all(
+            isinstance(v, list) and v and all(isinstance(x, str) for x in v) for v in legs.values()):
+        raise ConfigError(f"leg map {path}: expected a [legs] table of NAME = [\"joint\", ...] lists")
+    if not isinstance(feet, dict) or not all(isinstance(v, str) for v in feet.values()):
+        raise ConfigError(f"leg map {path}: [feet] must map leg names to body names")
+    unknown = set(data) - {"legs", "feet"}
+    if unknown:
+        raise ConfigError(f"leg map {path}: unknown table(s) {', '.join(sorted(unknown))}; tables: legs, feet")
+    return legs, feet
+
+
+def import_robot(path: str, legs: str | None = None, kp: float | None = None, kv: float | None = None,
+                 torque_limit: float | None = None, pose: list | None = None, name: str | None = None) -> ImportedRobot:
+    """Read the legged robot in the MJCF or URDF file ``path`` (see the module docstring).
+
+    Args:
+        path: the model file (``.xml`` / ``.mjcf``: MJCF; ``.urdf``).
+        legs: a TOML leg map (see the module docstring) instead of the automatic leg detection.
+        kp, kv, torque_limit: servo gain [N m/rad], damping [N m s/rad] and torque limit [N m] of every
+            joint, instead of the file's or the derived ones.
+        name: the robot's name (default: the file's stem).
+    """
+    if not isinstance(path, str) or not path:
+        raise ConfigError("robot 'imported': option 'path' must name a model file")
+    p = Path(path).expanduser()
+    if not p.is_file():
+        raise ConfigError(f"robot model file {path} does not exist")
+    for what, v in (("kp", kp), ("kv", kv), ("torque_limit", torque_limit)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0):
+            raise ConfigError(f"robot {path}: option {what!r} must be a number >= 0, got {v!r}")
+    mujoco = _mujoco()
+    p = p.resolve()
+    spec = load_spec(p)
+    model = compile_spec(spec, p)
+    base, has_free = find_base(spec, model)
+    if not has_free:  # analyse it as it will be simulated: floating
+        spec.body(base).add_freejoint()
+        model = compile_spec(spec, p)
+    b0 = model.body(base).id
+    data = mujoco.MjData(model)
+    hinge = int(mujoco.mjtJoint.mjJNT_HINGE)
+    # initial pose: every hinge at zero moved into its range
+    for j in range(model.njnt):
+        if model.jnt_type[j] == hinge and model.jnt_limited[j]:
+            lo, hi = model.jnt_range[j]
+            data.qpos[model.jnt_qposadr[j]] = min(max(0.0, lo), hi)
+    mujoco.mj_forward(model, data)
+
+    children: dict[int, list[int]] = {}
+    for b in range(1, model.nbody):
+        children.setdefault(int(model.body_parentid[b]), []).append(b)
+    body_hinges = {b: [j for j in range(model.njnt) if model.jnt_bodyid[j] == b and model.jnt_type[j] == hinge]
+                   for b in range(model.nbody)}
+
+    def subtree(b: int) -> list[int]:
+        out, stack = [], [b]
+        while stack:
+            x = stack.pop()
+            out.append(x)
+            stack.extend(children.get(x, []))
+        return out
+
+    def path_to(b: int) -> list[int]:  # bodies from below the base to b
+        out = []
+        while b != b0:
+            out.append(b)
+            b = int(model.body_parentid[b])
+        return out[::-1]
+
+    geoms_of = {b: [g for g in range(model.ngeom) if model.geom_bodyid[g] == b] for b in range(model.nbody)}
+
+    def lowest(bodies) -> float:
+        zs = [_geom_lowest(model, data, g) for b in bodies for g in geoms_of[b] if _collides(model, g)]
+        return min(zs) if zs else math.inf
+
+    robot_bodies = subtree(b0)
+    min_z = lowest(robot_bodies)
+    if not math.isfinite(min_z):
+        raise ConfigError(f"{p.name}: the robot has no collision geometry")
+    base_z = float(data.xpos[b0, 2])
+    reach_tol = 0.25 * max(base_z - min_z, 1e-3)
+
+    notes: list[str] = []
+    chains: list[tuple[list[int], int]] = []  # (hinge joint ids base outwards, foot body)
+    if legs is not None:
+        leg_map, feet_map = _read_leg_map(legs)
+        names_given = list(leg_map)
+        for leg_name, jnames in leg_map.items():
+            ids = []
+            for jn in jnames:
+                try:
+                    j = model.joint(jn).id
+                except KeyError:
+                    raise ConfigError(f"leg map {legs}: leg {leg_name}: no joint {jn!r} in {p.name}") from None
+                if model.jnt_type[j] != hinge:
+                    raise ConfigError(f"leg map {legs}: leg {leg_name}: joint {jn!r} is not a hinge")
+                ids.append(j)
+            if leg_name in feet_map:
+                try:
+                    foot = model.body(feet_map[leg_name]).id
+                except KeyError:
+                    raise ConfigError(f"leg map {legs}: leg {leg_name}: no body {feet_map[leg_name]!r}") from None
+            else:
+                below = subtree(int(model.jnt_bodyid[ids[-1]]))
+                foot = max(below, key=lambda b: (len(path_to(b)), -lowest([b])))
+            chains.append((ids, foot))
+    else:
+        names_given = None
+        for top in children.get(b0, []):
+            leaves = [b for b in subtree(top) if not children.get(b)]
+            best = None
+            for leaf in leaves:
+                hinges = [j for b in path_to(leaf) for j in body_hinges[b]]
+                if not hinges:
+                    continue
+                key = (len(hinges), -lowest([leaf]))
+                if best is None or key > best[0]:
+                    best = (key, hinges, leaf)
+            if best is None:
+                continue
+            _, hinges, leaf = best
+            if lowest([leaf]) - min_z > reach_tol:
+                notes.append(f"body {model.body(leaf).name!r} ends a chain of hinges but does not reach the floor: "
+                             "not a leg")
+                continue
+            chains.append((hinges, leaf))
+    if not chains:
+        raise ConfigError(f"{p.name}: no legs found (chains of hinge joints from the base {base!r} to bodies that "
+                          "reach the floor); give a leg map (option legs=FILE.toml)")
+    if pose is not None:  # the standing pose given: the geometry below is measured in it
+        n_j = sum(len(ids) for ids, _ in chains)
+        per_leg = {len(ids) for ids, _ in chains}
+        if not (isinstance(pose, (list, tuple)) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                        and math.isfinite(x) for x in pose)
+                and (len(pose) == n_j or (len(per_leg) == 1 and len(pose) in per_leg))):
+            raise ConfigError(f"robot {p.name}: option 'pose' must be a list of {n_j} angles [rad] (or "
+                              f"{'/'.join(map(str, sorted(per_leg)))} for one leg, repeated), got {pose!r}")
+        pose_of = {}
+        # gaitlab's leg order is known only once the legs are named: order the chains first
+        pre_mounts = (np.array([data.xanchor[ids[0]] - data.xpos[b0] for ids, _ in chains])
+                      @ data.xmat[b0].reshape(3, 3))
+        pre_order = list(range(len(chains))) if names_given is not None else _leg_names(pre_mounts)[0]
+        flat = [j for i in pre_order for j in chains[i][0]]
+        values = list(pose) if len(pose) == n_j else list(pose) * len(chains)
+        for j, v in zip(flat, values):
+            lo, hi = model.jnt_range[j] if model.jnt_limited[j] else (-math.inf, math.inf)
+            if not lo - 1e-9 <= v <= hi + 1e-9:
+                raise ConfigError(f"robot {p.name}: option 'pose': {v} rad is outside the range of joint "
+                                  f"{model.joint(j).name!r} [{lo:.4g}, {hi:.4g}]")
+            pose_of[j] = float(v)
+            data.qpos[model.jnt_qposadr[j]] = v
+        mujoco.mj_forward(model, data)
+        min_z = lowest(robot_bodies)
+        base_z = float(data.xpos[b0, 2])
+    else:
+        pose_of = {}
+    mounts = np.array([data.xanchor[ids[0]] - data.xpos[b0] for ids, _ in chains])
+    r_base = data.xmat[b0].reshape(3, 3)
+    mounts = mounts @ r_base  # into the base frame
+    if names_given is not None:
+        order, leg_names = list(range(len(chains))), names_given
+    else:
+        if np.any(np.abs(mounts[:, 1]) < 1e-6):
+            bad = [model.joint(chains[i][0][0]).name for i in range(len(chains)) if abs(mounts[i, 1]) < 1e-6]
+            raise ConfigError(f"{p.name}: cannot tell the side of the leg(s) starting at {', '.join(bad)} (on the "
+                              "midline y = 0); give a leg map (option legs=FILE.toml)")
+        order, leg_names = _leg_names(mounts)
+
+    # servos of the file
+    act_of: dict[int, int] = {}
+    for a in range(model.nu):
+        if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
+            act_of[int(model.actuator_trnid[a, 0])] = a
+    reach = max(float(np.linalg.norm(data.xpos[foot] - data.xanchor[ids[0]])) for ids, foot in chains)
+    fmt = model_format(p)
+
+    def servo(j: int) -> tuple[float, float, float, str]:
+        if j in act_of:
+            a = act_of[j]
+            gear = abs(float(model.actuator_gear[a, 0])) or 1.0
+            if int(model.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_AFFINE) and model.actuator_biasprm[a, 1] < 0:
+                k = float(model.actuator_gainprm[a, 0]) * gear
+                d = max(0.0, -float(model.actuator_biasprm[a, 2]) * gear)
+                tau = (float(np.max(np.abs(model.actuator_forcerange[a]))) * gear if model.actuator_forcelimited[a]
+                       else None)
+                if tau is None and model.jnt_actfrclimited[j]:
+                    tau = float(np.max(np.abs(model.jnt_actfrcrange[j])))
+                return k, d, tau if tau is not None else k * math.pi, "file position actuator"
+            if int(model.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_NONE) and model.actuator_ctrllimited[a]:
+                tau = gear * float(np.max(np.abs(model.actuator_ctrlrange[a]))) * float(model.actuator_gainprm[a, 0])
+                return tau / SATURATION_ERROR, DAMPING_RATIO * tau / SATURATION_ERROR, tau, "file motor"
+        if model.jnt_actfrclimited[j] and np.max(np.abs(model.jnt_actfrcrange[j])) > 0:
+            tau = float(np.max(np.abs(model.jnt_actfrcrange[j])))
+            return (tau / SATURATION_ERROR, DAMPING_RATIO * tau / SATURATION_ERROR, tau,
+                    "URDF effort" if fmt == "urdf" else "joint actuatorfrcrange")
+        tau = GRAVITY * float(model.body_subtreemass[b0]) * reach
+        return tau / SATURATION_ERROR, DAMPING_RATIO * tau / SATURATION_ERROR, tau, "derived"
+
+    legs_out, joints_out, used = [], [], set()
+    for i, leg_name in zip(order, leg_names):
+        ids, foot = chains[i]
+        used.update(ids)
+        for j in ids:
+            lo, hi = (model.jnt_range[j] if model.jnt_limited[j] else (-math.pi, math.pi))
+            k, d, tau, source = servo(j)
+            if kp is not None or kv is not None or torque_limit is not None:
+                source = "option"
+                k = float(kp) if kp is not None else k
+                d = float(kv) if kv is not None else d
+                tau = float(torque_limit) if torque_limit is not None else tau
+            q0 = pose_of.get(j, min(max(0.0, float(lo)), float(hi)))
+            joints_out.append(ImportedJoint(f"{leg_name}.{model.joint(j).name}", model.joint(j).name,
+                                            (float(lo), float(hi)), float(k), float(d), float(tau), source, q0))
+        # the foot point: the lowest end of the foot body's collision geoms (a capsule's or cylinder's ends)
+        cands = []
+        for g in geoms_of[foot] or []:
+            if not _collides(model, g):
+                continue
+            c, rot = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)
+            if int(model.geom_type[g]) in (int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_CYLINDER)):
+                half = float(model.geom_size[g, 1])
+                cands += [c + rot[:, 2] * half, c - rot[:, 2] * half]
+            else:
+                cands.append(c.copy())
+        point = min(cands, key=lambda x: x[2]) if cands else data.xpos[foot].copy()
+        r_foot = data.xmat[foot].reshape(3, 3)
+        local = r_foot.T @ (point - data.xpos[foot])
+        radius = max([float(np.linalg.norm(data.geom_xpos[g] - point) + model.geom_rbound[g])
+                      for g in geoms_of[foot] if _collides(model, g)] or [0.02])
+        legs_out.append(ImportedLeg(leg_name, tuple(model.joint(j).name for j in ids), model.body(foot).name or f"#{foot}",
+                                    tuple(float(x) for x in mounts[i]), tuple(float(x) for x in local), radius))
+    rigid = []
+    for j in range(model.njnt):
+        t = int(model.jnt_type[j])
+        if t == int(mujoco.mjtJoint.mjJNT_FREE) or j in used:
+            continue
+        why = "not on a leg chain" if t == hinge else "not a hinge"
+        rigid.append((model.joint(j).name, why))
+    notes += [f"joint {n!r} made rigid: {why}" for n, why in rigid]
+    return ImportedRobot(
+        name=name or p.stem, path=str(p), format=fmt, base=base, base_has_freejoint=has_free,
+        legs=tuple(legs_out), joints=tuple(joints_out), mass=float(model.body_subtreemass[b0]),
+        spawn_height=float(base_z - min_z + SPAWN_CLEARANCE),
+        base_com=tuple(float(x) for x in model.body_ipos[b0]), rigid=tuple(rigid), notes=tuple(notes),
+        armature=max(float(model.dof_armature[model.jnt_dofadr[j]]) for j in used))
+
+
+# -------------------------------------------------------------------------------------- MuJoCo model
+def mujoco_spec(robot: ImportedRobot, timestep: float = 0.002, solver_iterations: int = 50):
+    """The ``mujoco.MjSpec`` gaitlab simulates for ``robot``: the file's bodies and joints, a free base placed
+    at ``spawn_height``, rigid joints removed, the file's actuators, sensors, keyframes and floor replaced
+    by gaitlab's (a plane; position servos named like gaitlab's joints; the sensors of
+    :func:`gaitlab.robots.mjcf.sensor_layout`); no self-collision (PyBullet's default); removed legs'
+    joints made rigid and their bodies massless and without collision... (a removed leg is not supported
+    yet: it raises)."""
+    mujoco = _mujoco()
+    if not all(robot.present):
+        raise ConfigError("removing a leg of an imported robot is not supported")
+    spec = load_spec(robot.path)
+    for el in list(spec.actuators) + list(spec.sensors) + list(spec.keys):
+        spec.delete(el)
+    for g in list(spec.worldbody.geoms):  # the file's floor: gaitlab places its own
+        spec.delete(g)
+    base = spec.body(robot.base)
+    if not robot.base_has_freejoint:
+        base.add_freejoint()
+    rigid = {n for n, _ in robot.rigid}
+    for j in list(spec.joints):
+        if j.name in rigid:
+            spec.delete(j)
+    spec.option.timestep = timestep
+    spec.option.iterations = solver_iterations
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 10
+    for g in spec.geoms:  # collide with the floor only
+        if g.contype or g.conaffinity:
+            g.contype, g.conaffinity = 1, 0
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
+                            friction=[1.0, 0.005, 0.0001], contype=0, conaffinity=1, condim=3)
+    # the base placed upright, its lowest point SPAWN_CLEARANCE above the floor
+    base.pos = [0.0, 0.0, robot.spawn_height]
+    base.quat = [1.0, 0.0, 0.0, 0.0]
+    base.add_site(name="gaitlab.base", pos=[0.0, 0.0, 0.0], size=[0.01])
+    for leg in robot.legs:
+        _spec_body(spec, leg.foot).add_site(name=f"gaitlab.foot.{leg.name}", pos=list(leg.foot_point),
+                                     size=[leg.foot_radius], rgba=[0, 0, 0, 0])
+    for j in robot.joints:
+        spec.add_actuator(name=j.name, target=j.file_name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                          gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                          gainprm=[j.kp] + [0] * 9, biasprm=[0, -j.kp, -j.kv] + [0] * 7,
+                          ctrlrange=list(j.limits), ctrllimited=1,
+                          forcerange=[-j.torque_limit, j.torque_limit], forcelimited=1)
+    sens = mujoco.mjtSensor
+    obj = mujoco.mjtObj
+    spec.add_sensor(name="base_pos", type=sens.mjSENS_FRAMEPOS, objtype=obj.mjOBJ_SITE, objname="gaitlab.base")
+    spec.add_sensor(name="base_quat", type=sens.mjSENS_FRAMEQUAT, objtype=obj.mjOBJ_SITE, objname="gaitlab.base")
+    for kind, t in (("q", sens.mjSENS_JOINTPOS), ("dq", sens.mjSENS_JOINTVEL)):
+        for j in robot.joints:
+            spec.add_sensor(name=f"{kind}.{j.name}", type=t, objtype=obj.mjOBJ_JOINT, objname=j.file_name)
+    for j in robot.joints:
+        spec.add_sensor(name=f"tau.{j.name}", type=sens.mjSENS_ACTUATORFRC, objtype=obj.mjOBJ_ACTUATOR,
+                        objname=j.name)
+    for kind, t in (("foot_pos", sens.mjSENS_FRAMEPOS), ("foot_vel", sens.mjSENS_FRAMELINVEL)):
+        for leg in robot.legs:
+            spec.add_sensor(name=f"{kind}.{leg.name}", type=t, objtype=obj.mjOBJ_SITE,
+                            objname=f"gaitlab.foot.{leg.name}")
+    for leg in robot.legs:
+        spec.add_sensor(name=f"touch.{leg.name}", type=sens.mjSENS_TOUCH, objtype=obj.mjOBJ_SITE,
+                        objname=f"gaitlab.foot.{leg.name}")
+    return spec
+
+
+def _spec_body(spec, ref: str):
+    """The MjSpec body named ``ref``, or ``"#<id>"`` for an unnamed one (its index in the file's tree)."""
+    return spec.bodies[int(ref[1:])] if ref.startswith("#") else spec.body(ref)
+
+
+def describe(robot: ImportedRobot) -> str:
+    """What the import found, as text (``gaitlab robot inspect``)."""
+    lines = [f"{robot.name}: {robot.format.upper()} {robot.path}",
+             f"base {robot.base!r} ({'free joint in the file' if robot.base_has_freejoint else 'free joint added'}), "
+             f"mass {robot.mass:.3f} kg, placed at {robot.spawn_height:.3f} m",
+             f"{robot.n_legs} legs, {robot.n_joints} actuated joints:"]
+    for leg, idx in zip(robot.legs, robot.leg_joints):
+        lines.append(f"  {leg.name}: hip at ({leg.mount[0]:+.3f}, {leg.mount[1]:+.3f}, {leg.mount[2]:+.3f}) m, "
+                     f"foot {leg.foot!r}, {len(idx)} joints")
+        for k in idx:
+            j = robot.joints[k]
+            lines.append(f"    {j.file_name}: range [{j.limits[0]:+.3f}, {j.limits[1]:+.3f}] rad, kp {j.kp:.4g} "
+                         f"N m/rad, kv {j.kv:.4g} N m s/rad, torque limit {j.torque_limit:.4g} N m ({j.servo_source})")
+    for note in robot.notes:
+        lines.append(f"not mapped: {note}")
+    return "\n".join(lines)
+
+
+__all__ = ["ImportedJoint", "ImportedLeg", "ImportedRobot", "describe", "import_robot", "mujoco_spec"]
