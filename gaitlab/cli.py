@@ -373,6 +373,7 @@ def scenarios(as_json):
 from gaitlab.reports.cli import validate; cli.add_command(validate)  # noqa: E402, E702, I001
 from gaitlab.cli_tools import compare, gaits, plot; [cli.add_command(c) for c in (gaits, plot, compare)]  # noqa: E402, E702, I001
 from gaitlab.cli_adapt import adapt, bench; [cli.add_command(c) for c in (adapt, bench)]  # noqa: E402, E702, I001
+from gaitlab.cli_robot import inspect_cmd, robot_group; cli.add_command(robot_group); cli.add_command(inspect_cmd)  # noqa: E402, E702, I001
 
 
 # ------------------------------------------------------------------------------------------ main

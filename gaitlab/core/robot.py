@@ -60,6 +60,16 @@ class LeggedRobot(Protocol):
         """(J,) the pose the robot starts in [rad]."""
 
 
+def leg_joint_indices(robot) -> list[np.ndarray]:
+    """(L,) per leg the (J_l,) indices of its joints in the joint vector: the robot's ``leg_joints`` where it
+    has them (an imported robot, any number of joints per leg), else J / L consecutive joints per leg."""
+    legs = getattr(robot, "leg_joints", None)
+    if legs is not None:
+        return [np.asarray(x, dtype=int) for x in legs]
+    per = robot.n_joints // robot.n_legs
+    return [np.arange(i * per, (i + 1) * per) for i in range(robot.n_legs)]
+
+
 def three_joint_legs(robot) -> bool:
     """Every leg of ``robot`` is a coxa-femur-tibia chain of the parametric description (J = 3 L), what the
     gait presets and the leg-structured controllers (``sincos``, ``cpg``, ``poses``) are written for."""
@@ -164,6 +174,10 @@ def build_robot(name: str, registry=None) -> LeggedRobot:
         robot = factory(**options)
     except ConfigError:
         raise
+    except TypeError as exc:
+        if options and "keyword argument" in str(exc):  # an option a **kwargs factory passed on did not fit
+            raise ConfigError(f"robot {key!r}: unknown option ({exc})") from exc
+        raise PluginError(f"robot {key!r} could not be built: {type(exc).__name__}: {exc}") from exc
     except Exception as exc:
         raise PluginError(f"robot {key!r} could not be built: {type(exc).__name__}: {exc}") from exc
     if not isinstance(robot, LeggedRobot):

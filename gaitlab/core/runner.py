@@ -178,6 +178,10 @@ def build_components(cfg: RunConfig, registry) -> Components:
     """The live pieces of a run: its executor and the episode built by :func:`gaitlab.core.episode.build_episode`."""
     import dataclasses as _dc
 
+    if cfg.scenario is not None:  # a scenario written for other legs: say so before building anything
+        from gaitlab.core.scenarios import check_scenario
+
+        check_scenario(cfg.scenario, build_robot(cfg.robot, registry), registry)
     backend_cls = registry.get("backend", cfg.backend)
     executor = make_executor(registry, cfg.executor, cfg.workers, cfg.executor_config, backend_cls)
     spec = episode_spec(cfg, registry, executor.backend_config(backend_cls, cfg.backend_config))

@@ -40,8 +40,16 @@ def scenarios(registry=None) -> tuple[dict[str, Scenario], dict[str, tuple[Scena
     return single, families
 
 
+def leg_loss(legs: tuple[str, ...]) -> Scenario:
+    """The scenario ``leg-loss:<A>+<B>...``: the legs named removed (any robot that has them)."""
+    label = "+".join(legs)
+    return Scenario(f"leg-loss:{label}", f"leg{'s' if len(legs) > 1 else ''} {label} removed",
+                    tuple({"name": "remove-leg", "leg": leg} for leg in legs))
+
+
 def get_scenario(name: str, registry=None) -> Scenario:
-    """The scenario ``name`` (a family member such as ``leg-loss:FR+MR`` too); ConfigError if unknown."""
+    """The scenario ``name`` (a family member such as ``leg-loss:FR+MR`` too, and ``leg-loss:<legs>`` for the
+    legs of any robot); ConfigError if unknown."""
     single, families = scenarios(registry)
     if name in single:
         return single[name]
@@ -49,11 +57,24 @@ def get_scenario(name: str, registry=None) -> Scenario:
         for s in members:
             if s.name == name:
                 return s
+    if isinstance(name, str) and name.startswith("leg-loss:") and all(name[len("leg-loss:"):].split("+")):
+        return leg_loss(tuple(name[len("leg-loss:"):].split("+")))
     if name in families:
         raise ConfigError(f"scenario {name!r} is a family of {len(families[name])} scenarios; pick one, e.g. "
                           f"{families[name][0].name!r} (see 'gaitlab scenarios')")
     raise ConfigError(f"unknown scenario {name!r}; available: {', '.join(single)}, {', '.join(families)} "
                       "(see 'gaitlab scenarios')")
+
+
+def check_scenario(name: str, robot, registry=None) -> None:
+    """ConfigError (one line) if scenario ``name`` names legs that ``robot`` does not have."""
+    scenario = get_scenario(name, registry)
+    named = [d["leg"] for d in scenario.defects if isinstance(d.get("leg"), str)]
+    missing = [leg for leg in dict.fromkeys(named) if leg not in robot.leg_names]
+    if missing:
+        raise ConfigError(f"scenario {name!r} ({scenario.description}) names leg(s) {', '.join(missing)}, which "
+                          f"robot {robot.name!r} does not have (legs {', '.join(robot.leg_names)}); "
+                          "leg-loss:<legs> works for any robot")
 
 
 def expand(name: str, registry=None) -> tuple[Scenario, ...]:

@@ -1,39 +1,40 @@
-"""Named damage scenarios: lists of defect specs for the default hexapod.
+"""Named damage scenarios: lists of defect specs, legs named as the default hexapod names them.
 
-Legs by index: 0 FR, 1 MR, 2 RR, 3 RL, 4 ML, 5 FL (the study's legs 1..6, numbered around the body).
-``all-leg-loss`` is a family: the 6 single-leg and 15 two-leg losses, named ``leg-loss:<legs>``.
+Hexapod legs: FR, MR, RR, RL, ML, FL (the study's legs 1..6, numbered around the body). A scenario that names
+a leg a robot does not have refuses to run on it (one line). ``all-leg-loss`` is a family: the hexapod's 6
+single-leg and 15 two-leg losses, named ``leg-loss:<legs>``; ``leg-loss:<legs>`` (e.g. ``leg-loss:R2+L3``)
+works for the legs of any robot (see :func:`gaitlab.core.scenarios.get_scenario`).
 """
 
 from __future__ import annotations
 
 import itertools
 
-from gaitlab.core.scenarios import Scenario, expand, get_scenario  # noqa: F401  (re-exported)
+from gaitlab.core.scenarios import Scenario, expand, get_scenario, leg_loss  # noqa: F401  (re-exported)
 
 LEG_NAMES = ("FR", "MR", "RR", "RL", "ML", "FL")
 
 
 def _remove(*legs: int) -> tuple[dict, ...]:
-    return tuple({"name": "remove-leg", "leg": leg} for leg in legs)
+    return tuple({"name": "remove-leg", "leg": LEG_NAMES[leg]} for leg in legs)
 
 
 def _leg_loss(legs: tuple[int, ...]) -> Scenario:
-    label = "+".join(LEG_NAMES[i] for i in legs)
-    return Scenario(f"leg-loss:{label}", f"leg{'s' if len(legs) > 1 else ''} {label} removed", _remove(*legs))
+    return leg_loss(tuple(LEG_NAMES[i] for i in legs))
 
 
 SCENARIOS: dict[str, Scenario] = {s.name: s for s in [
     Scenario("intact", "no damage", ()),
     Scenario("study-light", "the study's light damage: front leg FR partially removed (tibia cut to 40 %)",
-             ({"name": "shorten-leg", "leg": 0, "fraction": 0.4, "segments": "tibia"},)),
+             ({"name": "shorten-leg", "leg": "FR", "fraction": 0.4, "segments": "tibia"},)),
     Scenario("study-heavy", "the study's heavy damage: legs MR and RL removed (asymmetric), FR's tibia servo "
-             "locked at 0 rad", _remove(1, 3) + ({"name": "lock-joint", "leg": 0, "joint": "tibia", "angle": 0.0},)),
+             "locked at 0 rad", _remove(1, 3) + ({"name": "lock-joint", "leg": "FR", "joint": "tibia", "angle": 0.0},)),
     Scenario("S1", "one failed leg: FR removed", _remove(0)),
     Scenario("S2", "two opposite legs: MR and ML removed", _remove(1, 4)),
     Scenario("S3", "two legs one apart: FR and RR removed", _remove(0, 2)),
     Scenario("S4", "two adjacent legs: FR and MR removed", _remove(0, 1)),
     Scenario("slippery", "floor friction cut to 30 %", ({"name": "friction", "factor": 0.3},)),
-    Scenario("weak-front", "FR's servos at 30 % torque", ({"name": "weak-motor", "leg": 0, "factor": 0.3},)),
+    Scenario("weak-front", "FR's servos at 30 % torque", ({"name": "weak-motor", "leg": "FR", "factor": 0.3},)),
 ]}
 
 #: Families of scenarios: name -> members.

@@ -170,6 +170,10 @@ def subject_lines(gait: dict) -> list[tuple[str, str]]:
              ("controller", s["controller"]), ("robot", f"{s['robot']} ({gait['robot']['mass_kg']:.3f} kg)"),
              ("damage", defects), ("episode", f"{s['duration_s']:g} s, control period {s['control_dt_s'] * 1000:g} ms"),
              ("engines", ", ".join(gait["backends"]) + f" (differences against {gait['backends'][0]})")]
+    if gait.get("models"):
+        lines.append(("models", "; ".join(
+            f"{e}: {m['mass_kg']:.3f} kg, {m['legs']} legs, {m['joints']} joints, stands at "
+            f"{m['standing_height_m']:.3f} m" for e, m in gait["models"].items())))
     if gait["seeds"] > 1:
         lines.append(("seeds", f"{gait['seeds']} episodes per engine: the nominal one and {gait['seeds'] - 1} with "
                                f"servo-command noise (std {gait['noise_std']:g} rad); values are mean ± std"))

@@ -37,6 +37,27 @@ def _sweep_point(m: dict, failure: str | None) -> dict:
     return point
 
 
+#: Standing-height test: the robot holds its initial pose this long [s]; the height is the mean of the last 0.2 s.
+STAND_DURATION = 1.0
+
+
+def model_summary(backend, robot, control_dt: float = 0.01) -> dict:
+    """What ``backend`` loads for ``robot``: total mass [kg] (the engine's own sum where the backend tells
+    it), actuated joints, and the standing height [m] (base height after holding the initial pose for
+    ``STAND_DURATION``)."""
+    import numpy as np
+
+    model = backend.build(robot)
+    mass = getattr(backend, "model_mass", None)
+    n = int(round(STAND_DURATION / control_dt))
+    targets = np.broadcast_to(robot.initial_joint_angles(), (1, n, robot.n_joints)).copy()
+    ro = backend.rollout(model, targets, control_dt)
+    tail = max(1, int(round(0.2 / control_dt)))
+    return {"mass_kg": float(mass(model)) if mass is not None else float(robot.total_mass),
+            "joints": int(np.sum(robot.joint_present)), "legs": int(np.sum(robot.present)),
+            "standing_height_m": float(np.mean(ro.base_pos[0, -tail:, 2]))}
+
+
 def validate_gait(subject: Subject, options: Options, registry=None, progress=None) -> GaitReport:
     """Run ``subject`` on every engine (with seeds and sweeps) and compare; see :mod:`gaitlab.reports.validation`.
 
@@ -83,13 +104,15 @@ def validate_gait(subject: Subject, options: Options, registry=None, progress=No
                     pts.append({"timestep": ts, **_sweep_point(s.metrics(0), s.failures[0])})
                 sweeps["timestep"][e] = pts
             timing[e] = round(time.perf_counter() - t1, 3)
-    robot = next(iter(nominal.values())).robot
+        robot = next(iter(nominal.values())).robot
+        models = {e: model_summary(engines.get(e), nominal[e].robot, subject.control_dt) for e in options.backends}
     data = {
         "schema": SCHEMA,
         "kind": "gait",
         "subject": subject.describe(),
         "robot": {"name": robot.name, "mass_kg": robot.total_mass, "legs": list(robot.leg_names),
-                  "present": [bool(x) for x in robot.present]},
+                  "present": [bool(x) for x in robot.present], "joints": robot.n_joints},
+        "models": models,
         "backends": list(options.backends),
         "seeds": options.seeds,
         "noise_std": options.noise_std if options.seeds > 1 else 0.0,
