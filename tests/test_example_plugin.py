@@ -69,3 +69,24 @@ def test_example_plugin_adds_a_robot_a_scenario_and_a_measure(monkeypatch, tmp_p
     run = start_run(cfg, out=tmp_path / "run")
     rows = RunStore(run.path).read_evaluations()
     assert len(rows) == 16 and rows[0]["measure_labels"] == ["drift"] and len(rows[5]["measures"]) == 1
+
+
+def test_example_plugin_robot_from_a_model_file_of_another_package(monkeypatch, tmp_path):
+    """A third-party package's robot hook returns a robot imported from a model file that a third package
+    (Gymnasium) installs; a run uses it by its registered name, with options."""
+    import pytest
+
+    pytest.importorskip("gymnasium")
+    monkeypatch.syspath_prepend(str(EXAMPLE))
+    real = plugins._entry_points()
+    ep = importlib.metadata.EntryPoint("straight", "gaitlab_straight.plugin", "gaitlab")
+    monkeypatch.setattr(plugins, "_entry_points", lambda: real + [ep])
+    registry = plugins.get_registry()
+    assert registry.spec("robot", "gymnasium-ant").plugin == "straight"
+    from gaitlab.core.runner import RunConfig, build_robot, start_run
+
+    ant = build_robot("gymnasium-ant", registry)
+    assert ant.name == "gymnasium-ant" and ant.n_legs == 4 and ant.n_joints == 8
+    res = start_run(RunConfig(robot="gymnasium-ant", controller="sine", generations=2, duration=0.5,
+                              optimizer_config={"init": "random", "pop_size": 4}), out=tmp_path / "run")
+    assert np.isfinite(res.best_score) and res.evaluations == 8

@@ -16,6 +16,16 @@ def long_legged_hexapod():
     return replace(robot, legs=legs)
 
 
+def gymnasium_ant():
+    """Gymnasium's MuJoCo ant (its assets/ant.xml, as installed), imported: a robot description that exists
+    as a model file in another package."""
+    from importlib.resources import files
+
+    from gaitlab.robots.imported import import_robot
+
+    return import_robot(str(files("gymnasium.envs.mujoco") / "assets" / "ant.xml"), name="gymnasium-ant")
+
+
 #: Both rear legs gone.
 REAR_LOSS = Scenario("rear-loss", "both rear legs (RR, RL) removed",
                      ({"name": "remove-leg", "leg": "RR"}, {"name": "remove-leg", "leg": "RL"}))

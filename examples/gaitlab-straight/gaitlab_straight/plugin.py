@@ -14,6 +14,8 @@ def gaitlab_register_fitnesses(register):
 def gaitlab_register_robots(register):
     register("hexapod-long-legs", "gaitlab_straight.extras:long_legged_hexapod",
              description="the default hexapod with 25 % longer tibiae")
+    register("gymnasium-ant", "gaitlab_straight.extras:gymnasium_ant",
+             description="Gymnasium's MuJoCo ant, imported from its MJCF file (needs gymnasium)")
 
 
 @hookimpl
