@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import sys
 import sysconfig
@@ -66,7 +67,8 @@ def table(rows: list[dict], generations: int) -> str:
         if "error" in r:
             out.append(f"| {r['label']} | {r['engine']} | not loaded: {r['error']} | | | | |")
         else:
-            out.append(f"| {r['label']} | {r['engine']} | {r['gen0']:.3f} | {r['best']:.3f} | {r['ratio']:.1f} | "
+            ratio = f"{r['ratio']:.1f}" if math.isfinite(r["ratio"]) else "- (gen-0 best <= 0)"
+            out.append(f"| {r['label']} | {r['engine']} | {r['gen0']:.3f} | {r['best']:.3f} | {ratio} | "
                        f"{'yes' if r['ok'] else 'NO'} | {r['wall_s']:.0f} |")
     return head + "\n".join(out) + "\n"
 

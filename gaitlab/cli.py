@@ -58,7 +58,8 @@ def _console():
 @click.option("--optimizer", default="ga", show_default=True, help="Optimizer.")
 @click.option("--controller", default=None, help="Gait controller (default: sincos; poses for qlearning).")
 @click.option("--fitness", default="distance", show_default=True, help="Fitness function.")
-@click.option("--robot", default="hexapod", show_default=True, help="Robot.")
+@click.option("--robot", default="hexapod", show_default=True,
+              help="Robot: hexapod, quadruped, octopod (sizes as NAME:tibia=0.1,...), or a model file (.xml, .urdf).")
 @click.option("--scenario", default="intact", show_default=True, help="Named damage scenario (see 'gaitlab scenarios').")
 @click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...",
               help="A defect, repeatable (e.g. lock-joint:leg=0,joint=tibia,angle=0.3).")
