@@ -29,6 +29,7 @@ def robot_summary(robot) -> dict:
         entry["mount_m"] = [float(x) for x in leg.mount]
         if hasattr(leg, "foot"):
             entry["foot"] = leg.foot
+            entry["mass_kg"] = float(leg.mass)
         elif hasattr(leg, "servos"):  # a parametric leg
             entry["mass_kg"] = float(leg.mass)
             for row, servo in zip(entry["joints"], leg.servos):

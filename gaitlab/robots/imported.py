@@ -87,6 +87,7 @@ class ImportedLeg:
         foot_point: (3,) the foot's contact point in the foot body's frame [m].
         foot_radius: radius of the touch volume around ``foot_point`` [m].
         present: False when the leg has been removed.
+        mass: of the leg's subtree of bodies [kg].
     """
 
     name: str
@@ -96,6 +97,7 @@ class ImportedLeg:
     foot_point: tuple[float, float, float]
     foot_radius: float
     present: bool = True
+    mass: float = 0.0
 
     @property
     def side(self) -> int:
@@ -192,9 +194,6 @@ class ImportedRobot:
     def neutral_pose(self) -> np.ndarray:
         """(J,) the angles the ``sine`` controller oscillates about [rad]: the initial pose."""
         return self.initial_joint_angles()
-
-    def spawn_clearance(self) -> float:
-        return SPAWN_CLEARANCE
 
 
 # ---------------------------------------------------------------------------------------------- reading
@@ -514,7 +513,8 @@ def import_robot(path: str, legs: str | None = None, kp: float | None = None, kv
         radius = max([float(np.linalg.norm(data.geom_xpos[g] - point) + model.geom_rbound[g])
                       for g in geoms_of[foot] if _collides(model, g)] or [0.02])
         legs_out.append(ImportedLeg(leg_name, tuple(model.joint(j).name for j in ids), model.body(foot).name or f"#{foot}",
-                                    tuple(float(x) for x in mounts[i]), tuple(float(x) for x in local), radius))
+                                    tuple(float(x) for x in mounts[i]), tuple(float(x) for x in local), radius,
+                                    mass=float(model.body_subtreemass[path_to(foot)[0]])))
     rigid = []
     for j in range(model.njnt):
         t = int(model.jnt_type[j])
@@ -536,9 +536,8 @@ def mujoco_spec(robot: ImportedRobot, timestep: float = 0.002, solver_iterations
     """The ``mujoco.MjSpec`` gaitlab simulates for ``robot``: the file's bodies and joints, a free base placed
     at ``spawn_height``, rigid joints removed, the file's actuators, sensors, keyframes and floor replaced
     by gaitlab's (a plane; position servos named like gaitlab's joints; the sensors of
-    :func:`gaitlab.robots.mjcf.sensor_layout`); no self-collision (PyBullet's default); removed legs'
-    joints made rigid and their bodies massless and without collision... (a removed leg is not supported
-    yet: it raises)."""
+    :func:`gaitlab.robots.mjcf.sensor_layout`); no self-collision (PyBullet's default). A removed leg is
+    not supported (ConfigError)."""
     mujoco = _mujoco()
     if not all(robot.present):
         raise ConfigError("removing a leg of an imported robot is not supported")
@@ -610,7 +609,7 @@ def describe(robot: ImportedRobot) -> str:
              f"{robot.n_legs} legs, {robot.n_joints} actuated joints:"]
     for leg, idx in zip(robot.legs, robot.leg_joints):
         lines.append(f"  {leg.name}: hip at ({leg.mount[0]:+.3f}, {leg.mount[1]:+.3f}, {leg.mount[2]:+.3f}) m, "
-                     f"foot {leg.foot!r}, {len(idx)} joints")
+                     f"foot {leg.foot!r}, {leg.mass:.3f} kg, {len(idx)} joints")
         for k in idx:
             j = robot.joints[k]
             lines.append(f"    {j.file_name}: range [{j.limits[0]:+.3f}, {j.limits[1]:+.3f}] rad, kp {j.kp:.4g} "
