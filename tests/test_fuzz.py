@@ -417,7 +417,7 @@ def test_command_line_bad_files_and_specs(tmp_path):
                                                           {"name": "weak-motor", "leg": 2, "factor": 0.2}]}))
     one_line_error(gaitlab("eval", gait), "conflicts", "RR.coxa")
     one_line_error(gaitlab("run", "--duration", "1e12", "--out", tmp_path / "b"), "control steps")
-    one_line_error(gaitlab("run", "--robot", "octopod", "--out", tmp_path / "c"), "unknown robot 'octopod'")
+    one_line_error(gaitlab("run", "--robot", "spider", "--out", tmp_path / "c"), "unknown robot 'spider'")
     one_line_error(gaitlab("run", "--scenario", "meteor", "--out", tmp_path / "c"), "unknown scenario 'meteor'")
     one_line_error(gaitlab("run", "--defect", "noise:seed=-1", "--out", tmp_path / "c"), "seed must be >= 0")
     blocker = tmp_path / "file"

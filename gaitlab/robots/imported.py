@@ -294,7 +294,7 @@ def _read_leg_map(path: str) -> tuple[dict[str, list[str]], dict[str, str]]:
     return legs, feet
 
 
-def import_robot(path: str, legs: str | None = None, kp: float | None = None, kv: float | None = None,
+def import_robot(path: str | None = None, legs: str | None = None, kp: float | None = None, kv: float | None = None,
                  torque_limit: float | None = None, pose: list | None = None, name: str | None = None) -> ImportedRobot:
     """Read the legged robot in the MJCF or URDF file ``path`` (see the module docstring).
 
