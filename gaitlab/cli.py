@@ -58,7 +58,8 @@ def _console():
 @click.option("--optimizer", default="ga", show_default=True, help="Optimizer.")
 @click.option("--controller", default=None, help="Gait controller (default: sincos; poses for qlearning).")
 @click.option("--fitness", default="distance", show_default=True, help="Fitness function.")
-@click.option("--robot", default="hexapod", show_default=True, help="Robot.")
+@click.option("--robot", default="hexapod", show_default=True,
+              help="Robot: hexapod, quadruped, octopod (sizes as NAME:tibia=0.1,...), or a model file (.xml, .urdf).")
 @click.option("--scenario", default="intact", show_default=True, help="Named damage scenario (see 'gaitlab scenarios').")
 @click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...",
               help="A defect, repeatable (e.g. lock-joint:leg=0,joint=tibia,angle=0.3).")
@@ -432,6 +433,7 @@ from gaitlab.reports.cli import validate; cli.add_command(validate)  # noqa: E40
 from gaitlab.cli_tools import compare, gaits, plot; [cli.add_command(c) for c in (gaits, plot, compare)]  # noqa: E402, E702, I001
 from gaitlab.cli_adapt import adapt, bench; [cli.add_command(c) for c in (adapt, bench)]  # noqa: E402, E702, I001
 from gaitlab.cli_render import render, report, view; [cli.add_command(c) for c in (render, report, view)]  # noqa: E402, E702, I001
+from gaitlab.cli_robot import inspect_cmd, robot_group; cli.add_command(robot_group); cli.add_command(inspect_cmd)  # noqa: E402, E702, I001
 
 
 # ------------------------------------------------------------------------------------------ main
