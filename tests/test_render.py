@@ -148,3 +148,24 @@ def test_view_without_a_display_says_so(capsys, monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     rc, _, err = _main(["view", "--preset", "tripod"], capsys)
     assert rc == 2 and "needs a display" in err and "gaitlab render" in err and err.count("\n") == 1
+
+
+def test_an_imported_model_renders_on_mujoco_and_pybullet_says_why_not(tmp_path, capsys, can_render_mujoco):
+    from pathlib import Path
+
+    gym = pytest.importorskip("gymnasium")
+    ant = Path(gym.__file__).parent / "envs" / "mujoco" / "assets" / "ant.xml"
+    if not ant.is_file():
+        pytest.skip("gymnasium's MuJoCo assets are not installed")
+    gait = tmp_path / "ant.json"
+    rc, _, err = _main(["run", "--robot", ant, "--controller", "sine", "--init", "random", "--generations", 1,
+                        "--pop-size", 4, "--duration", 0.5, "--out", tmp_path / "run", "--quiet", "--no-report"], capsys)
+    assert rc == 0, err
+    gait.write_text((tmp_path / "run" / "best_gait.json").read_text())
+    rc, out, err = _main(["render", gait, "--out", tmp_path / "ant.gif", "--duration", 0.5, "--width", 80, "--height",
+                          60, "--fps", 10], capsys)
+    assert rc == 0, err
+    frames = iio.imread(tmp_path / "ant.gif", index=None)
+    assert frames.shape == (5, 60, 80, 3) and frames.std() > 10
+    rc, out, err = _main(["render", gait, "--backend", "pybullet", "--out", tmp_path / "ant-pb.gif"], capsys)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "mujoco" in err, err  # why not, and where to go

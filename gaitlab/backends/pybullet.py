@@ -372,7 +372,11 @@ class PybulletBackend(Backend):
         """(F, H, W, 3) uint8 frames of poses of ``model``'s robot, drawn by TinyRenderer in a client of their
         own (:mod:`gaitlab.backends.render_pybullet`)."""
         from gaitlab.backends.render_pybullet import render_frames
+        from gaitlab.core.render import RenderUnavailable
 
+        if not isinstance(model.robot, RobotSpec):
+            raise RenderUnavailable(f"PyBullet renders gaitlab's own robot descriptions only, not the imported "
+                                    f"model {getattr(model.robot, 'name', '?')!r}: render it with --backend mujoco")
         return render_frames(self._p, self.urdf(model.robot), model, states, camera, options)
 
     def close(self) -> None:

@@ -198,6 +198,9 @@ class ImportedRobot:
 
 # ---------------------------------------------------------------------------------------------- reading
 def _mujoco():
+    # the GL platform is chosen when mujoco is first imported: headless EGL, as the MuJoCo backend sets it, so
+    # that a model imported before the backend is loaded can still be rendered
+    os.environ.setdefault("MUJOCO_GL", "egl")
     try:
         import mujoco
     except ImportError as exc:  # the importer reads models through MuJoCo's compiler
