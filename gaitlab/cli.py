@@ -72,6 +72,11 @@ def _console():
 @click.option("--duration", type=float, default=10.0, show_default=True, help="Episode length t_max [s].")
 @click.option("--control-dt", type=float, default=0.01, show_default=True, help="Control period [s].")
 @click.option("--timestep", type=float, default=None, help="Physics timestep [s] (backend default: 0.002).")
+@click.option("--fidelity", default="reference", show_default=True, metavar="{reference,fast}",
+              help="Backend fidelity profile of the search (docs/performance.md); a run at 'fast' re-scores its "
+                   "top gaits at 'reference' when it ends. --timestep and --backend-opt go on top of it.")
+@click.option("--early-stop/--no-early-stop", default=False, show_default=True,
+              help="Stop episodes once the robot flipped (their score is decided: -10); same scores, less time.")
 @click.option("--backend-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Backend options.")
 @click.option("--optimizer-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Optimizer options.")
 @click.option("--controller-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Controller options.")
@@ -94,8 +99,8 @@ def _console():
                    "override its fields, and '-opt' options its option keys.")
 def run(backend, optimizer, controller, fitness, robot, scenario, defects, measures, generations, pop_size, init, seed,
         duration,
-        control_dt, timestep, backend_opt, optimizer_opt, controller_opt, fitness_opt, executor, workers, address,
-        executor_opt, out, runs_dir, name, quiet, config_file):
+        control_dt, timestep, fidelity, early_stop, backend_opt, optimizer_opt, controller_opt, fitness_opt, executor,
+        workers, address, executor_opt, out, runs_dir, name, quiet, config_file):
     """Run an optimizer on a backend and write a run folder (config, metrics, checkpoint, best gait)."""
     from gaitlab.core.defects import parse_defect
     from gaitlab.core.runner import RunConfig, start_run
@@ -120,13 +125,21 @@ def run(backend, optimizer, controller, fitness, robot, scenario, defects, measu
                     optimizer=optimizer, optimizer_config=opt_cfg, fitness=fitness, fitness_config=fitness_opt,
                     robot=robot, scenario=scenario, defects=tuple(parse_defect(d) for d in defects),
                     generations=generations, seed=seed, duration=duration, control_dt=control_dt, name=name,
-                    executor=executor, workers=workers, executor_config=ex_cfg, measures=tuple(measures))
+                    executor=executor, workers=workers, executor_config=ex_cfg, measures=tuple(measures),
+                    fidelity=fidelity, early_stop=early_stop)
     if config_file is not None:
         cfg = _with_config_file(config_file, cfg, click.get_current_context())
     result = _with_progress(lambda progress: start_run(cfg, out=out, runs_dir=runs_dir, progress=progress),
                             cfg.generations, quiet)
-    _console().print(f"best score {result.best_score:.4f} after {result.generations} generations "
-                     f"({result.evaluations} evaluations); run folder: {result.path}")
+    _console().print(f"best score {result.best_score:.4f}{_at_reference(result, cfg)} after {result.generations} "
+                     f"generations ({result.evaluations} evaluations); run folder: {result.path}")
+
+
+def _at_reference(result, cfg) -> str:
+    """' at fast (1.2345 at reference)' for a run searched at another fidelity, else ''."""
+    if result.reference_score is None:
+        return ""
+    return f" at {cfg.fidelity} ({result.reference_score:.4f} re-scored at reference)"
 
 
 @cli.command()
@@ -252,10 +265,12 @@ def _with_progress(fn, total: int, quiet: bool):
               help="A defect added to the gait's (or the scenario's) damage, repeatable.")
 @click.option("--duration", type=float, default=None, help="Episode length [s] (default: the gait's, or 10).")
 @click.option("--timestep", type=float, default=None, help="Physics timestep [s].")
+@click.option("--fidelity", default="reference", show_default=True, metavar="{reference,fast}",
+              help="Backend fidelity profile (docs/performance.md); --timestep and --backend-opt go on top.")
 @click.option("--backend-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Backend options.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-def eval_cmd(gait_file, preset, controller, backend, robot, scenario, defects, duration, timestep, backend_opt,
-             as_json):
+def eval_cmd(gait_file, preset, controller, backend, robot, scenario, defects, duration, timestep, fidelity,
+             backend_opt, as_json):
     """Score a saved gait (GAIT_FILE) or a preset on a backend and print its metrics."""
     from gaitlab.core.defects import damage_specs
     from gaitlab.core.episode import EpisodeSpec, build_episode
@@ -273,6 +288,9 @@ def eval_cmd(gait_file, preset, controller, backend, robot, scenario, defects, d
     be_cfg = dict(backend_opt)
     if timestep is not None:
         be_cfg["timestep"] = timestep
+    from gaitlab.core.fidelity import resolve_fidelity
+
+    be_cfg = resolve_fidelity(registry.get("backend", backend), fidelity, be_cfg)
     dur = duration if duration is not None else gait.duration
     spec = EpisodeSpec(robot=robot or gait.robot, defects=tuple(damage_specs(gait.defects, scenario, defects)),
                        controller=gait.controller, controller_config=dict(gait.controller_config), backend=backend,

@@ -71,18 +71,41 @@ class MujocoConfig:
             threads, each taking the next chunk when it is free, so a small chunk keeps every core busy
             to the end of the batch (one big call waits for its slowest episode) and bounds memory (an
             episode of 10 s at 2 ms holds about 6 MB of state and sensor data while it runs).
+        stop_interval: with early stop (``rollout(..., early_stop=True)``), simulated time between two
+            checks for a flip [s] (rounded to whole control steps): an episode is played in segments of
+            this length, each continuing from the last one's full physics state and solver warm start, so
+            the episodes that do not stop are bit-identical to one uninterrupted ``mujoco.rollout``.
+        cone: friction cone, ``elliptic`` (gaitlab's, docs/robot.md) or ``pyramidal`` (MuJoCo's default).
+        impratio: ratio of frictional to normal constraint impedance (gaitlab's 10; MuJoCo's default 1).
+        contact_steps: the robot geoms' contact time constant in physics steps (solref[0] = contact_steps x
+            timestep; gaitlab's 2: stiff foot contacts).
     """
 
     timestep: float = 0.002
     solver_iterations: int = 50
     threads: int = 0
     chunk: int = 2
+    stop_interval: float = 0.25
+    cone: str = "elliptic"
+    impratio: float = 10.0
+    contact_steps: float = 2.0
 
     def __post_init__(self):
         if not 0 < self.timestep <= 0.05:
             raise ValueError(f"timestep must be in (0, 0.05] s, got {self.timestep}")
         if self.solver_iterations < 1 or self.threads < 0 or self.chunk < 1:
             raise ValueError("solver_iterations and chunk must be >= 1, threads >= 0")
+        if not self.stop_interval > 0:
+            raise ValueError(f"stop_interval must be > 0 s, got {self.stop_interval}")
+        if self.cone not in ("elliptic", "pyramidal"):
+            raise ValueError(f"cone must be 'elliptic' or 'pyramidal', got {self.cone!r}")
+        if not self.impratio >= 1 or not self.contact_steps >= 2:
+            raise ValueError("impratio must be >= 1 and contact_steps >= 2 (MuJoCo clamps solref below 2 steps)")
+
+    def mjcf_options(self) -> dict:
+        """The keyword arguments of :func:`gaitlab.robots.mjcf.build_mjcf` these options fix."""
+        return {"timestep": self.timestep, "solver_iterations": self.solver_iterations, "cone": self.cone,
+                "impratio": self.impratio, "contact_steps": self.contact_steps}
 
 
 @dataclass
@@ -102,7 +125,10 @@ class MujocoBackend(Backend):
     name = "mujoco"
     Config = MujocoConfig
     capabilities = BackendCapabilities(batch=True, threads=True, timestep=True, step_session=True,
-                                       model_edits=True, pushes=True)
+                                       model_edits=True, pushes=True, early_stop=True)
+    #: Named fidelity profiles (``--fidelity``): backend options under the user's own (benchmarks/fidelity.py
+    #: measured them against ``reference``, docs/performance.md).
+    fidelity_profiles = {"reference": {}, "fast": {}}
 
     def __init__(self, config=None):
         super().__init__(config)
@@ -126,7 +152,7 @@ class MujocoBackend(Backend):
         from dm_control import mjcf
 
         mujoco = self._mujoco
-        root = build_mjcf(robot, timestep=self.config.timestep, solver_iterations=self.config.solver_iterations)
+        root = build_mjcf(robot, **self.config.mjcf_options())
         physics = mjcf.Physics.from_mjcf_model(root)
         model = physics.model.ptr
         # A diverging step must stay visible: MuJoCo's default auto-reset would put the robot back to its
@@ -147,8 +173,7 @@ class MujocoBackend(Backend):
 
     def xml(self, robot: RobotSpec) -> str:
         """The MJCF text this backend compiles for ``robot``."""
-        return build_mjcf(robot, timestep=self.config.timestep,
-                          solver_iterations=self.config.solver_iterations).to_xml_string()
+        return build_mjcf(robot, **self.config.mjcf_options()).to_xml_string()
 
     # -------------------------------------------------------------------------- rollout
     def _thread_data(self, model: MujocoModel):
@@ -164,7 +189,8 @@ class MujocoBackend(Backend):
             datas[key] = (model.model, self._mujoco.MjData(model.model))
         return datas[key][1]
 
-    def rollout(self, model: MujocoModel, targets: np.ndarray, control_dt: float, fault=None, pushes=()) -> Rollout:
+    def rollout(self, model: MujocoModel, targets: np.ndarray, control_dt: float, fault=None, pushes=(),
+                early_stop: bool = False) -> Rollout:
         targets = np.asarray(targets, dtype=float)
         robot = model.robot
         if targets.ndim != 3 or targets.shape[2] != robot.n_joints:
@@ -176,7 +202,8 @@ class MujocoBackend(Backend):
         starts = range(0, targets.shape[0], chunk)
 
         def run(i: int) -> Rollout:
-            return self._rollout_chunk(model, targets[i:i + chunk], n_sub, control_dt, k_fault, after, pushes)
+            return self._rollout_chunk(model, targets[i:i + chunk], n_sub, control_dt, k_fault, after, pushes,
+                                       early_stop)
 
         if self.threads > 1 and len(starts) > 1:
             if self._pool is None:
@@ -200,13 +227,14 @@ class MujocoBackend(Backend):
         return cache[robot]
 
     def _play(self, model: MujocoModel, initial: np.ndarray, control: np.ndarray,
-              spec: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """mujoco.rollout of (B, N, nu) controls (or of the ``spec`` control vectors) from (B, nstate) states ->
-        states, sensors (B, N, .), on the calling thread (it releases the GIL, so the threads of
-        :meth:`rollout` run in parallel)."""
-        if spec is None:
-            return self._rollout_mod.rollout(model.model, self._thread_data(model), initial, control)
-        return self._rollout_mod.rollout(model.model, self._thread_data(model), initial, control, control_spec=spec)
+              spec: int | None = None, warmstart: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """mujoco.rollout of (B, N, nu) controls (or of the ``spec`` control vectors) from (B, nstate) states
+        (and (B, nv) solver warm starts ``qacc_warmstart``, zeros if None) -> states, sensors (B, N, .), on
+        the calling thread (it releases the GIL, so the threads of :meth:`rollout` run in parallel)."""
+        extra = {} if spec is None else {"control_spec": spec}
+        if warmstart is not None:
+            extra["initial_warmstart"] = warmstart
+        return self._rollout_mod.rollout(model.model, self._thread_data(model), initial, control, **extra)
 
     def _with_pushes(self, model: MujocoModel, control: np.ndarray, pushes) -> tuple[np.ndarray, int]:
         """(B, N, nu) controls -> (B, N, nu + 6 nbody) controls with the pushes as applied body wrenches
@@ -224,7 +252,8 @@ class MujocoBackend(Backend):
         return np.ascontiguousarray(np.concatenate([control, wrench], axis=2)), spec
 
     def _rollout_chunk(self, model: MujocoModel, targets: np.ndarray, n_sub: int, control_dt: float,
-                       k_fault: int | None = None, after: MujocoModel | None = None, pushes=()) -> Rollout:
+                       k_fault: int | None = None, after: MujocoModel | None = None, pushes=(),
+                       early_stop: bool = False) -> Rollout:
         robot = model.robot
         b, t_ctrl, n_j = targets.shape
         jp = robot.joint_present
@@ -237,7 +266,10 @@ class MujocoBackend(Backend):
         spec = None
         if pushes:
             control, spec = self._with_pushes(model, control, pushes)
-        if k_fault is None:
+        if early_stop:
+            cut = None if k_fault is None else k_fault * n_sub
+            sens, diverged = self._play_stopping(model, after, cut, initial, control, spec, n_sub)
+        elif k_fault is None:
             state, sens = self._play(model, initial, control, spec)
             diverged = self._diverged(initial, state)
         else:  # the damaged model continues from the state the intact one reached
@@ -250,6 +282,57 @@ class MujocoBackend(Backend):
             sens = np.concatenate([sens_a, sens_b], axis=1)
         sens = sens[:, n_sub::n_sub]  # the state at the end of each control step: (B, T, S)
         return self._to_rollout(model, sens, b, t_ctrl, n_j, control_dt, diverged)
+
+    def _play_stopping(self, model: MujocoModel, after: MujocoModel | None, cut: int | None, initial: np.ndarray,
+                       control: np.ndarray, spec: int | None, n_sub: int) -> tuple[np.ndarray, np.ndarray]:
+        """Episodes played in segments of ``stop_interval``, each stopping once its body is upside down.
+
+        Args:
+            model: the robot; after: the robot after a fault from physics step ``cut`` on (None: no fault).
+            initial: (B, nstate) initial states; control: (B, N, nc) controls of the N physics steps, ``spec``
+                their mjtState spec (None: ctrl); n_sub: physics steps per control step.
+
+        Returns:
+            (B, N, S) sensor data and (B,) diverged flags, both bit-identical to :meth:`_rollout_chunk`'s
+            uninterrupted calls for the episodes that do not stop: each segment starts from the previous
+            one's full physics state and ``qacc_warmstart`` (the solver's warm start; a fresh call zeroes it,
+            as the uninterrupted play does at the fault), and an episode that raised a MuJoCo warning has the
+            rest of its call filled with its last state and sensors, as ``mujoco.rollout`` does. A stopped
+            episode's later rows repeat its last played row (it stays flipped).
+        """
+        b, n, _ = control.shape
+        seg = max(1, round(self.config.stop_interval / (n_sub * self.config.timestep))) * n_sub
+        bounds = sorted(set(range(0, n, seg)) | {n} | ({cut} if cut else set()))
+        quat = model.layout["base_quat"]
+        sens = np.empty((b, n, model.model.nsensordata))
+        diverged = np.zeros(b, dtype=bool)
+        for e in range(b):
+            state, warm = initial[e:e + 1], None
+            phase_end, frozen = (cut if cut else n), False  # frozen: a warning ended the current call
+            for a, z in zip(bounds[:-1], bounds[1:]):
+                if cut and a == cut:  # the damaged robot continues in a fresh call, as without early stop
+                    m, warm, phase_end, frozen = after, None, n, False
+                else:
+                    m = after if cut and a > cut else model
+                if frozen:
+                    continue
+                st, se = self._play(m, state, np.ascontiguousarray(control[e:e + 1, a:z]), spec, warm)
+                sens[e, a:z] = se[0]
+                diverged[e] |= self._diverged(state, st)[0]
+                data = self._thread_data(m)
+                state, warm = st[:, -1], data.qacc_warmstart[None].copy()
+                if z < phase_end and any(w.number for w in data.warning):
+                    # mujoco.rollout would repeat this state to the end of the call: the clock falls behind
+                    frozen, diverged[e] = True, True
+                    sens[e, z:phase_end] = se[0, -1]
+                    continue
+                # control samples in [a, z): sensor rows k n_sub, k >= 1 (the state after k control steps)
+                rows = np.arange(max(a, n_sub) + (-max(a, n_sub)) % n_sub, z, n_sub)
+                qx, qy = sens[e, rows, quat.start + 1], sens[e, rows, quat.start + 2]
+                if z < n and np.any(1.0 - 2.0 * (qx * qx + qy * qy) < 0.0):  # Rollout.up_z < 0: flipped
+                    sens[e, z:] = se[0, -1]
+                    break
+        return sens, diverged
 
     def _diverged(self, initial: np.ndarray, state: np.ndarray) -> np.ndarray:
         """(B,) episodes that MuJoCo gave up on: ``mujoco.rollout`` stops an episode at its first warning

@@ -93,7 +93,9 @@ class PybulletBackend(Backend):
     name = "pybullet"
     Config = PybulletConfig
     capabilities = BackendCapabilities(batch=False, threads=False, timestep=True, step_session=True,
-                                       model_edits=True, pushes=True)
+                                       model_edits=True, pushes=True, early_stop=True)
+    #: Named fidelity profiles (``--fidelity``), measured by benchmarks/fidelity.py (docs/performance.md).
+    fidelity_profiles = {"reference": {}, "fast": {}}
 
     def __init__(self, config=None):
         super().__init__(config)
@@ -190,7 +192,8 @@ class PybulletBackend(Backend):
         for j, q in zip(model.joints, q0):
             p.resetJointState(model.body, j, float(q), 0.0, physicsClientId=cid)
 
-    def rollout(self, model: PybulletModel, targets: np.ndarray, control_dt: float, fault=None, pushes=()) -> Rollout:
+    def rollout(self, model: PybulletModel, targets: np.ndarray, control_dt: float, fault=None, pushes=(),
+                early_stop: bool = False) -> Rollout:
         targets = np.asarray(targets, dtype=float)
         robot = model.robot
         if targets.ndim != 3 or targets.shape[2] != robot.n_joints:
@@ -212,7 +215,8 @@ class PybulletBackend(Backend):
         }
         unstable = np.zeros(b, dtype=bool)
         for i in range(b):
-            ep = self._episode(model, targets[i][:, jp], n_sub, k_fault, fault.robot if fault else None, pushes)
+            ep = self._episode(model, targets[i][:, jp], n_sub, k_fault, fault.robot if fault else None, pushes,
+                               early_stop)
             unstable[i] = ep.pop("unstable")
             for key in ("joint_pos", "joint_vel", "joint_torque"):
                 out[key][i][:, jp] = ep[key]
@@ -263,8 +267,11 @@ class PybulletBackend(Backend):
         return out
 
     def _episode(self, model: PybulletModel, targets: np.ndarray, n_sub: int, k_fault: int | None = None,
-                 robot_after: RobotSpec | None = None, pushes=()) -> dict:
-        """One episode: targets (T, J') for the present joints -> per-step records."""
+                 robot_after: RobotSpec | None = None, pushes=(), early_stop: bool = False) -> dict:
+        """One episode: targets (T, J') for the present joints -> per-step records.
+
+        With ``early_stop`` the episode ends at the first control step at which the body is upside down
+        (up axis z < 0, the test of :attr:`Rollout.flipped`); its later records repeat that step's."""
         p, cid = self._p, self._client
         body, joints, feet = model.body, model.joints, model.feet
         t_ctrl, nj = targets.shape
@@ -289,6 +296,7 @@ class PybulletBackend(Backend):
         # kept, so the garbage collector has nothing to scan while the episode runs
         q_rec, dq_rec, tau_rec, base_rec, foot_rec = [], [], [], [], []
         done = 0
+        stopped = False
         last = (0.0, 0.0, model.z0)
         # The inner loop is the servo law in plain floats: for 18 joints Python arithmetic is cheaper than
         # numpy's per-call overhead, and it is the same IEEE operations as clip(kp (q* - q) - kv dq). Joint
@@ -322,6 +330,9 @@ class PybulletBackend(Backend):
                 unstable = True  # NaN, thrown away, shot up, or moving faster than the robot can
                 break
             last = pos
+            if early_stop and 1.0 - 2.0 * (orn[0] * orn[0] + orn[1] * orn[1]) < 0.0:  # Rollout.up_z < 0
+                stopped = True
+                break
         if done:
             rec["joint_pos"][:done] = np.reshape(q_rec, (done, nj))
             rec["joint_vel"][:done] = np.reshape(dq_rec, (done, nj))
@@ -332,6 +343,9 @@ class PybulletBackend(Backend):
             foot = np.reshape(foot_rec, (done, nf, 6))
             rec["foot_pos"][:done] = foot[..., :3]
             rec["foot_vel"][:done] = foot[..., 3:]
+        if stopped:
+            for arr in rec.values():
+                arr[done:] = arr[done - 1]
         rec["unstable"] = unstable
         return rec
 

@@ -31,6 +31,7 @@ class EpisodeSpec:
         fitness, fitness_config: the score of an episode.
         measures: behaviour measure specs computed with every score.
         duration: default episode length t_max [s]; control_dt: control period [s].
+        early_stop: stop episodes once the robot flipped (see :class:`~gaitlab.core.evaluate.Evaluator`).
     """
 
     robot: str = "hexapod"
@@ -44,6 +45,7 @@ class EpisodeSpec:
     measures: tuple = ()
     duration: float = 10.0
     control_dt: float = 0.01
+    early_stop: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -119,7 +121,7 @@ def build_episode(spec: EpisodeSpec, registry=None, *, backend=None, executor=No
         with plugin_code(backend):
             model = backend.build(robot)
         evaluator = Evaluator(backend, model, controller, fitness, spec.duration, spec.control_dt, defects=defects,
-                              executor=executor, measures=measures)
+                              executor=executor, measures=measures, early_stop=spec.early_stop)
     except BaseException:
         if owns:
             backend.close()

@@ -79,10 +79,16 @@ class Evaluator:
             ``dask``, bound to the recipe of these same components) gets each batch cut into contiguous
             chunks, evaluates them in its workers and returns the rows in order (bit-identical scores);
             otherwise episodes run here on ``backend``.
+        early_stop: stop episodes once their body is upside down (the backend must declare
+            ``capabilities.early_stop`` and the fitness :attr:`~gaitlab.core.interfaces.Fitness.flip_decides`,
+            so no score changes). Flipped episodes then have NaN measures (a stopped episode's tail is not
+            played; MAP-Elites skips flipped episodes anyway), and one that flips and would have diverged
+            later is reported ``flipped``, not ``unstable`` (the same score).
     """
 
     def __init__(self, backend: Backend, model, controller: Controller, fitness: Fitness,
-                 duration: float = 10.0, control_dt: float = 0.01, defects=None, executor=None, measures=None):
+                 duration: float = 10.0, control_dt: float = 0.01, defects=None, executor=None, measures=None,
+                 early_stop: bool = False):
         self.executor = executor
         self.measures = list(measures or [])
         self.backend = backend
@@ -100,6 +106,16 @@ class Evaluator:
         late = [p for p in self.pushes if p.time >= self.duration]
         if late:
             raise ConfigError(f"a push at t = {late[0].time:g} s starts after the {self.duration:g} s episode ends")
+        self.early_stop = bool(early_stop)
+        if self.early_stop:
+            if not type(backend).capabilities.early_stop:
+                raise ConfigError(f"backend {backend.name!r} cannot stop episodes early: its capabilities do not "
+                                  "declare early_stop")
+            with plugin_code(fitness):
+                decided = fitness.flip_decides
+            if not decided:
+                raise ConfigError(f"fitness {fitness.name!r} does not declare that a flip decides its score "
+                                  "(flip_decides), so early stop could change scores")
         backend.substeps(control_dt)  # validates the control period against the timestep
         control_times(self.duration, self.control_dt)  # and the episode length, before a run starts
 
@@ -128,18 +144,21 @@ class Evaluator:
         if self.executor is not None and self.executor.remote:
             return self.executor.evaluate(params, duration, with_rollout)
         targets = self.targets(params, duration)
+        extra = {}
+        if self.pushes:
+            extra["pushes"] = self.pushes
+        if self.early_stop:
+            extra["early_stop"] = True
         with plugin_code(self.backend):
-            if self.pushes:
-                rollout = self.backend.rollout(self.model, targets, self.control_dt, fault=self.fault,
-                                               pushes=self.pushes)
-            else:
-                rollout = self.backend.rollout(self.model, targets, self.control_dt, fault=self.fault)
+            rollout = self.backend.rollout(self.model, targets, self.control_dt, fault=self.fault, **extra)
         # plugin boundary: shapes checked, diverged episodes flagged unstable for every engine
         rollout = check_rollout(rollout, self.backend.name, *targets.shape, self.controller.robot.n_legs)
         with plugin_code(self.fitness):
             raw = self.fitness(rollout)
         scores = check_scores(raw, self.fitness.name, rollout)
         measures = compute_measures(self.measures, rollout)
+        if self.early_stop:  # a stopped episode's tail was not played: no behaviour to measure
+            measures[np.asarray(rollout.flipped, dtype=bool)] = np.nan
         return EvalResult(scores=scores, rollout=rollout, failures=failure_reasons(rollout), measures=measures)
 
     @property

@@ -29,6 +29,11 @@ class DistanceFitness(Fitness):
     name = "distance"
     Config = DistanceConfig
 
+    @property
+    def flip_decides(self) -> bool:
+        # flipped -> flipped_score unless the episode also diverged, later perhaps -> unstable_score
+        return self.config.flipped_score == self.config.unstable_score
+
     def __call__(self, rollout: Rollout) -> np.ndarray:
         return score_distance(rollout, self.config.flipped_score, self.config.unstable_score)
 
@@ -84,6 +89,10 @@ class SlipFitness(Fitness):
 
     name = "slip"
     Config = SlipConfig
+
+    @property
+    def flip_decides(self) -> bool:
+        return self.config.flipped_score == self.config.unstable_score
 
     def __call__(self, rollout: Rollout) -> np.ndarray:
         from gaitlab.core.metrics import mean_slip_distance  # metrics imports this module

@@ -49,6 +49,10 @@ class BackendCapabilities:
             to the model it emits (a payload).
         pushes: ``rollout`` accepts ``pushes`` (:class:`gaitlab.core.defects.Push`: forces on the body during
             the episode).
+        early_stop: ``rollout`` accepts ``early_stop=True``: an episode may stop at a control sample at which
+            its body is upside down (:attr:`Rollout.flipped` is then decided); its later samples repeat the
+            last one it played, and the samples of the episodes that do not stop are bit-identical to a
+            rollout without early stop.
     """
 
     batch: bool = False
@@ -58,6 +62,7 @@ class BackendCapabilities:
     render: bool = False
     model_edits: bool = False
     pushes: bool = False
+    early_stop: bool = False
 
 
 class Backend(Component, abc.ABC):
@@ -71,6 +76,9 @@ class Backend(Component, abc.ABC):
     kind = "backend"
     #: What the backend can do, declared (never probed): see :class:`BackendCapabilities`.
     capabilities: ClassVar[BackendCapabilities] = BackendCapabilities()
+    #: Named fidelity profiles: profile name -> backend options (``--fidelity``; see
+    #: :func:`gaitlab.core.fidelity.resolve_fidelity`). ``reference`` (the backend's defaults) always exists.
+    fidelity_profiles: ClassVar[dict[str, dict]] = {"reference": {}}
 
     @property
     def supports_batch(self) -> bool:
@@ -100,6 +108,10 @@ class Backend(Component, abc.ABC):
             fault: optional :class:`gaitlab.core.defects.Fault`: from control step
                 ``round(fault.time / control_dt)`` on, the robot is ``fault.robot`` (same structure;
                 servos, locks and friction may differ).
+
+        Backends declaring ``capabilities.pushes`` also take ``pushes=`` and those declaring
+        ``capabilities.early_stop`` ``early_stop=`` (see :class:`BackendCapabilities`); the Evaluator passes
+        them only when they are used.
 
         Returns:
             Rollout with T samples, sample k taken at (k + 1) control_dt.
@@ -226,6 +238,13 @@ class Fitness(Component, abc.ABC):
     """Scores a Rollout; higher is better."""
 
     kind = "fitness"
+
+    @property
+    def flip_decides(self) -> bool:
+        """True if an episode's score is fixed once its body is upside down (:attr:`Rollout.flipped`),
+        whatever it does afterwards: early stop may then end such episodes without changing any score.
+        Default False (a fitness must declare it)."""
+        return False
 
     def __init__(self, config: Any = None):
         self._init_config(config)

@@ -19,6 +19,7 @@ from gaitlab.core.errors import ConfigError, short_repr
 from gaitlab.core.evaluate import Evaluator
 from gaitlab.core.executors import WorkerError, make_executor
 from gaitlab.core.faults import plugin_code
+from gaitlab.core.fidelity import score_key
 from gaitlab.core.gait import Gait
 from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
 from gaitlab.core.runstore import RunStore
@@ -60,6 +61,12 @@ class RunConfig:
         executor_config: the executor's options (dask: ``address``).
         measures: behaviour measures computed for every evaluation (specs ``"NAME"`` or
             ``"NAME:k=v"``), added to those the optimizer needs; kept in ``evaluations.jsonl``.
+        fidelity: the backend's fidelity profile the search runs at (:mod:`gaitlab.core.fidelity`):
+            ``reference`` (its defaults) or ``fast``; ``backend_config`` goes on top of the profile. A run
+            at another fidelity than ``reference`` re-scores its top gaits at ``reference`` when it ends
+            (``status.json``, and a ``<backend>`` score next to ``<backend>@<fidelity>`` in the gait files).
+        early_stop: stop episodes once the robot flipped (scores unchanged; flipped episodes then have no
+            measures, see :class:`~gaitlab.core.evaluate.Evaluator`).
     """
 
     backend: str = "mujoco"
@@ -82,6 +89,8 @@ class RunConfig:
     workers: int = 0
     executor_config: dict = field(default_factory=dict)
     measures: tuple[Any, ...] = ()
+    fidelity: str = "reference"
+    early_stop: bool = False
 
     def __post_init__(self):
         if self.generations < 1:
@@ -171,7 +180,16 @@ def episode_spec(cfg: RunConfig, registry, backend_config: dict | None = None) -
                        backend_config=dict(cfg.backend_config if backend_config is None else backend_config),
                        fitness=cfg.fitness, fitness_config=dict(cfg.fitness_config),
                        measures=tuple(measure_specs(cfg, registry)), duration=float(cfg.duration),
-                       control_dt=float(cfg.control_dt))
+                       control_dt=float(cfg.control_dt), early_stop=bool(cfg.early_stop))
+
+
+def run_backend_config(cfg: RunConfig, registry, fidelity: str | None = None) -> dict:
+    """The backend options of ``cfg`` at ``fidelity`` (default: the run's): the fidelity profile's options
+    with the run's own ``backend_config`` on top."""
+    from gaitlab.core.fidelity import resolve_fidelity
+
+    return resolve_fidelity(registry.get("backend", cfg.backend), cfg.fidelity if fidelity is None else fidelity,
+                            cfg.backend_config)
 
 
 def build_components(cfg: RunConfig, registry) -> Components:
@@ -179,12 +197,12 @@ def build_components(cfg: RunConfig, registry) -> Components:
     import dataclasses as _dc
 
     backend_cls = registry.get("backend", cfg.backend)
+    be_cfg = run_backend_config(cfg, registry)
     executor = make_executor(registry, cfg.executor, cfg.workers, cfg.executor_config, backend_cls)
-    spec = episode_spec(cfg, registry, executor.backend_config(backend_cls, cfg.backend_config))
+    spec = episode_spec(cfg, registry, executor.backend_config(backend_cls, be_cfg))
     try:
         if executor.remote:  # workers rebuild the same episode from its (picklable, engine-free) spec
-            executor.bind(_dc.replace(spec, backend_config=executor.worker_backend_config(backend_cls,
-                                                                                          cfg.backend_config)))
+            executor.bind(_dc.replace(spec, backend_config=executor.worker_backend_config(backend_cls, be_cfg)))
         ep = build_episode(spec, registry, executor=executor)
         if executor.remote:
             try:
@@ -229,6 +247,7 @@ class RunResult:
     evaluations: int
     stop_reason: str
     already_complete: bool = False  # resume_run found a finished run and ran nothing
+    reference_score: float | None = None  # a run at another fidelity: its best gait re-scored at reference
 
 
 ProgressFn = Callable[[dict[str, Any]], None]
@@ -263,14 +282,67 @@ def _run_to_end(cfg, store: RunStore, comps, optimizer, pm, progress, best_durat
     before recording a generation is removed (a Ctrl-C or a kill leaves it, resumable)."""
     try:
         result = _loop(cfg, store, comps, optimizer, pm, progress, best_duration)
+        rescore = rescore_at_reference(cfg, store, comps) if cfg.fidelity != "reference" else None
     except Exception as exc:
         if new and not store.read_metrics():
             store.remove()
         else:
             store.write_status("failed", error=f"{type(exc).__name__}: {exc}")
         raise
-    store.write_status("complete", stop_reason=result.stop_reason, generations=result.generations)
+    extra = {} if rescore is None else {"reference_rescore": rescore}
+    store.write_status("complete", stop_reason=result.stop_reason, generations=result.generations, **extra)
+    if rescore is not None and rescore["best"] is not None:
+        result = dataclasses.replace(result, reference_score=rescore["best"]["reference"])
     return result
+
+
+def rescore_at_reference(cfg: RunConfig, store: RunStore, comps: Components) -> dict:
+    """Score the run's top gaits and best gait again at the ``reference`` fidelity (no early stop), and
+    record the reference score as ``scores[<backend>]`` next to the search's ``scores[<backend>@<fidelity>]``
+    in ``top_gaits.json`` and ``best_gait.json``.
+
+    Returns:
+        what ``status.json`` keeps: the fidelity, ``best`` (search and reference score of the best gait,
+        or None) and ``top`` (one ``[search, reference]`` pair per top gait, in the search's order).
+    """
+    from gaitlab.core.gait import load_gait, write_json_atomic
+    from gaitlab.core.runstore import BEST_GAIT, TOP_GAITS, TOP_K
+
+    _, registry = get_plugin_manager()
+    key = score_key(cfg.backend, cfg.fidelity)
+    backend_cls = registry.get("backend", cfg.backend)
+    be_cfg = comps.executor.backend_config(backend_cls, run_backend_config(cfg, registry, "reference"))
+    spec = dataclasses.replace(episode_spec(cfg, registry, be_cfg), early_stop=False, measures=())
+    top = store.read_top_gaits()
+    best_file = store.path / BEST_GAIT
+    best = load_gait(best_file) if best_file.is_file() else None
+    ep = build_episode(spec, registry)
+    try:
+        def score(gaits: list) -> list[float]:  # (params, duration) pairs, grouped by episode length
+            out = [0.0] * len(gaits)
+            for dur in sorted({d for _, d in gaits}):
+                idx = [i for i, (_, d) in enumerate(gaits) if d == dur]
+                res = ep.evaluator(np.array([gaits[i][0] for i in idx]), dur)
+                for i, s in zip(idx, res.scores):
+                    out[i] = float(s)
+            return out
+
+        todo = [(np.asarray(g["params"], float), float(g["duration"])) for g in top]
+        if best is not None:
+            todo.append((np.asarray(best.params, float), float(best.duration)))
+        scores = score(todo) if todo else []
+    finally:
+        ep.close()
+    for g, s in zip(top, scores):
+        g["scores"][cfg.backend] = s
+    if top:
+        write_json_atomic(store.path / TOP_GAITS, {"schema": "gaitlab.top_gaits/1", "k": TOP_K, "gaits": top})
+    out = {"fidelity": cfg.fidelity, "best": None, "top": [[g["scores"].get(key), g["scores"][cfg.backend]] for g in top]}
+    if best is not None:
+        best.scores[cfg.backend] = scores[-1]
+        store.save_best(best)
+        out["best"] = {"search": best.scores.get(key), "reference": scores[-1]}
+    return out
 
 
 def resume_run(path: str | Path, progress: ProgressFn | None = None) -> RunResult:
@@ -382,7 +454,7 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             store.save_best(Gait(
                 controller=cfg.controller, params=best_params, controller_config=cfg.controller_config,
                 robot=cfg.robot, defects=comps.defects.specs(), duration=best_duration, control_dt=cfg.control_dt,
-                scores={cfg.backend: best_score},
+                scores={score_key(cfg.backend, cfg.fidelity): best_score},
                 source={"run": str(store.path), "optimizer": cfg.optimizer, "seed": cfg.seed,
                         "generation": record["generation"]},
             ))

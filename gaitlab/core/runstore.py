@@ -428,24 +428,26 @@ class RunStore:
         """
         import numpy as np
 
+        from gaitlab.core.fidelity import score_key
         from gaitlab.core.gait import Gait
 
+        key_of = score_key(cfg.backend, getattr(cfg, "fidelity", "reference"))  # the search's scores
         kept = self.read_top_gaits()
         seen = {tuple(g["params"]): g for g in kept}
         for p, s in zip(np.asarray(params, dtype=float), np.asarray(scores, dtype=float)):
             if not np.isfinite(s):
                 continue
             key = tuple(float(x) for x in p)
-            if key in seen and seen[key]["scores"].get(cfg.backend, -np.inf) >= s:
+            if key in seen and seen[key]["scores"].get(key_of, -np.inf) >= s:
                 continue
             gait = Gait(controller=cfg.controller, params=p, controller_config=cfg.controller_config,
                         robot=cfg.robot, defects=list(defects),
                         duration=float(cfg.duration if duration is None else duration), control_dt=cfg.control_dt,
-                        scores={cfg.backend: float(s)},
+                        scores={key_of: float(s)},
                         source={"run": str(self.path), "optimizer": cfg.optimizer, "seed": cfg.seed,
                                 "generation": int(generation)}).to_json()
             seen[key] = gait
-        best = sorted(seen.values(), key=lambda g: -g["scores"][cfg.backend])[:k]
+        best = sorted(seen.values(), key=lambda g: -g["scores"][key_of])[:k]
         write_json_atomic(self.path / TOP_GAITS, {"schema": "gaitlab.top_gaits/1", "k": k, "gaits": best})
 
 

@@ -44,13 +44,18 @@ def _friction(mu: float) -> dict:
     return {"friction": [mu, 0.005, 0.0001], "condim": 3 if mu > 0 else 1}
 
 
-def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int = 50):
+def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int = 50, cone: str = "elliptic",
+               impratio: float = 10.0, contact_steps: float = 2.0):
     """Build the MJCF model of ``robot``.
 
     Args:
         robot: the robot description.
         timestep: physics step [s].
         solver_iterations: constraint-solver iterations per step.
+        cone: friction cone, ``"elliptic"`` or ``"pyramidal"``.
+        impratio: frictional-to-normal impedance ratio of contacts.
+        contact_steps: contact time constant of the robot's geoms in timesteps (solref[0] [s] =
+            contact_steps x timestep).
 
     Returns:
         ``dm_control.mjcf.RootElement`` ready for ``mjcf.Physics.from_mjcf_model``.
@@ -65,8 +70,8 @@ def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int
     # Elliptic friction cones with impratio 10 and stiff foot contacts (time constant two steps): MuJoCo's
     # soft contacts otherwise let loaded feet creep (72 % of stance time above 5 cm/s for the tripod,
     # against 19 % on PyBullet) and sink 3 mm; with these the two engines agree (docs/robot.md).
-    root.option.cone = "elliptic"
-    root.option.impratio = 10
+    root.option.cone = cone
+    root.option.impratio = impratio
 
     root.worldbody.add(
         "geom",
@@ -86,7 +91,7 @@ def build_mjcf(robot: RobotSpec, timestep: float = 0.002, solver_iterations: int
     torso.add("freejoint", name="root")
     torso.add("inertial", pos=[0, 0, 0], mass=body.mass, diaginertia=list(body.inertia()))
     robot_geom = dict(contype=_ROBOT_CONTYPE, conaffinity=_ROBOT_CONAFFINITY, priority=1,
-                      solref=[2 * timestep, 1.0])
+                      solref=[contact_steps * timestep, 1.0])
     torso.add(
         "geom",
         name="torso",
