@@ -128,7 +128,7 @@ class MujocoBackend(Backend):
                                        model_edits=True, pushes=True, early_stop=True)
     #: Named fidelity profiles (``--fidelity``): backend options under the user's own (benchmarks/fidelity.py
     #: measured them against ``reference``, docs/performance.md).
-    fidelity_profiles = {"reference": {}, "fast": {}}
+    fidelity_profiles = {"reference": {}, "fast": {"solver_iterations": 10}}
 
     def __init__(self, config=None):
         super().__init__(config)

@@ -7,8 +7,8 @@ Call :func:`check_backend` from a plugin's test suite with a backend instance::
 
 It builds the default hexapod (and a damaged copy), plays short open-loop episodes and checks the
 Rollout record every backend must return: shapes, units and time base, determinism, the servo torque
-limit, removed legs, and (when the backend has one) the step interface against ``rollout``. Each rule
-that fails raises ``AssertionError`` naming the backend and the rule.
+limit, removed legs, and (when the backend has them) the step interface against ``rollout`` and early stop
+against a rollout without it. Each rule that fails raises ``AssertionError`` naming the backend and the rule.
 """
 
 from __future__ import annotations
@@ -92,6 +92,11 @@ def check_backend(be: Backend, robot=None, control_dt: float = 0.01, duration: f
     again = be.rollout(model, targets[::-1], control_dt)
     _check(np.array_equal(again.base_pos[::-1], ro.base_pos), be,
            "the same targets must give the same rollout, whatever their order in the batch")
+    # early stop changes nothing for episodes that do not flip (this gentle motion stays upright)
+    if caps.early_stop:
+        stopped = be.rollout(model, targets, control_dt, early_stop=True)
+        _check(all(np.array_equal(getattr(stopped, f), getattr(ro, f)) for f in ("base_pos", "base_quat", "joint_pos")),
+               be, "rollout(early_stop=True) must give the same Rollout for episodes that do not flip")
     # the step interface, if any, is the same physics as rollout
     try:
         session = be.session(model)
