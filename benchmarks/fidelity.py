@@ -281,14 +281,15 @@ def pick_fast(summary: dict, settings: list) -> str | None:
 
 
 # ----------------------------------------------------------------------------------- GA runs
-def run_ga(store: Store, engine: str, generations: int, duration: float, repeats: int) -> None:
+def run_ga(store: Store, engine: str, generations: int, duration: float, repeats: int,
+           fidelities: tuple = ("reference", "fast"), first_seed: int = 0) -> None:
     import tempfile
 
     from gaitlab.core.runner import RunConfig, start_run
 
     sec = store.section("ga").setdefault(engine, {})
-    for r in range(repeats):
-        for fidelity in ("reference", "fast"):
+    for r in range(first_seed, first_seed + repeats):  # a fidelity compared with reference on its own seeds
+        for fidelity in fidelities:
             key = f"{fidelity}/{r}"
             if key in sec:
                 continue
@@ -308,15 +309,23 @@ def run_ga(store: Store, engine: str, generations: int, duration: float, repeats
 
 
 # --------------------------------------------------------------------------------- early stop
-def run_early_stop(store: Store, engine: str, pop: int, duration: float, repeats: int, robot: str) -> None:
+def run_early_stop(store: Store, engine: str, pop: int, duration: float, repeats: int, robot: str,
+                   population: str = "random") -> None:
+    """Early stop off and on, interleaved, on a ``random`` generation (the study's GA from random gaits) or
+    on ``tripod`` mutants (2 % of each gene's range: they walk, nothing flips: the cost of early stop)."""
     from gaitlab.core.episode import EpisodeSpec, build_episode
 
-    sec = store.section("early_stop").setdefault(engine, {}).setdefault(robot, {})
+    sec = store.section("early_stop").setdefault(engine, {}).setdefault(f"{robot}, {population}", {})
     be_cfg = {"threads": 0} if engine == "mujoco" else {}
     base = EpisodeSpec(defects=scenario_defects(robot), backend=engine, backend_config=be_cfg, duration=duration)
     eps = {es: build_episode(dataclasses.replace(base, early_stop=es)) for es in (False, True)}
     try:
-        params = eps[False].controller.space.sample(np.random.default_rng(0), pop)  # a random-start generation
+        space, rng = eps[False].controller.space, np.random.default_rng(0)
+        if population == "random":
+            params = space.sample(rng, pop)  # a random-start generation
+        else:
+            tripod = eps[False].controller.preset("tripod")
+            params = space.clip(tripod + rng.normal(size=(pop, tripod.size)) * 0.02 * (space.high - space.low))
         eps[True].evaluator(params[:2])  # warm-up
         for r in range(repeats):
             for es in (False, True):
@@ -357,6 +366,7 @@ def summarize_early_stop(sec: dict) -> dict:
 
 # ------------------------------------------------------------------------------------ report
 def declared_profiles() -> dict:
+    """Engine -> its declared ``fast`` profile."""
     from gaitlab.backends.mujoco import MujocoBackend
     from gaitlab.backends.pybullet import PybulletBackend
 
@@ -386,30 +396,33 @@ def report(data: dict, settings: dict) -> str:
                              f"{s['unstable']} | {s['speed_wall']:.2f}x | {s['speed_cpu']:.2f}x |")
         pick = pick_fast(summ, settings[engine])
         want = dict(settings[engine]).get(pick) if pick else None
+        have = declared.get(engine)
+        same = want == have or (want is None and have == {})
         lines += ["", f"Fastest setting meeting Spearman >= {SPEARMAN_MIN} and top-10 overlap >= {TOP_MIN}/10 on both "
-                  f"robots: **{pick or 'none'}** {json.dumps(want) if want is not None else ''}; declared `fast` "
-                  f"profile: `{json.dumps(declared.get(engine))}` "
-                  f"({'the same' if want == declared.get(engine) else 'differs: see the text'}).", ""]
+                  f"robots: **{pick or 'none (so `fast` is the reference settings)'}**"
+                  f"{' ' + json.dumps(want) if want is not None else ''}; declared `fast` profile: "
+                  f"`{json.dumps(have)}` ({'the same' if same else 'differs: see the text'}).", ""]
     ga = data.get("ga", {})
     for engine, runs in ga.items():
-        reps = sorted({k.split("/")[1] for k in runs}, key=int)
-        pairs = [(runs[f"reference/{r}"], runs[f"fast/{r}"]) for r in reps if f"reference/{r}" in runs
-                 and f"fast/{r}" in runs]
-        if not pairs:
-            continue
-        ratio = med([f["evals_per_s"] / r["evals_per_s"] for r, f in pairs])
-        lines += [f"### {engine}: the default GA run at `--fidelity fast`", "",
-                  "| seed | reference: evals/s | fast: evals/s | ratio | best at reference | fast run's best: at fast / "
-                  "re-scored at reference |", "|---|---|---|---|---|---|"]
-        for r, (a, b) in zip(reps, pairs):
-            lines.append(f"| {r} | {a['evals_per_s']:.2f} | {b['evals_per_s']:.2f} | "
-                         f"{b['evals_per_s'] / a['evals_per_s']:.2f}x | {a['best']:.3f} | {b['best']:.3f} / "
-                         f"{b['best_at_reference']:.3f} |")
-        lines += ["", f"Median ratio: **{ratio:.2f}x** the evaluations per second of `reference` (generation wall "
-                  "times from metrics.jsonl, the runs interleaved).", ""]
+        for fid in sorted({k.split("/")[0] for k in runs} - {"reference"}):
+            reps = sorted({k.split("/")[1] for k in runs if f"reference/{k.split('/')[1]}" in runs
+                           and f"{fid}/{k.split('/')[1]}" in runs}, key=int)
+            pairs = [(runs[f"reference/{r}"], runs[f"{fid}/{r}"]) for r in reps]
+            if not pairs:
+                continue
+            ratio = med([f["evals_per_s"] / r["evals_per_s"] for r, f in pairs])
+            lines += [f"### {engine}: the default GA run at `--fidelity {fid}`", "",
+                      f"| seed | reference: evals/s | {fid}: evals/s | ratio | best at reference | {fid} run's best: "
+                      f"at {fid} / re-scored at reference |", "|---|---|---|---|---|---|"]
+            for r, (a, b) in zip(reps, pairs):
+                lines.append(f"| {r} | {a['evals_per_s']:.2f} | {b['evals_per_s']:.2f} | "
+                             f"{b['evals_per_s'] / a['evals_per_s']:.2f}x | {a['best']:.3f} | {b['best']:.3f} / "
+                             f"{b['best_at_reference']:.3f} |")
+            lines += ["", f"Median ratio: **{ratio:.2f}x** the evaluations per second of `reference` (generation "
+                      "wall times from metrics.jsonl, the runs interleaved).", ""]
     es = summarize_early_stop(data.get("early_stop", {}))
     if es:
-        lines += ["### Early stop", "", "| engine | robot | pop | flipped | scores identical | wall off | wall on | "
+        lines += ["### Early stop", "", "| engine | robot, gaits | pop | flipped | scores identical | wall off | wall on | "
                   "wall time saved | CPU time saved |", "|---|---|---|---|---|---|---|---|---|"]
         for engine, robots in es.items():
             for robot, s in robots.items():
@@ -443,6 +456,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default="agreement,ga,early_stop", help="parts to run")
     ap.add_argument("--ga-generations", type=int, default=8)
     ap.add_argument("--ga-repeats", type=int, default=2)
+    ap.add_argument("--ga-fidelities", default="reference,fast,draft", help="profiles of the GA runs")
+    ap.add_argument("--ga-first-seed", type=int, default=0, help="seed of the first GA repeat")
     ap.add_argument("--stop-pop", type=int, default=32)
     ap.add_argument("--stop-repeats", type=int, default=3)
     ap.add_argument("--workers", type=int, default=0, help="worker processes (0: every core)")
@@ -493,11 +508,13 @@ def main(argv=None) -> int:
             for engine in engines:
                 run_agreement(store, engine, settings[engine], groups, args.duration, args.chunk, pool, workers)
     if "ga" in parts and "mujoco" in engines:
-        run_ga(store, "mujoco", args.ga_generations, 10.0 if not args.quick else 1.0, args.ga_repeats)
+        run_ga(store, "mujoco", args.ga_generations, 10.0 if not args.quick else 1.0, args.ga_repeats,
+               tuple(args.ga_fidelities.split(",")), args.ga_first_seed)
     if "early_stop" in parts:
         for engine in engines:
-            run_early_stop(store, engine, args.stop_pop, 10.0 if not args.quick else 2.0, args.stop_repeats,
-                           "study-heavy")
+            for robot, population in (("study-heavy", "random"), ("intact", "tripod")):
+                run_early_stop(store, engine, args.stop_pop, 10.0 if not args.quick else 2.0, args.stop_repeats,
+                               robot, population)
     meta["invocations"][-1]["load_end"] = round(load(), 1)
     store.save()
     text = report(store.data, settings)

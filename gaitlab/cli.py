@@ -72,9 +72,9 @@ def _console():
 @click.option("--duration", type=float, default=10.0, show_default=True, help="Episode length t_max [s].")
 @click.option("--control-dt", type=float, default=0.01, show_default=True, help="Control period [s].")
 @click.option("--timestep", type=float, default=None, help="Physics timestep [s] (backend default: 0.002).")
-@click.option("--fidelity", default="reference", show_default=True, metavar="{reference,fast}",
-              help="Backend fidelity profile of the search (docs/performance.md); a run at 'fast' re-scores its "
-                   "top gaits at 'reference' when it ends. --timestep and --backend-opt go on top of it.")
+@click.option("--fidelity", default="reference", show_default=True, metavar="{reference,fast,draft}",
+              help="Backend fidelity profile of the search (docs/performance.md); a run at 'fast' or 'draft' "
+                   "re-scores its top gaits at 'reference' when it ends. --timestep and --backend-opt go on top.")
 @click.option("--early-stop/--no-early-stop", default=False, show_default=True,
               help="Stop episodes once the robot flipped (their score is decided: -10); same scores, less time.")
 @click.option("--backend-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Backend options.")
@@ -265,7 +265,7 @@ def _with_progress(fn, total: int, quiet: bool):
               help="A defect added to the gait's (or the scenario's) damage, repeatable.")
 @click.option("--duration", type=float, default=None, help="Episode length [s] (default: the gait's, or 10).")
 @click.option("--timestep", type=float, default=None, help="Physics timestep [s].")
-@click.option("--fidelity", default="reference", show_default=True, metavar="{reference,fast}",
+@click.option("--fidelity", default="reference", show_default=True, metavar="{reference,fast,draft}",
               help="Backend fidelity profile (docs/performance.md); --timestep and --backend-opt go on top.")
 @click.option("--backend-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Backend options.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")

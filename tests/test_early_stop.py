@@ -56,10 +56,12 @@ def check_same(full, stopped) -> None:
     assert not np.any(np.all(full_tails == full_tails[:, -1:], axis=(1, 2)))
 
 
-@pytest.mark.parametrize("extra", [(), ({"name": "fault-at", "at": 0.73, "defect": "weak-motor", "leg": 0,
-                                         "factor": 0.2},)], ids=["heavy", "heavy+fault"])
-def test_mujoco_early_stop_keeps_scores(extra):
-    spec = EpisodeSpec(defects=heavy(*extra), duration=1.5, measures=("duty-factor",), backend_config={"threads": 2})
+@pytest.mark.parametrize("extra,interval", [((), 0.25), (({"name": "fault-at", "at": 0.73, "defect": "weak-motor",
+                                                          "leg": 0, "factor": 0.2},), 1.0)],
+                         ids=["heavy, 0.25 s segments", "heavy+fault, 1 s segments"])
+def test_mujoco_early_stop_keeps_scores(extra, interval):
+    spec = EpisodeSpec(defects=heavy(*extra), duration=1.5, measures=("duty-factor",),
+                       backend_config={"threads": 2, "stop_interval": interval})
     check_same(*score_both(spec, 6, seed=0))
 
 

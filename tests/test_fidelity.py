@@ -12,8 +12,9 @@ from gaitlab.core.fidelity import resolve_fidelity, score_key
 from gaitlab.core.plugins import get_registry
 from gaitlab.core.runner import RunConfig, build_components
 
-#: The profile benchmarks/fidelity.py chose (docs/performance.md); a change must come with a new study.
+#: The profiles benchmarks/fidelity.py chose (docs/performance.md); a change must come with a new study.
 MUJOCO_FAST = {"solver_iterations": 10}
+MUJOCO_DRAFT = {"timestep": 0.005}
 
 
 def test_profiles_resolve_to_backend_options():
@@ -21,6 +22,8 @@ def test_profiles_resolve_to_backend_options():
     mj = reg.get("backend", "mujoco")
     assert resolve_fidelity(mj, "reference", {}) == {}
     assert resolve_fidelity(mj, "fast", {}) == MUJOCO_FAST
+    assert resolve_fidelity(mj, "draft", {}) == MUJOCO_DRAFT
+    assert resolve_fidelity(reg.get("backend", "pybullet"), "fast", {}) == {}
     # the user's own options win over the profile's
     assert resolve_fidelity(mj, "fast", {"solver_iterations": 7, "threads": 1}) == {"solver_iterations": 7, "threads": 1}
     with pytest.raises(ConfigError, match="no fidelity profile 'draft'"):

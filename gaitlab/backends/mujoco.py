@@ -74,7 +74,9 @@ class MujocoConfig:
         stop_interval: with early stop (``rollout(..., early_stop=True)``), simulated time between two
             checks for a flip [s] (rounded to whole control steps): an episode is played in segments of
             this length, each continuing from the last one's full physics state and solver warm start, so
-            the episodes that do not stop are bit-identical to one uninterrupted ``mujoco.rollout``.
+            the episodes that do not stop are bit-identical to one uninterrupted ``mujoco.rollout``. Shorter
+            segments stop flipped episodes sooner but cost time when nothing flips (measured: 1 s none,
+            0.5 s ~10 %, 0.25 s ~18 % on tripod gaits; docs/performance.md).
         cone: friction cone, ``elliptic`` (gaitlab's, docs/robot.md) or ``pyramidal`` (MuJoCo's default).
         impratio: ratio of frictional to normal constraint impedance (gaitlab's 10; MuJoCo's default 1).
         contact_steps: the robot geoms' contact time constant in physics steps (solref[0] = contact_steps x
@@ -85,7 +87,7 @@ class MujocoConfig:
     solver_iterations: int = 50
     threads: int = 0
     chunk: int = 2
-    stop_interval: float = 0.25
+    stop_interval: float = 1.0
     cone: str = "elliptic"
     impratio: float = 10.0
     contact_steps: float = 2.0
@@ -126,9 +128,12 @@ class MujocoBackend(Backend):
     Config = MujocoConfig
     capabilities = BackendCapabilities(batch=True, threads=True, timestep=True, step_session=True,
                                        model_edits=True, pushes=True, early_stop=True)
-    #: Named fidelity profiles (``--fidelity``): backend options under the user's own (benchmarks/fidelity.py
-    #: measured them against ``reference``, docs/performance.md).
-    fidelity_profiles = {"reference": {}, "fast": {"solver_iterations": 10}}
+    #: Named fidelity profiles (``--fidelity``): backend options under the user's own, measured against
+    #: ``reference`` by benchmarks/fidelity.py (docs/performance.md). ``fast``: the fastest setting that keeps
+    #: Spearman >= 0.95 and top-10 overlap >= 8/10 on the intact and study-heavy robots (about 1.1x);
+    #: ``draft``: twice the speed, below that bar (Spearman 0.89 intact, 0.74 study-heavy), for a search whose
+    #: top gaits are re-scored at reference.
+    fidelity_profiles = {"reference": {}, "fast": {"solver_iterations": 10}, "draft": {"timestep": 0.005}}
 
     def __init__(self, config=None):
         super().__init__(config)
@@ -227,14 +232,13 @@ class MujocoBackend(Backend):
         return cache[robot]
 
     def _play(self, model: MujocoModel, initial: np.ndarray, control: np.ndarray,
-              spec: int | None = None, warmstart: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """mujoco.rollout of (B, N, nu) controls (or of the ``spec`` control vectors) from (B, nstate) states
-        (and (B, nv) solver warm starts ``qacc_warmstart``, zeros if None) -> states, sensors (B, N, .), on
-        the calling thread (it releases the GIL, so the threads of :meth:`rollout` run in parallel)."""
-        extra = {} if spec is None else {"control_spec": spec}
-        if warmstart is not None:
-            extra["initial_warmstart"] = warmstart
-        return self._rollout_mod.rollout(model.model, self._thread_data(model), initial, control, **extra)
+              spec: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """mujoco.rollout of (B, N, nu) controls (or of the ``spec`` control vectors) from (B, nstate) states ->
+        states, sensors (B, N, .), on the calling thread (it releases the GIL, so the threads of
+        :meth:`rollout` run in parallel)."""
+        if spec is None:
+            return self._rollout_mod.rollout(model.model, self._thread_data(model), initial, control)
+        return self._rollout_mod.rollout(model.model, self._thread_data(model), initial, control, control_spec=spec)
 
     def _with_pushes(self, model: MujocoModel, control: np.ndarray, pushes) -> tuple[np.ndarray, int]:
         """(B, N, nu) controls -> (B, N, nu + 6 nbody) controls with the pushes as applied body wrenches
@@ -305,9 +309,14 @@ class MujocoBackend(Backend):
         bounds = sorted(set(range(0, n, seg)) | {n} | ({cut} if cut else set()))
         quat = model.layout["base_quat"]
         sens = np.empty((b, n, model.model.nsensordata))
+        states = np.empty((1, max(z - a for a, z in zip(bounds[:-1], bounds[1:])), model.initial_state.size))
         diverged = np.zeros(b, dtype=bool)
+        spec = int(self._mujoco.mjtState.mjSTATE_CTRL) if spec is None else spec
+        player = getattr(self._local, "player", None)
+        if player is None:  # a mujoco.rollout.Rollout on the calling thread (no pool of its own)
+            player = self._local.player = self._rollout_mod.Rollout(nthread=0)
         for e in range(b):
-            state, warm = initial[e:e + 1], None
+            state, warm = np.ascontiguousarray(initial[e:e + 1]), None
             phase_end, frozen = (cut if cut else n), False  # frozen: a warning ended the current call
             for a, z in zip(bounds[:-1], bounds[1:]):
                 if cut and a == cut:  # the damaged robot continues in a fresh call, as without early stop
@@ -316,21 +325,22 @@ class MujocoBackend(Backend):
                     m = after if cut and a > cut else model
                 if frozen:
                     continue
-                st, se = self._play(m, state, np.ascontiguousarray(control[e:e + 1, a:z]), spec, warm)
-                sens[e, a:z] = se[0]
+                data, st = self._thread_data(m), states[:, :z - a]
+                # the checked call's work without its per-call checks and copies: shapes are right by construction
+                player.rollout([m.model], [data], state, control[e:e + 1, a:z], control_spec=spec, skip_checks=True,
+                               nstep=z - a, initial_warmstart=warm, state=st, sensordata=sens[e:e + 1, a:z])
                 diverged[e] |= self._diverged(state, st)[0]
-                data = self._thread_data(m)
-                state, warm = st[:, -1], data.qacc_warmstart[None].copy()
-                if z < phase_end and any(w.number for w in data.warning):
+                state, warm = st[:, -1].copy(), data.qacc_warmstart[None].copy()
+                if z < phase_end and data.warning.number.any():
                     # mujoco.rollout would repeat this state to the end of the call: the clock falls behind
                     frozen, diverged[e] = True, True
-                    sens[e, z:phase_end] = se[0, -1]
+                    sens[e, z:phase_end] = sens[e, z - 1]
                     continue
                 # control samples in [a, z): sensor rows k n_sub, k >= 1 (the state after k control steps)
-                rows = np.arange(max(a, n_sub) + (-max(a, n_sub)) % n_sub, z, n_sub)
-                qx, qy = sens[e, rows, quat.start + 1], sens[e, rows, quat.start + 2]
-                if z < n and np.any(1.0 - 2.0 * (qx * qx + qy * qy) < 0.0):  # Rollout.up_z < 0: flipped
-                    sens[e, z:] = se[0, -1]
+                first = max(a, n_sub)
+                q = sens[e, first + (-first) % n_sub:z:n_sub, quat.start + 1:quat.start + 3]
+                if z < n and np.any(1.0 - 2.0 * (q[:, 0] * q[:, 0] + q[:, 1] * q[:, 1]) < 0.0):  # Rollout.up_z < 0
+                    sens[e, z:] = sens[e, z - 1]
                     break
         return sens, diverged
 

@@ -94,7 +94,8 @@ class PybulletBackend(Backend):
     Config = PybulletConfig
     capabilities = BackendCapabilities(batch=False, threads=False, timestep=True, step_session=True,
                                        model_edits=True, pushes=True, early_stop=True)
-    #: Named fidelity profiles (``--fidelity``), measured by benchmarks/fidelity.py (docs/performance.md).
+    #: Named fidelity profiles (``--fidelity``), measured by benchmarks/fidelity.py (docs/performance.md): no
+    #: setting kept Spearman >= 0.95 and top-10 overlap >= 8/10 against the defaults, so ``fast`` is the defaults.
     fidelity_profiles = {"reference": {}, "fast": {}}
 
     def __init__(self, config=None):
