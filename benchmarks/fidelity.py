@@ -488,6 +488,7 @@ def main(argv=None) -> int:
 
         args.gaits, args.duration, args.chunk = 8, 1.0, 8
         args.ga_generations, args.ga_repeats, args.stop_pop, args.stop_repeats = 2, 1, 8, 1
+        args.ga_fidelities = "reference,draft"
         args.json, args.fresh, args.out = str(Path(tempfile.mkdtemp()) / "fidelity.json"), True, "-"
         settings = {e: [s for s in settings[e] if s[0] in QUICK_SETTINGS[e]] for e in engines}
     from gaitlab.core.executors import available_cores
@@ -512,7 +513,8 @@ def main(argv=None) -> int:
                tuple(args.ga_fidelities.split(",")), args.ga_first_seed)
     if "early_stop" in parts:
         for engine in engines:
-            for robot, population in (("study-heavy", "random"), ("intact", "tripod")):
+            cases = (("study-heavy", "random"),) if args.quick else (("study-heavy", "random"), ("intact", "tripod"))
+            for robot, population in cases:
                 run_early_stop(store, engine, args.stop_pop, 10.0 if not args.quick else 2.0, args.stop_repeats,
                                robot, population)
     meta["invocations"][-1]["load_end"] = round(load(), 1)

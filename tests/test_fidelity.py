@@ -26,8 +26,8 @@ def test_profiles_resolve_to_backend_options():
     assert resolve_fidelity(reg.get("backend", "pybullet"), "fast", {}) == {}
     # the user's own options win over the profile's
     assert resolve_fidelity(mj, "fast", {"solver_iterations": 7, "threads": 1}) == {"solver_iterations": 7, "threads": 1}
-    with pytest.raises(ConfigError, match="no fidelity profile 'draft'"):
-        resolve_fidelity(mj, "draft", {})
+    with pytest.raises(ConfigError, match="no fidelity profile 'draft'"):  # none measured for PyBullet
+        resolve_fidelity(reg.get("backend", "pybullet"), "draft", {})
     assert score_key("mujoco", "reference") == "mujoco" and score_key("mujoco", "fast") == "mujoco@fast"
     comps = build_components(RunConfig(fidelity="fast", duration=0.5, executor="serial"), reg)
     try:  # the run's backend is built with the profile's options
