@@ -97,7 +97,10 @@ class PybulletBackend(Backend):
     name = "pybullet"
     Config = PybulletConfig
     capabilities = BackendCapabilities(batch=False, threads=False, timestep=True, step_session=True,
-                                       render=True, model_edits=True, pushes=True)
+                                       render=True, model_edits=True, pushes=True, early_stop=True)
+    #: Named fidelity profiles (``--fidelity``), measured by benchmarks/fidelity.py (docs/performance.md): no
+    #: setting kept Spearman >= 0.95 and top-10 overlap >= 8/10 against the defaults, so ``fast`` is the defaults.
+    fidelity_profiles = {"reference": {}, "fast": {}}
 
     def __init__(self, config=None):
         super().__init__(config)
@@ -211,7 +214,8 @@ class PybulletBackend(Backend):
         for j, q in zip(model.joints, q0):
             p.resetJointState(model.body, j, float(q), 0.0, physicsClientId=cid)
 
-    def rollout(self, model: PybulletModel, targets: np.ndarray, control_dt: float, fault=None, pushes=()) -> Rollout:
+    def rollout(self, model: PybulletModel, targets: np.ndarray, control_dt: float, fault=None, pushes=(),
+                early_stop: bool = False) -> Rollout:
         targets = np.asarray(targets, dtype=float)
         robot = model.robot
         if targets.ndim != 3 or targets.shape[2] != robot.n_joints:
@@ -233,7 +237,8 @@ class PybulletBackend(Backend):
         }
         unstable = np.zeros(b, dtype=bool)
         for i in range(b):
-            ep = self._episode(model, targets[i][:, jp], n_sub, k_fault, fault.robot if fault else None, pushes)
+            ep = self._episode(model, targets[i][:, jp], n_sub, k_fault, fault.robot if fault else None, pushes,
+                               early_stop)
             unstable[i] = ep.pop("unstable")
             for key in ("joint_pos", "joint_vel", "joint_torque"):
                 out[key][i][:, jp] = ep[key]
@@ -284,8 +289,11 @@ class PybulletBackend(Backend):
         return out
 
     def _episode(self, model: PybulletModel, targets: np.ndarray, n_sub: int, k_fault: int | None = None,
-                 robot_after: RobotSpec | None = None, pushes=()) -> dict:
-        """One episode: targets (T, J') for the present joints -> per-step records."""
+                 robot_after: RobotSpec | None = None, pushes=(), early_stop: bool = False) -> dict:
+        """One episode: targets (T, J') for the present joints -> per-step records.
+
+        With ``early_stop`` the episode ends at the first control step at which the body is upside down
+        (up axis z < 0, the test of :attr:`Rollout.flipped`); its later records repeat that step's."""
         p, cid = self._p, self._client
         body, joints, feet = model.body, model.joints, model.feet
         t_ctrl, nj = targets.shape
@@ -311,6 +319,7 @@ class PybulletBackend(Backend):
         q_rec, dq_rec, tau_rec, base_rec, foot_rec = [], [], [], [], []
         orn_rec = [] if model.foot_points is not None else None  # foot link orientations (imported robots)
         done = 0
+        stopped = False
         last = (0.0, 0.0, model.z0)
         # The inner loop is the servo law in plain floats: for 18 joints Python arithmetic is cheaper than
         # numpy's per-call overhead, and it is the same IEEE operations as clip(kp (q* - q) - kv dq). Joint
@@ -348,6 +357,9 @@ class PybulletBackend(Backend):
                 unstable = True  # NaN, thrown away, shot up, or moving faster than the robot can
                 break
             last = pos
+            if early_stop and 1.0 - 2.0 * (orn[0] * orn[0] + orn[1] * orn[1]) < 0.0:  # Rollout.up_z < 0
+                stopped = True
+                break
         if done:
             rec["joint_pos"][:done] = np.reshape(q_rec, (done, nj))
             rec["joint_vel"][:done] = np.reshape(dq_rec, (done, nj))
@@ -362,6 +374,9 @@ class PybulletBackend(Backend):
                 from gaitlab.backends.pybullet_import import link_frames
 
                 link_frames(model, rec, done, orn_rec)
+        if stopped:
+            for arr in rec.values():
+                arr[done:] = arr[done - 1]
         rec["unstable"] = unstable
         return rec
 
