@@ -89,14 +89,20 @@ def _console():
               help="Parent of the default run folder.")
 @click.option("--name", default="", help="Label of the run folder.")
 @click.option("--quiet", is_flag=True, help="No per-generation lines.")
+@click.option("--max-memory", default=None, metavar="SIZE",
+              help="Memory budget of a generation's batch (e.g. 4GB, 512MB; default 4GB): larger populations are "
+                   "evaluated in chunks, an episode that cannot fit is refused before anything is built.")
+@click.option("--max-batch-time", default=None, metavar="DURATION",
+              help="Time budget of a generation's batch (e.g. 1h, 30min; default 1h), estimated before the run starts.")
 @click.option("--config", "config_file", type=click.Path(dir_okay=False), default=None, metavar="FILE.json",
               help="Start from a RunConfig JSON object (or a run folder's config.json); options given here "
                    "override its fields, and '-opt' options its option keys.")
 def run(backend, optimizer, controller, fitness, robot, scenario, defects, measures, generations, pop_size, init, seed,
         duration,
         control_dt, timestep, backend_opt, optimizer_opt, controller_opt, fitness_opt, executor, workers, address,
-        executor_opt, out, runs_dir, name, quiet, config_file):
+        executor_opt, out, runs_dir, name, quiet, max_memory, max_batch_time, config_file):
     """Run an optimizer on a backend and write a run folder (config, metrics, checkpoint, best gait)."""
+    from gaitlab.core.budget import DEFAULT_MAX_BATCH_TIME, DEFAULT_MAX_MEMORY, parse_bytes, parse_seconds
     from gaitlab.core.defects import parse_defect
     from gaitlab.core.runner import RunConfig, start_run
 
@@ -120,10 +126,14 @@ def run(backend, optimizer, controller, fitness, robot, scenario, defects, measu
                     optimizer=optimizer, optimizer_config=opt_cfg, fitness=fitness, fitness_config=fitness_opt,
                     robot=robot, scenario=scenario, defects=tuple(parse_defect(d) for d in defects),
                     generations=generations, seed=seed, duration=duration, control_dt=control_dt, name=name,
-                    executor=executor, workers=workers, executor_config=ex_cfg, measures=tuple(measures))
+                    executor=executor, workers=workers, executor_config=ex_cfg, measures=tuple(measures),
+                    max_memory=DEFAULT_MAX_MEMORY if max_memory is None else parse_bytes(max_memory),
+                    max_batch_time=(DEFAULT_MAX_BATCH_TIME if max_batch_time is None
+                                    else parse_seconds(max_batch_time)))
     if config_file is not None:
         cfg = _with_config_file(config_file, cfg, click.get_current_context())
-    result = _with_progress(lambda progress: start_run(cfg, out=out, runs_dir=runs_dir, progress=progress),
+    result = _with_progress(lambda progress, batches: start_run(cfg, out=out, runs_dir=runs_dir, progress=progress,
+                                                                batch_progress=batches),
                             cfg.generations, quiet)
     _console().print(f"best score {result.best_score:.4f} after {result.generations} generations "
                      f"({result.evaluations} evaluations); run folder: {result.path}")
@@ -132,13 +142,19 @@ def run(backend, optimizer, controller, fitness, robot, scenario, defects, measu
 @cli.command()
 @click.argument("run_dir", type=click.Path(file_okay=False))
 @click.option("--quiet", is_flag=True, help="No per-generation lines.")
-def resume(run_dir, quiet):
+@click.option("--max-memory", default=None, metavar="SIZE", help="Memory budget of a batch, for this resume only.")
+@click.option("--max-batch-time", default=None, metavar="DURATION", help="Time budget of a batch, for this resume only.")
+def resume(run_dir, quiet, max_memory, max_batch_time):
     """Continue an interrupted run from its last checkpoint."""
+    from gaitlab.core.budget import parse_bytes, parse_seconds
     from gaitlab.core.runner import RunConfig, resume_run
     from gaitlab.core.runstore import RunStore
 
     cfg = RunConfig.from_dict(RunStore(run_dir).read_config())
-    result = _with_progress(lambda progress: resume_run(run_dir, progress=progress), cfg.generations, quiet)
+    budgets = {"max_memory": None if max_memory is None else parse_bytes(max_memory),
+               "max_batch_time": None if max_batch_time is None else parse_seconds(max_batch_time)}
+    result = _with_progress(lambda progress, batches: resume_run(run_dir, progress=progress, batch_progress=batches,
+                                                                 **budgets), cfg.generations, quiet)
     if result.already_complete:
         _console().print(f"run {str(result.path)!r} is already complete ({result.generations} generations, "
                          f"stopped by {result.stop_reason}); best score {result.best_score:.4f}; nothing to resume")
@@ -214,8 +230,13 @@ def _with_config_file(path, cfg, ctx):
 
 
 def _with_progress(fn, total: int, quiet: bool):
-    """Call ``fn(progress_callback)``: a rich bar on a terminal, plain lines otherwise."""
+    """Call ``fn(progress_callback, batch_progress_callback)``: a rich bar on a terminal, plain lines otherwise.
+
+    The batch callback reports the chunks of a generation too large to evaluate at once."""
     console = _console()
+
+    def chunk_line(generation, done, n):
+        return f"gen {generation + 1:>4}/{total}  episodes {done}/{n}"
 
     def line(rec):
         return (f"gen {rec['generation'] + 1:>4}/{total}  best {rec['best_score']:8.4f}  "
@@ -224,9 +245,9 @@ def _with_progress(fn, total: int, quiet: bool):
                 f"{rec['wall_s']:.2f} s")
 
     if quiet:
-        return fn(None)
+        return fn(None, None)
     if not console.is_terminal:
-        return fn(lambda rec: print(line(rec), flush=True))
+        return fn(lambda rec: print(line(rec), flush=True), lambda g, d, n: print(chunk_line(g, d, n), flush=True))
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(TextColumn("generation"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -237,7 +258,10 @@ def _with_progress(fn, total: int, quiet: bool):
             bar.console.print(line(rec))
             bar.update(task, completed=rec["generation"] + 1, best=f"best {rec['best_so_far']:.4f}")
 
-        return fn(progress)
+        def batches(generation, done, n):
+            bar.update(task, best=chunk_line(generation, done, n))
+
+        return fn(progress, batches)
 
 
 # ------------------------------------------------------------------------------------------ eval

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +15,7 @@ from gaitlab.controllers.sincos import SinCosController
 from gaitlab.core.defects import build_defects
 from gaitlab.core.errors import ConfigError, PluginError
 from gaitlab.core.evaluate import Evaluator
-from gaitlab.core.executors import KILL_ENV, EvalRecipe, ProcessExecutor, split_batch
+from gaitlab.core.executors import EvalRecipe, ProcessExecutor, split_batch
 from gaitlab.core.fitness import DistanceFitness
 from gaitlab.core.plugins import get_registry
 
@@ -22,6 +24,16 @@ DURATION = 0.6
 DEFECTS = ({"name": "weak-motor", "leg": 1, "joint": "femur", "factor": 0.5}, {"name": "noise", "std": 0.02})
 FIELDS = ("base_pos", "base_quat", "joint_pos", "joint_vel", "joint_torque", "foot_pos", "foot_vel", "foot_contact",
           "unstable")
+
+#: Worker kills are injected from outside gaitlab (tests/faultinject): GAITLAB_TEST_KILL_WORKER names the batch.
+FAULTINJECT = Path(__file__).parent / "faultinject"
+KILL_ENV = "GAITLAB_TEST_KILL_WORKER"
+
+
+def kill_env(spec: str) -> dict:
+    """The environment of a gaitlab subprocess whose worker processes kill themselves as ``spec`` says."""
+    path = os.pathsep.join(p for p in (str(FAULTINJECT), os.environ.get("PYTHONPATH", "")) if p)
+    return {**os.environ, KILL_ENV: spec, "PYTHONPATH": path}
 
 
 def gaitlab(*args, env=None, cwd=None):
@@ -136,7 +148,12 @@ def test_a_killed_worker_is_replaced_and_the_batch_retried(robot, population, tm
     ref = serial_result("pybullet", robot, population)
     marker = tmp_path / "killed"
     monkeypatch.setenv(KILL_ENV, f"at=1,once={marker}")
-    monkeypatch.setenv("GAITLAB_TESTING", "1")
+    monkeypatch.syspath_prepend(str(FAULTINJECT))  # spawned workers get this sys.path and import the module
+    import gaitlab_faultinject
+
+    from gaitlab.core.executors import base
+
+    monkeypatch.setattr(base, "evaluate_chunk", gaitlab_faultinject.evaluate_chunk_or_die)
     with ProcessExecutor(workers=2).bind(recipe_for("pybullet", robot)) as ex:
         assert ex.evaluate(population).scores.tobytes() == ref.scores.tobytes()  # batch 0: nobody dies
         res = ex.evaluate(population)  # batch 1: a worker kills itself mid-batch; the pool is rebuilt
@@ -213,20 +230,16 @@ def test_cli_threads_on_pybullet_is_a_one_line_error(tmp_path):
 
 
 def test_cli_worker_killed_mid_generation_recovers(tmp_path, serial_run):
-    import os
-
     out, marker = tmp_path / "run", tmp_path / "marker"
-    proc = gaitlab(*RUN, "--workers", 2, "--out", out, env={**os.environ, KILL_ENV: f"at=1,once={marker}", "GAITLAB_TESTING": "1"})
+    proc = gaitlab(*RUN, "--workers", 2, "--out", out, env=kill_env(f"at=1,once={marker}"))
     assert proc.returncode == 0, proc.stderr
     assert marker.exists(), "the worker was not killed"
     assert scores_of(out) == scores_of(serial_run)
 
 
 def test_cli_worker_that_keeps_dying_stops_cleanly_and_resumes(tmp_path, serial_run):
-    import os
-
     out = tmp_path / "run"
-    proc = gaitlab(*RUN, "--workers", 2, "--out", out, env={**os.environ, KILL_ENV: "at=1", "GAITLAB_TESTING": "1"})
+    proc = gaitlab(*RUN, "--workers", 2, "--out", out, env=kill_env("at=1"))
     assert proc.returncode == 3, (proc.returncode, proc.stderr)
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr

@@ -4,7 +4,8 @@ The reference is one uninterrupted run. Each case kills the same run at another 
 progress lines (mid-generation, at varied k), before its first checkpoint, inside a checkpoint write
 (temp file written, not yet renamed) and inside a metrics line (torn line) -- then `gaitlab resume`
 must finish it with the same metrics.jsonl (every field but wall-clock time) and the same best gait.
-The in-process kills use the test hook ``GAITLAB_TEST_CRASH`` of :mod:`gaitlab.core.runstore`.
+The in-process kills (``GAITLAB_TEST_CRASH``) are injected from outside gaitlab by ``tests/faultinject``
+(a ``sitecustomize`` on the subprocess's PYTHONPATH); gaitlab's own modules hold no test hooks.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -73,9 +75,13 @@ def kill_after_lines(out, k):
     assert proc.returncode == -signal.SIGKILL, "the run ended before it was killed"
 
 
+FAULTINJECT = Path(__file__).parent / "faultinject"
+
+
 def crash_in_process(out, point):
-    """Run with the test hook: the process SIGKILLs itself at ``point`` (see runstore._crash_test_hook)."""
-    env = {**os.environ, "GAITLAB_TEST_CRASH": point, "GAITLAB_TESTING": "1"}
+    """Run with the fault injector: the process SIGKILLs itself at ``point`` (see tests/faultinject)."""
+    path = os.pathsep.join(p for p in (str(FAULTINJECT), os.environ.get("PYTHONPATH", "")) if p)
+    env = {**os.environ, "GAITLAB_TEST_CRASH": point, "PYTHONPATH": path}
     proc = gaitlab(*RUN, "--out", out, "--quiet", env=env)
     assert proc.returncode == -signal.SIGKILL, (proc.returncode, proc.stderr)
 
@@ -145,11 +151,9 @@ def test_store_metrics_truncation_and_damage(tmp_path):
         RunStore.create(store.path, {})
 
 
-def test_crash_hook_is_inert_without_gaitlab_testing(tmp_path):
-    """A stray GAITLAB_TEST_CRASH alone must not kill a real run."""
-    env = {k: v for k, v in os.environ.items() if k != "GAITLAB_TESTING"}
-    env["GAITLAB_TEST_CRASH"] = "checkpoint@1"
-    proc = subprocess.run([sys.executable, "-m", "gaitlab", "run", "--generations", "2", "--duration", "0.5",
-                           "--out", str(tmp_path / "run"), "--quiet"], capture_output=True, text=True, env=env,
-                          timeout=300)
-    assert proc.returncode == 0, proc.stderr
+def test_production_code_holds_no_test_hooks():
+    """Faults are injected from outside (tests/faultinject): no gaitlab module reads a test variable, so a
+    stray GAITLAB_TEST_* in a user's environment can never kill a real run."""
+    root = Path(__file__).parent.parent / "gaitlab"
+    offenders = [str(f.relative_to(root)) for f in root.rglob("*.py") if "GAITLAB_TEST" in f.read_text()]
+    assert not offenders, offenders

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaitlab.core.budget import RolloutCost
 from gaitlab.core.checks import MAX_DISTANCE as EXPLODED_DISTANCE
 from gaitlab.core.checks import MAX_HEIGHT as EXPLODED_HEIGHT
 from gaitlab.core.interfaces import Backend, BackendCapabilities, StepSession
@@ -103,6 +104,29 @@ class MujocoBackend(Backend):
     Config = MujocoConfig
     capabilities = BackendCapabilities(batch=True, threads=True, timestep=True, step_session=True,
                                        model_edits=True, pushes=True)
+
+    #: Physics steps per second on one core for the hexapod (docs/performance.md: ~10k since round two).
+    nominal_steps_per_second = 10_000.0
+
+    @classmethod
+    def rollout_cost(cls, config, robot, control_steps: int, control_dt: float) -> RolloutCost:
+        """``mujoco.rollout`` returns the state and the sensor data of every physics step, and takes the
+        controls of every step: an episode of N physics steps holds N x (state + 2 sensors + 2 controls)
+        float64 while it runs (the sensors twice when a fault splits it); ``threads`` threads run ``chunk``
+        episodes each at once."""
+        from gaitlab.core.config import build_config
+        from gaitlab.core.executors import available_cores
+
+        cfg = build_config(cls.Config, config, f"backend {cls.name!r}")
+        n_sub = max(1, round(control_dt / cfg.timestep))
+        n = int(control_steps) * n_sub + 1
+        nj, nl = int(robot.joint_present.sum()), int(robot.present.sum())
+        nstate = 1 + (7 + nj) + (6 + nj)  # time, qpos, qvel (mjSTATE_FULLPHYSICS of position servos)
+        nsens = 7 + 3 * nj + 7 * nl  # the layout of gaitlab.robots.mjcf.sensor_layout
+        threads = cfg.threads or available_cores()
+        return RolloutCost(physics_steps=n - 1, working_bytes=n * (nstate + 2 * nsens + 2 * nj) * 8,
+                           in_flight=threads * cfg.chunk, parallel=threads,
+                           steps_per_second=cls.nominal_steps_per_second)
 
     def __init__(self, config=None):
         super().__init__(config)

@@ -10,6 +10,7 @@ Contacts use PyBullet's product rule for friction: foot (``foot_friction``) time
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import tempfile
@@ -17,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaitlab.core.budget import RolloutCost
 from gaitlab.core.checks import MAX_BASE_SPEED, MAX_JOINT_SPEED
 from gaitlab.core.checks import MAX_DISTANCE as EXPLODED_DISTANCE
 from gaitlab.core.checks import MAX_HEIGHT as EXPLODED_HEIGHT
@@ -94,6 +96,17 @@ class PybulletBackend(Backend):
     Config = PybulletConfig
     capabilities = BackendCapabilities(batch=False, threads=False, timestep=True, step_session=True,
                                        model_edits=True, pushes=True)
+    #: Physics steps per second on one core for the hexapod (docs/performance.md: ~15k).
+    nominal_steps_per_second = 14_000.0
+
+    @classmethod
+    def rollout_cost(cls, config, robot, control_steps: int, control_dt: float) -> RolloutCost:
+        """One episode at a time; it records at the control rate only (one episode's arrays, and their copy
+        into the batch's)."""
+        from gaitlab.core.budget import rollout_bytes
+
+        cost = super().rollout_cost(config, robot, control_steps, control_dt)
+        return dataclasses.replace(cost, working_bytes=2 * rollout_bytes(control_steps, robot.n_joints, robot.n_legs))
 
     def __init__(self, config=None):
         super().__init__(config)

@@ -16,6 +16,7 @@ import json
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from gaitlab.core.budget import DEFAULT_MAX_MEMORY
 from gaitlab.core.errors import PluginError
 
 
@@ -31,6 +32,8 @@ class EpisodeSpec:
         fitness, fitness_config: the score of an episode.
         measures: behaviour measure specs computed with every score.
         duration: default episode length t_max [s]; control_dt: control period [s].
+        max_memory: memory budget of a batch [bytes] (:mod:`gaitlab.core.budget`): larger batches are
+            evaluated in chunks; it does not change a score.
     """
 
     robot: str = "hexapod"
@@ -44,6 +47,7 @@ class EpisodeSpec:
     measures: tuple = ()
     duration: float = 10.0
     control_dt: float = 0.01
+    max_memory: float = DEFAULT_MAX_MEMORY
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -119,7 +123,7 @@ def build_episode(spec: EpisodeSpec, registry=None, *, backend=None, executor=No
         with plugin_code(backend):
             model = backend.build(robot)
         evaluator = Evaluator(backend, model, controller, fitness, spec.duration, spec.control_dt, defects=defects,
-                              executor=executor, measures=measures)
+                              executor=executor, measures=measures, max_memory=spec.max_memory)
     except BaseException:
         if owns:
             backend.close()

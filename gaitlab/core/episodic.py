@@ -45,6 +45,15 @@ class EpisodicLearner(Component, abc.ABC):
     def required_measures(cls, config: Any = None) -> tuple[str, ...]:
         return ()
 
+    @classmethod
+    def batch_size(cls, config: Any, n_params: int) -> int:
+        """One open-loop evaluation (the greedy gait) per generation."""
+        return 1
+
+    @classmethod
+    def longest_episode(cls, config: Any, base: float) -> float:
+        return base
+
     @abc.abstractmethod
     def make_env(self, session, controller, control_dt: float, n_substeps: int, duration: float, defects=None):
         """The environment :meth:`learn` trains in, on a backend step ``session`` of the run's model."""

@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from gaitlab.core.budget import DEFAULT_MAX_MEMORY, BatchPlan, plan_batch
 from gaitlab.core.checks import check_rollout, check_scores
 from gaitlab.core.errors import ConfigError, PluginError
 from gaitlab.core.faults import bad_value, plugin_code
 from gaitlab.core.fitness import failure_reasons
 from gaitlab.core.interfaces import Backend, Controller, Fitness
 from gaitlab.core.measures import compute_measures
-from gaitlab.core.types import Rollout
+from gaitlab.core.types import Rollout, concat_rollouts
 
 
 @dataclass
@@ -21,14 +23,14 @@ class EvalResult:
 
     Attributes:
         scores: (B,) fitness.
-        rollout: the batch's Rollout (None when a remote executor was asked not to send it back).
+        rollout: the batch's Rollout (None when the call asked for none: ``with_rollout=False``).
         failures: (B,) ``"flipped"``, ``"unstable"`` or None.
         measures: (B, M) behaviour measures, the Evaluator's measures concatenated in order ((B, 0) when
             none were asked for; NaN rows for diverged episodes).
     """
 
     scores: np.ndarray
-    rollout: Rollout
+    rollout: Rollout | None
     failures: list
     measures: np.ndarray | None = None
 
@@ -79,11 +81,17 @@ class Evaluator:
             ``dask``, bound to the recipe of these same components) gets each batch cut into contiguous
             chunks, evaluates them in its workers and returns the rows in order (bit-identical scores);
             otherwise episodes run here on ``backend``.
+        max_memory: memory budget of a batch [bytes]; a larger batch is evaluated in chunks of episodes
+            (:mod:`gaitlab.core.budget`), and an episode that alone exceeds it is refused (BudgetError).
     """
 
     def __init__(self, backend: Backend, model, controller: Controller, fitness: Fitness,
-                 duration: float = 10.0, control_dt: float = 0.01, defects=None, executor=None, measures=None):
+                 duration: float = 10.0, control_dt: float = 0.01, defects=None, executor=None, measures=None,
+                 max_memory: float = DEFAULT_MAX_MEMORY):
         self.executor = executor
+        self.max_memory = float(max_memory)
+        #: Called as ``progress(done, total)`` after each chunk of a batch evaluated in several chunks.
+        self.progress: Callable[[int, int], None] | None = None
         self.measures = list(measures or [])
         self.backend = backend
         self.model = model
@@ -102,6 +110,7 @@ class Evaluator:
             raise ConfigError(f"a push at t = {late[0].time:g} s starts after the {self.duration:g} s episode ends")
         backend.substeps(control_dt)  # validates the control period against the timestep
         control_times(self.duration, self.control_dt)  # and the episode length, before a run starts
+        self.plan(1)  # and that one episode fits the memory budget
 
     def targets(self, params: np.ndarray, duration: float | None = None) -> np.ndarray:
         """(B, T, J) joint targets for (B, P) params, checked at the controller boundary."""
@@ -122,9 +131,41 @@ class Evaluator:
                                   f"{targets.shape} (expected {expected}) or non-finite ones")
         return targets
 
+    def plan(self, batch: int, duration: float | None = None, keep_rollout: bool = False) -> BatchPlan:
+        """How a batch of ``batch`` episodes of ``duration`` [s] fits :attr:`max_memory` (chunks of episodes);
+        BudgetError when not even one episode does. See :mod:`gaitlab.core.budget`."""
+        duration = self.duration if duration is None else duration
+        steps = control_times(duration, self.control_dt).size
+        robot = self.controller.robot
+        backend_cls = type(self.backend)
+        with plugin_code(self.backend):
+            cost = backend_cls.rollout_cost(self.backend.config, robot, steps, self.control_dt)
+        remote = self.executor is not None and self.executor.remote
+        return plan_batch(batch, self.controller.space.size, steps, robot.n_joints, robot.n_legs, cost,
+                          max_memory=self.max_memory, lanes=self.executor.n_workers if remote else 1,
+                          keep_rollout=keep_rollout, duration=duration,
+                          timestep=getattr(self.backend.config, "timestep", None))
+
     def __call__(self, params: np.ndarray, duration: float | None = None, *, with_rollout: bool = True) -> EvalResult:
-        """Scores of (B, P) ``params``; ``with_rollout=False`` lets a remote executor skip sending Rollouts back."""
+        """Scores of (B, P) ``params``, in chunks of episodes when the batch does not fit :attr:`max_memory`
+        at once (:meth:`plan`; the scores are the same). ``with_rollout=False``: the result holds no Rollout
+        (a chunk's Rollouts are dropped once scored, and remote executors do not send them back)."""
         params = np.atleast_2d(np.asarray(params, dtype=float))
+        plan = self.plan(params.shape[0], duration, keep_rollout=with_rollout)
+        if plan.n_chunks == 1:
+            return self._evaluate(params, duration, with_rollout)
+        parts = []
+        for s in plan.slices():
+            parts.append(self._evaluate(params[s], duration, with_rollout))
+            if self.progress is not None:
+                self.progress(s.stop, plan.batch)
+        return EvalResult(scores=np.concatenate([p.scores for p in parts]),
+                          rollout=concat_rollouts([p.rollout for p in parts]) if with_rollout else None,
+                          failures=[f for p in parts for f in p.failures],
+                          measures=np.concatenate([p.measures for p in parts], axis=0))
+
+    def _evaluate(self, params: np.ndarray, duration: float | None, with_rollout: bool) -> EvalResult:
+        """One chunk: in the remote executor's workers, or here on the backend."""
         if self.executor is not None and self.executor.remote:
             return self.executor.evaluate(params, duration, with_rollout)
         targets = self.targets(params, duration)
@@ -140,7 +181,8 @@ class Evaluator:
             raw = self.fitness(rollout)
         scores = check_scores(raw, self.fitness.name, rollout)
         measures = compute_measures(self.measures, rollout)
-        return EvalResult(scores=scores, rollout=rollout, failures=failure_reasons(rollout), measures=measures)
+        return EvalResult(scores=scores, rollout=rollout if with_rollout else None, failures=failure_reasons(rollout),
+                          measures=measures)
 
     @property
     def measure_columns(self) -> dict[str, tuple[int, int]]:

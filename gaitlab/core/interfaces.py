@@ -13,6 +13,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from gaitlab.core.budget import RolloutCost
 from gaitlab.core.config import build_config
 from gaitlab.core.types import ParamSpace, Rollout
 
@@ -71,6 +72,24 @@ class Backend(Component, abc.ABC):
     kind = "backend"
     #: What the backend can do, declared (never probed): see :class:`BackendCapabilities`.
     capabilities: ClassVar[BackendCapabilities] = BackendCapabilities()
+    #: Nominal physics steps per second on one core (the default :meth:`rollout_cost` uses it).
+    nominal_steps_per_second: ClassVar[float] = 10_000.0
+
+    @classmethod
+    def rollout_cost(cls, config: Any, robot, control_steps: int, control_dt: float) -> RolloutCost:
+        """What rolling out one episode of ``control_steps`` control steps of ``control_dt`` [s] costs with the
+        options ``config`` (a mapping or Config) on ``robot``, estimated from numbers alone, before the
+        engine is imported (see :mod:`gaitlab.core.budget`).
+
+        The default: ``round(control_dt / timestep)`` physics steps per control step (one when the
+        Config has no ``timestep``), no memory beyond the Rollout, one episode at a time on one core at
+        :attr:`nominal_steps_per_second`. A backend that buffers every physics step (MuJoCo) or runs
+        episodes on threads overrides it.
+        """
+        cfg = build_config(cls.Config, config, f"backend {cls.name!r}")
+        timestep = getattr(cfg, "timestep", None)
+        n_sub = max(1, round(control_dt / timestep)) if timestep else 1
+        return RolloutCost(physics_steps=int(control_steps) * n_sub, steps_per_second=cls.nominal_steps_per_second)
 
     @property
     def supports_batch(self) -> bool:

@@ -123,6 +123,26 @@ class Optimizer(Component, abc.ABC):
         ``config`` (a mapping or Config); the evaluator computes them. Default: none."""
         return ()
 
+    @classmethod
+    def batch_size(cls, config: Any, n_params: int) -> int | None:
+        """B, the candidates each ``ask`` returns with ``config`` (a mapping or Config) for P = ``n_params``,
+        known before the optimizer is built (the run checks its memory and time budget with it). Default:
+        the Config's ``pop_size`` or ``batch_size`` option if it has one, else None (unknown)."""
+        from gaitlab.core.config import build_config
+
+        cfg = build_config(cls.Config, config, f"optimizer {cls.name!r}")
+        for option in ("pop_size", "batch_size"):
+            value = getattr(cfg, option, None)
+            if isinstance(value, int) and not isinstance(value, bool):
+                return value
+        return None
+
+    @classmethod
+    def longest_episode(cls, config: Any, base: float) -> float:
+        """The longest episode [s] :meth:`episode_duration` may ask with ``config`` for a run of ``base`` [s]
+        (the run's budget check uses it). Default: ``base``."""
+        return base
+
     def artifacts(self) -> dict[str, dict]:
         """Files this optimizer owns in the run folder, e.g. ``{"map": {"solutions": (N, P) array, ...}}``.
 

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from gaitlab.core.budget import DEFAULT_MAX_BATCH_TIME, DEFAULT_MAX_MEMORY, BatchPlan, plan_batch
 from gaitlab.core.config import build_config
 from gaitlab.core.episode import EpisodeSpec, build_episode, make_backend  # noqa: F401  (make_backend re-exported)
 from gaitlab.core.episodic import EpisodicLearner
@@ -25,6 +26,12 @@ from gaitlab.core.runstore import RunStore
 
 #: Warnings of a run (a lifecycle hook that failed, ...): the CLI prints them on stderr as 'gaitlab: warning: ...'.
 log = logging.getLogger("gaitlab")
+
+
+#: Most generations a run may ask for (a typo such as 10**40 would otherwise run for ever).
+MAX_GENERATIONS = 10_000_000
+#: Most worker processes or threads a run may ask for.
+MAX_WORKERS = 4096
 
 
 def _check_finite(value: Any, where: str) -> None:
@@ -60,6 +67,11 @@ class RunConfig:
         executor_config: the executor's options (dask: ``address``).
         measures: behaviour measures computed for every evaluation (specs ``"NAME"`` or
             ``"NAME:k=v"``), added to those the optimizer needs; kept in ``evaluations.jsonl``.
+        max_memory: memory budget of one generation's batch [bytes] (``--max-memory 4GB``): a larger
+            population is evaluated in chunks of episodes; an episode or a population that cannot fit is
+            refused before anything is built (:mod:`gaitlab.core.budget`). It never changes a score.
+        max_batch_time: time budget of one generation's batch [s] (``--max-batch-time 1h``), estimated from
+            the backend's nominal speed; a longer batch is refused before anything is built.
     """
 
     backend: str = "mujoco"
@@ -82,18 +94,24 @@ class RunConfig:
     workers: int = 0
     executor_config: dict = field(default_factory=dict)
     measures: tuple[Any, ...] = ()
+    max_memory: float = DEFAULT_MAX_MEMORY
+    max_batch_time: float = DEFAULT_MAX_BATCH_TIME
 
     def __post_init__(self):
-        if self.generations < 1:
-            raise ConfigError(f"generations must be >= 1, got {self.generations}")
+        if not 1 <= self.generations <= MAX_GENERATIONS:
+            raise ConfigError(f"generations must be in [1, {MAX_GENERATIONS}], got {self.generations}")
+        if not (self.max_memory > 0 and np.isfinite(self.max_memory)):
+            raise ConfigError(f"max_memory must be a positive number of bytes, got {self.max_memory}")
+        if not (self.max_batch_time > 0 and np.isfinite(self.max_batch_time)):
+            raise ConfigError(f"max_batch_time must be a positive number of seconds, got {self.max_batch_time}")
         if self.seed < 0:
             raise ConfigError(f"seed must be >= 0, got {self.seed}")
         if not self.duration > 0:
             raise ConfigError(f"duration must be > 0 s, got {self.duration}")
         if not self.control_dt > 0:
             raise ConfigError(f"control_dt must be > 0 s, got {self.control_dt}")
-        if self.workers < 0:
-            raise ConfigError(f"workers must be >= 0 (0: every core), got {self.workers}")
+        if not 0 <= self.workers <= MAX_WORKERS:
+            raise ConfigError(f"workers must be in [0, {MAX_WORKERS}] (0: every core), got {self.workers}")
         for name in ("backend_config", "controller_config", "optimizer_config", "fitness_config", "executor_config"):
             _check_finite(getattr(self, name), name)
         for d in self.defects:  # the specs themselves are checked against the robot when the run is built
@@ -171,7 +189,49 @@ def episode_spec(cfg: RunConfig, registry, backend_config: dict | None = None) -
                        backend_config=dict(cfg.backend_config if backend_config is None else backend_config),
                        fitness=cfg.fitness, fitness_config=dict(cfg.fitness_config),
                        measures=tuple(measure_specs(cfg, registry)), duration=float(cfg.duration),
-                       control_dt=float(cfg.control_dt))
+                       control_dt=float(cfg.control_dt), max_memory=float(cfg.max_memory))
+
+
+def check_budget(cfg: RunConfig, registry) -> BatchPlan:
+    """The plan of one generation's batch of ``cfg`` within its memory and time budgets, from numbers alone:
+    nothing is built but the robot description and the controller (for its parameter count); no engine
+    is imported. BudgetError (a ConfigError: one line, exit 2) names the estimate and the option to change.
+    """
+    from gaitlab.core.evaluate import control_times
+    from gaitlab.core.robot import build_robot as build
+
+    backend_cls = registry.get("backend", cfg.backend)
+    robot = build(cfg.robot, registry)
+    controller_cls = registry.get("controller", cfg.controller)
+    with plugin_code(controller_cls, "controller"):
+        n_params = controller_cls(robot, cfg.controller_config).space.size
+    optimizer_cls = registry.get("optimizer", cfg.optimizer)
+    with plugin_code(optimizer_cls, "optimizer"):
+        batch = optimizer_cls.batch_size(cfg.optimizer_config, n_params)
+        longest = optimizer_cls.longest_episode(cfg.optimizer_config, cfg.duration)
+    from gaitlab.core.faults import bad_value
+
+    if batch is not None and (not isinstance(batch, int) or isinstance(batch, bool) or batch < 1):
+        raise bad_value(optimizer_cls, f"{short_repr(batch)} from batch_size, expected a positive int", "optimizer")
+    if not (isinstance(longest, (int, float)) and np.isfinite(longest) and longest > 0):
+        raise bad_value(optimizer_cls, f"{short_repr(longest)} from longest_episode, expected a positive number",
+                        "optimizer")
+    duration = max(float(longest), cfg.duration)
+    steps = control_times(duration, cfg.control_dt).size
+    executor = make_executor(registry, cfg.executor, cfg.workers, cfg.executor_config, backend_cls)
+    try:
+        remote = executor.remote
+        lanes = executor.n_workers if remote else 1
+        be_cfg = (executor.worker_backend_config if remote else executor.backend_config)(backend_cls,
+                                                                                        cfg.backend_config)
+    finally:
+        executor.close()
+    with plugin_code(backend_cls, "backend"):
+        cost = backend_cls.rollout_cost(be_cfg, robot, steps, cfg.control_dt)
+    return plan_batch(batch or 1, n_params, steps, robot.n_joints, robot.n_legs, cost, max_memory=cfg.max_memory,
+                      max_seconds=cfg.max_batch_time, lanes=lanes, duration=duration,
+                      timestep=getattr(build_config(backend_cls.Config, be_cfg, f"backend {cfg.backend!r}"), "timestep",
+                                       None))
 
 
 def build_components(cfg: RunConfig, registry) -> Components:
@@ -232,21 +292,33 @@ class RunResult:
 
 
 ProgressFn = Callable[[dict[str, Any]], None]
+#: ``batch_progress(generation, done, total)``: episodes done of a batch evaluated in several chunks.
+BatchProgressFn = Callable[[int, int, int], None]
+
+
+def _watch_batches(comps: Components, optimizer, batch_progress: BatchProgressFn | None) -> None:
+    if batch_progress is not None:
+        comps.evaluator.progress = lambda done, total: batch_progress(optimizer.generation, done, total)
 
 
 def start_run(cfg: RunConfig, out: str | Path | None = None, runs_dir: str | Path = "runs",
-              progress: ProgressFn | None = None) -> RunResult:
+              progress: ProgressFn | None = None, batch_progress: BatchProgressFn | None = None) -> RunResult:
     """Create a run folder (``out``, or a new ``<runs_dir>/<timestamp>_<label>``) and run ``cfg`` to the end.
 
-    The folder is locked while the run goes on. A run that fails before it records its first generation
-    removes its folder; one that fails later keeps it, marked ``failed`` (``gaitlab resume`` continues it).
+    The batch is checked against the memory and time budgets first (:func:`check_budget`), before anything
+    is built. The folder is locked while the run goes on. A run that fails before it records its first
+    generation removes its folder; one that fails later keeps it, marked ``failed`` (``gaitlab resume``
+    continues it). ``progress(record)`` follows generations, ``batch_progress`` the chunks of a batch
+    too large to evaluate at once.
     """
     pm, registry = get_plugin_manager()
+    check_budget(cfg, registry)
     # Build everything before creating the folder, so a bad option leaves nothing behind.
     comps = build_components(cfg, registry)
     store = None
     try:
         optimizer = make_optimizer(cfg, registry, comps.controller)
+        _watch_batches(comps, optimizer, batch_progress)
         cfg = dataclasses.replace(cfg, executor=comps.executor.name)  # record the executor used
         store = (RunStore.create(out, cfg.to_dict()) if out is not None
                  else RunStore.create_unique(runs_dir, cfg.label, cfg.to_dict()))
@@ -273,24 +345,39 @@ def _run_to_end(cfg, store: RunStore, comps, optimizer, pm, progress, best_durat
     return result
 
 
-def resume_run(path: str | Path, progress: ProgressFn | None = None) -> RunResult:
-    """Continue a run from its last checkpoint; ends as if it had never stopped."""
+def resume_run(path: str | Path, progress: ProgressFn | None = None, batch_progress: BatchProgressFn | None = None,
+               **overrides: Any) -> RunResult:
+    """Continue a run from its last checkpoint; ends as if it had never stopped.
+
+    ``overrides``: RunConfig fields that do not change a score (``max_memory``, ``max_batch_time``) set for
+    this process only (config.json keeps the run's own)."""
     store = RunStore(path)
     cfg = RunConfig.from_dict(store.read_config())
+    unknown = set(overrides) - RESUME_OVERRIDES
+    if unknown:
+        raise ConfigError(f"resume cannot change {', '.join(sorted(unknown))}; only {', '.join(sorted(RESUME_OVERRIDES))}")
+    cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
     store.check_no_pickle()  # before any plugin code runs
     store.lock()  # one process per run folder
     try:
-        return _resume_locked(store, cfg, progress)
+        return _resume_locked(store, cfg, progress, batch_progress)
     finally:
         store.close()
 
 
-def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None) -> RunResult:
+#: RunConfig fields ``resume`` may change (budgets: they never change a score).
+RESUME_OVERRIDES = frozenset({"max_memory", "max_batch_time"})
+
+
+def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None,
+                   batch_progress: BatchProgressFn | None = None) -> RunResult:
     pm, registry = get_plugin_manager()
+    state = store.load_checkpoint()  # a damaged checkpoint is refused before anything is built
+    check_budget(cfg, registry)
     comps = build_components(cfg, registry)
     try:
         optimizer = make_optimizer(cfg, registry, comps.controller)
-        state = store.load_checkpoint()
+        _watch_batches(comps, optimizer, batch_progress)
         best_duration = cfg.duration
         if state is not None:
             try:
@@ -324,7 +411,7 @@ def _episodic_generation(cfg: RunConfig, comps: Components, optimizer):
         comps.__dict__["_env"] = env
     optimizer.learn(env)
     params = optimizer.gait()[None]
-    result = comps.evaluator(params, cfg.duration)
+    result = comps.evaluator(params, cfg.duration, with_rollout=False)
     optimizer.record(params[0], float(result.scores[0]))
     return params, result, cfg.duration
 
@@ -346,7 +433,7 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             params = optimizer.ask()
             duration = float(optimizer.episode_duration(cfg.duration))
             try:
-                result = comps.evaluator(params, duration)
+                result = comps.evaluator(params, duration, with_rollout=False)
             except WorkerError as exc:
                 raise WorkerError(f"{exc}; the run stopped after {optimizer.generation} finished generation(s) with "
                                   f"its checkpoint intact: continue it with 'gaitlab resume {store.path}'") from exc

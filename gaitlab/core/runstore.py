@@ -30,7 +30,6 @@ import os
 import platform
 import re
 import shutil
-import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -38,7 +37,6 @@ from typing import Any
 from gaitlab.core import plaindata
 from gaitlab.core.errors import ConfigError
 from gaitlab.core.gait import write_json_atomic
-from gaitlab.core.testhooks import hook_spec
 
 CONFIG = "config.json"
 METRICS = "metrics.jsonl"
@@ -88,25 +86,9 @@ def default_run_dir(parent: str | os.PathLike, name: str) -> Path:
     return path
 
 
-_CRASH_PASSES: dict[str, int] = {}
-
-
-def _crash_test_hook(point: str) -> None:
-    """For crash tests only: ``GAITLAB_TEST_CRASH=POINT[@N]`` SIGKILLs this process the N-th time
-    (default 1) it passes ``POINT``: ``checkpoint`` (temp file written and synced, not yet renamed) or
-    ``metrics`` (half a metrics line written and synced). Needs ``GAITLAB_TESTING=1`` too
-    (:mod:`gaitlab.core.testhooks`); unset, it costs one environment lookup."""
-    spec = hook_spec("GAITLAB_TEST_CRASH")
-    if not spec or spec.partition("@")[0] != point:
-        return
-    _CRASH_PASSES[point] = _CRASH_PASSES.get(point, 0) + 1
-    if _CRASH_PASSES[point] == int(spec.partition("@")[2] or 1):
-        os.kill(os.getpid(), signal.SIGKILL)
-
-
-def write_bytes_atomic(path: Path, data: bytes, crash_point: str = "") -> None:
+def write_bytes_atomic(path: Path, data: bytes) -> None:
     """Temp file in the same folder, fsync, rename: a reader sees the old or the new file, never half."""
-    plaindata.write_bytes_atomic(path, data, (lambda _p: _crash_test_hook(crash_point)) if crash_point else None)
+    plaindata.write_bytes_atomic(path, data)
 
 
 def _read_jsonl(path: Path) -> list[tuple[str, dict[str, Any]]]:
@@ -275,12 +257,6 @@ class RunStore:
     def append_metrics(self, record: dict[str, Any]) -> None:
         line = json.dumps(record) + "\n"
         with open(self.path / METRICS, "a", encoding="utf-8") as f:
-            if (hook_spec("GAITLAB_TEST_CRASH") or "").startswith("metrics"):  # crash tests: a torn line
-                f.write(line[: len(line) // 2])
-                f.flush()
-                os.fsync(f.fileno())
-                _crash_test_hook("metrics")
-                line = line[len(line) // 2:]
             f.write(line)
             f.flush()
             os.fsync(f.fileno())
@@ -361,21 +337,7 @@ class RunStore:
         """Write ``state`` (plain data: see :mod:`gaitlab.core.plaindata`) as the run's checkpoint, atomically.
 
         Raises TypeError naming the offending value when the state is not plain data."""
-        stem = self.path / CHECKPOINT
-        if (hook_spec("GAITLAB_TEST_CRASH") or "").startswith("checkpoint"):  # crash tests
-            real = plaindata.write_bytes_atomic
-
-            def crashing(path, data, before_rename=None):
-                hook = (lambda _p: _crash_test_hook("checkpoint")) if Path(path).suffix == ".json" else before_rename
-                real(path, data, hook)
-
-            plaindata.write_bytes_atomic = crashing
-            try:
-                plaindata.save_plain(stem, state)
-            finally:
-                plaindata.write_bytes_atomic = real
-        else:
-            plaindata.save_plain(stem, state)
+        plaindata.save_plain(self.path / CHECKPOINT, state)
 
     def check_no_pickle(self) -> None:
         """Refuse a folder holding a pickle checkpoint (an older gaitlab's, or planted): it is never read."""

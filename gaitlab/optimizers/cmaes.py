@@ -110,6 +110,14 @@ class CMAES(Optimizer):
     Config = CMAESConfig
     state_attrs = ()  # state_dict / load_state_dict below: the ES is rebuilt by replay
 
+    @classmethod
+    def batch_size(cls, config, n_params: int) -> int:
+        """``pop_size``, or pycma's default 4 + floor(3 ln P)."""
+        from gaitlab.core.config import build_config
+
+        pop = build_config(cls.Config, config, "optimizer 'cmaes'").pop_size
+        return pop if pop is not None else 4 + int(3 * np.log(max(1, n_params)))
+
     def __init__(self, space, config=None, rng=None, initial=None):
         super().__init__(space, config, rng, initial)
         self._span = self.space.high - self.space.low  # (P,), 0 for a fixed gene

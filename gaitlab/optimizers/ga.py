@@ -127,6 +127,12 @@ class GeneticAlgorithm(Optimizer):
         entrants = self.rng.choice(len(self.population), size=self.config.tournament_size, replace=False)
         return int(entrants[np.argmax(self.scores[entrants])])
 
+    @classmethod
+    def longest_episode(cls, config, base: float) -> float:
+        from gaitlab.core.config import build_config
+
+        return base + 2.0 if build_config(cls.Config, config, "optimizer 'ga'").tmax_jitter else base
+
     def episode_duration(self, base: float) -> float:
         """t_max of this generation: ``base``, or ``base + U(-1, 2)`` s on odd generations (tmax_jitter)."""
         if self.config.tmax_jitter and self.generation % 2 == 1:

@@ -25,7 +25,6 @@ from gaitlab.core.executors.local import SerialConfig, SerialExecutor, ThreadsCo
 from gaitlab.core.executors.processes import ProcessConfig, ProcessExecutor
 from gaitlab.core.executors.resolve import default_executor, make_executor
 from gaitlab.core.executors.workers import (
-    KILL_ENV,
     ChunkTask,
     EvalRecipe,
     WorkerError,
@@ -36,7 +35,7 @@ from gaitlab.core.executors.workers import (
     worker_evaluator,
 )
 
-__all__ = ["KILL_ENV", "ChunkTask", "DaskConfig", "DaskExecutor", "EvalRecipe", "Executor", "ProcessConfig",
+__all__ = ["ChunkTask", "DaskConfig", "DaskExecutor", "EvalRecipe", "Executor", "ProcessConfig",
            "ProcessExecutor", "SerialConfig", "SerialExecutor", "ThreadsConfig", "ThreadsExecutor", "WorkerError",
            "available_cores", "build_evaluator", "default_executor", "evaluate_chunk", "make_executor",
            "split_batch", "worker_evaluator"]

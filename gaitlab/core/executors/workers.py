@@ -1,5 +1,5 @@
-"""The worker side of remote executors: the simulator each worker builds once, the chunk task, the
-test kill hook and the batch split."""
+"""The worker side of remote executors: the simulator each worker builds once, the chunk task and the
+batch split."""
 
 from __future__ import annotations
 
@@ -13,11 +13,6 @@ import numpy as np
 
 from gaitlab.core.episode import EpisodeSpec, build_episode
 from gaitlab.core.errors import GaitlabError
-
-#: Environment hook for tests: ``"at=N"`` kills (SIGKILL) the worker that evaluates a chunk of the
-#: N-th batch (0-based) and every later one; ``"at=N,once=PATH"`` does so only while PATH does not
-#: exist (the dying worker creates it first), so the retry succeeds.
-KILL_ENV = "GAITLAB_TEST_KILL_WORKER"
 
 
 class WorkerError(GaitlabError):
@@ -93,34 +88,11 @@ class ChunkTask:
     start: int  # index of the first row in the batch
 
 
-def _maybe_die(batch: int) -> None:
-    """Crash tests only (needs ``GAITLAB_TESTING=1``, see :mod:`gaitlab.core.testhooks`)."""
-    from gaitlab.core.testhooks import hook_spec
-
-    spec = hook_spec(KILL_ENV)
-    if not spec:
-        return
-    from gaitlab.core.config import parse_kv
-
-    opts = parse_kv(spec, KILL_ENV)
-    if batch < int(opts.get("at", 0)):
-        return
-    marker = opts.get("once")
-    if marker is not None:
-        try:
-            fd = os.open(str(marker), os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            return
-        os.close(fd)
-    os.kill(os.getpid(), signal.SIGKILL)
-
-
 def evaluate_chunk(task: ChunkTask) -> tuple[np.ndarray, list, Any, np.ndarray]:
     """Worker side: (scores (b,), failures, Rollout or None, measures (b, M)) of one chunk."""
     ev = worker_evaluator(task.key, task.recipe)
-    _maybe_die(task.batch)
-    res = ev(task.params, task.duration)
-    return res.scores, res.failures, res.rollout if task.with_rollout else None, res.measures
+    res = ev(task.params, task.duration, with_rollout=task.with_rollout)
+    return res.scores, res.failures, res.rollout, res.measures
 
 
 def split_batch(n: int, parts: int) -> list[slice]:
