@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from gaitlab.core.config import load_json_file
@@ -446,3 +446,234 @@ def test_config_file_with_command_line_overrides(tmp_path):
                 for line in (run / "metrics.jsonl").read_text().splitlines()]
 
     assert scores(tmp_path / "again") == scores(out)
+
+
+# ------------------------------------------------------------------------------ run folders
+# A real tiny run folder (1 of its 2 generations done) is made once; each example copies it, damages some of
+# its files in some ways, and runs 'gaitlab resume' on it in this process (through gaitlab's entry point, its
+# output captured by click's CliRunner): one line on stderr and exit 2, or -- when the damage is harmless --
+# a finished run; never a traceback, never a hang.
+RUN_FILES = ("config.json", "metrics.jsonl", "evaluations.jsonl", "checkpoint.json", "checkpoint.npz",
+             "top_gaits.json", "best_gait.json", "status.json")
+JSON_FILES = ("config.json", "checkpoint.json", "top_gaits.json", "best_gait.json", "status.json")
+HANG_S = 60  # an example that takes longer is a hang
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    from gaitlab.cli import main
+
+    out = tmp_path_factory.mktemp("tiny") / "run"
+    args = ["run", "--backend", "pybullet", "--generations", "1", "--pop-size", "4", "--duration", "0.1",
+            "--executor", "serial",
+            "--optimizer-opt", "tmax_jitter=false", "--seed", "3", "--quiet", "--out", str(out)]
+    assert main(args) == 0
+    meta = json.loads((out / "config.json").read_text())
+    meta["config"]["generations"] = 2  # one generation left for resume (checksum made to match; status.json
+    # says "complete", which resume does not trust)
+    from gaitlab.core.runstore import config_digest
+
+    meta["config_sha256"] = config_digest(meta["config"])
+    (out / "config.json").write_text(json.dumps(meta))
+    assert {f.name for f in out.iterdir()} >= {n for n in RUN_FILES if n != "checkpoint.npz"}
+    return out
+
+
+def _file(run: Path, name: str) -> Path:
+    if name == "checkpoint.npz":
+        return next(run.glob("checkpoint.*.npz"))
+    return run / name
+
+
+def _paths(doc, prefix=()):
+    """Every path (tuple of keys / indices) into a JSON document."""
+    yield prefix
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield from _paths(v, (*prefix, k))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            yield from _paths(v, (*prefix, i))
+
+
+def _set(doc, path, value):
+    if not path:
+        return value
+    parent = doc
+    for k in path[:-1]:
+        parent = parent[k]
+    parent[path[-1]] = value
+    return doc
+
+
+def _delete(doc, path):
+    parent = doc
+    for k in path[:-1]:
+        parent = parent[k]
+    del parent[path[-1]]
+    return doc
+
+
+huge = st.sampled_from([HUGE_INT, -HUGE_INT, 10**30, 1e308, -1e308, 2**63, 2**64 + 1])
+
+
+def _edit_json(draw, doc, kind):
+    """``doc`` with one value changed: another type, a key removed, or a huge number."""
+    paths = list(_paths(doc))
+    if kind == "wrong-type":
+        path = draw(st.sampled_from(paths))
+        old = doc
+        for k in path:
+            old = old[k]
+        return _set(doc, path, draw(values.filter(lambda v: type(v) is not type(old))))
+    if kind == "missing-key":
+        keyed = [p for p in paths if p and isinstance(p[-1], str)]
+        return _delete(doc, draw(st.sampled_from(keyed))) if keyed else doc
+    numbers = [p for p in paths if p and number(_get(doc, p))]
+    return _set(doc, draw(st.sampled_from(numbers)), draw(huge)) if numbers else doc
+
+
+def _get(doc, path):
+    for k in path:
+        doc = doc[k]
+    return doc
+
+
+def _dumps(doc) -> bytes:
+    return json.dumps(doc, allow_nan=True).encode()
+
+
+def _reseal_checkpoint(run: Path) -> None:
+    """Recompute checkpoint.json's checksums, so that a damage made on purpose is not caught by them."""
+    import hashlib
+
+    from gaitlab.core import plaindata
+
+    header = json.loads((run / "checkpoint.json").read_text())
+    if isinstance(header, dict) and "data" in header:
+        try:
+            header["data_sha256"] = plaindata._data_digest(header["data"])
+        except (TypeError, ValueError):
+            return
+        npz = list(run.glob("checkpoint.*.npz"))
+        if npz and header.get("arrays"):
+            header["arrays"] = npz[0].name
+            header["arrays_sha256"] = hashlib.sha256(npz[0].read_bytes()).hexdigest()
+        (run / "checkpoint.json").write_text(json.dumps(header))
+
+
+def damage(draw, run: Path, name: str, kind: str | None = None) -> str:
+    """Damage one file of ``run`` in a way hypothesis draws (or ``kind``); returns what was done.
+
+    ``resealed`` (checkpoint files only): damaged, then its checksums recomputed, so that only the loaders'
+    checks of what the state holds remain."""
+    f = _file(run, name)
+    data = f.read_bytes()
+    kinds = ["delete", "truncate", "garbage", "empty"]
+    if name in JSON_FILES or name.endswith(".jsonl"):
+        kinds += ["wrong-type", "missing-key", "huge"]
+    kind = kind or draw(st.sampled_from(kinds))
+    if kind == "delete":
+        f.unlink()
+    elif kind == "empty":
+        f.write_bytes(b"")
+    elif kind == "truncate":
+        f.write_bytes(data[: draw(st.integers(0, max(0, len(data) - 1)))])
+    elif kind == "garbage":
+        at = draw(st.integers(0, len(data)))
+        f.write_bytes(data[:at] + draw(st.binary(min_size=1, max_size=64)) + data[at + draw(st.integers(0, 64)):])
+    elif kind == "resealed" and name == "checkpoint.npz":
+        import io
+
+        arrays = dict(np.load(f, allow_pickle=False))
+        key = draw(st.sampled_from(sorted(arrays)))
+        arrays[key] = draw(st.sampled_from([np.zeros((2, 3)), np.array([np.nan]), np.array(["text"]),
+                                            np.zeros(0, dtype=np.int8), np.array(7)]))
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        f.write_bytes(buf.getvalue())
+        _reseal_checkpoint(run)
+    elif name.endswith(".jsonl"):
+        lines = data.decode().splitlines()
+        i = draw(st.integers(0, len(lines) - 1))
+        lines[i] = json.dumps(_edit_json(draw, json.loads(lines[i]), kind), allow_nan=True)
+        f.write_text("\n".join(lines) + "\n")
+    else:
+        edit = "wrong-type" if kind == "resealed" else kind
+        if kind == "resealed":
+            edit = draw(st.sampled_from(["wrong-type", "missing-key", "huge"]))
+            doc = json.loads(data)
+            doc["data"] = _edit_json(draw, doc["data"], edit)
+            f.write_bytes(_dumps(doc))
+            _reseal_checkpoint(run)
+        else:
+            f.write_bytes(_dumps(_edit_json(draw, json.loads(data), edit)))
+    return f"{name}: {kind}"
+
+
+def resume_in_process(run: Path) -> tuple[int, str]:
+    """``gaitlab resume RUN --quiet`` through gaitlab's entry point, in this process: (exit status, stderr)."""
+    from click.testing import CliRunner
+
+    from gaitlab.cli import main
+
+    def hang(signum, frame):
+        raise TimeoutError(f"resume of a damaged run folder still running after {HANG_S} s")
+
+    import signal
+
+    old = signal.signal(signal.SIGALRM, hang)
+    signal.alarm(HANG_S)
+    try:
+        with CliRunner().isolation() as (_out, err, _both):
+            rc = main(["resume", str(run), "--quiet"])
+            sys.stdout.flush()
+            sys.stderr.flush()
+        return rc, err.getvalue().decode(errors="replace")
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+NO_SHRINK = dict(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # each example runs gaitlab: report it as is
+
+
+def resume_checked(tiny_run, draw_damage) -> None:
+    """Copy the tiny run, damage it with ``draw_damage(run) -> [what was done]``, resume, check the outcome."""
+    import shutil
+
+    with tempfile.TemporaryDirectory() as d:
+        run = Path(d) / "run"
+        shutil.copytree(tiny_run, run)
+        done = draw_damage(run)
+        rc, err = resume_in_process(run)
+        lines = err.strip().splitlines()
+        assert "Traceback" not in err, (done, err)
+        if rc == 0:  # harmless: the run went on to its end, its records whole
+            from gaitlab.core.runstore import RunStore
+
+            assert len(RunStore(run).read_metrics()) == 2, done
+            assert not [ln for ln in lines if ln.startswith("gaitlab: error")], (done, err)
+        else:
+            assert rc == 2 and len(lines) == 1 and lines[0].startswith("gaitlab: error: "), (done, rc, err)
+
+
+@settings(max_examples=40, **{**SETTINGS, "deadline": None}, **NO_SHRINK)
+@given(data=st.data())
+def test_damaged_run_folders_resume_or_fail_in_one_line(tiny_run, data):
+    def draw_damage(run):
+        names = data.draw(st.lists(st.sampled_from(RUN_FILES), min_size=1, max_size=4, unique=True), label="files")
+        return [damage(data.draw, run, n) for n in names]
+
+    resume_checked(tiny_run, draw_damage)
+
+
+@settings(max_examples=25, **{**SETTINGS, "deadline": None}, **NO_SHRINK)
+@given(data=st.data())
+def test_consistently_edited_checkpoints_resume_or_fail_in_one_line(tiny_run, data):
+    """A checkpoint edited with its checksums made to match: the state's own checks must catch what does not fit."""
+    def draw_damage(run):
+        name = data.draw(st.sampled_from(["checkpoint.json", "checkpoint.npz"]), label="file")
+        return [damage(data.draw, run, name, "resealed")]
+
+    resume_checked(tiny_run, draw_damage)

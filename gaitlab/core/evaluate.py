@@ -144,7 +144,7 @@ class Evaluator:
         return plan_batch(batch, self.controller.space.size, steps, robot.n_joints, robot.n_legs, cost,
                           max_memory=self.max_memory, lanes=self.executor.n_workers if remote else 1,
                           keep_rollout=keep_rollout, duration=duration,
-                          timestep=getattr(self.backend.config, "timestep", None))
+                          timestep=self.backend.timestep if backend_cls.capabilities.timestep else None)
 
     def __call__(self, params: np.ndarray, duration: float | None = None, *, with_rollout: bool = True) -> EvalResult:
         """Scores of (B, P) ``params``, in chunks of episodes when the batch does not fit :attr:`max_memory`

@@ -82,12 +82,12 @@ class Backend(Component, abc.ABC):
         engine is imported (see :mod:`gaitlab.core.budget`).
 
         The default: ``round(control_dt / timestep)`` physics steps per control step (one when the
-        Config has no ``timestep``), no memory beyond the Rollout, one episode at a time on one core at
-        :attr:`nominal_steps_per_second`. A backend that buffers every physics step (MuJoCo) or runs
+        capabilities declare no ``timestep`` option), no memory beyond the Rollout, one episode at a
+        time on one core at :attr:`nominal_steps_per_second`. A backend that buffers every physics step (MuJoCo) or runs
         episodes on threads overrides it.
         """
         cfg = build_config(cls.Config, config, f"backend {cls.name!r}")
-        timestep = getattr(cfg, "timestep", None)
+        timestep = cfg.timestep if cls.capabilities.timestep else None
         n_sub = max(1, round(control_dt / timestep)) if timestep else 1
         return RolloutCost(physics_steps=int(control_steps) * n_sub, steps_per_second=cls.nominal_steps_per_second)
 

@@ -189,8 +189,13 @@ class Optimizer(Component, abc.ABC):
         return state
 
     def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict`; ValueError naming the field when the base's part does not fit
+        (wrong name, type or shape), before anything is changed."""
+        if not isinstance(state, dict):
+            raise ValueError(f"state is a {type(state).__name__}, not a dict")
         if state.get("name") != self.name:
             raise ValueError(f"state of optimizer {state.get('name')!r} cannot load into {self.name!r}")
+        self._check_state(state)
         self.generation = state["generation"]
         self.evaluations = state["evaluations"]
         self.best_params = state["best_params"]
@@ -199,6 +204,42 @@ class Optimizer(Component, abc.ABC):
         self.rng.bit_generator.state = copy.deepcopy(state["rng"])
         for k, v in state["own"].items():
             setattr(self, k, copy.deepcopy(v))
+
+    def _check_state(self, state: dict) -> None:
+        def count(key):
+            v = state.get(key)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+                raise ValueError(f"{key!r} is {type(v).__name__} {v!r:.40}, expected a count >= 0")
+
+        def params(key, ndim):
+            v = state.get(key)
+            if v is None:
+                return
+            if (not isinstance(v, np.ndarray) or v.dtype.kind not in "fi" or v.ndim != ndim
+                    or v.shape[-1] != self.space.size or not np.all(np.isfinite(v))):
+                what = f"array {v.dtype} {v.shape}" if isinstance(v, np.ndarray) else type(v).__name__
+                raise ValueError(f"{key!r} is {what}, expected finite numbers of shape "
+                                 f"{'(B, ' if ndim == 2 else '('}{self.space.size},)")
+
+        for key in ("generation", "evaluations", "best_score", "best_params", "pending", "rng", "own"):
+            if key not in state:
+                raise ValueError(f"no {key!r}")
+        count("generation")
+        count("evaluations")
+        best = state["best_score"]
+        if isinstance(best, bool) or not isinstance(best, (int, float, np.floating)) or np.isnan(best):
+            raise ValueError(f"'best_score' is {type(best).__name__}, expected a number")
+        params("best_params", 1)
+        params("pending", 2)
+        if not isinstance(state["rng"], dict) or not isinstance(state["own"], dict):
+            raise ValueError("'rng' and 'own' must be dicts")
+        unknown = set(state["own"]) - set(self.state_attrs)
+        if unknown:
+            raise ValueError(f"'own' holds {sorted(map(str, unknown))}, not attributes of {self.name!r}")
+        self._check_own(state["own"])
+
+    def _check_own(self, own: dict) -> None:
+        """Raise ValueError when the subclass's saved attributes ``own`` (``state_attrs``) do not fit it."""
 
     # ------------------------------------------------------------------------------ subclass API
     @abc.abstractmethod

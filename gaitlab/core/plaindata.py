@@ -15,13 +15,14 @@ What can be stored (anything else raises :class:`TypeError` naming where it is):
 Files of ``save_plain(stem, obj)``::
 
     <stem>.json             {"format": "gaitlab.plain/1", "arrays": "<stem>.<digest>.npz" | null,
-                             "arrays_sha256": ..., "data": <the encoded object>}
+                             "arrays_sha256": ..., "data_sha256": ..., "data": <the encoded object>}
     <stem>.<digest>.npz     the arrays (only when there are some)
 
 Both are written atomically (temp file, fsync, rename, fsync of the folder), the ``.npz`` first
 under a name holding its digest, then the JSON that names it; older ``.npz`` files of the stem are
 deleted last. A process killed at any moment therefore leaves the previous complete pair or the new
-one, never a JSON naming missing or other arrays.
+one, never a JSON naming missing or other arrays. ``data_sha256`` (the SHA-256 of the data's canonical
+JSON) makes an edited or damaged document an error rather than a state that loads wrong.
 
 Tagged values are JSON objects with exactly one key: ``{"__array__": KEY}``, ``{"__tuple__": [...]}``,
 ``{"__float__": "nan" | "inf" | "-inf"}``, ``{"__items__": [[key, value], ...]}`` (a dict whose keys are
@@ -214,6 +215,7 @@ def save_plain(stem: str | os.PathLike, obj: Any) -> Path:
         name = f"{stem.name}.{digest[:16]}.npz"
         write_bytes_atomic(stem.with_name(name), data)
         header.update(arrays=name, arrays_sha256=digest)
+    header["data_sha256"] = _data_digest(doc)
     header["data"] = doc
     text = json.dumps(header, allow_nan=False, separators=(",", ":"))
     target = stem.with_name(stem.name + ".json")
@@ -226,6 +228,12 @@ def save_plain(stem: str | os.PathLike, obj: Any) -> Path:
             except OSError:
                 pass
     return target
+
+
+def _data_digest(doc: Any) -> str:
+    """SHA-256 of the document's canonical JSON text (what :func:`save_plain` writes; parsing and dumping it again
+    gives the same text, so an edit, a truncation that still parses or a flipped digit is detected)."""
+    return hashlib.sha256(json.dumps(doc, allow_nan=False, separators=(",", ":")).encode()).hexdigest()
 
 
 def exists_plain(stem: str | os.PathLike) -> bool:
@@ -255,6 +263,13 @@ def load_plain(stem: str | os.PathLike) -> Any:
         raise PlainDataError(f"{where!r} is damaged ({type(exc).__name__})") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT or "data" not in header:
         raise PlainDataError(f"{where!r} is damaged (not a {FORMAT} document)")
+    if "data_sha256" in header:  # (files of the first plain-data gaitlab have none)
+        try:
+            same = header["data_sha256"] == _data_digest(header["data"])
+        except (TypeError, ValueError, RecursionError):
+            same = False
+        if not same:
+            raise PlainDataError(f"{where!r} is damaged (checksum of its data differs)")
     name = header.get("arrays")
     arrays: dict[str, np.ndarray] = {}
     if name is not None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,7 +19,7 @@ from gaitlab.core.episodic import EpisodicLearner
 from gaitlab.core.errors import ConfigError, short_repr
 from gaitlab.core.evaluate import Evaluator
 from gaitlab.core.executors import WorkerError, make_executor
-from gaitlab.core.faults import plugin_code
+from gaitlab.core.faults import PluginFault, bad_value, plugin_code
 from gaitlab.core.gait import Gait
 from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
 from gaitlab.core.runstore import RunStore
@@ -209,8 +209,6 @@ def check_budget(cfg: RunConfig, registry) -> BatchPlan:
     with plugin_code(optimizer_cls, "optimizer"):
         batch = optimizer_cls.batch_size(cfg.optimizer_config, n_params)
         longest = optimizer_cls.longest_episode(cfg.optimizer_config, cfg.duration)
-    from gaitlab.core.faults import bad_value
-
     if batch is not None and (not isinstance(batch, int) or isinstance(batch, bool) or batch < 1):
         raise bad_value(optimizer_cls, f"{short_repr(batch)} from batch_size, expected a positive int", "optimizer")
     if not (isinstance(longest, (int, float)) and np.isfinite(longest) and longest > 0):
@@ -230,8 +228,8 @@ def check_budget(cfg: RunConfig, registry) -> BatchPlan:
         cost = backend_cls.rollout_cost(be_cfg, robot, steps, cfg.control_dt)
     return plan_batch(batch or 1, n_params, steps, robot.n_joints, robot.n_legs, cost, max_memory=cfg.max_memory,
                       max_seconds=cfg.max_batch_time, lanes=lanes, duration=duration,
-                      timestep=getattr(build_config(backend_cls.Config, be_cfg, f"backend {cfg.backend!r}"), "timestep",
-                                       None))
+                      timestep=(build_config(backend_cls.Config, be_cfg, f"backend {cfg.backend!r}").timestep
+                                if backend_cls.capabilities.timestep else None))
 
 
 def build_components(cfg: RunConfig, registry) -> Components:
@@ -372,7 +370,10 @@ RESUME_OVERRIDES = frozenset({"max_memory", "max_batch_time"})
 def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None,
                    batch_progress: BatchProgressFn | None = None) -> RunResult:
     pm, registry = get_plugin_manager()
-    state = store.load_checkpoint()  # a damaged checkpoint is refused before anything is built
+    state = store.load_checkpoint()  # a damaged checkpoint or record is refused before anything is built
+    done = state.get("generation") if state is not None else 0
+    if isinstance(done, int) and not isinstance(done, bool) and done >= 0:
+        store.check_records(done, cfg.backend)
     check_budget(cfg, registry)
     comps = build_components(cfg, registry)
     try:
@@ -381,12 +382,17 @@ def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None,
         best_duration = cfg.duration
         if state is not None:
             try:
-                optimizer.load_state_dict(state["optimizer"])
-            except (KeyError, TypeError, ValueError, AttributeError) as exc:
+                with plugin_code(optimizer):
+                    optimizer.load_state_dict(state["optimizer"])
+            except PluginFault as exc:  # what the state held did not fit the optimizer's code: the file's fault
                 raise ConfigError(f"checkpoint of {str(store.path)!r} does not fit optimizer {cfg.optimizer!r}: "
-                                  f"{type(exc).__name__}: {exc}") from None
+                                  f"{exc.detail}") from exc
             best_duration = state.get("best_duration", cfg.duration)
-            stopped = optimizer.stop()  # a run that stopped early (e.g. converged) is finished too
+            if isinstance(best_duration, bool) or not isinstance(best_duration, (int, float)) \
+                    or not (np.isfinite(best_duration) and best_duration > 0):
+                raise ConfigError(f"checkpoint of {str(store.path)!r} is damaged: best_duration "
+                                  f"{short_repr(best_duration)} is not a positive number of seconds")
+            stopped = _stop_reasons(optimizer)  # a run that stopped early (e.g. converged) is finished too
             if optimizer.generation >= cfg.generations or stopped:
                 best_params, best_score = optimizer.best
                 reason = ", ".join(sorted(stopped)) if stopped else "generations"
@@ -400,19 +406,81 @@ def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None,
         comps.close()
 
 
+# ------------------------------------------------------------------ calls into the optimizer, checked
+# Everything the run loop calls on an optimizer runs inside plugin_code (an exception is the plugin's fault,
+# named with its package) and what it returns is checked (a wrong kind of value is its fault too).
+def _stop_reasons(optimizer) -> dict:
+    with plugin_code(optimizer):
+        reasons = optimizer.stop()
+    if not isinstance(reasons, Mapping) or not all(isinstance(k, str) for k in reasons):
+        raise bad_value(optimizer, f"{short_repr(reasons)} from stop, expected a dict of reasons by name")
+    return {k: v for k, v in reasons.items() if v}
+
+
+def _episode_duration(optimizer, base: float) -> float:
+    with plugin_code(optimizer):
+        d = optimizer.episode_duration(base)
+    if isinstance(d, bool) or not isinstance(d, (int, float, np.integer, np.floating)) or not (np.isfinite(d) and d > 0):
+        raise bad_value(optimizer, f"{short_repr(d)} from episode_duration, expected a positive number of seconds")
+    return float(d)
+
+
+def _generation_metrics(optimizer) -> dict:
+    import json
+
+    with plugin_code(optimizer):
+        extra = optimizer.generation_metrics()
+    try:
+        ok = isinstance(extra, Mapping) and all(isinstance(k, str) for k in extra)
+        json.dumps(dict(extra) if ok else None, allow_nan=True)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise bad_value(optimizer, f"{short_repr(extra)} from generation_metrics, expected a dict of JSON values")
+    return dict(extra)
+
+
+def _artifacts(optimizer) -> dict:
+    with plugin_code(optimizer):
+        out = optimizer.artifacts()
+    if not isinstance(out, Mapping) or not all(isinstance(k, str) and isinstance(v, Mapping) for k, v in out.items()):
+        raise bad_value(optimizer, f"{short_repr(out)} from artifacts, expected a dict of name -> dict of arrays")
+    return dict(out)
+
+
+def _state_dict(optimizer) -> dict:
+    from gaitlab.core import plaindata
+
+    with plugin_code(optimizer):
+        state = optimizer.state_dict()
+    try:
+        plaindata.encode(state)
+    except TypeError as exc:
+        raise bad_value(optimizer, f"a state that is not plain data from state_dict ({exc})") from None
+    return state
+
+
 def _episodic_generation(cfg: RunConfig, comps: Components, optimizer):
     """One generation of an episodic learner: learn on the step interface, then score its greedy gait."""
     env = comps.__dict__.get("_env")
     if env is None:
         if comps.evaluator.fault is not None:
             raise ConfigError(f"optimizer {cfg.optimizer!r} does not support mid-episode faults (fault-at)")
-        env = optimizer.make_env(comps.backend.session(comps.model), comps.controller, cfg.control_dt,
-                                 comps.backend.substeps(cfg.control_dt), cfg.duration, defects=comps.defects)
+        session = comps.backend.session(comps.model)
+        with plugin_code(optimizer):
+            env = optimizer.make_env(session, comps.controller, cfg.control_dt, comps.backend.substeps(cfg.control_dt),
+                                     cfg.duration, defects=comps.defects)
         comps.__dict__["_env"] = env
-    optimizer.learn(env)
-    params = optimizer.gait()[None]
+    with plugin_code(optimizer):
+        optimizer.learn(env)
+        gait = optimizer.gait()
+    if not isinstance(gait, np.ndarray) or gait.shape != (comps.controller.space.size,) or gait.dtype.kind not in "fi" \
+            or not np.all(np.isfinite(gait)):
+        raise bad_value(optimizer, f"{short_repr(gait)} from gait, expected {comps.controller.space.size} finite numbers")
+    params = np.asarray(gait, dtype=float)[None]
     result = comps.evaluator(params, cfg.duration, with_rollout=False)
-    optimizer.record(params[0], float(result.scores[0]))
+    with plugin_code(optimizer):
+        optimizer.record(params[0], float(result.scores[0]))
     return params, result, cfg.duration
 
 
@@ -431,7 +499,7 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             params, result, duration = _episodic_generation(cfg, comps, optimizer)
         else:
             params = optimizer.ask()
-            duration = float(optimizer.episode_duration(cfg.duration))
+            duration = _episode_duration(optimizer, cfg.duration)
             try:
                 result = comps.evaluator(params, duration, with_rollout=False)
             except WorkerError as exc:
@@ -456,12 +524,12 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             "duration_s": duration,
             "wall_s": round(time.perf_counter() - t0, 4),
         }
-        record.update(optimizer.generation_metrics())
+        record.update(_generation_metrics(optimizer))
         if episodic:
             record["mean_score"] = float(np.mean(optimizer.last_returns))  # the learning episodes' returns
         store.append_evaluations(record["generation"], params, scores, result.measures, result.failures, duration,
                                  comps.evaluator.measure_labels)
-        for name, arrays in optimizer.artifacts().items():  # with what the arrays are about
+        for name, arrays in _artifacts(optimizer).items():  # with what the arrays are about
             store.save_artifact(name, {**arrays, "run": cfg.to_dict(), "defect_specs": comps.defects.specs()})
         store.append_metrics(record)
         best_params, best_score = optimizer.best
@@ -474,13 +542,13 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
                         "generation": record["generation"]},
             ))
         store.update_top_gaits(params, scores, cfg, comps.defects.specs(), record["generation"], duration)
-        store.save_checkpoint({"optimizer": optimizer.state_dict(), "generation": optimizer.generation,
+        store.save_checkpoint({"optimizer": _state_dict(optimizer), "generation": optimizer.generation,
                                "best_duration": best_duration})
         for err in call_lifecycle(pm, "gaitlab_generation_done", run=ctx, record=record):
             log.warning("%s", err)
         if progress is not None:
             progress(record)
-        reasons = optimizer.stop()
+        reasons = _stop_reasons(optimizer)
         if reasons:
             stop_reason = ", ".join(sorted(reasons))
             break

@@ -64,6 +64,13 @@ def versions() -> dict[str, str]:
     return out
 
 
+def config_digest(config: dict[str, Any]) -> str:
+    """SHA-256 of a run config's canonical JSON (``config.json`` holds it as ``config_sha256``)."""
+    import hashlib
+
+    return hashlib.sha256(json.dumps(config, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
 def _run_dir_base(parent: str | os.PathLike, name: str) -> Path:
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S")
     safe = re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-.")[:MAX_LABEL].strip("-.") or "run"
@@ -160,7 +167,7 @@ class RunStore:
         raise ConfigError(f"cannot create a run folder {str(base)!r}: too many with that name")
 
     def _write_new(self, config: dict[str, Any]) -> None:
-        meta = {"config": config, "versions": versions(), "command": sys.argv,
+        meta = {"config": config, "config_sha256": config_digest(config), "versions": versions(), "command": sys.argv,
                 "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
         try:
             write_json_atomic(self.path / CONFIG, meta)
@@ -246,11 +253,21 @@ class RunStore:
                     if (self.path / f".{CONFIG}.tmp").exists() else "")
             raise ConfigError(f"{str(self.path)!r} is not a run folder (no {CONFIG}){hint}")
         try:
-            config = json.loads(f.read_text(encoding="utf-8"))["config"]
+            meta = json.loads(f.read_text(encoding="utf-8"))
+            config = meta["config"]
         except (ValueError, KeyError, TypeError, RecursionError, OSError):
             raise ConfigError(f"{str(f)!r} is damaged") from None
         if not isinstance(config, dict):
             raise ConfigError(f"{str(f)!r} is damaged (its 'config' is not an object)")
+        if "config_sha256" in meta:  # (run folders of gaitlab before checksums have none)
+            try:
+                same = meta["config_sha256"] == config_digest(config)
+            except (TypeError, ValueError, RecursionError):
+                same = False
+            if not same:
+                raise ConfigError(f"{str(f)!r} is damaged or was edited (the checksum of its config differs): a run "
+                                  f"continues with the config it started with; start a new run with "
+                                  f"'gaitlab run --config {f}' to change it")
         return config
 
     # ------------------------------------------------------------------------------ metrics
@@ -303,17 +320,41 @@ class RunStore:
         """Every complete line of evaluations.jsonl, in order."""
         return [row for _, row in _read_jsonl(self.path / EVALUATIONS)]
 
-    def truncate_evaluations(self, generations: int) -> None:
-        """Keep the evaluations of the first ``generations`` generations (those the checkpoint covers)."""
+    def check_records(self, generations: int, backend: str) -> None:
+        """ConfigError (one line) unless the records a resume keeps are whole: ``metrics.jsonl`` holds at least
+        ``generations`` lines, ``evaluations.jsonl`` (if any) those generations' evaluations, ``top_gaits.json``
+        (if any) gaits with params and a score on ``backend``. Reads only; resume calls it before building
+        anything, and truncates the files once the checkpoint has loaded."""
+        records = self.read_metrics()
+        if len(records) < generations:
+            raise ConfigError(f"{str(self.path / METRICS)!r} holds {len(records)} generations but the checkpoint "
+                              f"{generations}: the run folder is damaged")
+        self._evaluations_to_keep(generations)
+        self._top_gaits(backend)
+
+    def _evaluations_to_keep(self, generations: int) -> list[str] | None:
         f = self.path / EVALUATIONS
         if not f.exists():
-            return
-        keep = []
+            return None
+        keep, covered = [], set()
         for line, row in _read_jsonl(f):
-            if not isinstance(row.get("generation"), int) or row["generation"] >= generations:
+            g = row.get("generation")
+            if isinstance(g, bool) or not isinstance(g, int) or not 0 <= g < generations:
                 break
+            covered.add(g)
             keep.append(line + "\n")
-        write_bytes_atomic(f, "".join(keep).encode())
+        if covered != set(range(generations)):
+            raise ConfigError(f"{str(f)!r} is damaged: it holds complete evaluations of {len(covered)} of the "
+                              f"{generations} generations the checkpoint covers")
+        return keep
+
+    def truncate_evaluations(self, generations: int) -> None:
+        """Keep the evaluations of the first ``generations`` generations (those the checkpoint covers); drops
+        those of a generation that was running when the process died, and a torn last line. ConfigError when
+        the lines the checkpoint covers are not all there (the file is damaged)."""
+        keep = self._evaluations_to_keep(generations)
+        if keep is not None:
+            write_bytes_atomic(self.path / EVALUATIONS, "".join(keep).encode())
 
     # ------------------------------------------------------------------------------ artifacts
     def save_artifact(self, name: str, arrays: dict[str, Any]) -> Path:
@@ -375,8 +416,19 @@ class RunStore:
             return []
         try:
             return list(json.loads(f.read_text(encoding="utf-8"))["gaits"])
-        except (json.JSONDecodeError, KeyError, TypeError):
+        except (ValueError, KeyError, TypeError, RecursionError, OSError):
             raise ConfigError(f"{str(f)!r} is damaged") from None
+
+    def _top_gaits(self, backend: str) -> dict[tuple, dict]:
+        """The kept gaits by their parameter vector; ConfigError if ``top_gaits.json`` is damaged."""
+        kept = self.read_top_gaits()
+        try:
+            seen = {tuple(float(x) for x in g["params"]): g for g in kept}
+            for g in kept:
+                float(g["scores"][backend])
+        except (TypeError, KeyError, ValueError, AttributeError, OverflowError):
+            raise ConfigError(f"{str(self.path / TOP_GAITS)!r} is damaged") from None
+        return seen
 
     def update_top_gaits(self, params, scores, cfg, defects: list, generation: int, duration: float | None = None,
                          k: int = TOP_K) -> None:
@@ -392,8 +444,7 @@ class RunStore:
 
         from gaitlab.core.gait import Gait
 
-        kept = self.read_top_gaits()
-        seen = {tuple(g["params"]): g for g in kept}
+        seen = self._top_gaits(cfg.backend)
         for p, s in zip(np.asarray(params, dtype=float), np.asarray(scores, dtype=float)):
             if not np.isfinite(s):
                 continue

@@ -84,6 +84,18 @@ class GeneticAlgorithm(Optimizer):
         self.population: np.ndarray | None = None  # (N, P), last told
         self.scores: np.ndarray | None = None  # (N,)
 
+    def _check_own(self, own: dict) -> None:
+        pop, scores = own.get("population"), own.get("scores")
+        if pop is None and scores is None:
+            return
+        n, p = self.config.pop_size, self.space.size
+        if not (isinstance(pop, np.ndarray) and pop.shape == (n, p) and pop.dtype.kind == "f"
+                and np.all(np.isfinite(pop))):
+            raise ValueError(f"'population' is not ({n}, {p}) finite numbers")
+        if not (isinstance(scores, np.ndarray) and scores.shape == (n,) and scores.dtype.kind == "f"
+                and not np.any(np.isnan(scores))):
+            raise ValueError(f"'scores' is not ({n},) numbers")
+
     @property
     def n_keep(self) -> int:
         return max(1, int(round(self.config.keep * self.config.pop_size)))
