@@ -142,9 +142,11 @@ def run(backend, optimizer, controller, fitness, robot, scenario, defects, measu
 @cli.command()
 @click.argument("run_dir", type=click.Path(file_okay=False))
 @click.option("--quiet", is_flag=True, help="No per-generation lines.")
+@click.option("--generations", type=int, default=None,
+              help="A new total of generations (extends a run, as if it had been started with it).")
 @click.option("--max-memory", default=None, metavar="SIZE", help="Memory budget of a batch, for this resume only.")
 @click.option("--max-batch-time", default=None, metavar="DURATION", help="Time budget of a batch, for this resume only.")
-def resume(run_dir, quiet, max_memory, max_batch_time):
+def resume(run_dir, quiet, generations, max_memory, max_batch_time):
     """Continue an interrupted run from its last checkpoint."""
     from gaitlab.core.budget import parse_bytes, parse_seconds
     from gaitlab.core.runner import RunConfig, resume_run
@@ -154,7 +156,8 @@ def resume(run_dir, quiet, max_memory, max_batch_time):
     budgets = {"max_memory": None if max_memory is None else parse_bytes(max_memory),
                "max_batch_time": None if max_batch_time is None else parse_seconds(max_batch_time)}
     result = _with_progress(lambda progress, batches: resume_run(run_dir, progress=progress, batch_progress=batches,
-                                                                 **budgets), cfg.generations, quiet)
+                                                                 generations=generations, **budgets),
+                            generations or cfg.generations, quiet)
     if result.already_complete:
         _console().print(f"run {str(result.path)!r} is already complete ({result.generations} generations, "
                          f"stopped by {result.stop_reason}); best score {result.best_score:.4f}; nothing to resume")

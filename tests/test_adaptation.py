@@ -164,10 +164,7 @@ def test_map_elites_resumes_to_the_same_map(small_map, tmp_path):
 
     part = tmp_path / "part"
     start_run(dataclasses.replace(MAP_CFG, generations=2), out=part)
-    cfg = json.loads((part / "config.json").read_text())
-    cfg["config"]["generations"] = 4
-    (part / "config.json").write_text(json.dumps(cfg))
-    resume_run(part)
+    resume_run(part, generations=4)
     a, b = load_map(small_map), load_map(part)
     assert np.array_equal(a.index, b.index) and np.array_equal(a.solutions, b.solutions)
     assert np.array_equal(a.objectives, b.objectives)

@@ -72,10 +72,37 @@ PLUGIN = textwrap.dedent('''
             raise ArithmeticError("negative distance")
 
 
+    class StopBoom(RandomSearch):
+        name = "stop-boom"
+
+        def stop(self):
+            raise RuntimeError("no criterion")
+
+
+    class DurationBad(RandomSearch):
+        name = "duration-bad"
+
+        def episode_duration(self, base):
+            return "long"
+
+
+    from gaitlab.optimizers.qlearning_gait import QLearningGait
+
+
+    class LearnBoom(QLearningGait):
+        name = "learn-boom"
+
+        def learn(self, env):
+            raise IndexError("q-table too small")
+
+
     @hookimpl
     def gaitlab_register_optimizers(register):
         register("ask-boom", AskBoom)
         register("tell-boom", TellBoom)
+        register("stop-boom", StopBoom)
+        register("duration-bad", DurationBad)
+        register("learn-boom", LearnBoom)
 
 
     @hookimpl
@@ -132,6 +159,32 @@ def test_a_raising_plugin_is_named_with_its_package(faulty, tmp_path, capsys, ca
     assert rc == EXIT_PLUGIN_FAULT == 4, err
     assert err == f"gaitlab: error: {who} (package {PACKAGE}) raised {what}", err
     assert not (tmp_path / "run").exists(), "a run that failed in its first generation left its folder"
+
+
+LOOP_CASES = {  # calls the run loop makes on an optimizer besides ask / tell (exit 4, the plugin named)
+    "stop": (["--optimizer", "stop-boom", "--pop-size", "4"],
+             f"optimizer 'stop-boom' (package {PACKAGE}) raised RuntimeError: no criterion"),
+    "episode_duration": (["--optimizer", "duration-bad", "--pop-size", "4"],
+                         f"optimizer 'duration-bad' (package {PACKAGE}) returned 'long' from episode_duration, "
+                         f"expected a positive number of seconds"),
+    "learn": (["--optimizer", "learn-boom", "--optimizer-opt", "episodes_per_generation=1"],
+              f"optimizer 'learn-boom' (package {PACKAGE}) raised IndexError: q-table too small"),
+}
+
+
+@pytest.mark.parametrize("case", list(LOOP_CASES))
+def test_the_run_loops_other_calls_into_an_optimizer_are_guarded(faulty, tmp_path, capsys, case):
+    from gaitlab.cli import main
+    from gaitlab.core.runstore import run_summary
+
+    extra, expected = LOOP_CASES[case]
+    rc = main([*BASE, *extra, "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 4 and err == f"gaitlab: error: {expected}", err
+    if case == "stop":  # stop() runs after the first generation was recorded: the folder is kept, resumable
+        assert run_summary(tmp_path / "run")["state"] == "failed"
+    else:
+        assert not (tmp_path / "run").exists()
 
 
 def test_a_wrong_return_value_of_a_defect_is_named(faulty, tmp_path, capsys):

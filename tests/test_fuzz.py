@@ -468,13 +468,10 @@ def tiny_run(tmp_path_factory):
             "--executor", "serial",
             "--optimizer-opt", "tmax_jitter=false", "--seed", "3", "--quiet", "--out", str(out)]
     assert main(args) == 0
-    meta = json.loads((out / "config.json").read_text())
-    meta["config"]["generations"] = 2  # one generation left for resume (checksum made to match; status.json
-    # says "complete", which resume does not trust)
-    from gaitlab.core.runstore import config_digest
+    from gaitlab.core.runstore import RunStore
 
-    meta["config_sha256"] = config_digest(meta["config"])
-    (out / "config.json").write_text(json.dumps(meta))
+    store = RunStore(out)  # one generation left for resume (status.json says "complete": resume does not trust it)
+    store.rewrite_config({**store.read_config(), "generations": 2})
     assert {f.name for f in out.iterdir()} >= {n for n in RUN_FILES if n != "checkpoint.npz"}
     return out
 

@@ -212,10 +212,7 @@ def test_resume_continues_from_plain_checkpoint_exactly(tmp_path):
                     optimizer_config={"pop_size": 4})
     start_run(cfg, out=tmp_path / "full")
     start_run(RunConfig(**{**cfg.to_dict(), "generations": 2}), out=tmp_path / "part")
-    meta = json.loads((tmp_path / "part" / "config.json").read_text())
-    meta["config"]["generations"] = 4
-    (tmp_path / "part" / "config.json").write_text(json.dumps(meta))
-    resume_run(tmp_path / "part")
+    resume_run(tmp_path / "part", generations=4)
 
     def records(d):
         return [{k: v for k, v in json.loads(line).items() if k != "wall_s"}

@@ -48,9 +48,7 @@ def test_a_locked_folder_is_refused(tmp_path):
     out = tmp_path / "run"
     proc = gaitlab("run", *QUICK, "--out", out)
     assert proc.returncode == 0, proc.stderr
-    meta = json.loads((out / "config.json").read_text())
-    meta["config"]["generations"] = 2  # something left to resume
-    (out / "config.json").write_text(json.dumps(meta))
+    RunStore(out).rewrite_config({**RunStore(out).read_config(), "generations": 2})  # something left to resume
     (out / "status.json").unlink()
     holder = RunStore(out)
     holder.lock()
@@ -138,3 +136,22 @@ def test_runs_command_lists_states(tmp_path):
                           timeout=120)
     assert proc.returncode == 0 and "b-interrupted" in proc.stdout and "interrupted" in proc.stdout
     assert main(["runs", str(tmp_path / "missing")]) == 2
+
+
+def test_an_edited_config_is_refused_and_resume_extends_a_run_instead(tmp_path):
+    """config.json carries the checksum of its config: a resume continues the config a run started with;
+    ``resume --generations`` is the way to extend it (it rewrites config.json, checksum included)."""
+    store = RunStore.create(tmp_path / "run", {"generations": 2, "seed": 1})
+    store.close()
+    meta = json.loads((store.path / "config.json").read_text())
+    assert RunStore(store.path).read_config() == {"generations": 2, "seed": 1}
+    meta["config"]["generations"] = 5000
+    (store.path / "config.json").write_text(json.dumps(meta))
+    with pytest.raises(ConfigError, match="was edited .* 'gaitlab resume --generations N' extends it") as info:
+        RunStore(store.path).read_config()
+    assert "\n" not in str(info.value)
+    RunStore(store.path).rewrite_config({"generations": 4, "seed": 1})
+    assert RunStore(store.path).read_config() == {"generations": 4, "seed": 1}
+    del meta["config_sha256"]  # a run folder of a gaitlab before checksums still reads
+    (store.path / "config.json").write_text(json.dumps(meta))
+    assert RunStore(store.path).read_config()["generations"] == 5000

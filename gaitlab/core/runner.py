@@ -344,20 +344,25 @@ def _run_to_end(cfg, store: RunStore, comps, optimizer, pm, progress, best_durat
 
 
 def resume_run(path: str | Path, progress: ProgressFn | None = None, batch_progress: BatchProgressFn | None = None,
-               **overrides: Any) -> RunResult:
+               generations: int | None = None, **overrides: Any) -> RunResult:
     """Continue a run from its last checkpoint; ends as if it had never stopped.
 
-    ``overrides``: RunConfig fields that do not change a score (``max_memory``, ``max_batch_time``) set for
-    this process only (config.json keeps the run's own)."""
+    ``generations``: a new total (a run extended from 20 to 40 generations ends as a 40-generation run
+    would); written to config.json. ``overrides``: RunConfig fields that do not change a score
+    (``max_memory``, ``max_batch_time``) set for this process only (config.json keeps the run's own)."""
     store = RunStore(path)
     cfg = RunConfig.from_dict(store.read_config())
     unknown = set(overrides) - RESUME_OVERRIDES
     if unknown:
-        raise ConfigError(f"resume cannot change {', '.join(sorted(unknown))}; only {', '.join(sorted(RESUME_OVERRIDES))}")
-    cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+        raise ConfigError(f"resume cannot change {', '.join(sorted(unknown))}; only generations, "
+                          f"{', '.join(sorted(RESUME_OVERRIDES))}")
     store.check_no_pickle()  # before any plugin code runs
     store.lock()  # one process per run folder
     try:
+        if generations is not None and generations != cfg.generations:
+            cfg = dataclasses.replace(cfg, generations=generations)  # validated by RunConfig
+            store.rewrite_config(cfg.to_dict())
+        cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
         return _resume_locked(store, cfg, progress, batch_progress)
     finally:
         store.close()

@@ -176,6 +176,13 @@ class RunStore:
             self.remove()
             raise ConfigError(f"cannot create run folder {str(self.path)!r}: {exc.strerror or exc}") from None
 
+    def rewrite_config(self, config: dict[str, Any]) -> None:
+        """Replace the run's config (``resume --generations``), with its checksum; the rest of config.json is
+        kept. Call with the lock held."""
+        meta = json.loads((self.path / CONFIG).read_text(encoding="utf-8"))
+        meta.update(config=config, config_sha256=config_digest(config))
+        write_json_atomic(self.path / CONFIG, meta)
+
     # ------------------------------------------------------------------------------ lock, status
     def lock(self) -> None:
         """Take the folder's lock (exclusive, non-blocking); ConfigError when another process holds it."""
@@ -266,8 +273,8 @@ class RunStore:
                 same = False
             if not same:
                 raise ConfigError(f"{str(f)!r} is damaged or was edited (the checksum of its config differs): a run "
-                                  f"continues with the config it started with; start a new run with "
-                                  f"'gaitlab run --config {f}' to change it")
+                                  f"continues with the config it started with ('gaitlab resume --generations N' "
+                                  f"extends it; 'gaitlab run --config {f}' starts a new one)")
         return config
 
     # ------------------------------------------------------------------------------ metrics
