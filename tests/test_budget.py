@@ -27,13 +27,15 @@ def refused_fast(tmp_path, monkeypatch, capsys, *args):
 
     monkeypatch.setattr(runner, "build_components", never)
     monkeypatch.setattr(runner, "make_backend", never)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     rc = cli.main(["run", *FAST, *args, "--out", str(tmp_path / "run")])
-    elapsed = time.perf_counter() - t0
+    elapsed, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     err = capsys.readouterr().err
     lines = err.strip().splitlines()
     assert rc == 2 and len(lines) == 1 and "Traceback" not in err, err
-    assert elapsed < 1.0, f"refused after {elapsed:.2f} s"
+    # within a second of this process's CPU time (the wall clock also counts the other jobs of a shared CI
+    # machine); the wall clock only guards against a hang
+    assert cpu < 1.0 and elapsed < 30, f"refused after {cpu:.2f} s of CPU, {elapsed:.2f} s of wall clock"
     assert not (tmp_path / "run").exists()
     return lines[0]
 

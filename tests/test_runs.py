@@ -147,7 +147,7 @@ def test_an_edited_config_is_refused_and_resume_extends_a_run_instead(tmp_path):
     assert RunStore(store.path).read_config() == {"generations": 2, "seed": 1}
     meta["config"]["generations"] = 5000
     (store.path / "config.json").write_text(json.dumps(meta))
-    with pytest.raises(ConfigError, match="was edited .* 'gaitlab resume --generations N' extends it") as info:
+    with pytest.raises(ConfigError, match="was edited .*'gaitlab resume --generations N' extends it") as info:
         RunStore(store.path).read_config()
     assert "\n" not in str(info.value)
     RunStore(store.path).rewrite_config({"generations": 4, "seed": 1})

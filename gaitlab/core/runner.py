@@ -419,7 +419,7 @@ def _stop_reasons(optimizer) -> dict:
         reasons = optimizer.stop()
     if not isinstance(reasons, Mapping) or not all(isinstance(k, str) for k in reasons):
         raise bad_value(optimizer, f"{short_repr(reasons)} from stop, expected a dict of reasons by name")
-    return {k: v for k, v in reasons.items() if v}
+    return dict(reasons)
 
 
 def _episode_duration(optimizer, base: float) -> float:
