@@ -85,38 +85,31 @@ def population_bytes(n_params: int) -> int:
     return n_params * (6 * 8 + 40) + 256
 
 
-def parse_bytes(text: str | float | int, where: str = "--max-memory") -> float:
-    """``"4GB"``, ``"512MiB"``, ``"1.5e9"`` or a number -> bytes; ConfigError if not a positive size."""
+def _parse_quantity(text: str | float | int, units: dict[str, float], where: str, what: str) -> float:
+    """A positive number, optionally followed by one of ``units`` (a multiplier each); ConfigError otherwise."""
     if isinstance(text, (int, float)) and not isinstance(text, bool):
         value = float(text)
     else:
         m = re.fullmatch(r"\s*([0-9.]+(?:e[+-]?[0-9]+)?)\s*([a-z]*)\s*", str(text).lower())
-        if not m or m.group(2) not in _UNITS:
-            raise ConfigError(f"{where}: expected a size such as 4GB, 512MB or 1.5e9 (bytes), got {str(text)!r}")
         try:
-            value = float(m.group(1)) * _UNITS[m.group(2)]
-        except ValueError:
-            raise ConfigError(f"{where}: expected a size such as 4GB, got {str(text)!r}") from None
+            value = float(m.group(1)) * units[m.group(2)] if m else math.nan
+        except (ValueError, KeyError):
+            value = math.nan
+        if math.isnan(value):
+            raise ConfigError(f"{where}: expected {what}, got {str(text)!r}")
     if not (math.isfinite(value) and value > 0):
-        raise ConfigError(f"{where}: must be a positive size, got {text!r}")
+        raise ConfigError(f"{where}: must be positive and finite, got {text!r}")
     return value
+
+
+def parse_bytes(text: str | float | int, where: str = "--max-memory") -> float:
+    """``"4GB"``, ``"512MiB"``, ``"1.5e9"`` or a number -> bytes; ConfigError if not a positive size."""
+    return _parse_quantity(text, _UNITS, where, "a size such as 4GB, 512MB or 1.5e9 (bytes)")
 
 
 def parse_seconds(text: str | float | int, where: str = "--max-batch-time") -> float:
     """``"1h"``, ``"30min"``, ``"90s"`` or a number of seconds -> seconds; ConfigError if not positive."""
-    if isinstance(text, (int, float)) and not isinstance(text, bool):
-        value = float(text)
-    else:
-        m = re.fullmatch(r"\s*([0-9.]+(?:e[+-]?[0-9]+)?)\s*([a-z]*)\s*", str(text).lower())
-        if not m or m.group(2) not in _TIMES:
-            raise ConfigError(f"{where}: expected a duration such as 1h, 30min or 90s, got {str(text)!r}")
-        try:
-            value = float(m.group(1)) * _TIMES[m.group(2)]
-        except ValueError:
-            raise ConfigError(f"{where}: expected a duration such as 1h, got {str(text)!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise ConfigError(f"{where}: must be a positive duration, got {text!r}")
-    return value
+    return _parse_quantity(text, _TIMES, where, "a duration such as 1h, 30min or 90s")
 
 
 def format_bytes(n: float) -> str:
