@@ -109,7 +109,7 @@ class MujocoBackend(Backend):
     nominal_steps_per_second = 10_000.0
 
     @classmethod
-    def rollout_cost(cls, config, robot, control_steps: int, control_dt: float) -> RolloutCost:
+    def rollout_cost(cls, config, robot, control_steps: int, substeps: int) -> RolloutCost:
         """``mujoco.rollout`` returns the state and the sensor data of every physics step, and takes the
         controls of every step: an episode of N physics steps holds N x (state + 2 sensors + 2 controls)
         float64 while it runs (the sensors twice when a fault splits it); ``threads`` threads run ``chunk``
@@ -118,8 +118,7 @@ class MujocoBackend(Backend):
         from gaitlab.core.executors import available_cores
 
         cfg = build_config(cls.Config, config, f"backend {cls.name!r}")
-        n_sub = max(1, round(control_dt / cfg.timestep))
-        n = int(control_steps) * n_sub + 1
+        n = int(control_steps) * int(substeps) + 1
         nj, nl = int(robot.joint_present.sum()), int(robot.present.sum())
         nstate = 1 + (7 + nj) + (6 + nj)  # time, qpos, qvel (mjSTATE_FULLPHYSICS of position servos)
         nsens = 7 + 3 * nj + 7 * nl  # the layout of gaitlab.robots.mjcf.sensor_layout

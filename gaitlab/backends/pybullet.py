@@ -100,12 +100,12 @@ class PybulletBackend(Backend):
     nominal_steps_per_second = 14_000.0
 
     @classmethod
-    def rollout_cost(cls, config, robot, control_steps: int, control_dt: float) -> RolloutCost:
+    def rollout_cost(cls, config, robot, control_steps: int, substeps: int) -> RolloutCost:
         """One episode at a time; it records at the control rate only (one episode's arrays, and their copy
         into the batch's)."""
         from gaitlab.core.budget import rollout_bytes
 
-        cost = super().rollout_cost(config, robot, control_steps, control_dt)
+        cost = super().rollout_cost(config, robot, control_steps, substeps)
         return dataclasses.replace(cost, working_bytes=2 * rollout_bytes(control_steps, robot.n_joints, robot.n_legs))
 
     def __init__(self, config=None):

@@ -139,7 +139,7 @@ class Evaluator:
         robot = self.controller.robot
         backend_cls = type(self.backend)
         with plugin_code(self.backend):
-            cost = backend_cls.rollout_cost(self.backend.config, robot, steps, self.control_dt)
+            cost = backend_cls.rollout_cost(self.backend.config, robot, steps, self.backend.substeps(self.control_dt))
         remote = self.executor is not None and self.executor.remote
         return plan_batch(batch, self.controller.space.size, steps, robot.n_joints, robot.n_legs, cost,
                           max_memory=self.max_memory, lanes=self.executor.n_workers if remote else 1,

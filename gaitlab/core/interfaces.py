@@ -76,24 +76,17 @@ class Backend(Component, abc.ABC):
     nominal_steps_per_second: ClassVar[float] = 10_000.0
 
     @classmethod
-    def rollout_cost(cls, config: Any, robot, control_steps: int, control_dt: float) -> RolloutCost:
-        """What rolling out one episode of ``control_steps`` control steps of ``control_dt`` [s] costs with the
-        options ``config`` (a mapping or Config) on ``robot``, estimated from numbers alone, before the
-        engine is imported (see :mod:`gaitlab.core.budget`).
+    def rollout_cost(cls, config: Any, robot, control_steps: int, substeps: int) -> RolloutCost:
+        """What rolling out one episode of ``control_steps`` control steps of ``substeps`` physics steps each
+        costs with the options ``config`` (a mapping or Config) on ``robot``, estimated from numbers alone,
+        before the engine is imported (see :mod:`gaitlab.core.budget`).
 
-        The default: ``round(control_dt / timestep)`` physics steps per control step (one when the
-        capabilities declare no ``timestep`` option), no memory beyond the Rollout, one episode at a
-        time on one core at :attr:`nominal_steps_per_second`. A backend that buffers every physics step (MuJoCo) or runs
+        The default: no memory beyond the Rollout, one episode at a time on one core at
+        :attr:`nominal_steps_per_second`. A backend that buffers every physics step (MuJoCo) or runs
         episodes on threads overrides it.
         """
-        cfg = build_config(cls.Config, config, f"backend {cls.name!r}")
-        timestep = cfg.timestep if cls.capabilities.timestep else None
-        n_sub = max(1, round(control_dt / timestep)) if timestep else 1
-        return RolloutCost(physics_steps=int(control_steps) * n_sub, steps_per_second=cls.nominal_steps_per_second)
-
-    @property
-    def supports_batch(self) -> bool:
-        return self.capabilities.batch
+        return RolloutCost(physics_steps=int(control_steps) * int(substeps),
+                           steps_per_second=cls.nominal_steps_per_second)
 
     def __init__(self, config: Any = None):
         self._init_config(config)

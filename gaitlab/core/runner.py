@@ -224,12 +224,13 @@ def check_budget(cfg: RunConfig, registry) -> BatchPlan:
                                                                                         cfg.backend_config)
     finally:
         executor.close()
-    with plugin_code(backend_cls, "backend"):
-        cost = backend_cls.rollout_cost(be_cfg, robot, steps, cfg.control_dt)
+    with plugin_code(backend_cls, "backend"):  # capabilities.timestep: its Config has a timestep option
+        timestep = (build_config(backend_cls.Config, be_cfg, f"backend {cfg.backend!r}").timestep
+                    if backend_cls.capabilities.timestep else None)
+        substeps = max(1, round(cfg.control_dt / timestep)) if timestep else 1
+        cost = backend_cls.rollout_cost(be_cfg, robot, steps, substeps)
     return plan_batch(batch or 1, n_params, steps, robot.n_joints, robot.n_legs, cost, max_memory=cfg.max_memory,
-                      max_seconds=cfg.max_batch_time, lanes=lanes, duration=duration,
-                      timestep=(build_config(backend_cls.Config, be_cfg, f"backend {cfg.backend!r}").timestep
-                                if backend_cls.capabilities.timestep else None))
+                      max_seconds=cfg.max_batch_time, lanes=lanes, duration=duration, timestep=timestep)
 
 
 def build_components(cfg: RunConfig, registry) -> Components:
