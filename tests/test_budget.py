@@ -183,3 +183,26 @@ def test_the_memory_estimate_bounds_what_a_batch_allocates():
         assert peak <= estimate <= 3 * peak, (peak, estimate)
     finally:
         ep.close()
+
+
+def test_resume_raises_a_budget_for_itself_only(tmp_path, monkeypatch):
+    from gaitlab.core import runner
+    from gaitlab.core.runstore import RunStore
+
+    store = RunStore.create(tmp_path / "run", runner.RunConfig(duration=5000, executor="serial").to_dict())
+    store.close()
+    with pytest.raises(BudgetError, match="one episode of 5002 s"):
+        runner.resume_run(store.path)
+    with pytest.raises(ConfigError, match="resume cannot change seed"):
+        runner.resume_run(store.path, seed=3)
+
+    class Built(Exception):
+        pass
+
+    def built(*a, **k):
+        raise Built
+
+    monkeypatch.setattr(runner, "build_components", built)
+    with pytest.raises(Built):  # the raised budget passed the check; the run would now be built
+        runner.resume_run(store.path, max_memory=parse_bytes("20GB"), max_batch_time=1e9)
+    assert RunStore(store.path).read_config()["max_memory"] == 4e9  # config.json keeps the run's own
