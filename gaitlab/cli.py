@@ -97,14 +97,21 @@ def _console():
 @click.option("--quiet", is_flag=True, help="No per-generation lines.")
 @click.option("--no-report", is_flag=True,
               help="Do not write the run report (report.html, report.md) at the end (also: GAITLAB_NO_REPORT=1).")
+@click.option("--max-memory", default=None, metavar="SIZE",
+              help="Memory budget of a generation's batch (e.g. 4GB, 512MB; default 4GB): larger populations are "
+                   "evaluated in chunks, an episode that cannot fit is refused before anything is built.")
+@click.option("--max-batch-time", default=None, metavar="DURATION",
+              help="Time budget of a generation's batch (e.g. 1h, 30min; default 1h), estimated before the run starts.")
 @click.option("--config", "config_file", type=click.Path(dir_okay=False), default=None, metavar="FILE.json",
               help="Start from a RunConfig JSON object (or a run folder's config.json); options given here "
                    "override its fields, and '-opt' options its option keys.")
 def run(backend, optimizer, controller, fitness, robot, scenario, defects, measures, generations, pop_size, init, seed,
         duration,
         control_dt, timestep, fidelity, early_stop, backend_opt, optimizer_opt, controller_opt, fitness_opt, executor,
-        workers, address, executor_opt, out, runs_dir, name, quiet, no_report, config_file):
+        workers, address, executor_opt, out, runs_dir, name, quiet, no_report, max_memory, max_batch_time,
+        config_file):
     """Run an optimizer on a backend and write a run folder (config, metrics, checkpoint, best gait)."""
+    from gaitlab.core.budget import DEFAULT_MAX_BATCH_TIME, DEFAULT_MAX_MEMORY, parse_bytes, parse_seconds
     from gaitlab.core.defects import parse_defect
     from gaitlab.core.runner import RunConfig, start_run
 
@@ -129,10 +136,14 @@ def run(backend, optimizer, controller, fitness, robot, scenario, defects, measu
                     robot=robot, scenario=scenario, defects=tuple(parse_defect(d) for d in defects),
                     generations=generations, seed=seed, duration=duration, control_dt=control_dt, name=name,
                     executor=executor, workers=workers, executor_config=ex_cfg, measures=tuple(measures),
-                    fidelity=fidelity, early_stop=early_stop)
+                    fidelity=fidelity, early_stop=early_stop,
+                    max_memory=DEFAULT_MAX_MEMORY if max_memory is None else parse_bytes(max_memory),
+                    max_batch_time=(DEFAULT_MAX_BATCH_TIME if max_batch_time is None
+                                    else parse_seconds(max_batch_time)))
     if config_file is not None:
         cfg = _with_config_file(config_file, cfg, click.get_current_context())
-    result = _with_progress(lambda progress: start_run(cfg, out=out, runs_dir=runs_dir, progress=progress),
+    result = _with_progress(lambda progress, batches: start_run(cfg, out=out, runs_dir=runs_dir, progress=progress,
+                                                                batch_progress=batches),
                             cfg.generations, quiet)
     _console().print(f"best score {result.best_score:.4f}{_at_reference(result, cfg)} after {result.generations} "
                      f"generations ({result.evaluations} evaluations); run folder: {result.path}")
@@ -164,13 +175,22 @@ def _end_of_run_report(path, no_report: bool) -> None:
 @click.argument("run_dir", type=click.Path(file_okay=False))
 @click.option("--quiet", is_flag=True, help="No per-generation lines.")
 @click.option("--no-report", is_flag=True, help="Do not write the run report at the end (also: GAITLAB_NO_REPORT=1).")
-def resume(run_dir, quiet, no_report):
+@click.option("--generations", type=int, default=None,
+              help="A new total of generations (extends a run, as if it had been started with it).")
+@click.option("--max-memory", default=None, metavar="SIZE", help="Memory budget of a batch, for this resume only.")
+@click.option("--max-batch-time", default=None, metavar="DURATION", help="Time budget of a batch, for this resume only.")
+def resume(run_dir, quiet, no_report, generations, max_memory, max_batch_time):
     """Continue an interrupted run from its last checkpoint."""
+    from gaitlab.core.budget import parse_bytes, parse_seconds
     from gaitlab.core.runner import RunConfig, resume_run
     from gaitlab.core.runstore import RunStore
 
     cfg = RunConfig.from_dict(RunStore(run_dir).read_config())
-    result = _with_progress(lambda progress: resume_run(run_dir, progress=progress), cfg.generations, quiet)
+    budgets = {"max_memory": None if max_memory is None else parse_bytes(max_memory),
+               "max_batch_time": None if max_batch_time is None else parse_seconds(max_batch_time)}
+    result = _with_progress(lambda progress, batches: resume_run(run_dir, progress=progress, batch_progress=batches,
+                                                                 generations=generations, **budgets),
+                            generations or cfg.generations, quiet)
     if result.already_complete:
         _console().print(f"run {str(result.path)!r} is already complete ({result.generations} generations, "
                          f"stopped by {result.stop_reason}); best score {result.best_score:.4f}; nothing to resume")
@@ -278,10 +298,14 @@ def _fmt_eta(seconds: float | None) -> str:
 
 
 def _with_progress(fn, total: int, quiet: bool):
-    """Call ``fn(progress_callback)``: a rich bar (generation, evaluations per second, best so far, ETA) on
-    a terminal, plain lines with the same numbers otherwise."""
+    """Call ``fn(progress_callback, batch_progress_callback)``: a rich bar (generation, evaluations per
+    second, best so far, ETA) on a terminal, plain lines with the same numbers otherwise. The batch callback
+    reports the chunks of a generation too large to evaluate at once."""
     console = _console()
     pace = _Pace(total)
+
+    def chunk_line(generation, done, n):
+        return f"gen {generation + 1:>4}/{total}  episodes {done}/{n}"
 
     def line(rec, rate, eta):
         return (f"gen {rec['generation'] + 1:>4}/{total}  best {rec['best_score']:8.4f}  "
@@ -290,12 +314,12 @@ def _with_progress(fn, total: int, quiet: bool):
                 f"{rec['wall_s']:.2f} s  {rate:.1f} evals/s  ETA {_fmt_eta(eta)}")
 
     if quiet:
-        return fn(None)
+        return fn(None, None)
     if not console.is_terminal:
         def plain(rec):
             print(line(rec, *pace.update(rec)), flush=True)
 
-        return fn(plain)
+        return fn(plain, lambda g, d, n: print(chunk_line(g, d, n), flush=True))
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(TextColumn("generation"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -309,7 +333,10 @@ def _with_progress(fn, total: int, quiet: bool):
             bar.update(task, completed=rec["generation"] + 1, best=f"best so far {rec['best_so_far']:.4f}",
                        rate=f"{rate:.1f} evals/s", eta=_fmt_eta(eta))
 
-        return fn(progress)
+        def batches(generation, done, n):
+            bar.update(task, best=chunk_line(generation, done, n))
+
+        return fn(progress, batches)
 
 
 # ------------------------------------------------------------------------------------------ eval

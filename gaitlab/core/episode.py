@@ -16,6 +16,7 @@ import json
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from gaitlab.core.budget import DEFAULT_MAX_MEMORY
 from gaitlab.core.errors import PluginError
 
 
@@ -32,6 +33,8 @@ class EpisodeSpec:
         measures: behaviour measure specs computed with every score.
         duration: default episode length t_max [s]; control_dt: control period [s].
         early_stop: stop episodes once the robot flipped (see :class:`~gaitlab.core.evaluate.Evaluator`).
+        max_memory: memory budget of a batch [bytes] (:mod:`gaitlab.core.budget`): larger batches are
+            evaluated in chunks; it does not change a score.
     """
 
     robot: str = "hexapod"
@@ -46,6 +49,7 @@ class EpisodeSpec:
     duration: float = 10.0
     control_dt: float = 0.01
     early_stop: bool = False
+    max_memory: float = DEFAULT_MAX_MEMORY
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -121,7 +125,8 @@ def build_episode(spec: EpisodeSpec, registry=None, *, backend=None, executor=No
         with plugin_code(backend):
             model = backend.build(robot)
         evaluator = Evaluator(backend, model, controller, fitness, spec.duration, spec.control_dt, defects=defects,
-                              executor=executor, measures=measures, early_stop=spec.early_stop)
+                              executor=executor, measures=measures, early_stop=spec.early_stop,
+                              max_memory=spec.max_memory)
     except BaseException:
         if owns:
             backend.close()

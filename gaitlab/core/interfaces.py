@@ -13,6 +13,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from gaitlab.core.budget import RolloutCost
 from gaitlab.core.config import build_config
 from gaitlab.core.types import ParamSpace, Rollout
 
@@ -79,10 +80,21 @@ class Backend(Component, abc.ABC):
     #: Named fidelity profiles: profile name -> backend options (``--fidelity``; see
     #: :func:`gaitlab.core.fidelity.resolve_fidelity`). ``reference`` (the backend's defaults) always exists.
     fidelity_profiles: ClassVar[dict[str, dict]] = {"reference": {}}
+    #: Nominal physics steps per second on one core (the default :meth:`rollout_cost` uses it).
+    nominal_steps_per_second: ClassVar[float] = 10_000.0
 
-    @property
-    def supports_batch(self) -> bool:
-        return self.capabilities.batch
+    @classmethod
+    def rollout_cost(cls, config: Any, robot, control_steps: int, substeps: int) -> RolloutCost:
+        """What rolling out one episode of ``control_steps`` control steps of ``substeps`` physics steps each
+        costs with the options ``config`` (a mapping or Config) on ``robot``, estimated from numbers alone,
+        before the engine is imported (see :mod:`gaitlab.core.budget`).
+
+        The default: no memory beyond the Rollout, one episode at a time on one core at
+        :attr:`nominal_steps_per_second`. A backend that buffers every physics step (MuJoCo) or runs
+        episodes on threads overrides it.
+        """
+        return RolloutCost(physics_steps=int(control_steps) * int(substeps),
+                           steps_per_second=cls.nominal_steps_per_second)
 
     def __init__(self, config: Any = None):
         self._init_config(config)

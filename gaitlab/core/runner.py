@@ -5,20 +5,21 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from gaitlab.core.budget import DEFAULT_MAX_BATCH_TIME, DEFAULT_MAX_MEMORY, BatchPlan, plan_batch
 from gaitlab.core.config import build_config
 from gaitlab.core.episode import EpisodeSpec, build_episode, make_backend  # noqa: F401  (make_backend re-exported)
 from gaitlab.core.episodic import EpisodicLearner
 from gaitlab.core.errors import ConfigError, short_repr
 from gaitlab.core.evaluate import Evaluator
 from gaitlab.core.executors import WorkerError, make_executor
-from gaitlab.core.faults import plugin_code
+from gaitlab.core.faults import PluginFault, bad_value, plugin_code
 from gaitlab.core.fidelity import score_key
 from gaitlab.core.gait import Gait
 from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
@@ -26,6 +27,12 @@ from gaitlab.core.runstore import RunStore
 
 #: Warnings of a run (a lifecycle hook that failed, ...): the CLI prints them on stderr as 'gaitlab: warning: ...'.
 log = logging.getLogger("gaitlab")
+
+
+#: Most generations a run may ask for (a typo such as 10**40 would otherwise run for ever).
+MAX_GENERATIONS = 10_000_000
+#: Most worker processes or threads a run may ask for.
+MAX_WORKERS = 4096
 
 
 def _check_finite(value: Any, where: str) -> None:
@@ -67,6 +74,11 @@ class RunConfig:
             (``status.json``, and a ``<backend>`` score next to ``<backend>@<fidelity>`` in the gait files).
         early_stop: stop episodes once the robot flipped (scores unchanged; flipped episodes then have no
             measures, see :class:`~gaitlab.core.evaluate.Evaluator`).
+        max_memory: memory budget of one generation's batch [bytes] (``--max-memory 4GB``): a larger
+            population is evaluated in chunks of episodes; an episode or a population that cannot fit is
+            refused before anything is built (:mod:`gaitlab.core.budget`). It never changes a score.
+        max_batch_time: time budget of one generation's batch [s] (``--max-batch-time 1h``), estimated from
+            the backend's nominal speed; a longer batch is refused before anything is built.
     """
 
     backend: str = "mujoco"
@@ -91,18 +103,24 @@ class RunConfig:
     measures: tuple[Any, ...] = ()
     fidelity: str = "reference"
     early_stop: bool = False
+    max_memory: float = DEFAULT_MAX_MEMORY
+    max_batch_time: float = DEFAULT_MAX_BATCH_TIME
 
     def __post_init__(self):
-        if self.generations < 1:
-            raise ConfigError(f"generations must be >= 1, got {self.generations}")
+        if not 1 <= self.generations <= MAX_GENERATIONS:
+            raise ConfigError(f"generations must be in [1, {MAX_GENERATIONS}], got {self.generations}")
+        if not (self.max_memory > 0 and np.isfinite(self.max_memory)):
+            raise ConfigError(f"max_memory must be a positive number of bytes, got {self.max_memory}")
+        if not (self.max_batch_time > 0 and np.isfinite(self.max_batch_time)):
+            raise ConfigError(f"max_batch_time must be a positive number of seconds, got {self.max_batch_time}")
         if self.seed < 0:
             raise ConfigError(f"seed must be >= 0, got {self.seed}")
         if not self.duration > 0:
             raise ConfigError(f"duration must be > 0 s, got {self.duration}")
         if not self.control_dt > 0:
             raise ConfigError(f"control_dt must be > 0 s, got {self.control_dt}")
-        if self.workers < 0:
-            raise ConfigError(f"workers must be >= 0 (0: every core), got {self.workers}")
+        if not 0 <= self.workers <= MAX_WORKERS:
+            raise ConfigError(f"workers must be in [0, {MAX_WORKERS}] (0: every core), got {self.workers}")
         for name in ("backend_config", "controller_config", "optimizer_config", "fitness_config", "executor_config"):
             _check_finite(getattr(self, name), name)
         for d in self.defects:  # the specs themselves are checked against the robot when the run is built
@@ -180,7 +198,8 @@ def episode_spec(cfg: RunConfig, registry, backend_config: dict | None = None) -
                        backend_config=dict(cfg.backend_config if backend_config is None else backend_config),
                        fitness=cfg.fitness, fitness_config=dict(cfg.fitness_config),
                        measures=tuple(measure_specs(cfg, registry)), duration=float(cfg.duration),
-                       control_dt=float(cfg.control_dt), early_stop=bool(cfg.early_stop))
+                       control_dt=float(cfg.control_dt), early_stop=bool(cfg.early_stop),
+                       max_memory=float(cfg.max_memory))
 
 
 def run_backend_config(cfg: RunConfig, registry, fidelity: str | None = None) -> dict:
@@ -190,6 +209,47 @@ def run_backend_config(cfg: RunConfig, registry, fidelity: str | None = None) ->
 
     return resolve_fidelity(registry.get("backend", cfg.backend), cfg.fidelity if fidelity is None else fidelity,
                             cfg.backend_config)
+
+
+def check_budget(cfg: RunConfig, registry) -> BatchPlan:
+    """The plan of one generation's batch of ``cfg`` within its memory and time budgets, from numbers alone:
+    nothing is built but the robot description and the controller (for its parameter count); no engine
+    is imported. BudgetError (a ConfigError: one line, exit 2) names the estimate and the option to change.
+    """
+    from gaitlab.core.evaluate import control_times
+    from gaitlab.core.robot import build_robot as build
+
+    backend_cls = registry.get("backend", cfg.backend)
+    robot = build(cfg.robot, registry)
+    controller_cls = registry.get("controller", cfg.controller)
+    with plugin_code(controller_cls, "controller"):
+        n_params = controller_cls(robot, cfg.controller_config).space.size
+    optimizer_cls = registry.get("optimizer", cfg.optimizer)
+    with plugin_code(optimizer_cls, "optimizer"):
+        batch = optimizer_cls.batch_size(cfg.optimizer_config, n_params)
+        longest = optimizer_cls.longest_episode(cfg.optimizer_config, cfg.duration)
+    if batch is not None and (not isinstance(batch, int) or isinstance(batch, bool) or batch < 1):
+        raise bad_value(optimizer_cls, f"{short_repr(batch)} from batch_size, expected a positive int", "optimizer")
+    if not (isinstance(longest, (int, float)) and np.isfinite(longest) and longest > 0):
+        raise bad_value(optimizer_cls, f"{short_repr(longest)} from longest_episode, expected a positive number",
+                        "optimizer")
+    duration = max(float(longest), cfg.duration)
+    steps = control_times(duration, cfg.control_dt).size
+    executor = make_executor(registry, cfg.executor, cfg.workers, cfg.executor_config, backend_cls)
+    try:
+        remote = executor.remote
+        lanes = executor.n_workers if remote else 1
+        be_cfg = (executor.worker_backend_config if remote else executor.backend_config)(backend_cls,
+                                                                                        run_backend_config(cfg, registry))
+    finally:
+        executor.close()
+    with plugin_code(backend_cls, "backend"):  # capabilities.timestep: its Config has a timestep option
+        timestep = (build_config(backend_cls.Config, be_cfg, f"backend {cfg.backend!r}").timestep
+                    if backend_cls.capabilities.timestep else None)
+        substeps = max(1, round(cfg.control_dt / timestep)) if timestep else 1
+        cost = backend_cls.rollout_cost(be_cfg, robot, steps, substeps)
+    return plan_batch(batch or 1, n_params, steps, robot.n_joints, robot.n_legs, cost, max_memory=cfg.max_memory,
+                      max_seconds=cfg.max_batch_time, lanes=lanes, duration=duration, timestep=timestep)
 
 
 def build_components(cfg: RunConfig, registry) -> Components:
@@ -255,21 +315,33 @@ class RunResult:
 
 
 ProgressFn = Callable[[dict[str, Any]], None]
+#: ``batch_progress(generation, done, total)``: episodes done of a batch evaluated in several chunks.
+BatchProgressFn = Callable[[int, int, int], None]
+
+
+def _watch_batches(comps: Components, optimizer, batch_progress: BatchProgressFn | None) -> None:
+    if batch_progress is not None:
+        comps.evaluator.progress = lambda done, total: batch_progress(optimizer.generation, done, total)
 
 
 def start_run(cfg: RunConfig, out: str | Path | None = None, runs_dir: str | Path = "runs",
-              progress: ProgressFn | None = None) -> RunResult:
+              progress: ProgressFn | None = None, batch_progress: BatchProgressFn | None = None) -> RunResult:
     """Create a run folder (``out``, or a new ``<runs_dir>/<timestamp>_<label>``) and run ``cfg`` to the end.
 
-    The folder is locked while the run goes on. A run that fails before it records its first generation
-    removes its folder; one that fails later keeps it, marked ``failed`` (``gaitlab resume`` continues it).
+    The batch is checked against the memory and time budgets first (:func:`check_budget`), before anything
+    is built. The folder is locked while the run goes on. A run that fails before it records its first
+    generation removes its folder; one that fails later keeps it, marked ``failed`` (``gaitlab resume``
+    continues it). ``progress(record)`` follows generations, ``batch_progress`` the chunks of a batch
+    too large to evaluate at once.
     """
     pm, registry = get_plugin_manager()
+    check_budget(cfg, registry)
     # Build everything before creating the folder, so a bad option leaves nothing behind.
     comps = build_components(cfg, registry)
     store = None
     try:
         optimizer = make_optimizer(cfg, registry, comps.controller)
+        _watch_batches(comps, optimizer, batch_progress)
         cfg = dataclasses.replace(cfg, executor=comps.executor.name)  # record the executor used
         store = (RunStore.create(out, cfg.to_dict()) if out is not None
                  else RunStore.create_unique(runs_dir, cfg.label, cfg.to_dict()))
@@ -349,33 +421,61 @@ def rescore_at_reference(cfg: RunConfig, store: RunStore, comps: Components) -> 
     return out
 
 
-def resume_run(path: str | Path, progress: ProgressFn | None = None) -> RunResult:
-    """Continue a run from its last checkpoint; ends as if it had never stopped."""
+def resume_run(path: str | Path, progress: ProgressFn | None = None, batch_progress: BatchProgressFn | None = None,
+               generations: int | None = None, **overrides: Any) -> RunResult:
+    """Continue a run from its last checkpoint; ends as if it had never stopped.
+
+    ``generations``: a new total (a run extended from 20 to 40 generations ends as a 40-generation run
+    would); written to config.json. ``overrides``: RunConfig fields that do not change a score
+    (``max_memory``, ``max_batch_time``) set for this process only (config.json keeps the run's own)."""
     store = RunStore(path)
     cfg = RunConfig.from_dict(store.read_config())
+    unknown = set(overrides) - RESUME_OVERRIDES
+    if unknown:
+        raise ConfigError(f"resume cannot change {', '.join(sorted(unknown))}; only generations, "
+                          f"{', '.join(sorted(RESUME_OVERRIDES))}")
     store.check_no_pickle()  # before any plugin code runs
     store.lock()  # one process per run folder
     try:
-        return _resume_locked(store, cfg, progress)
+        if generations is not None and generations != cfg.generations:
+            cfg = dataclasses.replace(cfg, generations=generations)  # validated by RunConfig
+            store.rewrite_config(cfg.to_dict())
+        cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+        return _resume_locked(store, cfg, progress, batch_progress)
     finally:
         store.close()
 
 
-def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None) -> RunResult:
+#: RunConfig fields ``resume`` may change (budgets: they never change a score).
+RESUME_OVERRIDES = frozenset({"max_memory", "max_batch_time"})
+
+
+def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None,
+                   batch_progress: BatchProgressFn | None = None) -> RunResult:
     pm, registry = get_plugin_manager()
+    state = store.load_checkpoint()  # a damaged checkpoint or record is refused before anything is built
+    done = state.get("generation") if state is not None else 0
+    if isinstance(done, int) and not isinstance(done, bool) and done >= 0:
+        store.check_records(done, score_key(cfg.backend, cfg.fidelity))  # the search's scores
+    check_budget(cfg, registry)
     comps = build_components(cfg, registry)
     try:
         optimizer = make_optimizer(cfg, registry, comps.controller)
-        state = store.load_checkpoint()
+        _watch_batches(comps, optimizer, batch_progress)
         best_duration = cfg.duration
         if state is not None:
             try:
-                optimizer.load_state_dict(state["optimizer"])
-            except (KeyError, TypeError, ValueError, AttributeError) as exc:
+                with plugin_code(optimizer):
+                    optimizer.load_state_dict(state["optimizer"])
+            except PluginFault as exc:  # what the state held did not fit the optimizer's code: the file's fault
                 raise ConfigError(f"checkpoint of {str(store.path)!r} does not fit optimizer {cfg.optimizer!r}: "
-                                  f"{type(exc).__name__}: {exc}") from None
+                                  f"{exc.detail}") from exc
             best_duration = state.get("best_duration", cfg.duration)
-            stopped = optimizer.stop()  # a run that stopped early (e.g. converged) is finished too
+            if isinstance(best_duration, bool) or not isinstance(best_duration, (int, float)) \
+                    or not (np.isfinite(best_duration) and best_duration > 0):
+                raise ConfigError(f"checkpoint of {str(store.path)!r} is damaged: best_duration "
+                                  f"{short_repr(best_duration)} is not a positive number of seconds")
+            stopped = _stop_reasons(optimizer)  # a run that stopped early (e.g. converged) is finished too
             if optimizer.generation >= cfg.generations or stopped:
                 best_params, best_score = optimizer.best
                 reason = ", ".join(sorted(stopped)) if stopped else "generations"
@@ -389,19 +489,81 @@ def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None)
         comps.close()
 
 
+# ------------------------------------------------------------------ calls into the optimizer, checked
+# Everything the run loop calls on an optimizer runs inside plugin_code (an exception is the plugin's fault,
+# named with its package) and what it returns is checked (a wrong kind of value is its fault too).
+def _stop_reasons(optimizer) -> dict:
+    with plugin_code(optimizer):
+        reasons = optimizer.stop()
+    if not isinstance(reasons, Mapping) or not all(isinstance(k, str) for k in reasons):
+        raise bad_value(optimizer, f"{short_repr(reasons)} from stop, expected a dict of reasons by name")
+    return dict(reasons)
+
+
+def _episode_duration(optimizer, base: float) -> float:
+    with plugin_code(optimizer):
+        d = optimizer.episode_duration(base)
+    if isinstance(d, bool) or not isinstance(d, (int, float, np.integer, np.floating)) or not (np.isfinite(d) and d > 0):
+        raise bad_value(optimizer, f"{short_repr(d)} from episode_duration, expected a positive number of seconds")
+    return float(d)
+
+
+def _generation_metrics(optimizer) -> dict:
+    import json
+
+    with plugin_code(optimizer):
+        extra = optimizer.generation_metrics()
+    try:
+        ok = isinstance(extra, Mapping) and all(isinstance(k, str) for k in extra)
+        json.dumps(dict(extra) if ok else None, allow_nan=True)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise bad_value(optimizer, f"{short_repr(extra)} from generation_metrics, expected a dict of JSON values")
+    return dict(extra)
+
+
+def _artifacts(optimizer) -> dict:
+    with plugin_code(optimizer):
+        out = optimizer.artifacts()
+    if not isinstance(out, Mapping) or not all(isinstance(k, str) and isinstance(v, Mapping) for k, v in out.items()):
+        raise bad_value(optimizer, f"{short_repr(out)} from artifacts, expected a dict of name -> dict of arrays")
+    return dict(out)
+
+
+def _state_dict(optimizer) -> dict:
+    from gaitlab.core import plaindata
+
+    with plugin_code(optimizer):
+        state = optimizer.state_dict()
+    try:
+        plaindata.encode(state)
+    except TypeError as exc:
+        raise bad_value(optimizer, f"a state that is not plain data from state_dict ({exc})") from None
+    return state
+
+
 def _episodic_generation(cfg: RunConfig, comps: Components, optimizer):
     """One generation of an episodic learner: learn on the step interface, then score its greedy gait."""
     env = comps.__dict__.get("_env")
     if env is None:
         if comps.evaluator.fault is not None:
             raise ConfigError(f"optimizer {cfg.optimizer!r} does not support mid-episode faults (fault-at)")
-        env = optimizer.make_env(comps.backend.session(comps.model), comps.controller, cfg.control_dt,
-                                 comps.backend.substeps(cfg.control_dt), cfg.duration, defects=comps.defects)
+        session = comps.backend.session(comps.model)
+        with plugin_code(optimizer):
+            env = optimizer.make_env(session, comps.controller, cfg.control_dt, comps.backend.substeps(cfg.control_dt),
+                                     cfg.duration, defects=comps.defects)
         comps.__dict__["_env"] = env
-    optimizer.learn(env)
-    params = optimizer.gait()[None]
-    result = comps.evaluator(params, cfg.duration)
-    optimizer.record(params[0], float(result.scores[0]))
+    with plugin_code(optimizer):
+        optimizer.learn(env)
+        gait = optimizer.gait()
+    if not isinstance(gait, np.ndarray) or gait.shape != (comps.controller.space.size,) or gait.dtype.kind not in "fi" \
+            or not np.all(np.isfinite(gait)):
+        raise bad_value(optimizer, f"{short_repr(gait)} from gait, expected {comps.controller.space.size} finite numbers")
+    params = np.asarray(gait, dtype=float)[None]
+    result = comps.evaluator(params, cfg.duration, with_rollout=False)
+    with plugin_code(optimizer):
+        optimizer.record(params[0], float(result.scores[0]))
     return params, result, cfg.duration
 
 
@@ -420,9 +582,9 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             params, result, duration = _episodic_generation(cfg, comps, optimizer)
         else:
             params = optimizer.ask()
-            duration = float(optimizer.episode_duration(cfg.duration))
+            duration = _episode_duration(optimizer, cfg.duration)
             try:
-                result = comps.evaluator(params, duration)
+                result = comps.evaluator(params, duration, with_rollout=False)
             except WorkerError as exc:
                 raise WorkerError(f"{exc}; the run stopped after {optimizer.generation} finished generation(s) with "
                                   f"its checkpoint intact: continue it with 'gaitlab resume {store.path}'") from exc
@@ -445,12 +607,12 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             "duration_s": duration,
             "wall_s": round(time.perf_counter() - t0, 4),
         }
-        record.update(optimizer.generation_metrics())
+        record.update(_generation_metrics(optimizer))
         if episodic:
             record["mean_score"] = float(np.mean(optimizer.last_returns))  # the learning episodes' returns
         store.append_evaluations(record["generation"], params, scores, result.measures, result.failures, duration,
                                  comps.evaluator.measure_labels)
-        for name, arrays in optimizer.artifacts().items():  # with what the arrays are about
+        for name, arrays in _artifacts(optimizer).items():  # with what the arrays are about
             store.save_artifact(name, {**arrays, "run": cfg.to_dict(), "defect_specs": comps.defects.specs()})
         store.append_metrics(record)
         best_params, best_score = optimizer.best
@@ -463,13 +625,13 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
                         "generation": record["generation"]},
             ))
         store.update_top_gaits(params, scores, cfg, comps.defects.specs(), record["generation"], duration)
-        store.save_checkpoint({"optimizer": optimizer.state_dict(), "generation": optimizer.generation,
+        store.save_checkpoint({"optimizer": _state_dict(optimizer), "generation": optimizer.generation,
                                "best_duration": best_duration})
         for err in call_lifecycle(pm, "gaitlab_generation_done", run=ctx, record=record):
             log.warning("%s", err)
         if progress is not None:
             progress(record)
-        reasons = optimizer.stop()
+        reasons = _stop_reasons(optimizer)
         if reasons:
             stop_reason = ", ".join(sorted(reasons))
             break

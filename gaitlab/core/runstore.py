@@ -30,7 +30,6 @@ import os
 import platform
 import re
 import shutil
-import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -38,7 +37,6 @@ from typing import Any
 from gaitlab.core import plaindata
 from gaitlab.core.errors import ConfigError
 from gaitlab.core.gait import write_json_atomic
-from gaitlab.core.testhooks import hook_spec
 
 CONFIG = "config.json"
 METRICS = "metrics.jsonl"
@@ -66,6 +64,13 @@ def versions() -> dict[str, str]:
     return out
 
 
+def config_digest(config: dict[str, Any]) -> str:
+    """SHA-256 of a run config's canonical JSON (``config.json`` holds it as ``config_sha256``)."""
+    import hashlib
+
+    return hashlib.sha256(json.dumps(config, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
 def _run_dir_base(parent: str | os.PathLike, name: str) -> Path:
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%d-%H%M%S")
     safe = re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-.")[:MAX_LABEL].strip("-.") or "run"
@@ -88,25 +93,9 @@ def default_run_dir(parent: str | os.PathLike, name: str) -> Path:
     return path
 
 
-_CRASH_PASSES: dict[str, int] = {}
-
-
-def _crash_test_hook(point: str) -> None:
-    """For crash tests only: ``GAITLAB_TEST_CRASH=POINT[@N]`` SIGKILLs this process the N-th time
-    (default 1) it passes ``POINT``: ``checkpoint`` (temp file written and synced, not yet renamed) or
-    ``metrics`` (half a metrics line written and synced). Needs ``GAITLAB_TESTING=1`` too
-    (:mod:`gaitlab.core.testhooks`); unset, it costs one environment lookup."""
-    spec = hook_spec("GAITLAB_TEST_CRASH")
-    if not spec or spec.partition("@")[0] != point:
-        return
-    _CRASH_PASSES[point] = _CRASH_PASSES.get(point, 0) + 1
-    if _CRASH_PASSES[point] == int(spec.partition("@")[2] or 1):
-        os.kill(os.getpid(), signal.SIGKILL)
-
-
-def write_bytes_atomic(path: Path, data: bytes, crash_point: str = "") -> None:
+def write_bytes_atomic(path: Path, data: bytes) -> None:
     """Temp file in the same folder, fsync, rename: a reader sees the old or the new file, never half."""
-    plaindata.write_bytes_atomic(path, data, (lambda _p: _crash_test_hook(crash_point)) if crash_point else None)
+    plaindata.write_bytes_atomic(path, data)
 
 
 def _read_jsonl(path: Path) -> list[tuple[str, dict[str, Any]]]:
@@ -178,7 +167,7 @@ class RunStore:
         raise ConfigError(f"cannot create a run folder {str(base)!r}: too many with that name")
 
     def _write_new(self, config: dict[str, Any]) -> None:
-        meta = {"config": config, "versions": versions(), "command": sys.argv,
+        meta = {"config": config, "config_sha256": config_digest(config), "versions": versions(), "command": sys.argv,
                 "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
         try:
             write_json_atomic(self.path / CONFIG, meta)
@@ -186,6 +175,13 @@ class RunStore:
         except OSError as exc:
             self.remove()
             raise ConfigError(f"cannot create run folder {str(self.path)!r}: {exc.strerror or exc}") from None
+
+    def rewrite_config(self, config: dict[str, Any]) -> None:
+        """Replace the run's config (``resume --generations``), with its checksum; the rest of config.json is
+        kept. Call with the lock held."""
+        meta = json.loads((self.path / CONFIG).read_text(encoding="utf-8"))
+        meta.update(config=config, config_sha256=config_digest(config))
+        write_json_atomic(self.path / CONFIG, meta)
 
     # ------------------------------------------------------------------------------ lock, status
     def lock(self) -> None:
@@ -264,23 +260,27 @@ class RunStore:
                     if (self.path / f".{CONFIG}.tmp").exists() else "")
             raise ConfigError(f"{str(self.path)!r} is not a run folder (no {CONFIG}){hint}")
         try:
-            config = json.loads(f.read_text(encoding="utf-8"))["config"]
+            meta = json.loads(f.read_text(encoding="utf-8"))
+            config = meta["config"]
         except (ValueError, KeyError, TypeError, RecursionError, OSError):
             raise ConfigError(f"{str(f)!r} is damaged") from None
         if not isinstance(config, dict):
             raise ConfigError(f"{str(f)!r} is damaged (its 'config' is not an object)")
+        if "config_sha256" in meta:  # (run folders of gaitlab before checksums have none)
+            try:
+                same = meta["config_sha256"] == config_digest(config)
+            except (TypeError, ValueError, RecursionError):
+                same = False
+            if not same:
+                raise ConfigError(f"{str(f)!r} is damaged or was edited (the checksum of its config differs): a run "
+                                  f"continues with the config it started with ('gaitlab resume --generations N' "
+                                  f"extends it; 'gaitlab run --config {f}' starts a new one)")
         return config
 
     # ------------------------------------------------------------------------------ metrics
     def append_metrics(self, record: dict[str, Any]) -> None:
         line = json.dumps(record) + "\n"
         with open(self.path / METRICS, "a", encoding="utf-8") as f:
-            if (hook_spec("GAITLAB_TEST_CRASH") or "").startswith("metrics"):  # crash tests: a torn line
-                f.write(line[: len(line) // 2])
-                f.flush()
-                os.fsync(f.fileno())
-                _crash_test_hook("metrics")
-                line = line[len(line) // 2:]
             f.write(line)
             f.flush()
             os.fsync(f.fileno())
@@ -327,17 +327,41 @@ class RunStore:
         """Every complete line of evaluations.jsonl, in order."""
         return [row for _, row in _read_jsonl(self.path / EVALUATIONS)]
 
-    def truncate_evaluations(self, generations: int) -> None:
-        """Keep the evaluations of the first ``generations`` generations (those the checkpoint covers)."""
+    def check_records(self, generations: int, backend: str) -> None:
+        """ConfigError (one line) unless the records a resume keeps are whole: ``metrics.jsonl`` holds at least
+        ``generations`` lines, ``evaluations.jsonl`` (if any) those generations' evaluations, ``top_gaits.json``
+        (if any) gaits with params and a score under ``backend`` (the search's score key, e.g. ``mujoco@fast``). Reads only; resume calls it before building
+        anything, and truncates the files once the checkpoint has loaded."""
+        records = self.read_metrics()
+        if len(records) < generations:
+            raise ConfigError(f"{str(self.path / METRICS)!r} holds {len(records)} generations but the checkpoint "
+                              f"{generations}: the run folder is damaged")
+        self._evaluations_to_keep(generations)
+        self._top_gaits(backend)
+
+    def _evaluations_to_keep(self, generations: int) -> list[str] | None:
         f = self.path / EVALUATIONS
         if not f.exists():
-            return
-        keep = []
+            return None
+        keep, covered = [], set()
         for line, row in _read_jsonl(f):
-            if not isinstance(row.get("generation"), int) or row["generation"] >= generations:
+            g = row.get("generation")
+            if isinstance(g, bool) or not isinstance(g, int) or not 0 <= g < generations:
                 break
+            covered.add(g)
             keep.append(line + "\n")
-        write_bytes_atomic(f, "".join(keep).encode())
+        if covered != set(range(generations)):
+            raise ConfigError(f"{str(f)!r} is damaged: it holds complete evaluations of {len(covered)} of the "
+                              f"{generations} generations the checkpoint covers")
+        return keep
+
+    def truncate_evaluations(self, generations: int) -> None:
+        """Keep the evaluations of the first ``generations`` generations (those the checkpoint covers); drops
+        those of a generation that was running when the process died, and a torn last line. ConfigError when
+        the lines the checkpoint covers are not all there (the file is damaged)."""
+        keep = self._evaluations_to_keep(generations)
+        if keep is not None:
+            write_bytes_atomic(self.path / EVALUATIONS, "".join(keep).encode())
 
     # ------------------------------------------------------------------------------ artifacts
     def save_artifact(self, name: str, arrays: dict[str, Any]) -> Path:
@@ -361,21 +385,7 @@ class RunStore:
         """Write ``state`` (plain data: see :mod:`gaitlab.core.plaindata`) as the run's checkpoint, atomically.
 
         Raises TypeError naming the offending value when the state is not plain data."""
-        stem = self.path / CHECKPOINT
-        if (hook_spec("GAITLAB_TEST_CRASH") or "").startswith("checkpoint"):  # crash tests
-            real = plaindata.write_bytes_atomic
-
-            def crashing(path, data, before_rename=None):
-                hook = (lambda _p: _crash_test_hook("checkpoint")) if Path(path).suffix == ".json" else before_rename
-                real(path, data, hook)
-
-            plaindata.write_bytes_atomic = crashing
-            try:
-                plaindata.save_plain(stem, state)
-            finally:
-                plaindata.write_bytes_atomic = real
-        else:
-            plaindata.save_plain(stem, state)
+        plaindata.save_plain(self.path / CHECKPOINT, state)
 
     def check_no_pickle(self) -> None:
         """Refuse a folder holding a pickle checkpoint (an older gaitlab's, or planted): it is never read."""
@@ -413,8 +423,19 @@ class RunStore:
             return []
         try:
             return list(json.loads(f.read_text(encoding="utf-8"))["gaits"])
-        except (json.JSONDecodeError, KeyError, TypeError):
+        except (ValueError, KeyError, TypeError, RecursionError, OSError):
             raise ConfigError(f"{str(f)!r} is damaged") from None
+
+    def _top_gaits(self, backend: str) -> dict[tuple, dict]:
+        """The kept gaits by their parameter vector; ConfigError if ``top_gaits.json`` is damaged."""
+        kept = self.read_top_gaits()
+        try:
+            seen = {tuple(float(x) for x in g["params"]): g for g in kept}
+            for g in kept:
+                float(g["scores"][backend])
+        except (TypeError, KeyError, ValueError, AttributeError, OverflowError):
+            raise ConfigError(f"{str(self.path / TOP_GAITS)!r} is damaged") from None
+        return seen
 
     def update_top_gaits(self, params, scores, cfg, defects: list, generation: int, duration: float | None = None,
                          k: int = TOP_K) -> None:
@@ -432,8 +453,7 @@ class RunStore:
         from gaitlab.core.gait import Gait
 
         key_of = score_key(cfg.backend, getattr(cfg, "fidelity", "reference"))  # the search's scores
-        kept = self.read_top_gaits()
-        seen = {tuple(g["params"]): g for g in kept}
+        seen = self._top_gaits(key_of)
         for p, s in zip(np.asarray(params, dtype=float), np.asarray(scores, dtype=float)):
             if not np.isfinite(s):
                 continue
