@@ -124,6 +124,9 @@ def main(argv=None) -> int:
             for name, tree in order if r % 2 == 0 else order[::-1]:
                 print(f"round {r + 1}/{args.rounds}: {name}", file=sys.stderr, flush=True)
                 runs[name].append(measure(tree, args, Path(tmp) / f"{name}-{r}.json"))
+                if args.json:  # what is measured so far survives an interrupted benchmark
+                    Path(args.json).write_text(json.dumps({"base": base_sha, "head": head_sha, "dirty": bool(dirty),
+                                                           "runs": runs}, indent=1, default=float))
     text = "\n".join([
         f"Command: `python benchmarks/revisions.py --base {args.base} --rounds {args.rounds} --pop {args.pop} "
         f"--duration {args.duration} --repeats {args.repeats} --pb-repeats {args.pb_repeats}`", "",
