@@ -54,7 +54,15 @@ def _console():
 
 # ------------------------------------------------------------------------------------------- run
 @cli.command()
-@click.option("--backend", default="mujoco", show_default=True, help="Physics backend (see 'gaitlab plugins').")
+@click.option("--backend", default="mujoco", show_default=True,
+              help="Physics backend (see 'gaitlab plugins'), or several: 'mujoco,pybullet' scores every gait on each.")
+@click.option("--aggregate", default="min", show_default=True, metavar="{min,mean,max,quantile:Q}",
+              help="How a gait's scores on several backends / physics draws combine into the one optimized.")
+@click.option("--randomize", multiple=True, callback=_kv, metavar="NAME=LO:HI,...",
+              help="Randomised physics: ranges of friction, gain, torque, mass (multipliers), latency, timestep [s]; "
+                   "each gait is scored on --draws draws, fixed by the seed.")
+@click.option("--draws", type=click.IntRange(min=1), default=None,
+              help="Physics draws per backend with --randomize (default 4).")
 @click.option("--optimizer", default="ga", show_default=True, help="Optimizer.")
 @click.option("--controller", default=None, help="Gait controller (default: sincos; poses for qlearning).")
 @click.option("--fitness", default="distance", show_default=True, help="Fitness function.")
@@ -105,7 +113,7 @@ def _console():
 @click.option("--config", "config_file", type=click.Path(dir_okay=False), default=None, metavar="FILE.json",
               help="Start from a RunConfig JSON object (or a run folder's config.json); options given here "
                    "override its fields, and '-opt' options its option keys.")
-def run(backend, optimizer, controller, fitness, robot, scenario, defects, measures, generations, pop_size, init, seed,
+def run(backend, aggregate, randomize, draws, optimizer, controller, fitness, robot, scenario, defects, measures, generations, pop_size, init, seed,
         duration,
         control_dt, timestep, fidelity, early_stop, backend_opt, optimizer_opt, controller_opt, fitness_opt, executor,
         workers, address, executor_opt, out, runs_dir, name, quiet, no_report, max_memory, max_batch_time,
@@ -136,7 +144,8 @@ def run(backend, optimizer, controller, fitness, robot, scenario, defects, measu
                     robot=robot, scenario=scenario, defects=tuple(parse_defect(d) for d in defects),
                     generations=generations, seed=seed, duration=duration, control_dt=control_dt, name=name,
                     executor=executor, workers=workers, executor_config=ex_cfg, measures=tuple(measures),
-                    fidelity=fidelity, early_stop=early_stop,
+                    fidelity=fidelity, early_stop=early_stop, aggregate=aggregate, randomize=dict(randomize),
+                    draws=(draws or 4) if randomize else (draws or 1),
                     max_memory=DEFAULT_MAX_MEMORY if max_memory is None else parse_bytes(max_memory),
                     max_batch_time=(DEFAULT_MAX_BATCH_TIME if max_batch_time is None
                                     else parse_seconds(max_batch_time)))

@@ -61,6 +61,8 @@ def gaitlab_register_defects(register):
     register("free-joint", f"{m}:FreeJoint", description="a servo that no longer drives (passive joint)")
     register("weak-motor", f"{m}:WeakMotor", description="a servo's torque limit scaled down")
     register("friction", f"{m}:Friction", description="floor (or one foot's) friction scaled")
+    register("physics", f"{m}:Physics",
+             description="friction, servo gains, torque limits and body mass scaled (randomised physics)")
     register("latency", f"{m}:Latency", description="servo commands arrive late")
     register("noise", f"{m}:Noise", description="Gaussian noise on servo commands")
     register("push", f"{m}:PushDefect", description="a horizontal shove of the body at time t (a run-time force)")

@@ -27,12 +27,15 @@ class EvalResult:
         failures: (B,) ``"flipped"``, ``"unstable"`` or None.
         measures: (B, M) behaviour measures, the Evaluator's measures concatenated in order ((B, 0) when
             none were asked for; NaN rows for diverged episodes).
+        variant_scores: a multi-variant evaluation's (B,) scores per variant key (several engines,
+            randomised physics: :class:`gaitlab.core.multi.MultiEvaluator`); None for one episode kind.
     """
 
     scores: np.ndarray
     rollout: Rollout | None
     failures: list
     measures: np.ndarray | None = None
+    variant_scores: dict | None = None
 
     def __post_init__(self):
         if self.measures is None:

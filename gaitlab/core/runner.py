@@ -22,6 +22,7 @@ from gaitlab.core.executors import WorkerError, make_executor
 from gaitlab.core.faults import PluginFault, bad_value, plugin_code
 from gaitlab.core.fidelity import score_key
 from gaitlab.core.gait import Gait
+from gaitlab.core.multi import search_key
 from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
 from gaitlab.core.runstore import RunStore
 
@@ -52,7 +53,8 @@ class RunConfig:
     """Everything that fixes a run (with the seed, the same config gives the same scores).
 
     Attributes:
-        backend, controller, optimizer, fitness: registered component names.
+        backend, controller, optimizer, fitness: registered component names; ``backend`` may list several
+            engines (``"mujoco,pybullet"``): every gait is then scored on each (:mod:`gaitlab.core.multi`).
         *_config: their options.
         robot: a registered robot's name (``gaitlab plugins``).
         scenario: a named damage scenario (see ``gaitlab scenarios``); ``defects`` are added to it.
@@ -79,6 +81,12 @@ class RunConfig:
             refused before anything is built (:mod:`gaitlab.core.budget`). It never changes a score.
         max_batch_time: time budget of one generation's batch [s] (``--max-batch-time 1h``), estimated from
             the backend's nominal speed; a longer batch is refused before anything is built.
+        aggregate: how a gait's scores on several variants combine into the one the optimizer sees
+            (``min``, ``mean``, ``max``, ``quantile:Q``); used with several engines or ``randomize``.
+        randomize: named physics ranges (``{"friction": [0.6, 1.4], "latency": [0, 0.02], ...}``; see
+            :data:`gaitlab.core.multi.RANDOMIZABLE`): every gait is scored on ``draws`` physics draws
+            from them, the same draws on every engine, fixed by the seed.
+        draws: physics draws K per engine (with ``randomize``).
     """
 
     backend: str = "mujoco"
@@ -105,8 +113,20 @@ class RunConfig:
     early_stop: bool = False
     max_memory: float = DEFAULT_MAX_MEMORY
     max_batch_time: float = DEFAULT_MAX_BATCH_TIME
+    aggregate: str = "min"
+    randomize: dict = field(default_factory=dict)
+    draws: int = 1
 
     def __post_init__(self):
+        from gaitlab.core.multi import MAX_DRAWS, check_randomize, parse_aggregate, parse_backends
+
+        parse_backends(self.backend)
+        parse_aggregate(self.aggregate)
+        check_randomize(self.randomize)
+        if isinstance(self.draws, bool) or not isinstance(self.draws, int) or not 1 <= self.draws <= MAX_DRAWS:
+            raise ConfigError(f"draws must be an integer in [1, {MAX_DRAWS}], got {self.draws!r}")
+        if self.draws > 1 and not self.randomize:
+            raise ConfigError(f"draws={self.draws} needs randomize ranges to draw physics from")
         if not 1 <= self.generations <= MAX_GENERATIONS:
             raise ConfigError(f"generations must be in [1, {MAX_GENERATIONS}], got {self.generations}")
         if not (self.max_memory > 0 and np.isfinite(self.max_memory)):
@@ -146,7 +166,8 @@ class RunConfig:
         damage = "" if self.scenario == "intact" and not self.defects else f"-{self.scenario}"
         if self.defects:
             damage += "+" + "+".join(d["name"] if isinstance(d, dict) else str(d).split(":")[0] for d in self.defects)
-        return self.name or f"{self.backend}-{self.optimizer}-{self.controller}{damage}-s{self.seed}"
+        engines = self.backend.replace(",", "+") + ("-randomized" if self.randomize else "")
+        return self.name or f"{engines}-{self.optimizer}-{self.controller}{damage}-s{self.seed}"
 
     def defect_specs(self) -> list:
         """The scenario's defects followed by the extra ones."""
@@ -174,11 +195,17 @@ class Components:
     evaluator: Evaluator
     defects: Any = None
     executor: Any = None
+    #: The other variants' pieces in a multi-variant run (closed with these).
+    others: list = field(default_factory=list)
 
     def close(self) -> None:
+        if hasattr(self.evaluator, "close"):
+            self.evaluator.close()
         if self.executor is not None:
             self.executor.close()
         self.backend.close()
+        for other in self.others:
+            other.close()
 
 
 def measure_specs(cfg: RunConfig, registry) -> list:
@@ -215,9 +242,17 @@ def check_budget(cfg: RunConfig, registry) -> BatchPlan:
     """The plan of one generation's batch of ``cfg`` within its memory and time budgets, from numbers alone:
     nothing is built but the robot description and the controller (for its parameter count); no engine
     is imported. BudgetError (a ConfigError: one line, exit 2) names the estimate and the option to change.
+    A run on several variants (engines, physics draws) checks each, with an equal share of the memory
+    budget (they run side by side); the plan with the largest memory is returned.
     """
     from gaitlab.core.evaluate import control_times
+    from gaitlab.core.multi import is_multi, run_variants
     from gaitlab.core.robot import build_robot as build
+
+    if is_multi(cfg):
+        variants = run_variants(cfg)
+        plans = [check_budget(variant_config(cfg, v, len(variants)), registry) for v in variants]
+        return max(plans, key=lambda p: p.memory)
 
     backend_cls = registry.get("backend", cfg.backend)
     robot = build(cfg.robot, registry)
@@ -252,9 +287,28 @@ def check_budget(cfg: RunConfig, registry) -> BatchPlan:
                       max_seconds=cfg.max_batch_time, lanes=lanes, duration=duration, timestep=timestep)
 
 
+def variant_config(cfg: RunConfig, variant, n_variants: int = 1) -> RunConfig:
+    """The one-engine RunConfig of one variant of a multi-variant run: its backend, the drawn backend
+    options on top of the run's, the drawn defects after the run's, and a 1 / ``n_variants`` share of the
+    memory budget."""
+    return dataclasses.replace(cfg, backend=variant.backend, backend_config={**cfg.backend_config, **variant.backend_config},
+                               defects=tuple(cfg.defects) + tuple(variant.defects), randomize={}, draws=1,
+                               max_memory=cfg.max_memory / max(1, n_variants))
+
+
 def build_components(cfg: RunConfig, registry) -> Components:
-    """The live pieces of a run: its executor and the episode built by :func:`gaitlab.core.episode.build_episode`."""
+    """The live pieces of a run: its executor and the episode built by :func:`gaitlab.core.episode.build_episode`.
+
+    A run on several engines or physics draws gets one episode, backend and executor per variant
+    (:func:`gaitlab.core.multi.run_variants`), combined by a :class:`~gaitlab.core.multi.MultiEvaluator`;
+    the Components then hold the first variant's backend, model and controller, and the defects of the
+    scenario (without any physics draw), which is what the run's gaits are recorded for."""
     import dataclasses as _dc
+
+    from gaitlab.core.multi import is_multi
+
+    if is_multi(cfg):
+        return _build_multi(cfg, registry)
 
     if cfg.scenario is not None:  # a scenario written for other legs: say so before building anything
         from gaitlab.core.scenarios import check_scenario
@@ -278,6 +332,30 @@ def build_components(cfg: RunConfig, registry) -> Components:
         executor.close()
         raise
     return Components(ep.robot, ep.backend, ep.model, ep.controller, ep.fitness, ep.evaluator, ep.defects, executor)
+
+
+def _build_multi(cfg: RunConfig, registry) -> Components:
+    from gaitlab.core.defects import build_defects
+    from gaitlab.core.multi import MultiEvaluator, run_variants
+
+    if isinstance(registry.get("optimizer", cfg.optimizer), type) and \
+            issubclass(registry.get("optimizer", cfg.optimizer), EpisodicLearner):
+        raise ConfigError(f"optimizer {cfg.optimizer!r} learns on one engine's step interface: it cannot score on "
+                          "several backends or randomised physics")
+    variants = run_variants(cfg)
+    parts: list[Components] = []
+    try:
+        for v in variants:
+            parts.append(build_components(variant_config(cfg, v, len(variants)), registry))
+        defects = build_defects(cfg.defect_specs(), build_robot(cfg.robot, registry), registry)
+        evaluator = MultiEvaluator(variants, [p.evaluator for p in parts], cfg.aggregate)
+    except BaseException:
+        for p in parts:
+            p.close()
+        raise
+    first = parts[0]
+    return Components(defects.robot, first.backend, first.model, first.controller, first.fitness, evaluator, defects,
+                      first.executor, others=parts[1:])
 
 
 def make_optimizer(cfg: RunConfig, registry, controller):
@@ -342,7 +420,9 @@ def start_run(cfg: RunConfig, out: str | Path | None = None, runs_dir: str | Pat
     try:
         optimizer = make_optimizer(cfg, registry, comps.controller)
         _watch_batches(comps, optimizer, batch_progress)
-        cfg = dataclasses.replace(cfg, executor=comps.executor.name)  # record the executor used
+        used = {c.executor.name for c in [comps, *comps.others]}
+        if len(used) == 1:  # record the executor used (several engines may each use their own: 'auto' stays)
+            cfg = dataclasses.replace(cfg, executor=used.pop())
         store = (RunStore.create(out, cfg.to_dict()) if out is not None
                  else RunStore.create_unique(runs_dir, cfg.label, cfg.to_dict()))
         return _run_to_end(cfg, store, comps, optimizer, pm, progress)
@@ -353,11 +433,11 @@ def start_run(cfg: RunConfig, out: str | Path | None = None, runs_dir: str | Pat
 
 
 def _run_to_end(cfg, store: RunStore, comps, optimizer, pm, progress, best_duration=None,
-                new: bool = True) -> RunResult:
+                new: bool = True, best_variants: dict | None = None) -> RunResult:
     """:func:`_loop`, with the run's end recorded in its folder (``status.json``); a ``new`` run that failed
     before recording a generation is removed (a Ctrl-C or a kill leaves it, resumable)."""
     try:
-        result = _loop(cfg, store, comps, optimizer, pm, progress, best_duration)
+        result = _loop(cfg, store, comps, optimizer, pm, progress, best_duration, best_variants)
         rescore = rescore_at_reference(cfg, store, comps) if cfg.fidelity != "reference" else None
     except Exception as exc:
         if new and not store.read_metrics():
@@ -456,7 +536,7 @@ def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None,
     state = store.load_checkpoint()  # a damaged checkpoint or record is refused before anything is built
     done = state.get("generation") if state is not None else 0
     if isinstance(done, int) and not isinstance(done, bool) and done >= 0:
-        store.check_records(done, score_key(cfg.backend, cfg.fidelity))  # the search's scores
+        store.check_records(done, search_key(cfg))  # the search's scores
     check_budget(cfg, registry)
     comps = build_components(cfg, registry)
     try:
@@ -471,6 +551,12 @@ def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None,
                 raise ConfigError(f"checkpoint of {str(store.path)!r} does not fit optimizer {cfg.optimizer!r}: "
                                   f"{exc.detail}") from exc
             best_duration = state.get("best_duration", cfg.duration)
+            best_variants = state.get("best_variant_scores") or {}
+            if not (isinstance(best_variants, dict) and all(isinstance(k, str) and isinstance(v, (int, float))
+                                                            and not isinstance(v, bool)
+                                                            for k, v in best_variants.items())):
+                raise ConfigError(f"checkpoint of {str(store.path)!r} is damaged: best_variant_scores "
+                                  f"{short_repr(best_variants)} is not a dict of scores by variant")
             if isinstance(best_duration, bool) or not isinstance(best_duration, (int, float)) \
                     or not (np.isfinite(best_duration) and best_duration > 0):
                 raise ConfigError(f"checkpoint of {str(store.path)!r} is damaged: best_duration "
@@ -484,7 +570,8 @@ def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None,
         store.truncate_metrics(optimizer.generation)
         store.truncate_evaluations(optimizer.generation)
         store.clear_status()
-        return _run_to_end(cfg, store, comps, optimizer, pm, progress, best_duration, new=False)
+        return _run_to_end(cfg, store, comps, optimizer, pm, progress, best_duration, new=False,
+                           best_variants=best_variants if state is not None else None)
     finally:
         comps.close()
 
@@ -567,10 +654,20 @@ def _episodic_generation(cfg: RunConfig, comps: Components, optimizer):
     return params, result, cfg.duration
 
 
+def _best_row(params: np.ndarray, best_params) -> int | None:
+    """Index of the row of (B, P) ``params`` equal to ``best_params`` (None when it is not one of them)."""
+    if best_params is None:
+        return None
+    hits = np.flatnonzero(np.all(params == np.asarray(best_params, dtype=float)[None], axis=1))
+    return int(hits[0]) if hits.size else None
+
+
 def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, progress,
-          best_duration: float | None = None) -> RunResult:
+          best_duration: float | None = None, best_variants: dict | None = None) -> RunResult:
     ctx = RunContext(store.path, cfg, store)
     best_duration = cfg.duration if best_duration is None else best_duration
+    key = search_key(cfg)
+    best_variants = dict(best_variants or {})  # the best gait's score on each variant (multi-variant runs)
     for err in call_lifecycle(pm, "gaitlab_run_started", run=ctx):
         log.warning("%s", err)
     t_start = time.perf_counter()
@@ -594,6 +691,9 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             optimizer.tell(params, result.scores, result.measures, info)
             if optimizer.best_score > before:
                 best_duration = duration  # the episode length the best score was measured on
+                row = _best_row(params, optimizer.best[0]) if result.variant_scores else None
+                if row is not None:
+                    best_variants = {k: float(v[row]) for k, v in result.variant_scores.items()}
         scores = result.scores
         record = {
             "generation": optimizer.generation - 1,
@@ -607,11 +707,14 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             "duration_s": duration,
             "wall_s": round(time.perf_counter() - t0, 4),
         }
+        if result.variant_scores:  # each engine's / draw's own numbers
+            record["variants"] = {k: {"best": float(np.max(v)), "mean": float(np.mean(v)), "min": float(np.min(v))}
+                                  for k, v in result.variant_scores.items()}
         record.update(_generation_metrics(optimizer))
         if episodic:
             record["mean_score"] = float(np.mean(optimizer.last_returns))  # the learning episodes' returns
         store.append_evaluations(record["generation"], params, scores, result.measures, result.failures, duration,
-                                 comps.evaluator.measure_labels)
+                                 comps.evaluator.measure_labels, variant_scores=result.variant_scores)
         for name, arrays in _artifacts(optimizer).items():  # with what the arrays are about
             store.save_artifact(name, {**arrays, "run": cfg.to_dict(), "defect_specs": comps.defects.specs()})
         store.append_metrics(record)
@@ -620,13 +723,17 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             store.save_best(Gait(
                 controller=cfg.controller, params=best_params, controller_config=cfg.controller_config,
                 robot=cfg.robot, defects=comps.defects.specs(), duration=best_duration, control_dt=cfg.control_dt,
-                scores={score_key(cfg.backend, cfg.fidelity): best_score},
+                scores={key: best_score, **best_variants},
                 source={"run": str(store.path), "optimizer": cfg.optimizer, "seed": cfg.seed,
                         "generation": record["generation"]},
             ))
-        store.update_top_gaits(params, scores, cfg, comps.defects.specs(), record["generation"], duration)
-        store.save_checkpoint({"optimizer": _state_dict(optimizer), "generation": optimizer.generation,
-                               "best_duration": best_duration})
+        store.update_top_gaits(params, scores, cfg, comps.defects.specs(), record["generation"], duration,
+                               variant_scores=result.variant_scores)
+        checkpoint = {"optimizer": _state_dict(optimizer), "generation": optimizer.generation,
+                      "best_duration": best_duration}
+        if best_variants:
+            checkpoint["best_variant_scores"] = best_variants
+        store.save_checkpoint(checkpoint)
         for err in call_lifecycle(pm, "gaitlab_generation_done", run=ctx, record=record):
             log.warning("%s", err)
         if progress is not None:

@@ -301,9 +301,10 @@ class RunStore:
 
     # ------------------------------------------------------------------------------ evaluations
     def append_evaluations(self, generation: int, params, scores, measures, failures, duration: float,
-                           measure_labels: tuple[str, ...] = ()) -> None:
+                           measure_labels: tuple[str, ...] = (), variant_scores: dict | None = None) -> None:
         """Append one line per evaluation of a generation: (B, P) ``params``, (B,) ``scores``, (B, M)
-        ``measures``, (B,) ``failures`` (``"flipped"``, ``"unstable"`` or None), ``duration`` [s].
+        ``measures``, (B,) ``failures`` (``"flipped"``, ``"unstable"`` or None), ``duration`` [s];
+        ``variant_scores`` (a multi-variant run's (B,) scores per engine / draw) as each line's ``scores``.
 
         Written in one append and fsynced; a line torn by a kill is dropped when the run resumes."""
         import numpy as np
@@ -317,6 +318,8 @@ class RunStore:
                    "measures": [None if not np.isfinite(v) else float(v) for v in measures[i]]}
             if measure_labels:
                 row["measure_labels"] = list(measure_labels) if i == 0 else None
+            if variant_scores:
+                row["scores"] = {k: float(v[i]) for k, v in variant_scores.items()}
             lines.append(json.dumps(row, allow_nan=False))
         with open(self.path / EVALUATIONS, "a", encoding="utf-8") as f:
             f.write("\n".join(lines) + "\n")
@@ -438,23 +441,24 @@ class RunStore:
         return seen
 
     def update_top_gaits(self, params, scores, cfg, defects: list, generation: int, duration: float | None = None,
-                         k: int = TOP_K) -> None:
+                         k: int = TOP_K, variant_scores: dict | None = None) -> None:
         """Merge a generation's (B, P) ``params`` and (B,) ``scores`` into the k best distinct gaits.
 
         ``cfg`` is the run's RunConfig (controller, robot, backend, ...); ``defects`` the defect specs;
         ``duration`` the episode length the scores were measured on (default ``cfg.duration``; it
         varies when the optimizer jitters t_max), kept as each gait's ``duration``.
         Non-finite scores are skipped; a parameter vector already kept (a resumed generation, an elite
-        carried over) keeps its best score, so the list holds k different gaits.
+        carried over) keeps its best score, so the list holds k different gaits. ``variant_scores`` (a
+        multi-variant run's (B,) scores per engine / draw) are kept next to the search's score.
         """
         import numpy as np
 
-        from gaitlab.core.fidelity import score_key
         from gaitlab.core.gait import Gait
+        from gaitlab.core.multi import search_key
 
-        key_of = score_key(cfg.backend, getattr(cfg, "fidelity", "reference"))  # the search's scores
+        key_of = search_key(cfg)  # the search's scores
         seen = self._top_gaits(key_of)
-        for p, s in zip(np.asarray(params, dtype=float), np.asarray(scores, dtype=float)):
+        for i, (p, s) in enumerate(zip(np.asarray(params, dtype=float), np.asarray(scores, dtype=float))):
             if not np.isfinite(s):
                 continue
             key = tuple(float(x) for x in p)
@@ -463,7 +467,7 @@ class RunStore:
             gait = Gait(controller=cfg.controller, params=p, controller_config=cfg.controller_config,
                         robot=cfg.robot, defects=list(defects),
                         duration=float(cfg.duration if duration is None else duration), control_dt=cfg.control_dt,
-                        scores={key_of: float(s)},
+                        scores={key_of: float(s), **{kv: float(v[i]) for kv, v in (variant_scores or {}).items()}},
                         source={"run": str(self.path), "optimizer": cfg.optimizer, "seed": cfg.seed,
                                 "generation": int(generation)}).to_json()
             seen[key] = gait

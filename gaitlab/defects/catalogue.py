@@ -267,6 +267,49 @@ class Friction(Defect):
         return {("friction", key): self.config.factor}
 
 
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Attributes (multipliers, all > 0; 1 changes nothing):
+        friction: floor friction. gain: every servo's kp and kv. torque: every servo's torque limit.
+        mass: the body's mass [kg] (its inertia scales with it; legs and feet keep theirs).
+    """
+
+    friction: float = 1.0
+    gain: float = 1.0
+    torque: float = 1.0
+    mass: float = 1.0
+
+    def __post_init__(self):
+        for name in ("friction", "gain", "torque", "mass"):
+            v = getattr(self, name)
+            if not 0 < v <= 10:
+                raise ConfigError(f"{name} must be a multiplier in (0, 10], got {v}")
+
+
+class Physics(Defect):
+    """Physics parameters scaled together: floor friction, servo gains and torque limits, body mass.
+
+    Not damage but a draw of randomised physics (``--randomize``, :mod:`gaitlab.core.multi`): one
+    instance per drawn episode, applied on top of the scenario's defects on every engine alike.
+    """
+
+    name = "physics"
+    Config = PhysicsConfig
+
+    def check(self, robot):
+        _parametric(self, robot)
+
+    def modify_robot(self, robot):
+        c = self.config
+        legs = []
+        for leg in robot.legs:
+            servos = tuple(replace(s, kp=s.kp * c.gain, kv=s.kv * c.gain, torque_limit=s.torque_limit * c.torque)
+                           for s in leg.servos)
+            legs.append(replace(leg, servos=servos))
+        return replace(robot, legs=tuple(legs), floor_friction=robot.floor_friction * c.friction,
+                       body=replace(robot.body, mass=robot.body.mass * c.mass))
+
+
 # ------------------------------------------------------------------------------ signals
 @dataclass(frozen=True)
 class LatencyConfig:
