@@ -225,7 +225,6 @@ def run_transfer(scenarios: list[str], modes: list[str], seeds: list[int], gener
     """Every (scenario, mode, seed) in turn (resumable: finished ones are read back), then ``summary.json``,
     ``transfer.md`` and ``transfer.png`` in ``out``. Seeds go innermost-last, so an interrupted benchmark has
     every mode at the same number of seeds."""
-    from gaitlab.core.gait import write_json_atomic
 
     for m in modes:
         if m not in MODES:
