@@ -235,6 +235,19 @@ def search_key(cfg) -> str:
     return f"{engines}{draws}:{cfg.aggregate}"
 
 
+def describe_search(cfg) -> str:
+    """What a run's gaits were scored on, in words: ``"mujoco"``, ``"mujoco and pybullet (min of the
+    scores)"``, ``"mujoco under randomised physics (4 draws of friction 0.7-1.3, ...; mean)"``."""
+    engines = " and ".join(parse_backends(cfg.backend))
+    ranges = check_randomize(getattr(cfg, "randomize", {}) or {})
+    if ranges:
+        what = ", ".join(f"{k} {lo:g}-{hi:g}" for k, (lo, hi) in ranges.items())
+        return f"{engines} under randomised physics ({int(cfg.draws)} draws of {what}; {cfg.aggregate} of the scores)"
+    if is_multi(cfg):
+        return f"{engines} ({cfg.aggregate} of the scores)"
+    return engines
+
+
 # ---------------------------------------------------------------------------------- evaluation
 class MultiEvaluator:
     """Scores a batch on every variant and combines the scores.

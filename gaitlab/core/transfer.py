@@ -11,7 +11,8 @@ score, its foot slip / distance and the run's cost. Training modes (:data:`MODES
 
 The *transfer ratio* of a gait evolved on one engine is its score on the other engine over its score on
 its own; for one evolved on both it is its score on the worse engine over the better (what it keeps on
-each engine). A ratio is only defined where the denominator is positive. Engine-free until a run starts.
+each engine). A ratio is only defined where the denominator is positive; a gait that goes nowhere, backwards
+or flips (-10) on the other engine keeps 0 %. Engine-free until a run starts.
 """
 
 from __future__ import annotations
@@ -80,15 +81,15 @@ def play_on_engines(cfg: RunConfig, params: np.ndarray, duration: float) -> dict
 
 
 def transfer_ratio(mode: str, played: dict[str, dict]) -> float | None:
-    """Other engine / own engine for a one-engine mode; worse / better engine for ``both``; None when the
-    denominator is not positive."""
+    """Other engine / own engine for a one-engine mode; worse / better engine for ``both``; a negative
+    numerator (backwards, flipped) counts as 0; None when the denominator is not positive."""
     scores = {e: played[e]["score"] for e in ENGINES}
     own = mode_engines(mode)
     if len(own) == 1:
         num, den = scores[next(e for e in ENGINES if e != own[0])], scores[own[0]]
     else:
         num, den = min(scores.values()), max(scores.values())
-    return float(num / den) if den > 0 else None
+    return float(max(num, 0.0) / den) if den > 0 else None
 
 
 def _cost(store) -> dict:
@@ -143,7 +144,7 @@ def summarise(rows: list[dict]) -> list[dict]:
     keys = sorted({(r["scenario"], r["mode"]) for r in rows}, key=lambda k: (k[0], list(MODES).index(k[1])))
     for scen, mode in keys:
         rs = [r for r in rows if r["scenario"] == scen and r["mode"] == mode]
-        ratios = [r["transfer_ratio"] for r in rs]
+        ratios = [transfer_ratio(mode, r["played"]) for r in rs]  # from the scores (a cached row may predate)
         s = {"scenario": scen, "mode": mode, "seeds": len(rs),
              "transfer_ratio": _median(ratios), "transfer_ratio_iqr": _iqr(ratios),
              "ratio_defined": sum(x is not None for x in ratios),
@@ -192,9 +193,13 @@ def plot_transfer(rows: list[dict], path: str | Path) -> None:
     import matplotlib.pyplot as plt
 
     scenarios = sorted({r["scenario"] for r in rows})
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(4.6 * len(scenarios), 4.4), squeeze=False)
+    ncols = min(4, len(scenarios))
+    nrows = -(-len(scenarios) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 4.4 * nrows), squeeze=False)
+    for ax in axes.flat[len(scenarios):]:
+        ax.set_visible(False)
     colors = {"mujoco": "tab:blue", "pybullet": "tab:orange", "both": "tab:green", "randomized": "tab:purple"}
-    for ax, scen in zip(axes[0], scenarios):
+    for ax, scen in zip(axes.flat, scenarios):
         lo, hi = 0.0, 0.5
         for mode in MODES:
             rs = [r for r in rows if r["scenario"] == scen and r["mode"] == mode]

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from gaitlab.core.metrics import SLIP_SPEED_THRESHOLD
+from gaitlab.core.multi import describe_search, search_key
 from gaitlab.reports.validation.simulate import Engines, SimResult, simulate
 from gaitlab.reports.validation.stats import TOLERANCES, aggregate, compare, spearman
 from gaitlab.reports.validation.subject import Options, Subject, check_timesteps, load_run, run_subject
@@ -154,13 +155,16 @@ def validate_runs(paths: list, options: Options, duration: float | None = None, 
                 distances[e] = [m["distance_m"] for m in ms]
                 slip[e] = [m["slip_distance_ratio"] for m in ms]
                 failures[e] = sim.failures
-            origin = entry.config.backend
-            recorded = [float(g.scores.get(origin, float("nan"))) for g in entry.gaits]
+            origin = entry.config.backend  # "mujoco,pybullet" for a gait evolved on both
+            searched = search_key(entry.config)  # the score its optimizer saw
+            recorded = [float(g.scores.get(searched, float("nan"))) for g in entry.gaits]
             recorded_duration = [float(g.duration) for g in entry.gaits]
-            ref = origin if origin in options.backends else options.backends[0]
+            home = origin.split(",")[0]
+            ref = home if home in options.backends else options.backends[0]
             rank = {e: spearman(scores[ref], scores[e]) for e in options.backends if e != ref}
             runs.append({
                 "path": str(entry.path), "name": entry.path.name, "origin": origin,
+                "evolved_with": describe_search(entry.config), "search_key": searched,
                 "fitness": entry.config.fitness, "fitness_config": entry.config.fitness_config,
                 "defects": subject.defects, "k": len(entry.gaits), "duration_s": subject.duration,
                 "recorded": recorded, "recorded_duration_s": recorded_duration, "scores": scores,

@@ -3,6 +3,8 @@ run folders. Reads the JSON-ready report dicts only. Engine-free."""
 
 from __future__ import annotations
 
+import math
+
 from gaitlab.core.metrics import SLIP_SPEED_THRESHOLD
 from gaitlab.reports.validation.stats import num
 
@@ -139,6 +141,16 @@ def run_verdict(runs_data: dict) -> list[str]:
     """Plain-words conclusions of the run-folder part of a report (a list of sentences)."""
     out = []
     for r in runs_data["runs"]:
+        if r.get("evolved_with"):
+            out.append(f"{r['name']} was evolved on {r['evolved_with']}.")
+        for e, ratios in (r.get("slip_distance_ratio") or {}).items():
+            ratio = ratios[0] if ratios else None
+            fails = (r.get("failures") or {}).get(e) or [None]
+            if ratio is None or not math.isfinite(ratio) or fails[0] is not None:
+                continue
+            if ratio >= SLIP_RELIES:
+                out.append(f"{r['name']}: on {e} its best gait's score depends on sliding: its feet slip "
+                           f"{ratio * 100:.0f} % of the distance it travels.")
         for e, reasons in (r.get("failures") or {}).items():
             for what in ("unstable", "flipped"):
                 n = sum(x == what for x in reasons)
@@ -154,7 +166,14 @@ def run_verdict(runs_data: dict) -> list[str]:
             out.append(f"{r['name']} (evolved on {r['origin']}): the ranking of its {r['k']} best gaits "
                        f"{word} on {e} (Spearman rho = {rho:.2f}).")
         best = {e: r["scores"][e][0] for e in r["scores"]}
-        if r["origin"] in best:
+        engines = r["origin"].split(",")
+        if len(engines) > 1 and all(e in best for e in engines):
+            vals = {e: best[e] for e in engines}
+            hi = max(vals.values())
+            kept = f" (the worse engine keeps {min(vals.values()) / hi * 100:.0f} % of the better)" if hi > 0 else ""
+            out.append(f"{r['name']}: its best gait scores " + ", ".join(f"{v:.3f} on {e}" for e, v in vals.items())
+                       + kept + ".")
+        elif r["origin"] in best:
             home = best[r["origin"]]
             for e, v in best.items():
                 if e != r["origin"]:

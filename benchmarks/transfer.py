@@ -1,0 +1,89 @@
+"""Gaits that transfer (issue 17): evolved on MuJoCo, PyBullet, both engines at once, or under randomised
+physics, then played on both engines.
+
+    python benchmarks/transfer.py --out bench-transfer            # the full benchmark (resumable), figures to docs/
+    python benchmarks/transfer.py --quick                         # a miniature (< 60 s), table on stdout (CI)
+
+The full benchmark is ``gaitlab bench transfer`` over the study's heavy damage with 40 generations (320
+gaits per engine), then the intact robot, the study's light damage and S1-S4 with 20 generations (160
+gaits per engine), 10 seeds each, the study's GA (population 8) from a random population, 10 s episodes,
+early stop on flips (exact: it changes no score). It copies the summary to docs/bench/transfer.json and
+the figure to docs/figures/bench-transfer.png; docs/transfer.md discusses them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+#: (scenarios, generations) of the full benchmark, in the order they run.
+PLAN = [(["study-heavy"], 40), (["intact", "study-light", "S1", "S2", "S3", "S4"], 20)]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="bench-transfer", help="folder of the run folders and summaries (resumable)")
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--modes", default="mujoco,pybullet,both,randomized")
+    ap.add_argument("--only", default=None, help="one scenario of the plan")
+    ap.add_argument("--quick", action="store_true", help="2 generations of 1 s episodes, 1 seed, on stdout only")
+    args = ap.parse_args(argv)
+
+    from gaitlab.core.transfer import markdown_table, run_transfer
+
+    modes = args.modes.split(",")
+    if args.quick:
+        with tempfile.TemporaryDirectory() as tmp:
+            data = run_transfer(["study-heavy"], modes, [0], 2, tmp, duration=1.0)
+        print(markdown_table(data["summary"]))
+        rows = data["rows"]
+        bad = [r for r in rows if not all(r["played"][e]["failure"] in (None, "flipped") for e in ("mujoco", "pybullet"))]
+        if len(rows) != len(modes) or bad:
+            print(f"transfer benchmark: {len(rows)} rows for {len(modes)} modes, {len(bad)} diverged", file=sys.stderr)
+            return 1
+        return 0
+
+    out = Path(args.out)
+    seeds = list(range(args.seeds))
+    parts = []
+    for scenarios, generations in PLAN:
+        if args.only:
+            scenarios = [s for s in scenarios if s == args.only]
+            if not scenarios:
+                continue
+        for scen in scenarios:
+            data = run_transfer([scen], modes, seeds, generations, out / f"{scen}-g{generations}",
+                                progress=lambda r: print(f"{r['scenario']} {r['mode']} seed {r['seed']}: "
+                                                         f"{r['played']['mujoco']['score']:.3f} / "
+                                                         f"{r['played']['pybullet']['score']:.3f} m", flush=True))
+            parts.append(data)
+    if args.only:
+        return 0
+    _publish(parts, out)
+    return 0
+
+
+def _publish(parts: list[dict], out: Path) -> None:
+    """Every scenario's summary in one docs/bench/transfer.json, the figure to docs/figures."""
+    import json
+
+    from gaitlab.core.transfer import markdown_table, plot_transfer
+
+    rows = [r for p in parts for r in p["rows"]]
+    summary = [s for p in parts for s in p["summary"]]
+    data = {"schema": "gaitlab.bench_transfer/1", "plan": [[s, g] for s, g in PLAN],
+            "randomized": parts[0]["randomized"], "summary": summary, "rows": rows}
+    (ROOT / "docs" / "bench" / "transfer.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
+    plot_transfer(rows, ROOT / "docs" / "figures" / "bench-transfer.png")
+    table = markdown_table(summary)
+    (out / "transfer.md").write_text(table, encoding="utf-8")
+    print(table)
+    shutil.copyfile(out / "transfer.md", ROOT / "docs" / "bench" / "transfer.md")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
