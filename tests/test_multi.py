@@ -194,3 +194,29 @@ def test_episodic_learners_refuse_several_engines():
     with pytest.raises(ConfigError, match="one engine"):
         build_components(RunConfig(backend="mujoco,pybullet", optimizer="qlearning", controller="poses"),
                          get_registry())
+
+
+def test_engines_run_side_by_side():
+    """The engines' batches overlap in time (one lane each), the results land in variant order."""
+    import threading
+    import time
+
+    cfg = RunConfig(backend="mujoco,pybullet", duration=1.0)
+    comps = build_components(cfg, get_registry())
+    try:
+        spans = {}
+        for v, ev in zip(comps.evaluator.variants, comps.evaluator.evaluators):
+            def timed(*a, _ev=ev, _key=v.key, **k):
+                t0 = time.perf_counter()
+                out = type(_ev).__call__(_ev, *a, **k)
+                spans[_key] = (t0, time.perf_counter(), threading.current_thread().name)
+                return out
+            ev.__call__ = timed  # instance attribute: MultiEvaluator calls evaluators[i](...)
+        comps.evaluator.evaluators = [e.__call__ for e in comps.evaluator.evaluators]
+        params = comps.controller.space.sample(np.random.default_rng(0), 4)
+        res = comps.evaluator(params, with_rollout=False)
+    finally:
+        comps.close()
+    (a0, a1, ta), (b0, b1, tb) = spans["mujoco"], spans["pybullet"]
+    assert ta != tb and a0 < b1 and b0 < a1  # two threads, overlapping
+    assert list(res.variant_scores) == ["mujoco", "pybullet"]
