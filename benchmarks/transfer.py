@@ -55,15 +55,14 @@ def main(argv=None) -> int:
             scenarios = [s for s in scenarios if s == args.only]
             if not scenarios:
                 continue
-        for scen in scenarios:
-            data = run_transfer([scen], modes, seeds, generations, out / f"{scen}-g{generations}",
-                                progress=lambda r: print(f"{r['scenario']} {r['mode']} seed {r['seed']}: "
-                                                         f"{r['played']['mujoco']['score']:.3f} / "
-                                                         f"{r['played']['pybullet']['score']:.3f} m", flush=True))
-            parts.append(data)
-    if args.only:
-        return 0
-    _publish(parts, out)
+        # seeds outermost: an interrupted benchmark has every scenario and mode at the same number of seeds
+        data = run_transfer(scenarios, modes, seeds, generations, out / f"g{generations}",
+                            progress=lambda r: print(f"{r['scenario']} {r['mode']} seed {r['seed']}: "
+                                                     f"{r['played']['mujoco']['score']:.3f} / "
+                                                     f"{r['played']['pybullet']['score']:.3f} m", flush=True))
+        parts.append(data)
+    if not args.only:
+        _publish(parts, out)
     return 0
 
 
