@@ -158,7 +158,12 @@ def test_cross_engine_run_records_every_engine(tmp_path):
     assert best["scores"]["mujoco+pybullet:mean"] == pytest.approx(res.best_score)
     top = json.loads((res.path / "top_gaits.json").read_text())["gaits"]
     assert all({"mujoco", "pybullet"} <= set(g["scores"]) for g in top)
-    assert "mujoco+pybullet" in res.path.name or res.path.name == "run"
+    assert "mujoco+pybullet" in RunConfig(backend="mujoco,pybullet").label
+    from gaitlab.reports.run_report import ReportOptions, write_run_report
+
+    write_run_report(res.path, options=ReportOptions(clip=False))
+    md = (res.path / "report.md").read_text()
+    assert "mujoco and pybullet (mean of the scores)" in md and "on mujoco" in md
 
 
 def test_cross_engine_run_resumes_after_a_kill(tmp_path):

@@ -134,6 +134,12 @@ def scores_figure(metrics: list, scores: dict[int, np.ndarray], unit: str = "m")
     ax.plot(gens, [m["mean_score"] for m in metrics], color="#1f77b4", lw=1.2, ls="--", label="population mean")
     ax.plot(gens, [m["best_score"] for m in metrics], color="#1f77b4", lw=1.5, label="population best")
     ax.plot(gens, [m["best_so_far"] for m in metrics], color="#d62728", lw=2, label="best so far")
+    keys = sorted({k for m in metrics for k in (m.get("variants") or {})})
+    if 1 < len(keys) <= 8:  # a run scored on several engines / physics draws: each one's population best
+        for k, color in zip(keys, ("#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
+                                   "#17becf")):
+            ax.plot(gens, [(m.get("variants") or {}).get(k, {}).get("best", np.nan) for m in metrics], color=color,
+                    lw=1, ls=":", label=f"population best on {k}")
     ax.set_xlabel("generation")
     ax.set_ylabel(f"score [{unit}]")
     ax.grid(alpha=0.3)
@@ -179,6 +185,11 @@ def path_figure(rollout) -> bytes:
 
 
 # ------------------------------------------------------------------------------------- the report
+def spec_backend(cfg) -> str:
+    """The engine a run's best gait is replayed on in its report (the first of several)."""
+    return cfg.backend.split(",")[0]
+
+
 def _best_episode(data: RunData, registry, options: ReportOptions) -> dict:
     """Replay the best gait on the run's episode: rollout, figures' inputs, the clip (or why there is none)."""
     import dataclasses
@@ -188,8 +199,12 @@ def _best_episode(data: RunData, registry, options: ReportOptions) -> dict:
     from gaitlab.core.render import RenderOptions, RenderUnavailable, render_episodes
     from gaitlab.core.runner import episode_spec
 
+    from gaitlab.core.multi import parse_backends
+
     gait = data.best
-    spec = dataclasses.replace(episode_spec(data.config, registry), duration=float(gait.duration))
+    # a run scored on several engines or physics draws is replayed on its first engine's nominal physics
+    plain = dataclasses.replace(data.config, backend=parse_backends(data.config.backend)[0], randomize={}, draws=1)
+    spec = dataclasses.replace(episode_spec(plain, registry), duration=float(gait.duration))
     ep = build_episode(spec, registry)
     out: dict = {"clip": None, "clip_note": ""}
     try:
@@ -220,12 +235,14 @@ def _best_episode(data: RunData, registry, options: ReportOptions) -> dict:
 
 
 def _config_rows(data: RunData, best: dict | None) -> list[list[str]]:
+    from gaitlab.core.multi import describe_search
+
     cfg = data.config
     last = data.metrics[-1]
     wall = sum(float(m.get("wall_s", 0.0)) for m in data.metrics)
     damage = best["defects"] if best else (cfg.scenario + (f" + {len(cfg.defects)} defects" if cfg.defects else ""))
     rows = [["optimizer", f"{cfg.optimizer} {json.dumps(cfg.optimizer_config) if cfg.optimizer_config else ''}"],
-            ["controller", cfg.controller], ["backend", cfg.backend], ["robot", cfg.robot],
+            ["controller", cfg.controller], ["scored on", describe_search(cfg)], ["robot", cfg.robot],
             ["scenario", cfg.scenario], ["damage", damage], ["fitness", cfg.fitness],
             ["episode", f"{cfg.duration:g} s, control every {cfg.control_dt * 1000:g} ms"], ["seed", str(cfg.seed)],
             ["generations", f"{len(data.metrics)} of {cfg.generations}"], ["evaluations", str(last["evaluations"])],
@@ -233,8 +250,11 @@ def _config_rows(data: RunData, best: dict | None) -> list[list[str]]:
             ["state", data.status.get("state", "unknown") + (f" ({data.status['stop_reason']})"
                                                              if data.status.get("stop_reason") else "")],
             ["time evaluating", f"{wall:.1f} s"]]
+    if data.best is not None and len(data.best.scores) > 1:
+        rows.append(["best gait's scores", ", ".join(f"{k} {v:.4f}" for k, v in data.best.scores.items())])
     if best and "result" in best:
-        rows.append(["best gait replayed", f"{float(best['result'].scores[0]):.4f} over {best['duration']:g} s"])
+        rows.append(["best gait replayed", f"{float(best['result'].scores[0]):.4f} over {best['duration']:g} s"
+                                           f" on {spec_backend(cfg)}"])
     return rows
 
 
@@ -295,7 +315,7 @@ def write_run_report(run_dir: str | Path, out: str | Path | None = None, options
         figures.append(("gait_diagram.png", "The best gait: joint targets (dashed) and angles, and the feet on "
                                             "the floor (stance bars)",
                         _png(gait_figure(ro.t, best["targets"], ro.joint_pos[0], ro.foot_contact[0],
-                                         best["robot"].leg_names, title=f"best gait on {data.config.backend}, "
+                                         best["robot"].leg_names, title=f"best gait on {spec_backend(data.config)}, "
                                          f"{best['defects']}"))))
         try:
             figures.append(("damage.png", f"The damage: {best['defects']} (red square: locked joint, open circle: "
