@@ -196,10 +196,9 @@ def _best_episode(data: RunData, registry, options: ReportOptions) -> dict:
 
     from gaitlab.core.episode import build_episode
     from gaitlab.core.gait import check_params
+    from gaitlab.core.multi import parse_backends
     from gaitlab.core.render import RenderOptions, RenderUnavailable, render_episodes
     from gaitlab.core.runner import episode_spec
-
-    from gaitlab.core.multi import parse_backends
 
     gait = data.best
     # a run scored on several engines or physics draws is replayed on its first engine's nominal physics
