@@ -692,8 +692,8 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             if optimizer.best_score > before:
                 best_duration = duration  # the episode length the best score was measured on
                 row = _best_row(params, optimizer.best[0]) if result.variant_scores else None
-                if row is not None:
-                    best_variants = {k: float(v[row]) for k, v in result.variant_scores.items()}
+                best_variants = ({} if row is None else  # a best that is not one of these rows: no stale scores
+                                 {k: float(v[row]) for k, v in result.variant_scores.items()})
         scores = result.scores
         record = {
             "generation": optimizer.generation - 1,
