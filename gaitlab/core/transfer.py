@@ -11,7 +11,8 @@ score, its foot slip / distance and the run's cost. Training modes (:data:`MODES
 
 The *transfer ratio* of a gait evolved on one engine is its score on the other engine over its score on
 its own; for one evolved on both it is its score on the worse engine over the better (what it keeps on
-each engine). A ratio is only defined where the denominator is positive; a gait that goes nowhere, backwards
+each engine). That last number, *worse / better engine*, is also given for every mode, so that the modes
+compare on one scale. A ratio is only defined where the denominator is positive; a gait that goes nowhere, backwards
 or flips (-10) on the other engine keeps 0 %. Engine-free until a run starts.
 """
 
@@ -92,6 +93,14 @@ def transfer_ratio(mode: str, played: dict[str, dict]) -> float | None:
     return float(max(num, 0.0) / den) if den > 0 else None
 
 
+def balance(played: dict[str, dict]) -> float | None:
+    """Score on the worse engine over the score on the better (negative counts as 0; None when the better
+    is not positive): what a gait keeps on each engine, whatever it was evolved on."""
+    scores = [played[e]["score"] for e in ENGINES]
+    hi = max(scores)
+    return float(max(min(scores), 0.0) / hi) if hi > 0 else None
+
+
 def _cost(store) -> dict:
     metrics = store.read_metrics()
     gaits = int(metrics[-1]["evaluations"]) if metrics else 0
@@ -145,8 +154,11 @@ def summarise(rows: list[dict]) -> list[dict]:
     for scen, mode in keys:
         rs = [r for r in rows if r["scenario"] == scen and r["mode"] == mode]
         ratios = [transfer_ratio(mode, r["played"]) for r in rs]  # from the scores (a cached row may predate)
+        balances = [balance(r["played"]) for r in rs]
         s = {"scenario": scen, "mode": mode, "seeds": len(rs),
              "transfer_ratio": _median(ratios), "transfer_ratio_iqr": _iqr(ratios),
+             "balance": _median(balances), "balance_iqr": _iqr(balances),
+             "balance_at_90": sum(b is not None and b >= 0.9 for b in balances),
              "ratio_defined": sum(x is not None for x in ratios),
              "gaits": _median([r["gaits"] for r in rs]), "episodes": _median([r["episodes"] for r in rs]),
              "wall_s": _median([r["wall_s"] for r in rs])}
@@ -168,16 +180,20 @@ def _fmt(x, pct: bool = False) -> str:
 def markdown_table(summary: list[dict]) -> str:
     """The summary as a Markdown table."""
     head = ("| scenario | evolved on | seeds | MuJoCo score [m] | PyBullet score [m] | transfer ratio (IQR) | "
+            "worse / better engine (IQR), seeds >= 90 % | "
             "foot slip / distance, MuJoCo / PyBullet | flipped M / P | gaits | episodes | wall [s] |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|\n")
+            "|---|---|---|---|---|---|---|---|---|---|---|---|\n")
     lines = []
     for s in summary:
         iqr = s["transfer_ratio_iqr"]
         ratio = _fmt(s["transfer_ratio"], True) + (f" ({100 * iqr[0]:.0f}-{100 * iqr[1]:.0f} %)" if iqr else "")
         if s["ratio_defined"] < s["seeds"]:
             ratio += f" [{s['ratio_defined']}/{s['seeds']} defined]"
+        b_iqr = s["balance_iqr"]
+        bal = (_fmt(s["balance"], True) + (f" ({100 * b_iqr[0]:.0f}-{100 * b_iqr[1]:.0f} %)" if b_iqr else "")
+               + f", {s['balance_at_90']}/{s['seeds']}")
         lines.append(f"| {s['scenario']} | {s['mode']} | {s['seeds']} | {_fmt(s['mujoco_score'])} | "
-                     f"{_fmt(s['pybullet_score'])} | {ratio} | {_fmt(s['mujoco_slip'])} / {_fmt(s['pybullet_slip'])} | "
+                     f"{_fmt(s['pybullet_score'])} | {ratio} | {bal} | {_fmt(s['mujoco_slip'])} / {_fmt(s['pybullet_slip'])} | "
                      f"{s['mujoco_flipped']} / {s['pybullet_flipped']} | {s['gaits']:.0f} | {s['episodes']:.0f} | "
                      f"{s['wall_s']:.0f} |")
     return head + "\n".join(lines) + "\n"
