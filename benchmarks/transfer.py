@@ -5,7 +5,7 @@ physics, then played on both engines.
     python benchmarks/transfer.py --quick                         # a miniature (< 60 s), table on stdout (CI)
 
 The full benchmark is ``gaitlab bench transfer`` over the study's heavy damage with 40 generations (320
-gaits per engine), then the intact robot, the study's light damage and S1-S4 with 20 generations (160
+gaits per engine), then the intact robot, the study's light damage and S1-S4 with 10 generations (80
 gaits per engine), 10 seeds each, the study's GA (population 8) from a random population, 10 s episodes,
 early stop on flips (exact: it changes no score). It copies the summary to docs/bench/transfer.json and
 the figure to docs/figures/bench-transfer.png; docs/transfer.md discusses them.
@@ -21,7 +21,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 #: (scenarios, generations) of the full benchmark, in the order they run.
-PLAN = [(["study-heavy"], 40), (["intact", "study-light", "S1", "S2", "S3", "S4"], 20)]
+PLAN = [(["study-heavy"], 40), (["intact", "study-light", "S1", "S2", "S3", "S4"], 10)]
 
 
 def main(argv=None) -> int:
