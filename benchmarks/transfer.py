@@ -5,8 +5,8 @@ physics, then played on both engines.
     python benchmarks/transfer.py --quick                         # a miniature (< 60 s), table on stdout (CI)
 
 The full benchmark is ``gaitlab bench transfer`` over the study's heavy damage with 40 generations (320
-gaits per engine), then the intact robot, the study's light damage and S1-S4 with 10 generations (80
-gaits per engine), 10 seeds each, the study's GA (population 8) from a random population, 10 s episodes,
+gaits per engine; all four modes), then the intact robot, the study's light damage and S1-S4 with 10
+generations (80 gaits per engine; MuJoCo, PyBullet and both), 10 seeds each, the study's GA (population 8) from a random population, 10 s episodes,
 early stop on flips (exact: it changes no score). It copies the summary to docs/bench/transfer.json and
 the figure to docs/figures/bench-transfer.png; docs/transfer.md discusses them.
 """
@@ -20,23 +20,25 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-#: (scenarios, generations) of the full benchmark, in the order they run.
-PLAN = [(["study-heavy"], 40), (["intact", "study-light", "S1", "S2", "S3", "S4"], 10)]
+#: (scenarios, generations, modes) of the full benchmark, in the order they run. Randomised physics (4 draws,
+#: about 5x a MuJoCo run's cost with its 1-2 ms timesteps) only on the heavy damage: what fits a session.
+PLAN = [(["study-heavy"], 40, ("mujoco", "pybullet", "both", "randomized")),
+        (["intact", "study-light", "S1", "S2", "S3", "S4"], 10, ("mujoco", "pybullet", "both"))]
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="bench-transfer", help="folder of the run folders and summaries (resumable)")
     ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--modes", default="mujoco,pybullet,both,randomized")
+    ap.add_argument("--modes", default=None, help="only these modes (default: the plan's)")
     ap.add_argument("--only", default=None, help="one scenario of the plan")
     ap.add_argument("--quick", action="store_true", help="2 generations of 1 s episodes, 1 seed, on stdout only")
     args = ap.parse_args(argv)
 
     from gaitlab.core.transfer import markdown_table, run_transfer
 
-    modes = args.modes.split(",")
     if args.quick:
+        modes = (args.modes or "mujoco,pybullet,both,randomized").split(",")
         with tempfile.TemporaryDirectory() as tmp:
             data = run_transfer(["study-heavy"], modes, [0], 2, tmp, duration=1.0)
         print(markdown_table(data["summary"]))
@@ -50,7 +52,8 @@ def main(argv=None) -> int:
     out = Path(args.out)
     seeds = list(range(args.seeds))
     parts = []
-    for scenarios, generations in PLAN:
+    for scenarios, generations, modes in PLAN:
+        modes = [m for m in modes if args.modes is None or m in args.modes.split(",")]
         if args.only:
             scenarios = [s for s in scenarios if s == args.only]
             if not scenarios:
@@ -74,7 +77,7 @@ def _publish(parts: list[dict], out: Path) -> None:
 
     rows = [r for p in parts for r in p["rows"]]
     summary = [s for p in parts for s in p["summary"]]
-    data = {"schema": "gaitlab.bench_transfer/1", "plan": [[s, g] for s, g in PLAN],
+    data = {"schema": "gaitlab.bench_transfer/1", "plan": [[s, g, list(m)] for s, g, m in PLAN],
             "randomized": parts[0]["randomized"], "summary": summary, "rows": rows}
     (ROOT / "docs" / "bench" / "transfer.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
     plot_transfer(rows, ROOT / "docs" / "figures" / "bench-transfer.png")
