@@ -1,7 +1,12 @@
 """Golden runs: the metrics.jsonl of short runs, recorded before the architecture change of issue 11.
 
-The same seeds must give bit-identical records (all but ``wall_s``) for the GA, random search, CMA-ES and
-Q-learning on both engines. Regenerate only for an intended change of results, and say so in the commit.
+The same seeds must give the same records (all but ``wall_s``) for the GA, random search, CMA-ES and
+Q-learning on both engines. Integers, strings and flags must match exactly and scores to 1e-9 relative:
+the records are bit-identical on the engine release they were recorded with, but an engine release may
+reorder floating-point sums (MuJoCo 4.1 against the 3.x these were recorded with: differences of 1e-15 m),
+which is not a change of results. Regenerate only for an intended change of results, and say so in the
+commit. Bit-identity itself (same seed, any number of workers) is tested on one engine build elsewhere
+(tests/test_executors.py, tests/test_multi.py).
 """
 
 from __future__ import annotations
@@ -12,6 +17,29 @@ from pathlib import Path
 import pytest
 
 from gaitlab.core.runner import RunConfig, start_run
+
+def same(a, b, path="records") -> None:
+    """Assert that JSON data ``a`` equals ``b``: floats to 1e-9 relative (1e-12 absolute), the rest exactly."""
+    if isinstance(b, float) and isinstance(a, (int, float)) and not isinstance(a, bool):
+        assert a == pytest.approx(b, rel=1e-9, abs=1e-12), f"{path}: {a!r} != {b!r}"
+    elif isinstance(b, dict):
+        assert isinstance(a, dict) and set(a) == set(b), f"{path}: keys {sorted(a)} != {sorted(b)}"
+        for k in b:
+            same(a[k], b[k], f"{path}.{k}")
+    elif isinstance(b, list):
+        assert isinstance(a, list) and len(a) == len(b), f"{path}: length {len(a)} != {len(b)}"
+        for i, (x, y) in enumerate(zip(a, b)):
+            same(x, y, f"{path}[{i}]")
+    else:
+        assert a == b and type(a) is type(b), f"{path}: {a!r} != {b!r}"
+
+
+def test_same_is_strict_where_it_must_be():
+    same([{"best": 1.0, "n": 2}], [{"best": 1.0 + 1e-15, "n": 2}])
+    for a, b in ([{"best": 1.001}], [{"best": 1.0}]), ([{"n": 3}], [{"n": 2}]), ([{"f": "flipped"}], [{"f": None}]):
+        with pytest.raises(AssertionError):
+            same(a, b)
+
 
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "metrics.json").read_text())
 CASES = {
@@ -30,4 +58,4 @@ def test_golden_metrics(tmp_path, engine, case):
     records = [json.loads(line) for line in (tmp_path / "r" / "metrics.jsonl").read_text().splitlines()]
     for r in records:
         r.pop("wall_s")
-    assert records == GOLDEN[f"{engine}-{case}"]
+    same(records, GOLDEN[f"{engine}-{case}"])
