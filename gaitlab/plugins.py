@@ -24,6 +24,10 @@ def gaitlab_register_controllers(register):
              description="A discrete gait: per gait step, each tripod (or leg) takes a back/front/lifted pose")
     register("cpg", "gaitlab.controllers.cpg:CPGController",
              description="Kuramoto phase oscillators, one per leg, coupled all-to-all; amplitude/offset per joint")
+    register("foot-sequence", "gaitlab.controllers.foot_sequence:FootSequenceController",
+             description="N foot positions per leg (body frame) on a periodic spline, joints by analytic leg IK")
+    register("reflex", "gaitlab.controllers.reflex:ReflexController",
+             description="Closed loop: per-leg swing/stance rules on contact and coxa angle, neighbour coupling")
 
 
 @hookimpl

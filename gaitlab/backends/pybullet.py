@@ -417,35 +417,60 @@ class PybulletBackend(Backend):
 
 
 class PybulletSession(StepSession):
-    """Closed-loop stepping of a loaded robot with the same explicit PD servos as ``rollout``."""
+    """Closed-loop stepping of a loaded robot with the same explicit PD servos as ``rollout``.
+
+    One session at a time per backend: it drives the backend's physics client and loaded body. An imported
+    robot's ``foot_pos`` / ``foot_vel`` are its foot links' frames (``rollout`` moves them to the foot points).
+    """
 
     def __init__(self, backend: PybulletBackend, model: PybulletModel):
         self.backend = backend
         self.model = model
         self._jp = model.robot.joint_present
+        self._lp = model.robot.present
         self.time = 0.0
+        self._tau = [0.0] * len(model.joints)
+        self._slot = {link: k for k, link in enumerate(model.feet)}
         self.reset()
 
     def reset(self) -> dict:
         self.backend.reset(self.model)
         self.time = 0.0
+        self._tau = [0.0] * len(self.model.joints)
         return self.observe()
 
     def step(self, targets: np.ndarray, n_substeps: int) -> dict:
         be, m = self.backend, self.model
         target = np.asarray(targets, dtype=float)[self._jp].tolist()
         states = be._p.getJointStates(m.body, m.joints, physicsClientId=be._client)
-        be._servo_steps(m, target, m.servo_list(), int(n_substeps), states)
+        _, self._tau = be._servo_steps(m, target, m.servo_list(), int(n_substeps), states)
         self.time += n_substeps * be.timestep
         return self.observe()
+
+    def apply_fault(self, robot) -> None:
+        """The servos, limits and friction of ``robot`` from now on (``reset`` restores the robot's own)."""
+        self.backend._apply_dynamics(self.model, robot)
 
     def observe(self) -> dict:
         p, cid, m = self.backend._p, self.backend._client, self.model
         pos, orn = p.getBasePositionAndOrientation(m.body, physicsClientId=cid)
         states = p.getJointStates(m.body, m.joints, physicsClientId=cid)
-        n_j = m.robot.n_joints
-        q, dq = np.zeros(n_j), np.zeros(n_j)
+        n_j, n_l = m.robot.n_joints, m.robot.n_legs
+        q, dq, tau = np.zeros(n_j), np.zeros(n_j), np.zeros(n_j)
         q[self._jp] = [s[0] for s in states]
         dq[self._jp] = [s[1] for s in states]
+        tau[self._jp] = self._tau
+        foot_pos, foot_vel = np.zeros((n_l, 3)), np.zeros((n_l, 3))
+        links = p.getLinkStates(m.body, m.feet, computeLinkVelocity=1, physicsClientId=cid)
+        foot_pos[self._lp] = [ls[4] for ls in links]
+        foot_vel[self._lp] = [ls[6] for ls in links]
+        touching = np.zeros(len(m.feet), dtype=bool)
+        for c in p.getContactPoints(bodyA=m.body, bodyB=m.plane, physicsClientId=cid):
+            slot = self._slot.get(c[3])
+            if slot is not None:
+                touching[slot] = True
+        contact = np.zeros(n_l, dtype=bool)
+        contact[self._lp] = touching
         return {"time": self.time, "base_pos": np.array(pos), "base_quat": np.array([orn[3], orn[0], orn[1], orn[2]]),
-                "joint_pos": q, "joint_vel": dq}
+                "joint_pos": q, "joint_vel": dq, "joint_torque": tau, "foot_pos": foot_pos, "foot_vel": foot_vel,
+                "foot_contact": contact}

@@ -53,6 +53,10 @@ class Defect(Component):
             ``modify_robot`` gives the robot after the fault, not the robot that starts.
         wraps: True when the defect wraps another one (its extra options go to the inner defect).
         target_order: run-time defects edit the targets in ascending order (a lock last).
+        causal: ``modify_targets`` is causal: row k of its output depends only on rows <= k of the targets
+            (and times <= t_k), so it gives the same row whether it sees the whole episode or only its
+            first k + 1 rows. Closed-loop controllers (:mod:`gaitlab.core.closedloop`) need it of every
+            defect that edits targets.
     """
 
     kind = "defect"
@@ -60,6 +64,7 @@ class Defect(Component):
     delayed: ClassVar[bool] = False
     wraps: ClassVar[bool] = False
     target_order: ClassVar[int] = 0
+    causal: ClassVar[bool] = False
 
     def __init__(self, config: Any = None):
         self._init_config(config)

@@ -12,7 +12,7 @@ from gaitlab.core.checks import check_rollout, check_scores
 from gaitlab.core.errors import ConfigError, PluginError
 from gaitlab.core.faults import bad_value, plugin_code
 from gaitlab.core.fitness import failure_reasons
-from gaitlab.core.interfaces import Backend, Controller, Fitness
+from gaitlab.core.interfaces import Backend, Controller, Fitness, is_closed_loop
 from gaitlab.core.measures import compute_measures
 from gaitlab.core.types import Rollout, concat_rollouts
 
@@ -123,12 +123,23 @@ class Evaluator:
             if not decided:
                 raise ConfigError(f"fitness {fitness.name!r} does not declare that a flip decides its score "
                                   "(flip_decides), so early stop could change scores")
+        #: The controller acts on observations (:mod:`gaitlab.core.closedloop`): episodes run on the step interface.
+        self.closed_loop = is_closed_loop(controller)
+        if self.closed_loop:
+            from gaitlab.core.closedloop import check_closed_loop
+
+            check_closed_loop(backend, defects, self.pushes)
         backend.substeps(control_dt)  # validates the control period against the timestep
         control_times(self.duration, self.control_dt)  # and the episode length, before a run starts
         self.plan(1)  # and that one episode fits the memory budget
 
     def targets(self, params: np.ndarray, duration: float | None = None) -> np.ndarray:
-        """(B, T, J) joint targets for (B, P) params, checked at the controller boundary."""
+        """(B, T, J) joint targets for (B, P) params, checked at the controller boundary (a closed-loop
+        controller's: those it sent in its episodes, played for the purpose)."""
+        if self.closed_loop:
+            played: list = []
+            self._closed_loop_rollout(params, duration, played)
+            return played[0]
         t = control_times(self.duration if duration is None else duration, self.control_dt)
         with plugin_code(self.controller):
             targets = self.controller.trajectory(params, t)
@@ -183,6 +194,8 @@ class Evaluator:
         """One chunk: in the remote executor's workers, or here on the backend."""
         if self.executor is not None and self.executor.remote:
             return self.executor.evaluate(params, duration, with_rollout)
+        if self.closed_loop:
+            return self._score(self._closed_loop_rollout(params, duration), with_rollout)
         targets = self.targets(params, duration)
         extra = {}
         if self.pushes:
@@ -193,6 +206,21 @@ class Evaluator:
             rollout = self.backend.rollout(self.model, targets, self.control_dt, fault=self.fault, **extra)
         # plugin boundary: shapes checked, diverged episodes flagged unstable for every engine
         rollout = check_rollout(rollout, self.backend.name, *targets.shape, self.controller.robot.n_legs)
+        return self._score(rollout, with_rollout)
+
+    def _closed_loop_rollout(self, params: np.ndarray, duration: float | None, played: list | None = None) -> Rollout:
+        """The Rollout of a closed-loop controller's episodes, played on the step interface."""
+        from gaitlab.core.closedloop import closed_loop_rollout
+
+        t = control_times(self.duration if duration is None else duration, self.control_dt)
+        rollout = closed_loop_rollout(self.backend, self.model, self.controller, params, t, self.control_dt,
+                                      defects=self.defects, fault=self.fault, early_stop=self.early_stop,
+                                      played=played)
+        robot = self.controller.robot
+        return check_rollout(rollout, self.backend.name, params.shape[0], t.size, robot.n_joints, robot.n_legs)
+
+    def _score(self, rollout: Rollout, with_rollout: bool) -> EvalResult:
+        """Fitness, measures and failure flags of a checked Rollout."""
         with plugin_code(self.fitness):
             raw = self.fitness(rollout)
         scores = check_scores(raw, self.fitness.name, rollout)

@@ -182,8 +182,18 @@ class StepSession(abc.ABC):
     """Closed-loop stepping of one robot: the same engine and model as ``Backend.rollout``.
 
     Observations are dicts of numpy arrays: ``time`` [s], ``base_pos`` (3,) [m], ``base_quat`` (4,)
-    (w, x, y, z), ``joint_pos`` (J,) [rad] and ``joint_vel`` (J,) [rad/s] (zeros for removed legs).
+    (w, x, y, z), ``joint_pos`` (J,) [rad] and ``joint_vel`` (J,) [rad/s] (zeros for removed legs), and,
+    as in a :class:`Rollout` sample: ``joint_torque`` (J,) [N m] (the servo torques of the last physics
+    step; zeros before the first), ``foot_pos`` (L, 3) [m] and ``foot_vel`` (L, 3) [m/s] (world frame,
+    zeros for removed legs) and ``foot_contact`` (L,) bool (the foot touches the floor now; False for
+    removed legs).
     """
+
+    def apply_fault(self, robot) -> None:
+        """From now on the robot is ``robot`` (same structure: servos, locks, friction may differ), as
+        :class:`gaitlab.core.defects.Fault` does in ``rollout``; ``reset`` restores the session's own robot.
+        Sessions that cannot raise NotImplementedError (closed-loop runs then refuse ``fault-at``)."""
+        raise NotImplementedError(f"{type(self).__name__} cannot switch the robot mid-episode")
 
     @abc.abstractmethod
     def reset(self) -> dict:
@@ -259,6 +269,58 @@ class Controller(Component, abc.ABC):
             known = ", ".join(sorted(presets)) or "none"
             raise ConfigError(f"controller {self.name!r} has no preset {name!r}; presets: {known}")
         return np.asarray(presets[name], dtype=float)
+
+
+class ClosedLoopController(Controller):
+    """A gait law that acts on what the robot senses: observation -> joint targets at every control step.
+
+    The Evaluator runs it on the backend's step interface (:meth:`Backend.session`) instead of
+    ``Backend.rollout``, episode by episode or (MuJoCo) the batch stepped together, and builds the same
+    :class:`Rollout`, so fitness, measures and failure flags are unchanged (:mod:`gaitlab.core.closedloop`).
+    Subclasses set ``self.space`` as any controller and implement :meth:`reset` and :meth:`act`. The
+    target of control step k is held for [k dt_c, (k+1) dt_c) and computed from the observation at
+    k dt_c (the initial state for k = 0). :meth:`trajectory` has no meaning here and raises ConfigError.
+    """
+
+    closed_loop: ClassVar[bool] = True
+
+    @abc.abstractmethod
+    def reset(self, params: np.ndarray, t: np.ndarray) -> Any:
+        """The controller state at the start of B episodes.
+
+        Args:
+            params: (B, P) parameter vectors (within ``space``'s bounds).
+            t: (T,) start times [s] of the episode's control steps (k dt_c).
+
+        Returns:
+            Any state object; :meth:`act` gets it back (and may change it in place or return a new one).
+        """
+
+    @abc.abstractmethod
+    def act(self, obs: dict, k: int, state: Any) -> tuple[np.ndarray, Any]:
+        """Joint targets of control step ``k`` for B episodes.
+
+        Args:
+            obs: the :class:`StepSession` observation of every episode stacked: ``time`` (B,) [s],
+                ``base_pos`` (B, 3) [m], ``base_quat`` (B, 4), ``joint_pos`` / ``joint_vel`` (B, J) [rad],
+                [rad/s], ``joint_torque`` (B, J) [N m], ``foot_pos`` / ``foot_vel`` (B, L, 3) [m], [m/s],
+                ``foot_contact`` (B, L) bool.
+            k: the control step (0 .. T-1); state: from :meth:`reset` or the previous :meth:`act`.
+
+        Returns:
+            (B, J) joint targets [rad] (clipped to the joint limits by the caller) and the new state.
+        """
+
+    def _trajectory(self, params: np.ndarray, t: np.ndarray) -> np.ndarray:
+        from gaitlab.core.errors import ConfigError
+
+        raise ConfigError(f"controller {self.name!r} is closed loop: it has no open-loop trajectory (it is played "
+                          "on the backend's step interface by the Evaluator)")
+
+
+def is_closed_loop(controller) -> bool:
+    """True for a controller played on the step interface (:class:`ClosedLoopController`)."""
+    return bool(getattr(controller, "closed_loop", False))
 
 
 # ---------------------------------------------------------------------------------------- fitness

@@ -118,6 +118,7 @@ class LockJoint(Defect):
     name = "lock-joint"
     target_order = 1  # after every other run-time defect
     Config = LockJointConfig
+    causal = True  # row k from rows <= k (closed-loop controllers need it)
 
     def _joint(self, robot) -> tuple[int, int]:
         where = f"defect {self.name!r}"
@@ -284,6 +285,7 @@ class Latency(Defect):
 
     name = "latency"
     Config = LatencyConfig
+    causal = True  # row k from rows <= k (closed-loop controllers need it)
 
     def modify_targets(self, targets, t, robot):
         if t.size < 2:
@@ -315,6 +317,7 @@ class Noise(Defect):
 
     name = "noise"
     Config = NoiseConfig
+    causal = True  # row k from rows <= k (closed-loop controllers need it)
 
     def modify_targets(self, targets, t, robot):
         rng = np.random.default_rng(self.config.seed)
@@ -491,6 +494,11 @@ class FaultAt(Defect):
     @property
     def target_order(self) -> int:
         return self.inner.target_order
+
+    @property
+    def causal(self) -> bool:
+        """Causal when the inner defect is (or does not edit targets at all)."""
+        return type(self.inner).modify_targets is Defect.modify_targets or bool(getattr(self.inner, "causal", False))
 
     def claims(self, robot):
         return self.inner.claims(robot)
