@@ -529,7 +529,7 @@ class MujocoSession(StepSession):
         mj.mj_forward(after.model, self.data)
 
     def observe(self) -> dict:
-        # joints and base from qpos / qvel; the sensors are those mj_forward computed for this state
+        # joints from qpos / qvel; the sensors are those mj_forward computed for this state
         d, robot, lay = self.data, self.model.robot, self.model.layout
         n_j, n_l = robot.n_joints, robot.n_legs
         q, dq, tau = np.zeros(n_j), np.zeros(n_j), np.zeros(n_j)
@@ -542,6 +542,8 @@ class MujocoSession(StepSession):
         foot_pos[self._lp] = sens[lay["foot_pos"]].reshape(-1, 3)
         foot_vel[self._lp] = sens[lay["foot_vel"]].reshape(-1, 3)
         contact[self._lp] = sens[lay["touch"]] > 1e-6
-        return {"time": float(d.time), "base_pos": d.qpos[0:3].copy(), "base_quat": d.qpos[3:7].copy(),
+        # the base from its sensors, as rollout records it (the framequat sensor is normalised; qpos may differ
+        # from it in the last bits)
+        return {"time": float(d.time), "base_pos": sens[lay["base_pos"]].copy(), "base_quat": sens[lay["base_quat"]].copy(),
                 "joint_pos": q, "joint_vel": dq, "joint_torque": tau, "foot_pos": foot_pos, "foot_vel": foot_vel,
                 "foot_contact": contact}

@@ -224,10 +224,12 @@ class ReflexController(ClosedLoopController):
 
     # ------------------------------------------------------------------------------ presets
     def presets(self) -> dict[str, np.ndarray]:
-        """``tripod``: hand-set rules that step off from the tripod spread (coupling on)."""
-        values = {"aep": 0.35, "pep": -0.35, "stance_speed": 1.2, "swing_speed": 5.0, "femur_stance": 0.1,
-                  "femur_lift": 0.4, "tibia_stance": 0.1, "tibia_lift": 0.3, "inhibit_ipsi": 0.2,
-                  "inhibit_contra": 0.2, "excite": 0.1, "omega": 6.0, "coupling": 3.0, "cpg_gain": 0.1}
+        """``tripod``: hand-set rules, started from the tripod spread, under which the two tripods keep taking
+        turns (stance and swing about equally long, strong inhibition between neighbours; tuned on both
+        engines: contact shares of the tripods correlate at about -0.8)."""
+        values = {"aep": 0.35, "pep": -0.35, "stance_speed": 2.0, "swing_speed": 3.0, "femur_stance": 0.1,
+                  "femur_lift": 0.3, "tibia_stance": 0.1, "tibia_lift": 0.3, "inhibit_ipsi": 0.5,
+                  "inhibit_contra": 0.5, "excite": 0.1, "omega": 6.0, "coupling": 3.0, "cpg_gain": 0.1}
         return {"tripod": np.array([values[g] for g in self.genes])}
 
 

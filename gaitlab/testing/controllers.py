@@ -81,7 +81,9 @@ def check_controller(controller: Controller, rng: np.random.Generator | int | No
     in its bounds; presets of length P inside the bounds; ``trajectory`` returns (B, T, J) for (B, P)
     params and (T, J) for (P,) params, finite and inside ``robot.joint_limits``, deterministic, and
     row i of a batch equals the trajectory of row i alone; params of the wrong length raise
-    ``ValueError``.
+    ``ValueError``. A closed-loop controller (:class:`~gaitlab.core.interfaces.ClosedLoopController`) is
+    checked through ``reset`` / ``act`` on synthetic observations instead: finite (B, J) targets,
+    deterministic, rows independent.
 
     Args:
         controller: the instance to check (built for some robot).
@@ -113,6 +115,9 @@ def check_controller(controller: Controller, rng: np.random.Generator | int | No
     params = np.concatenate([space.sample(rng, n), np.stack([space.low, space.high])]
                             + ([np.stack(list(presets.values()))] if presets else []))
     b = params.shape[0]
+    if getattr(ctrl, "closed_loop", False):
+        _check_closed_loop(ctrl, params, t, rng)
+        return
     try:
         out = np.asarray(ctrl.trajectory(params, t))
     except PluginError as exc:  # Controller.trajectory itself refuses a _trajectory of the wrong shape
@@ -144,6 +149,41 @@ def check_controller(controller: Controller, rng: np.random.Generator | int | No
         except ValueError:
             continue
         raise _fail(ctrl, f"params of shape {bad_shape} (P = {space.size}) must raise ValueError")
+
+
+def _observations(robot, b: int, n_t: int, rng: np.random.Generator) -> list[dict]:
+    """n_t synthetic (B, ...) observations of the StepSession layout: joints inside their limits, random contacts."""
+    lim = np.asarray(robot.joint_limits, dtype=float)
+    j, n_l = robot.n_joints, robot.n_legs
+    out = []
+    for k in range(n_t):
+        out.append({"time": np.full(b, 0.01 * k), "base_pos": np.zeros((b, 3)), "base_quat": np.tile([1.0, 0, 0, 0], (b, 1)),
+                    "joint_pos": rng.uniform(lim[:, 0], lim[:, 1], size=(b, j)), "joint_vel": np.zeros((b, j)),
+                    "joint_torque": np.zeros((b, j)), "foot_pos": np.zeros((b, n_l, 3)),
+                    "foot_vel": np.zeros((b, n_l, 3)), "foot_contact": rng.random((b, n_l)) < 0.5})
+    return out
+
+
+def _check_closed_loop(ctrl, params: np.ndarray, t: np.ndarray, rng: np.random.Generator) -> None:
+    """A ClosedLoopController: ``act`` gives finite (B, J) targets, deterministically, row by row independent."""
+    b, j = params.shape[0], ctrl.robot.n_joints
+    obs = _observations(ctrl.robot, b, t.size, rng)
+
+    def play(rows: np.ndarray) -> np.ndarray:
+        state = ctrl.reset(params[rows], t)
+        out = []
+        for k, o in enumerate(obs):
+            targets, state = ctrl.act({key: v[rows] for key, v in o.items()}, k, state)
+            targets = np.asarray(targets, dtype=float)
+            _check(targets.shape == (len(rows), j), ctrl, f"act must return ({len(rows)}, {j}) targets, got {targets.shape}")
+            _check(np.all(np.isfinite(targets)), ctrl, "act returned non-finite joint targets")
+            out.append(targets)
+        return np.stack(out, axis=1)
+
+    everything = play(np.arange(b))
+    _check(np.array_equal(everything, play(np.arange(b))), ctrl, "act is not deterministic (same inputs, other targets)")
+    _check(np.allclose(play(np.array([b - 1]))[0], everything[-1], rtol=0, atol=1e-9), ctrl,
+           "act of the last row alone differs from the last row of the batch (rows must be independent)")
 
 
 __all__ = ["check_controller", "check_presets", "check_space"]
