@@ -3,6 +3,7 @@
     python benchmarks/controllers.py --seeds 3          # 30 generations of pop 8, 10 s episodes (resumable)
     python benchmarks/controllers.py --quick            # a smoke run (< 30 s), table on stdout (CI runs it)
     python benchmarks/controllers.py --from-json        # only rewrite the table in docs/controllers.md
+    python benchmarks/controllers.py --timing           # CPU time of 8 random 10 s episodes, open vs closed loop
 
 For every controller (``foot-sequence``, ``reflex``), engine (``mujoco``, ``pybullet``) and seed it runs
 gaitlab's GA (:func:`gaitlab.core.runner.start_run`: the default pop 8, random start ``init=random`` so
@@ -53,6 +54,26 @@ def run_one(controller: str, engine: str, seed: int, generations: int, duration:
             "ratio": best / gen0 if gen0 > 0 else None, "best_by_generation": [m["best_so_far"] for m in metrics],
             "evaluations": res.evaluations, "generation_wall_s": sum(m["wall_s"] for m in metrics),
             "wall_s": wall, "load": os.getloadavg()[0]}
+
+
+def timing(engines) -> None:
+    """CPU seconds of 8 random episodes of 10 s per controller and engine (one thread), stdout."""
+    import numpy as np
+
+    from gaitlab.core.episode import EpisodeSpec, build_episode
+
+    for e in engines:
+        for c in ("sincos", "foot-sequence", "reflex"):
+            ep = build_episode(EpisodeSpec(controller=c, backend=e, duration=10.0,
+                                           backend_config={"threads": 1} if e == "mujoco" else {}))
+            try:
+                params = ep.controller.space.sample(np.random.default_rng(0), 8)
+                wall, cpu = time.perf_counter(), time.process_time()
+                ep.evaluator(params, with_rollout=False)
+                print(f"{e} {c}: 8 x 10 s episodes, CPU {time.process_time() - cpu:.2f} s, wall "
+                      f"{time.perf_counter() - wall:.2f} s, load {os.getloadavg()[0]:.1f}", flush=True)
+            finally:
+                ep.close()
 
 
 def med(xs) -> float:
@@ -106,9 +127,13 @@ def main(argv=None) -> int:
     ap.add_argument("--runs-dir", type=Path, default=ROOT / "runs" / "bench-controllers")
     ap.add_argument("--fresh", action="store_true")
     ap.add_argument("--from-json", action="store_true", help="only rewrite the table from --json")
+    ap.add_argument("--timing", action="store_true", help="only time open- against closed-loop episodes")
     args = ap.parse_args(argv)
     controllers = [c for c in args.controllers.split(",") if c]
     engines = [e for e in args.engines.split(",") if e]
+    if args.timing:
+        timing(engines)
+        return 0
     if args.quick:
         import tempfile
 

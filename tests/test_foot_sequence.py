@@ -100,7 +100,7 @@ def test_layout_bounds_and_presets():
     assert ctrl.space.size == 3 * 4 * 6 + 1 == 73
     assert FootSequenceController(octopod(), {"points": 6}).space.size == 3 * 6 * 8 + 1
     assert set(ctrl.presets()) == {"tripod", "ripple"}
-    assert set(FootSequenceController(robot, {"points": 6}).presets()) == {"tripod", "ripple", "wave"}
+    assert set(FootSequenceController(robot, {"points": 12}).presets()) == {"tripod", "ripple", "wave"}
     for p in ctrl.presets().values():
         assert np.all(p >= ctrl.space.low) and np.all(p <= ctrl.space.high)
     params = ctrl.space.sample(np.random.default_rng(0), 3)

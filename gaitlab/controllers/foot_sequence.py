@@ -29,7 +29,7 @@ forward-walking stance moves every foot towards -x). Bounds: dx in [-0.07, 0.07]
 dz in [-0.04, 0.07] m, period in [0.3, 3] s (initial ranges narrower, see ``BOUNDS`` and ``INIT``).
 
 Presets: ``tripod`` (the two alternating leg groups of :func:`gaitlab.controllers.gaits.swing_onsets`:
-a trot on the quadruped), ``ripple`` and (with ``points >= 6``) ``wave``: every leg follows the same loop (stance straight back
+a trot on the quadruped), ``ripple`` and (with ``points >= 2 L``) ``wave``: every leg follows the same loop (stance straight back
 along x on the floor, swing forward lifted) sampled at N phases shifted by the leg's swing onset.
 """
 
@@ -153,9 +153,10 @@ class FootSequenceController(Controller):
 
     # ------------------------------------------------------------------------------ presets
     def presets(self) -> dict[str, np.ndarray]:
-        """``tripod`` and ``ripple``; ``wave`` (one leg at a time, onsets 1/L of a cycle apart) from
-        ``points >= 6`` on (fewer key points cannot hold its short swing)."""
-        return {g: self.gait(g) for g in GAITS if g != "wave" or self.n_points >= 6}
+        """``tripod`` and ``ripple``; ``wave`` (one leg at a time, a swing of 1/L cycle) from ``points >= 2 L`` on:
+        fewer key points leave its swing without a lifted point (measured with 6 points on the hexapod: it
+        walks backwards)."""
+        return {g: self.gait(g) for g in GAITS if g != "wave" or self.n_points >= 2 * self.robot.n_legs}
 
     def gait(self, gait: str, stride: float = 0.05, lift: float = 0.04, press: float = 0.005,
              period: float = 0.8) -> np.ndarray:
