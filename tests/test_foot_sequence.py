@@ -10,6 +10,7 @@ import pytest
 
 from gaitlab.controllers import legik
 from gaitlab.controllers.foot_sequence import FootSequenceController, catmull_rom_periodic
+from gaitlab.core.defects import build_defects
 from gaitlab.core.episode import EpisodeSpec, build_episode
 from gaitlab.core.errors import ConfigError
 from gaitlab.robots.spec import hexapod, octopod, quadruped, quat_to_matrix
@@ -28,8 +29,18 @@ def reachable_points(robot, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarr
     return legik.forward(geom, q), q
 
 
-@pytest.mark.parametrize("robot", [hexapod(), quadruped(), octopod(), hexapod().with_leg(2, tibia=hexapod().legs[2].tibia.__class__(0.07, 0.008, 0.03))],
-                         ids=["hexapod", "quadruped", "octopod", "shortened"])
+def shortened() -> object:
+    """The hexapod with leg RR's femur and tibia cut to 60 % by the ``shorten-leg`` defect."""
+    from gaitlab.core.plugins import get_registry
+
+    registry = get_registry()
+    return build_defects([{"name": "shorten-leg", "leg": 2, "fraction": 0.6, "segments": "tibia+femur"}], hexapod(), registry).robot
+
+
+ROBOTS = {"hexapod": hexapod(), "quadruped": quadruped(), "octopod": octopod(), "shortened": shortened()}
+
+
+@pytest.mark.parametrize("robot", list(ROBOTS.values()), ids=list(ROBOTS))
 def test_ik_inverts_the_robots_forward_kinematics(robot):
     geom = legik.LegGeometry.of(robot)
     p, q = reachable_points(robot, 50)
@@ -61,9 +72,11 @@ def _body_frame(obs) -> np.ndarray:
 
 
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
-@pytest.mark.parametrize("robot", [hexapod(), quadruped()], ids=["hexapod", "quadruped"])
-def test_ik_matches_the_engines_forward_kinematics(engine, robot):
-    """Joints put at the IK angles in the real engine put the foot centres at the requested points (1 mm)."""
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_ik_matches_the_engines_forward_kinematics(engine, name):
+    """Joints put at the IK angles in the real engine put the foot centres at the requested points (1 mm),
+    a shortened leg's too (the IK uses the lengths of the robot as built)."""
+    robot = ROBOTS[name]
     ctrl = FootSequenceController(robot)
     rng = np.random.default_rng(1)
     targets = ctrl.neutral + rng.uniform([-0.05, -0.03, -0.03], [0.05, 0.03, 0.06], size=(4, robot.n_legs, 3))
