@@ -146,7 +146,10 @@ def main(argv=None) -> int:
                     print(f"{c} {e}: gen-0 best {r['gen0_best']:.3f} m, best {r['best']:.3f} m, "
                           f"{r['wall_s']:.1f} s", flush=True)
         print(table(records))
-        bad = [r for r in records if not (r["best"] >= r["gen0_best"])]
+        # the smoke test fails if a run's GA did not improve on its generation 0 (measured: every one does)
+        bad = [r for r in records if not r["best"] > r["gen0_best"]]
+        for r in bad:
+            print(f"no improvement: {r['controller']} on {r['engine']}", file=sys.stderr)
         return 1 if bad else 0
     data = {} if args.fresh or not args.json.is_file() else json.loads(args.json.read_text())
     runs = data.setdefault("runs", {})
