@@ -24,7 +24,9 @@ Defects:
 * pushes: refused (ConfigError): the step interface has no external forces.
 
 Early stop: an episode whose body is upside down at a sample is no longer stepped; its later samples
-repeat that one (as ``rollout(early_stop=True)`` does; the score is decided by the flip).
+repeat that one (as ``rollout(early_stop=True)`` does; the score is decided by the flip). A diverged
+episode (state not finite, thrown beyond the checks' limits, or a MuJoCo warning, as ``mujoco.rollout``
+stops at) is flagged unstable and not stepped further either.
 """
 
 from __future__ import annotations
@@ -186,6 +188,7 @@ def _play_group(backend, model, controller, params, t, control_dt, defects, faul
             rec[key][:, k] = obs[key]
         stop = _blown_up(obs)
         diverged |= stop & active
+        stop |= diverged  # an engine that gave up on an episode (a MuJoCo warning): not stepped any further
         if early_stop:
             stop |= _upside_down(obs["base_quat"])
         active &= ~stop
