@@ -105,8 +105,10 @@ def write_md(path: Path, records: list[dict], command: str) -> None:
     text = path.read_text()
     if START not in text or END not in text:
         raise SystemExit(f"{path} has no {START} ... {END} markers")
-    body = (f"{START}\n{table(records)}\n\nMade by `{command}` (docs/bench/controllers.json holds every run's "
-            f"numbers, best by generation included).\n{END}")
+    commands = sorted({r.get("command", command) for r in records})
+    made = " and ".join(f"`{c}`" for c in commands)
+    body = (f"{START}\n{table(records)}\n\nMade by {made} on the 2 shared cores (docs/bench/controllers.json holds "
+            f"every run's numbers, best by generation and load included).\n{END}")
     head, rest = text.split(START, 1)
     path.write_text(head + body + rest.split(END, 1)[1])
 
@@ -153,6 +155,8 @@ def main(argv=None) -> int:
         return 1 if bad else 0
     data = {} if args.fresh or not args.json.is_file() else json.loads(args.json.read_text())
     runs = data.setdefault("runs", {})
+    command = "python benchmarks/controllers.py " + " ".join(a for a in (argv if argv is not None else sys.argv[1:])
+                                                             if a != "--from-json")
     if not args.from_json:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             for c in controllers:
@@ -161,6 +165,7 @@ def main(argv=None) -> int:
                     if key in runs:
                         continue
                     r = run_one(c, e, seed, args.generations, args.duration, args.pop, args.runs_dir, args.workers)
+                    r["command"] = command.strip()
                     runs[key] = r
                     args.json.parent.mkdir(parents=True, exist_ok=True)
                     tmp = args.json.with_name(f".{args.json.name}.tmp")
@@ -170,8 +175,6 @@ def main(argv=None) -> int:
                           f"{r['wall_s']:.0f} s, load {r['load']:.1f}", flush=True)
     records = list(runs.values())
     print(table(records))
-    command = "python benchmarks/controllers.py " + " ".join(a for a in (argv if argv is not None else sys.argv[1:])
-                                                             if a != "--from-json")
     write_md(args.md, records, command.strip())
     return 0
 
