@@ -118,6 +118,7 @@ class LockJoint(Defect):
     name = "lock-joint"
     target_order = 1  # after every other run-time defect
     Config = LockJointConfig
+    causal = True  # row k from rows <= k (closed-loop controllers need it)
 
     def _joint(self, robot) -> tuple[int, int]:
         where = f"defect {self.name!r}"
@@ -327,6 +328,7 @@ class Latency(Defect):
 
     name = "latency"
     Config = LatencyConfig
+    causal = True  # row k from rows <= k (closed-loop controllers need it)
 
     def modify_targets(self, targets, t, robot):
         if t.size < 2:
@@ -358,6 +360,7 @@ class Noise(Defect):
 
     name = "noise"
     Config = NoiseConfig
+    causal = True  # row k from rows <= k (closed-loop controllers need it)
 
     def modify_targets(self, targets, t, robot):
         rng = np.random.default_rng(self.config.seed)
@@ -534,6 +537,11 @@ class FaultAt(Defect):
     @property
     def target_order(self) -> int:
         return self.inner.target_order
+
+    @property
+    def causal(self) -> bool:
+        """Causal when the inner defect is (or does not edit targets at all)."""
+        return type(self.inner).modify_targets is Defect.modify_targets or bool(getattr(self.inner, "causal", False))
 
     def claims(self, robot):
         return self.inner.claims(robot)
