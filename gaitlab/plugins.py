@@ -22,6 +22,9 @@ def gaitlab_register_controllers(register):
              description="A sin(Bt+C) per joint (3 params/joint)")
     register("poses", "gaitlab.controllers.poses:PosesController",
              description="A discrete gait: per gait step, each tripod (or leg) takes a back/front/lifted pose")
+    register("angles", "gaitlab.controllers.angles:AnglesController",
+             description="A discrete gait in joint space: per gait step, one actuator (joint of a leg group) "
+                         "takes one of a few selectable angles")
     register("cpg", "gaitlab.controllers.cpg:CPGController",
              description="Kuramoto phase oscillators, one per leg, coupled all-to-all; amplitude/offset per joint")
 
@@ -34,6 +37,10 @@ def gaitlab_register_optimizers(register):
              description="Random search: pop_size fresh draws from the init ranges per generation")
     register("qlearning", "gaitlab.optimizers.qlearning_gait:QLearningGait", requires=("gymnasium",),
              description="Tabular Q-learning of a discrete pose gait on the step interface (controller 'poses')")
+    register("qlearning-angles", "gaitlab.optimizers.qlearning_angles:QLearningAngles", requires=("gymnasium",),
+             description="Tabular Q-learning over selectable joint angles (controller 'angles'; 81 states by default)")
+    register("dqn", "gaitlab.optimizers.dqn:DQNGait", requires=("gymnasium", "stable_baselines3", "torch"),
+             description="Deep Q-network (stable-baselines3) of an 'angles' or 'poses' gait on the step interface")
     register("cmaes", "gaitlab.optimizers.cmaes:CMAES", requires=("cma",),
              description="CMA-ES (pycma) in the bound-normalised cube")
     register("map-elites", "gaitlab.optimizers.map_elites:MapElites", requires=("ribs",),
@@ -47,7 +54,7 @@ def gaitlab_register_optimizers(register):
 @hookimpl
 def gaitlab_register_fitnesses(register):
     register("distance", "gaitlab.core.fitness:DistanceFitness",
-             description="Forward distance of the base [m]; flipped -10")
+             description="Forward distance of the base [m], minus optional yaw/tilt/drift/contact terms; flipped -10")
     register("slip", "gaitlab.core.fitness:SlipFitness",
              description="Forward distance minus weight x foot slip (mean foot path while touching) [m]")
 

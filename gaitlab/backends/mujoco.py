@@ -477,6 +477,8 @@ class MujocoSession(StepSession):
         names = np.array(getattr(model.robot, "file_joint_names", model.robot.joint_names))[self._jp]
         self._qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in names], dtype=int)
         self._vadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in names], dtype=int)
+        self._lp = model.robot.present
+        self._touch = model.layout["touch"]
         self.reset()
 
     def reset(self) -> dict:
@@ -492,10 +494,13 @@ class MujocoSession(StepSession):
         return self.observe()
 
     def observe(self) -> dict:
-        # from qpos / qvel: after mj_step the sensors still describe the state before the last step
+        # from qpos / qvel: after mj_step the sensors still describe the state before the last physics step, so
+        # the touch sensors (foot contacts) are those of the state one physics step [timestep] earlier
         d, n_j = self.data, self.model.robot.n_joints
         q, dq = np.zeros(n_j), np.zeros(n_j)
         q[self._jp] = d.qpos[self._qadr]
         dq[self._jp] = d.qvel[self._vadr]
+        contact = np.zeros(self.model.robot.n_legs, dtype=bool)
+        contact[self._lp] = d.sensordata[self._touch] > 1e-6
         return {"time": float(d.time), "base_pos": d.qpos[0:3].copy(), "base_quat": d.qpos[3:7].copy(),
-                "joint_pos": q, "joint_vel": dq}
+                "joint_pos": q, "joint_vel": dq, "foot_contact": contact}

@@ -447,5 +447,14 @@ class PybulletSession(StepSession):
         q, dq = np.zeros(n_j), np.zeros(n_j)
         q[self._jp] = [s[0] for s in states]
         dq[self._jp] = [s[1] for s in states]
+        # foot contacts of the last physics step, found as the rollout finds them
+        slot = {link: k for k, link in enumerate(m.feet)}
+        touching = np.zeros(len(m.feet), dtype=bool)
+        for c in p.getContactPoints(bodyA=m.body, bodyB=m.plane, physicsClientId=cid):
+            k = slot.get(c[3])
+            if k is not None:
+                touching[k] = True
+        contact = np.zeros(m.robot.n_legs, dtype=bool)
+        contact[m.robot.present] = touching
         return {"time": self.time, "base_pos": np.array(pos), "base_quat": np.array([orn[3], orn[0], orn[1], orn[2]]),
-                "joint_pos": q, "joint_vel": dq}
+                "joint_pos": q, "joint_vel": dq, "foot_contact": contact}

@@ -17,14 +17,41 @@ class DistanceConfig:
     Attributes:
         flipped_score: score of an episode in which the body turned upside down (the study's -10).
         unstable_score: score of an episode whose simulation diverged.
+        yaw: metres of forward distance one radian of RMS heading error costs [m/rad] (>= 0).
+        tilt: metres one radian of RMS body tilt costs [m/rad] (>= 0).
+        drift: metres one metre of lateral drift costs [m/m] (>= 0).
+        contact: metres a foot-contact share of 1 (every foot always down) costs [m] (>= 0).
+
+    The terms are defined in :mod:`gaitlab.core.fitness_terms`; with every weight 0 (the default) the
+    score is the plain forward distance, computed exactly as before the terms existed.
     """
 
     flipped_score: float = -10.0
     unstable_score: float = -10.0
+    yaw: float = 0.0
+    tilt: float = 0.0
+    drift: float = 0.0
+    contact: float = 0.0
+
+    def __post_init__(self):
+        for name in ("yaw", "tilt", "drift", "contact"):
+            w = getattr(self, name)
+            if not (np.isfinite(w) and w >= 0):
+                raise ValueError(f"{name} weight must be a finite number >= 0, got {w}")
+
+    @property
+    def weights(self) -> dict[str, float]:
+        """The non-zero term weights, by term name."""
+        return {n: float(getattr(self, n)) for n in ("yaw", "tilt", "drift", "contact") if getattr(self, n) != 0}
 
 
 class DistanceFitness(Fitness):
-    """Forward (+x) displacement of the base at the end of the episode [m]; flipped robots score -10."""
+    """Forward (+x) displacement of the base at the end of the episode [m]; flipped robots score -10.
+
+    Optional penalty terms (``--fitness-opt yaw=0.5,tilt=0.2``, see :class:`DistanceConfig` and
+    :mod:`gaitlab.core.fitness_terms`): ``score = distance - sum_k weight_k term_k`` for episodes that
+    neither flipped nor diverged.
+    """
 
     name = "distance"
     Config = DistanceConfig
@@ -35,7 +62,16 @@ class DistanceFitness(Fitness):
         return self.config.flipped_score == self.config.unstable_score
 
     def __call__(self, rollout: Rollout) -> np.ndarray:
-        return score_distance(rollout, self.config.flipped_score, self.config.unstable_score)
+        weights = self.config.weights
+        if not weights:  # the study's fitness, bit-identical to before the terms
+            return score_distance(rollout, self.config.flipped_score, self.config.unstable_score)
+        from gaitlab.core.fitness_terms import TERM_FUNCTIONS
+
+        score = forward_distance(rollout).astype(float)
+        for name, w in weights.items():
+            score = score - w * TERM_FUNCTIONS[name](rollout)
+        score = np.where(rollout.flipped, self.config.flipped_score, score)
+        return np.where(rollout.unstable | ~np.isfinite(score), self.config.unstable_score, score)
 
 
 def forward_distance(rollout: Rollout) -> np.ndarray:

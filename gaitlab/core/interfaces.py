@@ -182,7 +182,9 @@ class StepSession(abc.ABC):
     """Closed-loop stepping of one robot: the same engine and model as ``Backend.rollout``.
 
     Observations are dicts of numpy arrays: ``time`` [s], ``base_pos`` (3,) [m], ``base_quat`` (4,)
-    (w, x, y, z), ``joint_pos`` (J,) [rad] and ``joint_vel`` (J,) [rad/s] (zeros for removed legs).
+    (w, x, y, z), ``joint_pos`` (J,) [rad] and ``joint_vel`` (J,) [rad/s] (zeros for removed legs); a
+    backend may add ``foot_contact`` (L,) bool (False for removed legs; MuJoCo's and PyBullet's do, with the
+    rollout's contact test).
     """
 
     @abc.abstractmethod

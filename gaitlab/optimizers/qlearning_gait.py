@@ -172,7 +172,7 @@ class QLearningGait(EpisodicLearner):
     def load_state_dict(self, state: dict) -> None:
         if state.get("name") != self.name:
             raise ValueError(f"state of optimizer {state.get('name')!r} cannot load into {self.name!r}")
-        self.config = build_config(QLearningGaitConfig, state["config"], "optimizer 'qlearning'")
+        self.config = build_config(type(self).Config, state["config"], f"optimizer {self.name!r}")
         self.agent.load_state_dict(state["agent"])
         self.rng = self.agent.rng
         self.generation = state["generation"]
