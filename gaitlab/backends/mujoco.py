@@ -491,11 +491,13 @@ class MujocoSession(StepSession):
     def step(self, targets: np.ndarray, n_substeps: int) -> dict:
         self.data.ctrl[:] = np.asarray(targets, dtype=float)[self._jp]
         self._mj.mj_step(self.model.model, self.data, nstep=int(n_substeps))
+        # after mj_step the sensors describe the state before its last physics step: mj_forward computes them
+        # for the state reached (the touch sensors, as the rollout reads them); it changes no state the next
+        # mj_step starts from
+        self._mj.mj_forward(self.model.model, self.data)
         return self.observe()
 
     def observe(self) -> dict:
-        # from qpos / qvel: after mj_step the sensors still describe the state before the last physics step, so
-        # the touch sensors (foot contacts) are those of the state one physics step [timestep] earlier
         d, n_j = self.data, self.model.robot.n_joints
         q, dq = np.zeros(n_j), np.zeros(n_j)
         q[self._jp] = d.qpos[self._qadr]

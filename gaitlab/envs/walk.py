@@ -89,15 +89,10 @@ class WalkEnv(gym.Env):
         from gaitlab.core.plugins import get_registry
         from gaitlab.core.scenarios import check_scenario, get_scenario
 
-        if action_type not in ACTION_TYPES:
+        if action_type not in ACTION_TYPES:  # before anything is built
             raise ConfigError(f"action_type must be one of {', '.join(ACTION_TYPES)}, got {action_type!r}")
-        if fitness not in STEP_FITNESSES:
-            raise ConfigError(f"the environment's reward needs a fitness it can score step by step "
-                              f"({', '.join(STEP_FITNESSES)}), got {fitness!r}")
         if render_mode is not None:
             raise ConfigError("WalkEnv does not render; use 'gaitlab render' on a gait file")
-        if not duration > 0 or not control_dt > 0 or not max_delta > 0:
-            raise ConfigError("duration, control_dt and max_delta must be > 0")
         self.render_mode = None
         registry = get_registry()
         from gaitlab.core.robot import build_robot
@@ -115,17 +110,45 @@ class WalkEnv(gym.Env):
         try:
             if not ep.backend.capabilities.step_session:
                 raise ConfigError(f"backend {backend!r} has no step interface")
-            if ep.defects.pushes() or ep.defects.fault() is not None:
-                raise ConfigError("pushes and mid-episode faults (fault-at) are not supported by the environment")
-            self.robot = ep.robot
-            self.defects = ep.defects
-            self.fitness = ep.fitness
-            self.controller = ep.controller if action_type == "discrete" else None
-            self.session = ep.backend.session(ep.model)
-            self.n_substeps = ep.backend.substeps(control_dt)
+            self._setup(ep.backend.session(ep.model), ep.robot, ep.defects, ep.fitness,
+                        ep.controller if action_type == "discrete" else None, action_type, control_dt,
+                        ep.backend.substeps(control_dt), step_time, duration, max_delta)
         except BaseException:
             ep.close()
             raise
+
+    @classmethod
+    def on_session(cls, session, robot, defects, fitness, controller=None, action_type: str = "discrete",
+                   control_dt: float = 0.01, n_substeps: int = 1, step_time: float | None = None,
+                   duration: float = 5.0, max_delta: float = 0.1) -> WalkEnv:
+        """The environment on an open step ``session`` of ``robot`` (the damaged robot as built), with its
+        DefectSet, a Fitness and, for ``discrete``, the ``angles`` controller: what an episodic learner builds
+        from a run's components. The caller owns the session."""
+        env = cls.__new__(cls)
+        env.render_mode = None
+        env._setup(session, robot, defects, fitness, controller, action_type, control_dt, n_substeps, step_time,
+                   duration, max_delta)
+        return env
+
+    def _setup(self, session, robot, defects, fitness, controller, action_type, control_dt, n_substeps,
+               step_time, duration, max_delta) -> None:
+        if action_type not in ACTION_TYPES:
+            raise ConfigError(f"action_type must be one of {', '.join(ACTION_TYPES)}, got {action_type!r}")
+        if fitness.name not in STEP_FITNESSES:
+            raise ConfigError(f"the environment's reward needs a fitness it can score step by step "
+                              f"({', '.join(STEP_FITNESSES)}), got {fitness.name!r}")
+        if action_type == "discrete" and getattr(controller, "name", None) != "angles":
+            raise ConfigError("action_type 'discrete' plays actions of the 'angles' controller")
+        if not duration > 0 or not control_dt > 0 or not max_delta > 0:
+            raise ConfigError("duration, control_dt and max_delta must be > 0")
+        if defects and (defects.pushes() or defects.fault() is not None):
+            raise ConfigError("pushes and mid-episode faults (fault-at) are not supported by the environment")
+        self.robot = robot
+        self.defects = defects
+        self.fitness = fitness
+        self.controller = controller if action_type == "discrete" else None
+        self.session = session
+        self.n_substeps = int(n_substeps)
         self.action_type = action_type
         self.control_dt = float(control_dt)
         if step_time is None:
