@@ -214,20 +214,22 @@ class DQNGait(EpisodicLearner):
         self.env = env
         self._returns = _Returns(env, c.reward_scale).env
         self.vec_env = DummyVecEnv([lambda: self._returns])
+        restored = self._rng_states if self._pending is not None else None  # a checkpoint's, kept over the seeding
         with self._own_generators():
             self.model = DQN("MlpPolicy", self.vec_env, learning_rate=c.learning_rate, buffer_size=c.buffer_size,
                              learning_starts=c.learning_starts, batch_size=c.batch_size, gamma=c.gamma,
                              train_freq=(1, "episode"), gradient_steps=-1,
                              target_update_interval=c.target_update_interval,
                              policy_kwargs={"net_arch": [c.hidden, c.hidden]}, device="cpu", verbose=0,
-                             seed=None)
+                             seed=self.seed)
             # a logger that writes nothing: left to itself every learn() call makes a folder in the temp dir
             self.model.set_logger(Logger(folder=None, output_formats=[]))
             self.model.exploration_schedule = self._epsilon
-            self.vec_env.seed(self.seed)
             if self._pending is not None:
                 self._load_model(self._pending)
                 self._pending = None
+        if restored is not None:
+            self._rng_states = restored
 
     def _epsilon(self, _progress_remaining: float) -> float:
         c = self.config
@@ -281,6 +283,8 @@ class DQNGait(EpisodicLearner):
             "buffer_pos": int(buf.pos), "buffer_full": bool(buf.full),
             "num_timesteps": int(m.num_timesteps), "n_calls": int(m._n_calls), "n_updates": int(m._n_updates),
             "episode_num": int(m._episode_num), "returns": list(self._returns.returns),
+            # random actions (exploration, and before learning_starts) come from the action space's generator
+            "action_rng": m.action_space.np_random.bit_generator.state,
         }
 
     def _load_model(self, s: dict) -> None:
@@ -294,6 +298,8 @@ class DQNGait(EpisodicLearner):
         m.num_timesteps, m._n_calls, m._n_updates = int(s["num_timesteps"]), int(s["n_calls"]), int(s["n_updates"])
         m._episode_num = int(s["episode_num"])
         self._returns.returns[:] = list(s["returns"])
+        m.action_space.np_random.bit_generator.state = s["action_rng"]
+        m.exploration_rate = self._epsilon(0.0)
 
     def state_dict(self) -> dict:
         model = self._model_state() if self.model is not None else self._pending
