@@ -15,22 +15,26 @@ def _register_gymnasium_envs() -> None:
         _register_now()
         return
     import importlib.abc
-    import importlib.util
+    import importlib.machinery
 
     class _AfterGymnasium(importlib.abc.MetaPathFinder):
-        """Wraps gymnasium's loader once so that gaitlab's environments are registered after it ran."""
+        """Finds gymnasium as the path finder does, with a loader that registers gaitlab's environments after
+        gymnasium's own code ran; it leaves ``sys.meta_path`` once that happened (a spec looked up without
+        an import, e.g. ``importlib.util.find_spec``, changes nothing)."""
 
         def find_spec(self, name, path=None, target=None):
             if name != "gymnasium":
                 return None
-            sys.meta_path.remove(self)
-            spec = importlib.util.find_spec(name)
+            spec = importlib.machinery.PathFinder.find_spec(name, path)
             if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
                 return spec
             run = spec.loader.exec_module
+            finder = self
 
             def exec_module(module):
                 run(module)
+                if finder in sys.meta_path:
+                    sys.meta_path.remove(finder)
                 _register_now()
 
             spec.loader.exec_module = exec_module

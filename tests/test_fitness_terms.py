@@ -10,8 +10,14 @@ import pytest
 from gaitlab.core.config import build_config
 from gaitlab.core.errors import ConfigError
 from gaitlab.core.fitness import DistanceConfig, DistanceFitness, score_distance
-from gaitlab.core.fitness_terms import (contact_share, final_heading_error, lateral_drift, term_values, tilt_rms,
-                                        yaw_error)
+from gaitlab.core.fitness_terms import (
+    contact_share,
+    final_heading_error,
+    lateral_drift,
+    term_values,
+    tilt_rms,
+    yaw_error,
+)
 from gaitlab.core.types import Rollout
 
 

@@ -62,7 +62,8 @@ def test_return_is_the_fitness_score_of_the_same_gait_open_loop(engine):
 
 
 def test_registered_after_import_gaitlab_whichever_first():
-    code = ("import sys, gaitlab; assert 'gymnasium' not in sys.modules; import gymnasium; "
+    code = ("import sys, importlib.util, gaitlab; assert 'gymnasium' not in sys.modules; "
+            "assert importlib.util.find_spec('gymnasium') is not None; import gymnasium; "
             "assert 'gaitlab/Walk-v0' in gymnasium.registry; print('ok')")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.stdout.strip() == "ok", proc.stderr

@@ -183,8 +183,8 @@ class AnglesController(Controller):
 
     # ------------------------------------------------------------------ presets
     def presets(self) -> dict[str, np.ndarray]:
-        """``tripod`` (tripod groups, 3 or more levels): a four-action tripod cycle, one tripod lifted and
-        swung forward while the other strokes back."""
+        """``tripod`` (tripod groups, 3 or more levels): an eight-action cycle, one tripod lifted and swung
+        forward while the other strokes back."""
         c = self.config
         if c.groups != "tripod" or c.levels < 3:
             return {}
@@ -194,6 +194,7 @@ class AnglesController(Controller):
             return (group * k + kind_slot) * lv + level
 
         hi, lo = lv - 1, 0
-        cycle = [act(0, 1, lo), act(0, 0, hi), act(1, 0, lo), act(0, 1, hi),
-                 act(1, 1, lo), act(1, 0, hi), act(0, 0, lo), act(1, 1, hi)]
+        # tripod A lifts, B strokes back, A swings forward, A down; then the same with the tripods swapped
+        cycle = [act(0, 1, lo), act(1, 0, lo), act(0, 0, hi), act(0, 1, hi),
+                 act(1, 1, lo), act(0, 0, lo), act(1, 0, hi), act(1, 1, hi)]
         return {"tripod": np.resize(np.array(cycle, dtype=float), c.n_steps)}
