@@ -40,7 +40,7 @@ def gaitlab_register_optimizers(register):
     register("qlearning-angles", "gaitlab.optimizers.qlearning_angles:QLearningAngles", requires=("gymnasium",),
              description="Tabular Q-learning over selectable joint angles (controller 'angles'; 81 states by default)")
     register("dqn", "gaitlab.optimizers.dqn:DQNGait", requires=("gymnasium", "stable_baselines3", "torch"),
-             description="Deep Q-network (stable-baselines3) of an 'angles' or 'poses' gait on the step interface")
+             description="Deep Q-network (stable-baselines3) of an 'angles' gait on the Gymnasium environment")
     register("cmaes", "gaitlab.optimizers.cmaes:CMAES", requires=("cma",),
              description="CMA-ES (pycma) in the bound-normalised cube")
     register("map-elites", "gaitlab.optimizers.map_elites:MapElites", requires=("ribs",),
