@@ -18,6 +18,7 @@ import pytest
 
 from gaitlab.core.runner import RunConfig, start_run
 
+
 def same(a, b, path="records") -> None:
     """Assert that JSON data ``a`` equals ``b``: floats to 1e-9 relative (1e-12 absolute), the rest exactly."""
     if isinstance(b, float) and isinstance(a, (int, float)) and not isinstance(a, bool):
