@@ -18,6 +18,7 @@ DEFECT_CONFIGS = {
     "weak-motor": {"leg": 4, "factor": 0.5},
     "friction": {"factor": 0.5},
     "latency": {"delay": 0.05},
+    "physics": {"friction": 0.8, "gain": 1.2, "torque": 0.7, "mass": 1.1},
     "noise": {"std": 0.02, "seed": 3},
     "fault-at": {"at": 1.0, "defect": "weak-motor", "leg": 0, "factor": 0.2},
     "payload": {"mass": 0.8, "x": 0.05, "y": -0.03, "z": 0.03},
