@@ -202,7 +202,8 @@ def markdown_table(summary: list[dict]) -> str:
 def plot_transfer(rows: list[dict], path: str | Path) -> None:
     """Own-engine against other-engine score per gait, one panel per scenario (own: MuJoCo for the
     MuJoCo-evolved and randomised, PyBullet for the PyBullet-evolved; for gaits evolved on both, MuJoCo
-    against PyBullet); the lines y = x and y = 0.9 x."""
+    against PyBullet); the lines y = x and y = 0.9 x. Scores below -0.3 m (a flip scores -10) are drawn as
+    crosses on that floor, so that they do not squash the scale."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -215,26 +216,39 @@ def plot_transfer(rows: list[dict], path: str | Path) -> None:
     for ax in axes.flat[len(scenarios):]:
         ax.set_visible(False)
     colors = {"mujoco": "tab:blue", "pybullet": "tab:orange", "both": "tab:green", "randomized": "tab:purple"}
+    floor = -0.3  # a flip (-10) or a backwards walk is drawn at this floor, as a cross
     for ax, scen in zip(axes.flat, scenarios):
-        lo, hi = 0.0, 0.5
+        hi = 0.5
         for mode in MODES:
             rs = [r for r in rows if r["scenario"] == scen and r["mode"] == mode]
             if not rs:
                 continue
             own = "pybullet" if mode == "pybullet" else "mujoco"
             other = "mujoco" if own == "pybullet" else "pybullet"
-            x = [r["played"][own]["score"] for r in rs]
-            y = [r["played"][other]["score"] for r in rs]
-            ax.scatter(x, y, s=22, color=colors[mode], label=f"{mode} ({own} vs {other})", alpha=0.85)
-            lo, hi = min(lo, *x, *y), max(hi, *x, *y)
-        grid = np.linspace(lo, hi, 2)
+            x = np.array([r["played"][own]["score"] for r in rs])
+            y = np.array([r["played"][other]["score"] for r in rs])
+            low = (x < floor) | (y < floor)
+            xc, yc = np.maximum(x, floor), np.maximum(y, floor)
+            ax.scatter(xc[~low], yc[~low], s=22, color=colors[mode], label=f"{mode} ({own} vs {other})", alpha=0.85)
+            if low.any():
+                ax.scatter(xc[low], yc[low], s=40, color=colors[mode], marker="x")
+            hi = max(hi, float(np.max(x)), float(np.max(y)))
+        grid = np.linspace(0, hi, 2)
         ax.plot(grid, grid, "k-", lw=0.8, label="y = x")
         ax.plot(grid, 0.9 * grid, "k--", lw=0.8, label="y = 0.9 x")
+        ax.axhline(floor, color="0.6", lw=0.6)
+        ax.axvline(floor, color="0.6", lw=0.6)
+        ax.set_xlim(floor - 0.05, hi * 1.05)
+        ax.set_ylim(floor - 0.05, hi * 1.05)
         ax.set_xlabel("score on the engine it was evolved on [m]")
         ax.set_ylabel("score on the other engine [m]")
-        ax.set_title(scen)
+        ax.set_title(f"{scen} (x: below {floor} m, e.g. flipped)", fontsize=10)
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="upper left")
+    handles = {}
+    for ax in axes.flat:  # one legend for every panel's modes
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, h)
+    fig.legend(list(handles.values()), list(handles), fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
