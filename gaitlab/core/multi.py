@@ -199,12 +199,7 @@ def run_variants(cfg) -> list[Variant]:
     backends = parse_backends(cfg.backend)
     ranges = getattr(cfg, "randomize", {}) or {}
     draws = int(getattr(cfg, "draws", 1) or 1)
-    if ranges:
-        physics = draw_physics(ranges, draws, cfg.seed, cfg.control_dt)
-    elif draws != 1:
-        raise ConfigError(f"draws={draws} needs --randomize ranges to draw from")
-    else:
-        physics = []
+    physics = draw_physics(ranges, draws, cfg.seed, cfg.control_dt) if ranges else []
     if (len(backends) > 1 or physics) and getattr(cfg, "fidelity", REFERENCE) != REFERENCE:
         raise ConfigError("--fidelity other than reference cannot be combined with several backends or "
                           "--randomize yet")
@@ -289,20 +284,12 @@ class MultiEvaluator:
         return self.evaluators[0].fault
 
     @property
-    def duration(self) -> float:
-        return self.evaluators[0].duration
-
-    @property
     def measure_columns(self) -> dict:
         return self.evaluators[0].measure_columns
 
     @property
     def measure_labels(self) -> tuple:
         return self.evaluators[0].measure_labels
-
-    @property
-    def keys(self) -> list[str]:
-        return [v.key for v in self.variants]
 
     def _lane(self, indices: list[int], params, duration, with_rollout):
         return [(i, self.evaluators[i](params, duration, with_rollout=with_rollout and i == 0)) for i in indices]

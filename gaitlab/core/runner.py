@@ -338,8 +338,8 @@ def _build_multi(cfg: RunConfig, registry) -> Components:
     from gaitlab.core.defects import build_defects
     from gaitlab.core.multi import MultiEvaluator, run_variants
 
-    if isinstance(registry.get("optimizer", cfg.optimizer), type) and \
-            issubclass(registry.get("optimizer", cfg.optimizer), EpisodicLearner):
+    optimizer_cls = registry.get("optimizer", cfg.optimizer)
+    if isinstance(optimizer_cls, type) and issubclass(optimizer_cls, EpisodicLearner):
         raise ConfigError(f"optimizer {cfg.optimizer!r} learns on one engine's step interface: it cannot score on "
                           "several backends or randomised physics")
     variants = run_variants(cfg)

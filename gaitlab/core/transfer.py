@@ -45,7 +45,9 @@ MODES: dict[str, dict[str, Any]] = {
 
 def mode_engines(mode: str) -> tuple[str, ...]:
     """The engines a mode evolves on."""
-    return tuple(MODES[mode]["backend"].split(","))
+    from gaitlab.core.multi import parse_backends
+
+    return parse_backends(MODES[mode]["backend"])
 
 
 def run_config(scenario: str, mode: str, seed: int, generations: int, init: str = "random",

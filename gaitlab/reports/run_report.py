@@ -187,7 +187,9 @@ def path_figure(rollout) -> bytes:
 # ------------------------------------------------------------------------------------- the report
 def spec_backend(cfg) -> str:
     """The engine a run's best gait is replayed on in its report (the first of several)."""
-    return cfg.backend.split(",")[0]
+    from gaitlab.core.multi import parse_backends
+
+    return parse_backends(cfg.backend)[0]
 
 
 def _best_episode(data: RunData, registry, options: ReportOptions) -> dict:
@@ -196,13 +198,12 @@ def _best_episode(data: RunData, registry, options: ReportOptions) -> dict:
 
     from gaitlab.core.episode import build_episode
     from gaitlab.core.gait import check_params
-    from gaitlab.core.multi import parse_backends
     from gaitlab.core.render import RenderOptions, RenderUnavailable, render_episodes
     from gaitlab.core.runner import episode_spec
 
     gait = data.best
     # a run scored on several engines or physics draws is replayed on its first engine's nominal physics
-    plain = dataclasses.replace(data.config, backend=parse_backends(data.config.backend)[0], randomize={}, draws=1)
+    plain = dataclasses.replace(data.config, backend=spec_backend(data.config), randomize={}, draws=1)
     spec = dataclasses.replace(episode_spec(plain, registry), duration=float(gait.duration))
     ep = build_episode(spec, registry)
     out: dict = {"clip": None, "clip_note": ""}

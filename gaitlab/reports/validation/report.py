@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from gaitlab.core.metrics import SLIP_SPEED_THRESHOLD
-from gaitlab.core.multi import describe_search, search_key
+from gaitlab.core.multi import describe_search, parse_backends, search_key
 from gaitlab.reports.validation.simulate import Engines, SimResult, simulate
 from gaitlab.reports.validation.stats import TOLERANCES, aggregate, compare, spearman
 from gaitlab.reports.validation.subject import Options, Subject, check_timesteps, load_run, run_subject
@@ -159,7 +159,7 @@ def validate_runs(paths: list, options: Options, duration: float | None = None, 
             searched = search_key(entry.config)  # the score its optimizer saw
             recorded = [float(g.scores.get(searched, float("nan"))) for g in entry.gaits]
             recorded_duration = [float(g.duration) for g in entry.gaits]
-            home = origin.split(",")[0]
+            home = parse_backends(origin)[0]
             ref = home if home in options.backends else options.backends[0]
             rank = {e: spearman(scores[ref], scores[e]) for e in options.backends if e != ref}
             runs.append({
