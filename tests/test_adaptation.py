@@ -171,6 +171,39 @@ def test_map_elites_resumes_to_the_same_map(small_map, tmp_path):
     assert len(RunStore(part).read_evaluations()) == 4 * 48
 
 
+def test_map_elites_seeded_from_a_map_replays_its_elites_first(small_map, tmp_path):
+    """seed_map: the first generations re-score the seed map's elites (cell order, last batch topped up
+    with random gaits) into a finer grid, then variation goes on; a resume refuses a changed seed map."""
+    import dataclasses
+
+    import shutil
+
+    seed_file = tmp_path / "seed.npz"
+    shutil.copy(small_map / "map.npz", seed_file)
+    seed = load_map(seed_file)
+    cfg = dataclasses.replace(MAP_CFG, optimizer_config={"batch_size": 40, "bins": 4, "seed_map": str(seed_file)},
+                              generations=-(-seed.size // 40) + 1, seed=3)
+    run = tmp_path / "seeded"
+    start_run(cfg, out=run)
+    evals = RunStore(run).read_evaluations()
+    played = np.array([e["params"] for e in evals[: seed.size]])
+    assert np.allclose(played, seed.solutions)
+    # the seed's own scores come back: the same episode, the same physics
+    scores = np.array([e["score"] for e in evals[: seed.size]])
+    assert np.allclose(scores, seed.objectives)
+    bmap = load_map(run)
+    assert bmap.cells == 4 ** 6 and bmap.size >= seed.size // 2
+    assert bmap.objectives.max() >= seed.objectives.max()
+    # variation started after the seed: the last generation's gaits are children, not map rows
+    last = np.array([e["params"] for e in evals[-40:]])
+    assert not (last[:, None, :] == seed.solutions[None]).all(-1).any()
+    with np.load(small_map / "map.npz") as z:  # the seed file rewritten in place after the checkpoint
+        arrays = {k: z[k] for k in z.files if k != "objective"}
+    np.savez(seed_file, **arrays, objective=seed.objectives + 1.0)
+    with pytest.raises(Exception, match="seed map changed"):
+        resume_run(run, generations=cfg.generations + 1)
+
+
 # ------------------------------------------------------------------------------------- ite
 def test_ite_improves_over_the_maps_best_prior_gait(small_map, tmp_path):
     from gaitlab.core.adapt import map_run_config, score_params

@@ -7,6 +7,10 @@ Each generation asks ``batch_size`` gaits:
 
 * the first ``random_generations`` generations draw gaits from the controller's init ranges (the
   first candidate is the run's initial gait, e.g. the tripod preset, when one is given);
+* or, with ``seed_map`` (a map file, a map-elites run folder, or ``shipped``), the first generations
+  play that map's elites instead, ``batch_size`` at a time in cell order (the last batch topped up with
+  random gaits): the elites are re-scored in this run's episode, so a map built with other bins, another
+  episode length or on another engine seeds this one honestly; variation starts once they are told;
 * after that, Iso+LineDD variation (Vassiliades & Mouret 2018) of elites drawn uniformly from the
   archive: ``x = x_i + iso_sigma * N(0, I) + line_sigma * N(0, 1) * (x_j - x_i)``, in units of each
   gene's bound range, then a ``redraw_rate`` share of genes redrawn from their init distribution
@@ -44,6 +48,8 @@ class MapElitesConfig:
         iso_sigma, line_sigma: Iso+LineDD mutation strengths, in units of each gene's bound range.
         redraw_rate: share of genes redrawn from their init distribution in each child.
         qd_offset: objective offset of the QD score (a cell counts ``objective - qd_offset``).
+        seed_map: a map whose elites the first generations play (path of a ``.npz`` or a run folder;
+            ``shipped``: the map shipped with gaitlab); empty: random generations.
     """
 
     measure: str = "duty-factor"
@@ -56,6 +62,7 @@ class MapElitesConfig:
     line_sigma: float = 0.2
     redraw_rate: float = 0.02
     qd_offset: float = -10.0
+    seed_map: str = ""
 
     def __post_init__(self):
         if self.bins < 1 or self.batch_size < 1 or self.random_generations < 1:
@@ -78,6 +85,26 @@ class MapElites(Optimizer):
         self.archive = None  # built at the first tell, when the measure's size is known
         self.curves: dict[str, list] = {"evaluations": [], "coverage": [], "qd_score": [], "elites": [],
                                         "best": []}
+        self.seed_solutions, self.seed_digest = self._load_seed_map(self.config.seed_map)
+
+    def _load_seed_map(self, spec: str) -> tuple[np.ndarray | None, str]:
+        """(S, P) the seed map's elites clipped to the bounds, and its digest; (None, "") without one."""
+        if not spec:
+            return None, ""
+        from gaitlab.core.errors import ConfigError
+        from gaitlab.optimizers.maps import load_map
+
+        bmap = load_map(None if spec == "shipped" else spec)
+        if bmap.solutions.shape[1] != self.space.size:
+            raise ConfigError(f"optimizer 'map-elites': the seed map {bmap.source!r} holds gaits of "
+                              f"{bmap.solutions.shape[1]} parameters ({bmap.controller} {bmap.controller_config}), "
+                              f"the run's controller has {self.space.size}: run with the map's controller and options")
+        return self.space.clip(bmap.solutions), bmap.digest()
+
+    @property
+    def seeding(self) -> bool:
+        """True while the generations still play the seed map's elites."""
+        return self.seed_solutions is not None and self.generation * self.config.batch_size < len(self.seed_solutions)
 
     @classmethod
     def required_measures(cls, config: Any = None) -> tuple[str, ...]:
@@ -110,19 +137,30 @@ class MapElites(Optimizer):
     # ------------------------------------------------------------------------------ ask / tell
     def _ask(self) -> np.ndarray:
         c = self.config
-        if self.generation < c.random_generations or self.archive is None or self.archive.empty:
+        if self.seeding:
+            k = self.generation * c.batch_size
+            out = self.seed_solutions[k: k + c.batch_size]
+            if len(out) < c.batch_size:
+                out = np.concatenate([out, self.space.sample(self.rng, c.batch_size - len(out))])
+            return out.copy()
+        if self.seed_solutions is None and self.generation < c.random_generations or \
+                self.archive is None or self.archive.empty:
             out = self.space.sample(self.rng, c.batch_size)
             if self.generation == 0 and self.initial is not None:
                 k = min(len(self.initial), c.batch_size)
                 out[:k] = self.initial[:k]
             return out
+        return self._vary(c.batch_size)
+
+    def _vary(self, n: int) -> np.ndarray:
+        """(n, P) Iso+LineDD children of elites drawn uniformly from the archive, with gene redraws."""
+        c = self.config
         sols = self.elites()["solution"]
-        n = len(sols)
-        i = self.rng.integers(n, size=c.batch_size)
-        j = self.rng.integers(n, size=c.batch_size)
+        i = self.rng.integers(len(sols), size=n)
+        j = self.rng.integers(len(sols), size=n)
         span = self.space.high - self.space.low
-        x = (sols[i] + c.iso_sigma * span * self.rng.standard_normal((c.batch_size, self.space.size))
-             + c.line_sigma * self.rng.standard_normal((c.batch_size, 1)) * (sols[j] - sols[i]))
+        x = (sols[i] + c.iso_sigma * span * self.rng.standard_normal((n, self.space.size))
+             + c.line_sigma * self.rng.standard_normal((n, 1)) * (sols[j] - sols[i]))
         redraw = self.rng.random(x.shape) < c.redraw_rate
         rows, cols = np.nonzero(redraw)
         if cols.size:
@@ -160,11 +198,17 @@ class MapElites(Optimizer):
     # ------------------------------------------------------------------------------ state
     def state_dict(self) -> dict:
         state = super().state_dict()
-        state["own"] = {"elites": self.elites(), "curves": {k: list(v) for k, v in self.curves.items()}}
+        state["own"] = {"elites": self.elites(), "curves": {k: list(v) for k, v in self.curves.items()},
+                        "seed_digest": self.seed_digest}
         return state
 
     def load_state_dict(self, state: dict) -> None:
         own = state.get("own", {})
+        if own.get("seed_digest", "") != self.seed_digest:
+            from gaitlab.core.errors import ConfigError
+
+            raise ConfigError("optimizer 'map-elites': the seed map changed since the run was checkpointed "
+                              f"(digest {own.get('seed_digest', '')!r}, now {self.seed_digest!r})")
         super().load_state_dict({**state, "own": {}})
         self.curves = {k: list(v) for k, v in own["curves"].items()}
         e = own["elites"]
