@@ -56,7 +56,7 @@ from gaitlab.core.types import ParamSpace
 GENES = {
     "aep": (0.0, 0.9),
     "pep": (-0.9, 0.0),
-    "stance_speed": (0.1, 4.0),
+    "stance_speed": (0.1, 10.0),
     "swing_speed": (0.5, 10.0),
     "femur_stance": (-0.4, 0.8),
     "femur_lift": (0.0, 1.0),
