@@ -2,6 +2,7 @@
 
     python benchmarks/families.py --out bench-families      # 10 seeds x 3 scenarios x 6 families, MuJoCo (resumable)
     python benchmarks/families.py --quick                   # 1 seed, 2 generations of 1 s (CI)
+    python benchmarks/families.py --families reflex         # re-run some families; the others' rows are kept
 
 Every run: the study's GA (population 8, top half kept, uniform crossover, 5 % redraw, t_max jitter),
 20 generations (160 gaits), from a random population so that no family starts from a hand-made gait,
@@ -78,17 +79,25 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--generations", type=int, default=20)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--families", default=",".join(FAMILIES),
+                    help="families to run; the rows of the others are kept from docs/bench/families.json")
     args = ap.parse_args(argv)
+    families = [f for f in args.families.split(",") if f]
+    unknown = sorted(set(families) - set(FAMILIES))
+    if unknown:
+        raise SystemExit(f"--families: unknown family {unknown[0]!r}; families: {', '.join(FAMILIES)}")
     if args.quick:
         with tempfile.TemporaryDirectory() as tmp:
             rows = [one(f, "study-light", 0, 2, 1.0, Path(tmp)) for f in FAMILIES]
         print(table(summarise(rows), 2))
         return 0 if all(np.isfinite(r["final_best"]) for r in rows) else 1
     out = Path(args.out)
-    rows = []
+    kept = ROOT / "docs" / "bench" / "families.json"
+    rows = [r for r in (json.loads(kept.read_text())["rows"] if kept.is_file() and set(families) != set(FAMILIES)
+                        else []) if r["family"] not in families]
     for seed in range(args.seeds):  # seeds outermost: an interrupted benchmark is balanced
         for scen in SCENARIOS:
-            for fam in FAMILIES:
+            for fam in families:
                 rows.append(one(fam, scen, seed, args.generations, 10.0, out))
                 print(json.dumps(rows[-1]), flush=True)
         publish(rows, args.generations)

@@ -175,7 +175,6 @@ def test_map_elites_seeded_from_a_map_replays_its_elites_first(small_map, tmp_pa
     """seed_map: the first generations re-score the seed map's elites (cell order, last batch topped up
     with random gaits) into a finer grid, then variation goes on; a resume refuses a changed seed map."""
     import dataclasses
-
     import shutil
 
     seed_file = tmp_path / "seed.npz"

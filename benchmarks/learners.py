@@ -1,0 +1,131 @@
+"""The learners side by side (issue 18): tabular Q-learning on two state-action spaces and the DQN,
+intact and damaged.
+
+    python benchmarks/learners.py --out bench-learners      # 10 seeds x 3 scenarios x 3 learners, MuJoCo (resumable)
+    python benchmarks/learners.py --scenarios study-light,study-heavy --seeds 10
+    python benchmarks/learners.py --quick                   # 1 seed, 2 generations of 1 s (CI)
+
+Every run: 20 generations of the learner's episodes (``episodes_per_generation``, 10 by default: 200
+learning episodes), 10 s episodes, MuJoCo, fitness ``distance``; a generation's score is the open-loop
+distance of the greedy gait (docs/optimizers.md). Learners: ``qlearning`` on the ``poses`` gait (the
+three leg-tip positions of Shahriari et al.: 9 states x 9 actions), ``qlearning-angles`` on selectable
+joint angles (the study's proposed space: 81 states x 12 actions) and ``dqn`` on the same 12 actions
+with a 68-number observation (the ``dqn`` extra). Per learner and scenario the medians over seeds of the
+generation-0 best and the final best so far, with the interquartile range. Writes
+docs/bench/learners.json (every run's numbers; rows of scenarios not re-run are kept) and the table
+between the markers in docs/optimizers.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+LEARNERS = ["qlearning", "qlearning-angles", "dqn"]
+SCENARIOS = ["intact", "study-light", "study-heavy"]
+JSON = ROOT / "docs" / "bench" / "learners.json"
+BEGIN, END = "<!-- bench:learners:start -->", "<!-- bench:learners:end -->"
+
+
+def one(learner: str, scenario: str, seed: int, generations: int, duration: float, out: Path) -> dict:
+    """One learner run into ``out/<scenario>/<learner>/seed<seed>`` (resumed if unfinished) -> its row."""
+    from gaitlab.core.adapt import _run_one
+    from gaitlab.core.plugins import get_registry
+    from gaitlab.core.runner import RunConfig
+    from gaitlab.core.runstore import RunStore
+
+    cls = get_registry().get("optimizer", learner)
+    cfg = RunConfig(optimizer=learner, controller=cls.controller_name or "sincos", scenario=scenario, seed=seed,
+                    generations=generations, duration=duration)
+    path = out / scenario / learner / f"seed{seed}"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _run_one(cfg, path)
+    metrics = RunStore(path).read_metrics()
+    return {"learner": learner, "scenario": scenario, "seed": seed, "gen0_best": metrics[0]["best_score"],
+            "final_best": metrics[-1]["best_so_far"], "evaluations": metrics[-1]["evaluations"],
+            "wall_s": sum(m["wall_s"] for m in metrics)}
+
+
+def summarise(rows: list[dict]) -> list[dict]:
+    """Medians over seeds per (scenario, learner), in the order of SCENARIOS x LEARNERS."""
+    out = []
+    for scen in SCENARIOS:
+        for learner in LEARNERS:
+            rs = [r for r in rows if r["scenario"] == scen and r["learner"] == learner]
+            if not rs:
+                continue
+            finals = [r["final_best"] for r in rs]
+            out.append({"scenario": scen, "learner": learner, "seeds": len(rs),
+                        "gen0_best": float(np.median([r["gen0_best"] for r in rs])),
+                        "final_best": float(np.median(finals)),
+                        "final_iqr": [float(np.percentile(finals, q)) for q in (25, 75)],
+                        "walked_1m": sum(f >= 1.0 for f in finals), "wall_s": float(np.median([r["wall_s"] for r in rs]))})
+    return out
+
+
+def table(summary: list[dict], generations: int = 20) -> str:
+    lines = [f"| scenario | learner | seeds | generation-0 best [m] | best after {generations} generations [m] (IQR) | "
+             "seeds >= 1 m | wall per run [s] |",
+             "|---|---|---|---|---|---|---|"]
+    for s in summary:
+        lines.append(f"| {s['scenario']} | `{s['learner']}` | {s['seeds']} | {s['gen0_best']:.2f} | "
+                     f"{s['final_best']:.2f} ({s['final_iqr'][0]:.2f}-{s['final_iqr'][1]:.2f}) | "
+                     f"{s['walked_1m']}/{s['seeds']} | {s['wall_s']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def publish(rows: list[dict], generations: int, command: str) -> None:
+    summary = summarise(rows)
+    JSON.write_text(json.dumps({"generations": generations, "summary": summary, "rows": rows}, indent=1),
+                    encoding="utf-8")
+    doc = ROOT / "docs" / "optimizers.md"
+    text = doc.read_text(encoding="utf-8")
+    block = (f"{BEGIN}\n{table(summary, generations)}\nMedians over seeds; made by `{command}` "
+             f"(docs/bench/learners.json holds every run).\n{END}")
+    if BEGIN in text:
+        doc.write_text(re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: block, text, flags=re.S),
+                       encoding="utf-8")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="bench-learners", help="folder of the run folders (resumable)")
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--generations", type=int, default=20)
+    ap.add_argument("--scenarios", default=",".join(SCENARIOS))
+    ap.add_argument("--learners", default=",".join(LEARNERS))
+    ap.add_argument("--quick", action="store_true", help="1 seed, 2 generations of 1 s on study-light, stdout only")
+    args = ap.parse_args(argv)
+    scenarios = [s for s in args.scenarios.split(",") if s]
+    learners = [x for x in args.learners.split(",") if x]
+    for what, got, known in (("scenario", scenarios, SCENARIOS), ("learner", learners, LEARNERS)):
+        bad = sorted(set(got) - set(known))
+        if bad:
+            raise SystemExit(f"--{what}s: unknown {what} {bad[0]!r}; {what}s: {', '.join(known)}")
+    if args.quick:
+        with tempfile.TemporaryDirectory() as tmp:
+            rows = [one(x, "study-light", 0, 2, 1.0, Path(tmp)) for x in learners]
+        print(table(summarise(rows), 2))
+        return 0 if all(np.isfinite(r["final_best"]) for r in rows) else 1
+    out = Path(args.out)
+    old = json.loads(JSON.read_text())["rows"] if JSON.is_file() else []
+    rows = [r for r in old if not (r["scenario"] in scenarios and r["learner"] in learners)]
+    command = "python benchmarks/learners.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    for seed in range(args.seeds):  # seeds outermost: an interrupted benchmark is balanced
+        for scen in scenarios:
+            for learner in learners:
+                rows.append(one(learner, scen, seed, args.generations, 10.0, out))
+                print(json.dumps(rows[-1]), flush=True)
+        publish(rows, args.generations, command.strip())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
