@@ -2,6 +2,7 @@
 
     python benchmarks/map_upper_bound.py --scenarios S1            # the shipped map, every elite, MuJoCo
     python benchmarks/map_upper_bound.py --quick                   # 64 elites, 1 s episodes (CI)
+    python benchmarks/map_upper_bound.py --map runs/my-map --scenarios S1,S2   # another map
 
 IT&E only ever plays gaits of its map, so the best elite on the damaged robot bounds what it can
 recover. The script plays every elite on each scenario (the map's episode: 5 s, its controller, MuJoCo,
@@ -20,13 +21,13 @@ import time
 import numpy as np
 
 
-def upper_bound(scenario: str, limit: int | None = None, duration: float | None = None) -> dict:
-    """Every (or the first ``limit``) elite of the shipped map on ``scenario``."""
+def upper_bound(scenario: str, limit: int | None = None, duration: float | None = None, map_path: str = "") -> dict:
+    """Every (or the first ``limit``) elite of a map (default: the shipped one) on ``scenario``."""
     from gaitlab.core.plugins import get_registry
     from gaitlab.core.runner import RunConfig, build_components
     from gaitlab.optimizers.maps import load_map
 
-    bmap = load_map()
+    bmap = load_map(map_path or None)
     elites = bmap.solutions if limit is None else bmap.solutions[:limit]
     intact = bmap.objectives if limit is None else bmap.objectives[:limit]
     cfg = RunConfig(scenario=scenario, controller=bmap.controller, controller_config=bmap.controller_config,
@@ -40,7 +41,7 @@ def upper_bound(scenario: str, limit: int | None = None, duration: float | None 
         comps.close()
     best_intact = float(np.max(bmap.objectives))
     order = np.argsort(-scores)
-    return {"scenario": scenario, "elites": int(len(scores)), "map_best_intact_m": best_intact,
+    return {"scenario": scenario, "map": bmap.source, "elites": int(len(scores)), "map_best_intact_m": best_intact,
             "best_damaged_m": float(scores[order[0]]), "share_of_map_best": float(scores[order[0]] / best_intact),
             "best_elite_intact_m": float(intact[order[0]]),
             "elites_at_90pct": int(np.sum(scores >= 0.9 * best_intact)),
@@ -51,9 +52,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenarios", default="S1")
     ap.add_argument("--quick", action="store_true", help="64 elites, 1 s episodes")
+    ap.add_argument("--map", default="", help="a map file or map-elites run folder (default: the shipped map)")
     args = ap.parse_args(argv)
     for scen in args.scenarios.split(","):
-        row = upper_bound(scen, 64 if args.quick else None, 1.0 if args.quick else None)
+        row = upper_bound(scen, 64 if args.quick else None, 1.0 if args.quick else None, args.map)
         print(json.dumps(row))
         if not np.isfinite(row["best_damaged_m"]):
             return 1
