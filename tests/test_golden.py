@@ -19,18 +19,18 @@ import pytest
 from gaitlab.core.runner import RunConfig, start_run
 
 
-def same(a, b, path="records") -> None:
-    """Assert that JSON data ``a`` equals ``b``: floats to 1e-9 relative (1e-12 absolute), the rest exactly."""
+def same(a, b, path="records", rel=1e-9) -> None:
+    """Assert that JSON data ``a`` equals ``b``: floats to ``rel`` relative (1e-12 absolute), the rest exactly."""
     if isinstance(b, float) and isinstance(a, (int, float)) and not isinstance(a, bool):
-        assert a == pytest.approx(b, rel=1e-9, abs=1e-12), f"{path}: {a!r} != {b!r}"
+        assert a == pytest.approx(b, rel=rel, abs=1e-12), f"{path}: {a!r} != {b!r}"
     elif isinstance(b, dict):
         assert isinstance(a, dict) and set(a) == set(b), f"{path}: keys {sorted(a)} != {sorted(b)}"
         for k in b:
-            same(a[k], b[k], f"{path}.{k}")
+            same(a[k], b[k], f"{path}.{k}", rel)
     elif isinstance(b, list):
         assert isinstance(a, list) and len(a) == len(b), f"{path}: length {len(a)} != {len(b)}"
         for i, (x, y) in enumerate(zip(a, b)):
-            same(x, y, f"{path}[{i}]")
+            same(x, y, f"{path}[{i}]", rel)
     else:
         assert a == b and type(a) is type(b), f"{path}: {a!r} != {b!r}"
 
@@ -40,9 +40,16 @@ def test_same_is_strict_where_it_must_be():
     for a, b in ([{"best": 1.001}], [{"best": 1.0}]), ([{"n": 3}], [{"n": 2}]), ([{"f": "flipped"}], [{"f": None}]):
         with pytest.raises(AssertionError):
             same(a, b)
+        with pytest.raises(AssertionError):
+            same(a, b, rel=1e-6)
 
 
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "metrics.json").read_text())
+#: Looser float tolerance per case. CMA-ES samples through the eigendecomposition of its covariance
+#: (numpy's LAPACK), whose last bits vary with the BLAS build and the CPU it dispatches to; the episodes
+#: then amplify them: a fresh install (numpy 2.4.6) gave 1e-8 relative differences after 2-3 generations
+#: on both engines. A change of results moves these numbers by far more (see the test above).
+TOLERANCE = {"cmaes": 1e-6}
 CASES = {
     "ga": dict(optimizer="ga"),
     "random": dict(optimizer="random"),
@@ -59,4 +66,4 @@ def test_golden_metrics(tmp_path, engine, case):
     records = [json.loads(line) for line in (tmp_path / "r" / "metrics.jsonl").read_text().splitlines()]
     for r in records:
         r.pop("wall_s")
-    same(records, GOLDEN[f"{engine}-{case}"])
+    same(records, GOLDEN[f"{engine}-{case}"], rel=TOLERANCE.get(case, 1e-9))
