@@ -86,6 +86,9 @@ def _console():
                    "re-scores its top gaits at 'reference' when it ends. --timestep and --backend-opt go on top.")
 @click.option("--early-stop/--no-early-stop", default=False, show_default=True,
               help="Stop episodes once the robot flipped (their score is decided: -10); same scores, less time.")
+@click.option("--score-cache/--no-score-cache", default=True, show_default=True,
+              help="Play a gait already scored in this run (same episode length) only once: same results, less "
+                   "time (a GA's kept parents).")
 @click.option("--backend-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Backend options.")
 @click.option("--optimizer-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Optimizer options.")
 @click.option("--controller-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Controller options.")
@@ -115,7 +118,7 @@ def _console():
                    "override its fields, and '-opt' options its option keys.")
 def run(backend, aggregate, randomize, draws, optimizer, controller, fitness, robot, scenario, defects, measures, generations, pop_size, init, seed,
         duration,
-        control_dt, timestep, fidelity, early_stop, backend_opt, optimizer_opt, controller_opt, fitness_opt, executor,
+        control_dt, timestep, fidelity, early_stop, score_cache, backend_opt, optimizer_opt, controller_opt, fitness_opt, executor,
         workers, address, executor_opt, out, runs_dir, name, quiet, no_report, max_memory, max_batch_time,
         config_file):
     """Run an optimizer on a backend and write a run folder (config, metrics, checkpoint, best gait)."""
@@ -144,7 +147,7 @@ def run(backend, aggregate, randomize, draws, optimizer, controller, fitness, ro
                     robot=robot, scenario=scenario, defects=tuple(parse_defect(d) for d in defects),
                     generations=generations, seed=seed, duration=duration, control_dt=control_dt, name=name,
                     executor=executor, workers=workers, executor_config=ex_cfg, measures=tuple(measures),
-                    fidelity=fidelity, early_stop=early_stop, aggregate=aggregate, randomize=dict(randomize),
+                    fidelity=fidelity, early_stop=early_stop, score_cache=score_cache, aggregate=aggregate, randomize=dict(randomize),
                     draws=(draws or 4) if randomize else (draws or 1),
                     max_memory=DEFAULT_MAX_MEMORY if max_memory is None else parse_bytes(max_memory),
                     max_batch_time=(DEFAULT_MAX_BATCH_TIME if max_batch_time is None

@@ -24,6 +24,7 @@ from gaitlab.core.fidelity import score_key
 from gaitlab.core.gait import Gait
 from gaitlab.core.multi import search_key
 from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
+from gaitlab.core.score_cache import DEFAULT_CAPACITY, ScoreCache
 from gaitlab.core.runstore import RunStore
 
 #: Warnings of a run (a lifecycle hook that failed, ...): the CLI prints them on stderr as 'gaitlab: warning: ...'.
@@ -76,6 +77,9 @@ class RunConfig:
             (``status.json``, and a ``<backend>`` score next to ``<backend>@<fidelity>`` in the gait files).
         early_stop: stop episodes once the robot flipped (scores unchanged; flipped episodes then have no
             measures, see :class:`~gaitlab.core.evaluate.Evaluator`).
+        score_cache: play a gait the run has already scored for the same episode length only once and
+            give the optimizer the recorded result again (:mod:`gaitlab.core.score_cache`; results are
+            identical, only physics time goes); False plays every row of every batch.
         max_memory: memory budget of one generation's batch [bytes] (``--max-memory 4GB``): a larger
             population is evaluated in chunks of episodes; an episode or a population that cannot fit is
             refused before anything is built (:mod:`gaitlab.core.budget`). It never changes a score.
@@ -111,6 +115,7 @@ class RunConfig:
     measures: tuple[Any, ...] = ()
     fidelity: str = "reference"
     early_stop: bool = False
+    score_cache: bool = True
     max_memory: float = DEFAULT_MAX_MEMORY
     max_batch_time: float = DEFAULT_MAX_BATCH_TIME
     aggregate: str = "min"
@@ -672,6 +677,7 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
         log.warning("%s", err)
     t_start = time.perf_counter()
     stop_reason = "generations"
+    cache = ScoreCache(DEFAULT_CAPACITY if cfg.score_cache else 0)
     while optimizer.generation < cfg.generations:
         t0 = time.perf_counter()
         episodic = isinstance(optimizer, EpisodicLearner)
@@ -681,7 +687,8 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             params = optimizer.ask()
             duration = _episode_duration(optimizer, cfg.duration)
             try:
-                result = comps.evaluator(params, duration, with_rollout=False)
+                result = cache(comps.evaluator, params, duration) if cfg.score_cache else \
+                    comps.evaluator(params, duration, with_rollout=False)
             except WorkerError as exc:
                 raise WorkerError(f"{exc}; the run stopped after {optimizer.generation} finished generation(s) with "
                                   f"its checkpoint intact: continue it with 'gaitlab resume {store.path}'") from exc
