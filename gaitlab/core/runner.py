@@ -24,8 +24,8 @@ from gaitlab.core.fidelity import score_key
 from gaitlab.core.gait import Gait
 from gaitlab.core.multi import search_key
 from gaitlab.core.plugins import call_lifecycle, get_plugin_manager
-from gaitlab.core.score_cache import DEFAULT_CAPACITY, ScoreCache
 from gaitlab.core.runstore import RunStore
+from gaitlab.core.score_cache import ScoreCache
 
 #: Warnings of a run (a lifecycle hook that failed, ...): the CLI prints them on stderr as 'gaitlab: warning: ...'.
 log = logging.getLogger("gaitlab")
@@ -677,7 +677,7 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
         log.warning("%s", err)
     t_start = time.perf_counter()
     stop_reason = "generations"
-    cache = ScoreCache(DEFAULT_CAPACITY if cfg.score_cache else 0)
+    cache = ScoreCache() if cfg.score_cache else None  # gaits scored in this session of the run
     while optimizer.generation < cfg.generations:
         t0 = time.perf_counter()
         episodic = isinstance(optimizer, EpisodicLearner)
@@ -687,7 +687,7 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             params = optimizer.ask()
             duration = _episode_duration(optimizer, cfg.duration)
             try:
-                result = cache(comps.evaluator, params, duration) if cfg.score_cache else \
+                result = cache(comps.evaluator, params, duration) if cache is not None else \
                     comps.evaluator(params, duration, with_rollout=False)
             except WorkerError as exc:
                 raise WorkerError(f"{exc}; the run stopped after {optimizer.generation} finished generation(s) with "

@@ -16,7 +16,7 @@ plays the survivors once more and gets the same scores) and holds the newest ``c
 from __future__ import annotations
 
 from collections import OrderedDict
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
