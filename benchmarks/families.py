@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 import tempfile
 from pathlib import Path
 
+import _tables
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -47,30 +47,11 @@ def one(family: str, scenario: str, seed: int, generations: int, duration: float
 
 
 def summarise(rows: list[dict]) -> list[dict]:
-    out = []
-    for scen in SCENARIOS:
-        for fam in FAMILIES:
-            rs = [r for r in rows if r["scenario"] == scen and r["family"] == fam]
-            if not rs:
-                continue
-            doubled = sum(r["final_best"] >= 2 * r["gen0_best"] and r["gen0_best"] > 0 for r in rs)
-            out.append({"scenario": scen, "family": fam, "seeds": len(rs),
-                        "gen0_best": float(np.median([r["gen0_best"] for r in rs])),
-                        "final_best": float(np.median([r["final_best"] for r in rs])),
-                        "final_iqr": [float(np.percentile([r["final_best"] for r in rs], q)) for q in (25, 75)],
-                        "doubled": doubled, "wall_s": float(np.median([r["wall_s"] for r in rs]))})
-    return out
+    return _tables.summarise(rows, "family", FAMILIES, SCENARIOS)
 
 
 def table(summary: list[dict], generations: int = 20) -> str:
-    lines = [f"| scenario | family | seeds | gen-0 best [m] | best after {generations} gens [m] (IQR) | seeds doubling | "
-             "wall per run [s] |",
-             "|---|---|---|---|---|---|---|"]
-    for s in summary:
-        lines.append(f"| {s['scenario']} | `{s['family']}` | {s['seeds']} | {s['gen0_best']:.2f} | "
-                     f"{s['final_best']:.2f} ({s['final_iqr'][0]:.2f}-{s['final_iqr'][1]:.2f}) | "
-                     f"{s['doubled']}/{s['seeds']} | {s['wall_s']:.0f} |")
-    return "\n".join(lines) + "\n"
+    return _tables.table(summary, "family", generations)
 
 
 def main(argv=None) -> int:
@@ -108,14 +89,10 @@ def publish(rows: list[dict], generations: int) -> None:
     summary = summarise(rows)
     (ROOT / "docs" / "bench" / "families.json").write_text(
         json.dumps({"generations": generations, "summary": summary, "rows": rows}, indent=1), encoding="utf-8")
-    doc = ROOT / "docs" / "controllers.md"
-    text = doc.read_text(encoding="utf-8")
     seeds = min(s["seeds"] for s in summary)
     block = (f"{BEGIN}\n{table(summary, generations)}\n{seeds} seeds per row; made by `python benchmarks/families.py` "
              f"(docs/bench/families.json).\n{END}")
-    if BEGIN in text:
-        text = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: block, text, flags=re.S)
-        doc.write_text(text, encoding="utf-8")
+    _tables.replace_block(ROOT / "docs" / "controllers.md", BEGIN, END, block)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,8 @@ distance of the greedy gait (docs/optimizers.md). Learners: ``qlearning`` on the
 three leg-tip positions of Shahriari et al.: 9 states x 9 actions), ``qlearning-angles`` on selectable
 joint angles (the study's proposed space: 81 states x 12 actions) and ``dqn`` on the same 12 actions
 with a 68-number observation (the ``dqn`` extra). Per learner and scenario the medians over seeds of the
-generation-0 best and the final best so far, with the interquartile range. Writes
+generation-0 best and the final best so far, with the interquartile range, and the seeds that doubled
+their generation-0 best. Writes
 docs/bench/learners.json (every run's numbers; rows of scenarios not re-run are kept) and the table
 between the markers in docs/optimizers.md.
 """
@@ -20,11 +21,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 import tempfile
 from pathlib import Path
 
+import _tables
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -54,44 +55,20 @@ def one(learner: str, scenario: str, seed: int, generations: int, duration: floa
 
 
 def summarise(rows: list[dict]) -> list[dict]:
-    """Medians over seeds per (scenario, learner), in the order of SCENARIOS x LEARNERS."""
-    out = []
-    for scen in SCENARIOS:
-        for learner in LEARNERS:
-            rs = [r for r in rows if r["scenario"] == scen and r["learner"] == learner]
-            if not rs:
-                continue
-            finals = [r["final_best"] for r in rs]
-            out.append({"scenario": scen, "learner": learner, "seeds": len(rs),
-                        "gen0_best": float(np.median([r["gen0_best"] for r in rs])),
-                        "final_best": float(np.median(finals)),
-                        "final_iqr": [float(np.percentile(finals, q)) for q in (25, 75)],
-                        "walked_1m": sum(f >= 1.0 for f in finals), "wall_s": float(np.median([r["wall_s"] for r in rs]))})
-    return out
+    return _tables.summarise(rows, "learner", LEARNERS, SCENARIOS)
 
 
 def table(summary: list[dict], generations: int = 20) -> str:
-    lines = [f"| scenario | learner | seeds | generation-0 best [m] | best after {generations} generations [m] (IQR) | "
-             "seeds >= 1 m | wall per run [s] |",
-             "|---|---|---|---|---|---|---|"]
-    for s in summary:
-        lines.append(f"| {s['scenario']} | `{s['learner']}` | {s['seeds']} | {s['gen0_best']:.2f} | "
-                     f"{s['final_best']:.2f} ({s['final_iqr'][0]:.2f}-{s['final_iqr'][1]:.2f}) | "
-                     f"{s['walked_1m']}/{s['seeds']} | {s['wall_s']:.0f} |")
-    return "\n".join(lines) + "\n"
+    return _tables.table(summary, "learner", generations)
 
 
 def publish(rows: list[dict], generations: int, command: str) -> None:
     summary = summarise(rows)
     JSON.write_text(json.dumps({"generations": generations, "summary": summary, "rows": rows}, indent=1),
                     encoding="utf-8")
-    doc = ROOT / "docs" / "optimizers.md"
-    text = doc.read_text(encoding="utf-8")
     block = (f"{BEGIN}\n{table(summary, generations)}\nMedians over seeds; made by `{command}` "
              f"(docs/bench/learners.json holds every run).\n{END}")
-    if BEGIN in text:
-        doc.write_text(re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: block, text, flags=re.S),
-                       encoding="utf-8")
+    _tables.replace_block(ROOT / "docs" / "optimizers.md", BEGIN, END, block)
 
 
 def main(argv=None) -> int:

@@ -19,12 +19,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+import _tables
 
 ROOT = Path(__file__).resolve().parent.parent
 JSON = ROOT / "docs" / "bench" / "score_cache.json"
@@ -93,11 +94,7 @@ def publish(rows: list[dict], command: str) -> None:
     block = (f"{BEGIN}\n{table(rows)}\nMedian ratio of evaluations per second, cache on / off: {meds}. Made by "
              f"`{command}` (docs/bench/score_cache.json; the machine's 2 cores were shared with other work, so read "
              f"the ratios, each measured on two runs made one after the other).\n{END}")
-    doc = ROOT / "docs" / "performance.md"
-    text = doc.read_text(encoding="utf-8")
-    if BEGIN in text:
-        doc.write_text(re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: block, text, flags=re.S),
-                       encoding="utf-8")
+    _tables.replace_block(ROOT / "docs" / "performance.md", BEGIN, END, block)
 
 
 def main(argv=None) -> int:
