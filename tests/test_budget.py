@@ -140,7 +140,8 @@ def test_a_run_in_chunks_reports_progress_and_matches_one_in_a_piece(tmp_path, c
     from gaitlab.core.runner import RunConfig, check_budget
 
     base = ["run", "--generations", "2", "--pop-size", "8", "--duration", "0.5", "--seed", "5", "--init", "random",
-            "--executor", "serial", "--optimizer-opt", "tmax_jitter=false"]
+            "--executor", "serial", "--optimizer-opt", "tmax_jitter=false",
+            "--no-score-cache"]  # every generation plays its whole batch (the cache would replay the kept half)
     assert main([*base, "--out", str(tmp_path / "whole"), "--quiet"]) == 0
     cfg = RunConfig(optimizer_config={"pop_size": 8, "tmax_jitter": False}, duration=0.5, executor="serial")
     one = check_budget(cfg, get_registry())
