@@ -9,6 +9,16 @@ from pathlib import Path
 import numpy as np
 
 
+def names(text: str, known: list[str], option: str, noun: str) -> list[str]:
+    """The comma-separated ``text`` of ``option`` as a list, each one of ``known``; SystemExit naming the
+    first unknown ``noun``."""
+    got = [x for x in text.split(",") if x]
+    bad = sorted(set(got) - set(known))
+    if bad:
+        raise SystemExit(f"{option}: unknown {noun} {bad[0]!r}; known: {', '.join(known)}")
+    return got
+
+
 def summarise(rows: list[dict], key: str, names: list[str], scenarios: list[str]) -> list[dict]:
     """Medians over seeds of ``gen0_best``, ``final_best`` (with its IQR) and ``wall_s`` per (scenario,
     ``row[key]``), in the order of ``scenarios`` x ``names``; ``doubled``: seeds whose final best is at

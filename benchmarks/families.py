@@ -63,10 +63,7 @@ def main(argv=None) -> int:
     ap.add_argument("--families", default=",".join(FAMILIES),
                     help="families to run; the rows of the others are kept from docs/bench/families.json")
     args = ap.parse_args(argv)
-    families = [f for f in args.families.split(",") if f]
-    unknown = sorted(set(families) - set(FAMILIES))
-    if unknown:
-        raise SystemExit(f"--families: unknown family {unknown[0]!r}; families: {', '.join(FAMILIES)}")
+    families = _tables.names(args.families, FAMILIES, "--families", "family")
     if args.quick:
         with tempfile.TemporaryDirectory() as tmp:
             rows = [one(f, "study-light", 0, 2, 1.0, Path(tmp)) for f in FAMILIES]

@@ -80,12 +80,8 @@ def main(argv=None) -> int:
     ap.add_argument("--learners", default=",".join(LEARNERS))
     ap.add_argument("--quick", action="store_true", help="1 seed, 2 generations of 1 s on study-light, stdout only")
     args = ap.parse_args(argv)
-    scenarios = [s for s in args.scenarios.split(",") if s]
-    learners = [x for x in args.learners.split(",") if x]
-    for what, got, known in (("scenario", scenarios, SCENARIOS), ("learner", learners, LEARNERS)):
-        bad = sorted(set(got) - set(known))
-        if bad:
-            raise SystemExit(f"--{what}s: unknown {what} {bad[0]!r}; {what}s: {', '.join(known)}")
+    scenarios = _tables.names(args.scenarios, SCENARIOS, "--scenarios", "scenario")
+    learners = _tables.names(args.learners, LEARNERS, "--learners", "learner")
     if args.quick:
         with tempfile.TemporaryDirectory() as tmp:
             rows = [one(x, "study-light", 0, 2, 1.0, Path(tmp)) for x in learners]
