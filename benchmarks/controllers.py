@@ -11,8 +11,8 @@ runs gaitlab's GA (:func:`gaitlab.core.runner.start_run`: the default pop 8, ``-
 ``distance``) on the intact hexapod and records the best score of generation 0, the best after the last
 generation and their ratio (the issue's bar: at least 2). Two starts (``--init``): ``tripod``, the GA's
 default (generation 0 is the controller's tripod preset and its mutants), and ``random`` (generation 0
-drawn from the controller's init ranges, so that it is not a hand-made gait). Run folders go under ``--runs-dir`` (default runs/bench-controllers): a
-run interrupted mid-way is resumed from its checkpoint, finished ones are read from the JSON file
+drawn from the controller's init ranges, so that it is not a hand-made gait). Run folders go under
+``--runs-dir`` (default runs/bench-controllers): a run interrupted mid-way is resumed from its checkpoint, finished ones are read from the JSON file
 (``--json``, default docs/bench/controllers.json, rewritten after every run; ``--fresh`` starts over).
 The table (medians over seeds) is written between markers in docs/controllers.md (``--md``).
 """
@@ -91,16 +91,16 @@ def table(records: list[dict]) -> str:
              "best after last gen [m] (median) | ratio (median; min) | seeds with ratio >= 2 | wall per run [s] |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for c, e, init in ((c, e, i) for c in CONTROLLERS for i in INITS for e in ENGINES):
-            rs = [r for r in records if r["controller"] == c and r["engine"] == e and r.get("init", "random") == init]
-            if not rs:
-                continue
-            ratios = [r["ratio"] for r in rs]
-            ok = sum(1 for x in ratios if x is not None and x >= 2)
-            setting = sorted({f"{r['generations']} x {r['pop']}, {r['duration']:g} s" for r in rs})
-            lines.append(f"| {c} | {e} | {init} | {len(rs)} | {'; '.join(setting)} | {med(r['gen0_best'] for r in rs):.2f} | "
-                         f"{med(r['best'] for r in rs):.2f} | {med(ratios):.2f}; "
-                         f"{min((x for x in ratios if x is not None), default=float('nan')):.2f} | "
-                         f"{ok}/{len(rs)} | {med(r['wall_s'] for r in rs):.0f} |")
+        rs = [r for r in records if r["controller"] == c and r["engine"] == e and r.get("init", "random") == init]
+        if not rs:
+            continue
+        ratios = [r["ratio"] for r in rs]
+        ok = sum(1 for x in ratios if x is not None and x >= 2)
+        setting = sorted({f"{r['generations']} x {r['pop']}, {r['duration']:g} s" for r in rs})
+        lines.append(f"| {c} | {e} | {init} | {len(rs)} | {'; '.join(setting)} | {med(r['gen0_best'] for r in rs):.2f} | "
+                     f"{med(r['best'] for r in rs):.2f} | {med(ratios):.2f}; "
+                     f"{min((x for x in ratios if x is not None), default=float('nan')):.2f} | "
+                     f"{ok}/{len(rs)} | {med(r['wall_s'] for r in rs):.0f} |")
     return "\n".join(lines)
 
 
