@@ -3,6 +3,7 @@ they rewrite between markers. (Imported as ``_tables`` by scripts run as ``pytho
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -17,6 +18,12 @@ def names(text: str, known: list[str], option: str, noun: str) -> list[str]:
     if bad:
         raise SystemExit(f"{option}: unknown {noun} {bad[0]!r}; known: {', '.join(known)}")
     return got
+
+
+def kept_rows(path: Path, rerun) -> list[dict]:
+    """The rows of the JSON file ``path`` (``{"rows": [...]}``) that ``rerun(row)`` does not mark for
+    running again; [] without the file."""
+    return [r for r in (json.loads(path.read_text())["rows"] if path.is_file() else []) if not rerun(r)]
 
 
 def summarise(rows: list[dict], key: str, names: list[str], scenarios: list[str]) -> list[dict]:

@@ -70,9 +70,7 @@ def main(argv=None) -> int:
         print(table(summarise(rows), 2))
         return 0 if all(np.isfinite(r["final_best"]) for r in rows) else 1
     out = Path(args.out)
-    kept = ROOT / "docs" / "bench" / "families.json"
-    rows = [r for r in (json.loads(kept.read_text())["rows"] if kept.is_file() and set(families) != set(FAMILIES)
-                        else []) if r["family"] not in families]
+    rows = _tables.kept_rows(ROOT / "docs" / "bench" / "families.json", lambda r: r["family"] in families)
     for seed in range(args.seeds):  # seeds outermost: an interrupted benchmark is balanced
         for scen in SCENARIOS:
             for fam in families:

@@ -88,8 +88,7 @@ def main(argv=None) -> int:
         print(table(summarise(rows), 2))
         return 0 if all(np.isfinite(r["final_best"]) for r in rows) else 1
     out = Path(args.out)
-    old = json.loads(JSON.read_text())["rows"] if JSON.is_file() else []
-    rows = [r for r in old if not (r["scenario"] in scenarios and r["learner"] in learners)]
+    rows = _tables.kept_rows(JSON, lambda r: r["scenario"] in scenarios and r["learner"] in learners)
     command = "python benchmarks/learners.py " + " ".join(argv if argv is not None else sys.argv[1:])
     for seed in range(args.seeds):  # seeds outermost: an interrupted benchmark is balanced
         for scen in scenarios:
