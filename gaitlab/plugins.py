@@ -29,6 +29,9 @@ def gaitlab_register_controllers(register):
              description="Kuramoto phase oscillators, one per leg, coupled all-to-all; amplitude/offset per joint")
     register("foot-sequence", "gaitlab.controllers.foot_sequence:FootSequenceController",
              description="N foot positions per leg (body frame) on a periodic spline, joints by analytic leg IK")
+    register("square", "gaitlab.controllers.square:SquareController",
+             description="Two smoothed square waves per leg, amplitude/phase/duty each (Cully et al. 2015's "
+                         "IT&E controller, 6 params/leg)")
     register("reflex", "gaitlab.controllers.reflex:ReflexController",
              description="Closed loop: per-leg swing/stance rules on contact and coxa angle, neighbour coupling")
 

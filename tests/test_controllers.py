@@ -99,9 +99,12 @@ def test_presets_walk_forward(rollouts, engine, name):
 @pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("name", CONTROLLERS)
 def test_tripod_alternates(rollouts, engine, name):
-    """In steady state the two tripods {0, 2, 4} and {1, 3, 5} take turns on the floor."""
+    """In steady state the two tripods {0, 2, 4} and {1, 3, 5} take turns on the floor (not ``square``,
+    whose steps are impacts that bounce the feet: tests/test_square.py checks its own tripod)."""
     if (engine, name) not in rollouts or "tripod" not in rollouts[engine, name][0]:
         pytest.skip(f"{name} has no tripod preset")
+    if name == "square":
+        pytest.skip("square's tripod lands its steps as impacts (tests/test_square.py)")
     names, result = rollouts[engine, name]
     contact = result.rollout.foot_contact[names.index("tripod")].astype(float)  # (T, L)
     steady = contact[contact.shape[0] // 5:]  # skip the first 2 s
