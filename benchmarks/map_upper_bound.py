@@ -1,14 +1,28 @@
-"""How far can any map-based adaptation get? Every elite of a map played on a damaged robot.
+"""What does a map hold for a damage, and how well does IT&E's prior see it? Every elite played on a damaged robot.
 
     python benchmarks/map_upper_bound.py --scenarios S1            # the shipped map, every elite, MuJoCo
-    python benchmarks/map_upper_bound.py --quick                   # 64 elites, 1 s episodes (CI)
+    python benchmarks/map_upper_bound.py --scenarios S1,S2,S3,S4 --save scores.npz   # keep every score
+    python benchmarks/map_upper_bound.py --scores scores.npz       # the statistics again, without playing
+    python benchmarks/map_upper_bound.py --quick                   # the best 64 elites, 1 s episodes (CI)
     python benchmarks/map_upper_bound.py --map runs/my-map --scenarios S1,S2   # another map
 
 IT&E only ever plays gaits of its map, so the best elite on the damaged robot bounds what it can
 recover. The script plays every elite on each scenario (the map's episode: 5 s, its controller, MuJoCo,
-no noise, early stop on flips, which changes no score) and prints the best, as a share of the map's best
-gait on the intact robot (IT&E's "intact performance"), and how many elites reach 90 % of it. The
-numbers in docs/benchmarks.md come from the first command.
+no noise, early stop on flips, which changes no score) and prints one JSON line per scenario:
+
+* the bound: the best elite on the damaged robot, as a share of the map's best gait on the intact robot
+  (IT&E's "intact performance"), and how many elites reach 90 % of it or 90 % of the intact tripod;
+* the prior: how well the intact performance (IT&E's prior mean) ranks the gaits for this damage
+  (Spearman's rank correlation), the share of the prior's top 10 and top 50 that reach 90 % of the
+  tripod, and the share that flip;
+* the GP's assumption: the correlation of the residual (damaged minus intact, what IT&E's GP models)
+  between elites at a given descriptor distance, next to IT&E's Matern 5/2 kernel at that distance;
+* ``ite_replay``: gaitlab's ``ite`` (the optimizer itself, default settings) run on the table of scores:
+  the trials of IT&E without noise, without playing them again (the same trials as ``gaitlab adapt``:
+  ``--quick`` checks it, trial for trial, against ``ite`` run on the engine).
+
+The numbers in docs/benchmarks.md come from the first two commands. Scores are saved with numpy's npz
+(no pickle) with the map's digest; ``--scores`` refuses a file made with another map.
 """
 
 from __future__ import annotations
@@ -16,49 +30,191 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
+#: Descriptor distance bins [descriptor units] for the residual correlation.
+DISTANCE_BINS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.8)
 
-def upper_bound(scenario: str, limit: int | None = None, duration: float | None = None, map_path: str = "") -> dict:
-    """Every (or the first ``limit``) elite of a map (default: the shipped one) on ``scenario``."""
+
+def play_elites(scenario: str, bmap, duration: float) -> np.ndarray:
+    """(N,) scores [m] of the map's N elites on ``scenario`` in ``duration`` [s] episodes (the map's
+    controller and backend, no noise)."""
     from gaitlab.core.plugins import get_registry
     from gaitlab.core.runner import RunConfig, build_components
-    from gaitlab.optimizers.maps import load_map
 
-    bmap = load_map(map_path or None)
-    elites = bmap.solutions if limit is None else bmap.solutions[:limit]
-    intact = bmap.objectives if limit is None else bmap.objectives[:limit]
     cfg = RunConfig(scenario=scenario, controller=bmap.controller, controller_config=bmap.controller_config,
-                    duration=duration or bmap.duration, control_dt=bmap.control_dt, backend=bmap.backend,
-                    early_stop=True)
+                    duration=duration, control_dt=bmap.control_dt, backend=bmap.backend, early_stop=True)
     comps = build_components(cfg, get_registry())
-    t0 = time.perf_counter()
     try:
-        scores = comps.evaluator(elites, with_rollout=False).scores
+        return comps.evaluator(bmap.solutions, with_rollout=False).scores
     finally:
         comps.close()
-    best_intact = float(np.max(bmap.objectives))
+
+
+def rank_correlation(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman's rank correlation of (N,) ``a`` and ``b``."""
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(a, b).statistic)
+
+
+def residual_correlation(measures: np.ndarray, residual: np.ndarray, length_scale: float,
+                         bins=DISTANCE_BINS, chunk: int = 500) -> list[dict]:
+    """Pearson correlation of ``residual`` (N,) over every ordered pair of distinct elites whose (N, D)
+    descriptors lie a distance in each bin apart (a correlogram), next to the Matern 5/2 correlation of
+    IT&E's kernel at the bin's middle. Sums are accumulated ``chunk`` rows at a time (memory O(chunk N))."""
+    from gaitlab.optimizers.gp import matern52
+
+    n, r = len(residual), np.asarray(residual, dtype=float)
+    sums = np.zeros((len(bins) - 1, 6))  # count, sum x, sum y, sum xy, sum xx, sum yy
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        dist = np.linalg.norm(measures[a:b, None, :] - measures[None, :, :], axis=-1)  # (b - a, N)
+        dist[np.arange(b - a), np.arange(a, b)] = np.inf  # not a pair with itself
+        x, y = r[a:b, None], r[None, :]
+        for k, (lo, hi) in enumerate(zip(bins[:-1], bins[1:])):
+            m = (dist >= lo) & (dist < hi)
+            sums[k] += [m.sum(), (m * x).sum(), (m * y).sum(), (m * x * y).sum(), (m * x * x).sum(), (m * y * y).sum()]
+    out = []
+    for k, (lo, hi) in enumerate(zip(bins[:-1], bins[1:])):
+        c, sx, sy, sxy, sxx, syy = sums[k]
+        denom = np.sqrt(max(c * sxx - sx * sx, 0.0) * max(c * syy - sy * sy, 0.0))
+        corr = float((c * sxy - sx * sy) / denom) if c > 2 and denom > 0 else float("nan")
+        kernel = float(matern52(np.zeros((1, 1)), np.array([[0.5 * (lo + hi)]]), length_scale, 1.0)[0, 0])
+        out.append({"distance": [lo, hi], "pairs": int(c) // 2, "residual_corr": round(corr, 3),
+                    "kernel_corr": round(kernel, 3)})
+    return out
+
+
+def ite_replay(bmap, map_path: str, scores: np.ndarray, duration: float, target: float, budget: int = 20,
+               **settings) -> dict:
+    """gaitlab's ``ite`` on a table of (N,) scores [m in ``duration`` s] of the map's elites on the damaged
+    robot instead of episodes: the trials IT&E plays without noise. ``target`` [m]: the first trial whose
+    best reaches it is reported.
+
+    Returns ``trials`` (until IT&E stops or ``budget``), ``best`` [m], ``rows`` (the elites played, in the
+    map's order), ``first_at_target`` (trial number, or None)."""
+    from gaitlab.core.plugins import get_registry
+    from gaitlab.core.runner import build_robot
+    from gaitlab.optimizers.ite import IntelligentTrialAndError
+
+    registry = get_registry()
+    controller = registry.get("controller", bmap.controller)(build_robot(bmap.robot), bmap.controller_config)
+    opt = IntelligentTrialAndError(controller.space, {"map": map_path, **settings}, rng=np.random.default_rng(0))
+    rows, best, first = [], -np.inf, None
+    for trial in range(1, budget + 1):
+        params = opt.ask()
+        opt.episode_duration(duration)  # as a run tells it before each trial is scored
+        row = int(np.argmin(np.abs(bmap.solutions - params[0]).max(axis=1)))
+        rows.append(row)
+        best = max(best, float(scores[row]))
+        if first is None and best >= target:
+            first = trial
+        opt.tell(params, scores[row:row + 1], info={"duration": duration})
+        if opt.stop():
+            break
+    return {"trials": len(rows), "best": round(best, 4), "rows": rows, "first_at_target": first}
+
+
+def played_cells(bmap, scenario: str, duration: float, trials: int, out: Path) -> list[int]:
+    """The map cells ``ite`` (default settings) plays on ``scenario`` when it runs for real (a run folder in
+    ``out``, ``duration`` [s] trials): what :func:`ite_replay` must reproduce."""
+    from gaitlab.core.adapt import map_run_config
+    from gaitlab.core.runner import start_run
+
+    start_run(map_run_config(bmap, scenario, trials, duration=duration), out=out)
+    rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    return [int(r["cell"]) for r in rows]
+
+
+def statistics(scenario: str, bmap, map_path: str, scores: np.ndarray, duration: float, tripod: float) -> dict:
+    """The JSON row of one scenario (module docstring) from the (N,) scores [m in ``duration`` s] of the
+    map's elites and the intact tripod's ``tripod`` [m, same episode]."""
+    intact = bmap.objectives
+    best_intact = float(np.max(intact))
     order = np.argsort(-scores)
-    return {"scenario": scenario, "map": bmap.source, "elites": int(len(scores)), "map_best_intact_m": best_intact,
-            "best_damaged_m": float(scores[order[0]]), "share_of_map_best": float(scores[order[0]] / best_intact),
-            "best_elite_intact_m": float(intact[order[0]]),
-            "elites_at_90pct": int(np.sum(scores >= 0.9 * best_intact)),
-            "median_damaged_m": float(np.median(scores)), "wall_s": round(time.perf_counter() - t0, 1)}
+    row = {"scenario": scenario, "map": bmap.source, "elites": int(len(scores)), "episode_s": duration,
+           "map_best_intact_m": best_intact, "best_damaged_m": float(scores[order[0]]),
+           "share_of_map_best": float(scores[order[0]] / best_intact), "best_elite_intact_m": float(intact[order[0]]),
+           "elites_at_90pct": int(np.sum(scores >= 0.9 * best_intact)), "median_damaged_m": float(np.median(scores))}
+    walked = np.maximum(scores, 0.0)  # a flip (-10 by the fitness) walked nowhere, as IT&E's floor has it
+    prior = np.argsort(-intact)
+    good = scores >= 0.9 * tripod
+    row.update({"spearman_prior": round(rank_correlation(intact, walked), 3),
+                "flipped_share": round(float(np.mean(scores <= -10.0)), 3), "intact_tripod_m": round(tripod, 4),
+                "elites_at_90pct_tripod": int(good.sum())})
+    for k in (10, 50):
+        row[f"top{k}_prior_at_90pct_tripod"] = round(float(good[prior[:k]].mean()), 3)
+    from gaitlab.optimizers.ite import IteConfig
+
+    speed = walked / duration - intact / bmap.duration  # [m/s], the GP's units
+    row["residual_corr"] = residual_correlation(bmap.measures, speed, IteConfig.length_scale)
+    replay = ite_replay(bmap, map_path, scores, duration, 0.9 * tripod)
+    rank = np.empty(len(prior), dtype=int)
+    rank[prior] = np.arange(len(prior))
+    row["ite_replay"] = {"trials": replay["trials"], "best": replay["best"],
+                         "first_at_90pct_tripod": replay["first_at_target"],
+                         "prior_ranks": [int(rank[r]) for r in replay["rows"]]}
+    return row
+
+
+def intact_tripod(scenario: str, bmap, duration: float) -> float:
+    """The tripod preset's score [m] on the intact robot in the map's episode (the bench's reference)."""
+    from gaitlab.core.adapt import references
+    from gaitlab.core.plugins import get_registry
+
+    return references(scenario, duration, bmap, bmap.backend, get_registry(), {})["intact_tripod"]
 
 
 def main(argv=None) -> int:
+    from gaitlab.core.artifacts import dump_npz, load_npz
+    from gaitlab.optimizers.maps import load_map, prune_map_file
+
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--scenarios", default="S1")
-    ap.add_argument("--quick", action="store_true", help="64 elites, 1 s episodes")
+    ap.add_argument("--scenarios", default="", help="comma-separated (default: S1, or those of --scores)")
+    ap.add_argument("--quick", action="store_true", help="the map's best 64 elites, 1 s episodes")
     ap.add_argument("--map", default="", help="a map file or map-elites run folder (default: the shipped map)")
+    ap.add_argument("--save", default="", help="write every elite's score per scenario to this .npz")
+    ap.add_argument("--scores", default="", help="read the scores from this .npz (made by --save) instead of playing")
     args = ap.parse_args(argv)
-    for scen in args.scenarios.split(","):
-        row = upper_bound(scen, 64 if args.quick else None, 1.0 if args.quick else None, args.map)
-        print(json.dumps(row))
-        if not np.isfinite(row["best_damaged_m"]):
-            return 1
+    with tempfile.TemporaryDirectory() as tmp:
+        map_path = args.map
+        if args.quick:  # a small map of the best 64 elites, so that every statistic (and the replay) runs
+            full = load_map(args.map or None)
+            map_path = str(Path(tmp) / "top64.npz")
+            prune_map_file(full.source, map_path, float(np.sort(full.objectives)[-min(64, full.size)]))
+        bmap = load_map(map_path or None)
+        saved = load_npz(args.scores) if args.scores else {}
+        if saved and saved.get("map_digest") != bmap.digest():
+            raise SystemExit(f"{args.scores}: scores of another map (digest {saved.get('map_digest')!r})")
+        duration = float(saved["duration"]) if saved else (1.0 if args.quick else bmap.duration)
+        scenarios = [s for s in (args.scenarios or ",".join(saved.get("scenarios", [])) or "S1").split(",") if s]
+        out = {}
+        for scen in scenarios:
+            t0 = time.perf_counter()
+            if saved:
+                if f"scores.{scen}" not in saved:
+                    raise SystemExit(f"{args.scores} has no scores for {scen!r}; it has {saved.get('scenarios')}")
+                scores = np.asarray(saved[f"scores.{scen}"], dtype=float)
+            else:
+                scores = play_elites(scen, bmap, duration)
+            row = statistics(scen, bmap, map_path, scores, duration, intact_tripod(scen, bmap, duration))
+            row["wall_s"] = round(time.perf_counter() - t0, 1)
+            if args.quick:  # the replay must play what ite plays on the engine, trial for trial
+                cells = played_cells(bmap, scen, duration, 20, Path(tmp) / f"ite-{scen}")
+                replayed = [int(bmap.index[r]) for r in ite_replay(bmap, map_path, scores, duration, 0.0)["rows"]]
+                row["replay_matches_ite"] = cells == replayed
+            print(json.dumps(row), flush=True)
+            out[f"scores.{scen}"] = scores
+            if not np.isfinite(row["best_damaged_m"]) or not row.get("replay_matches_ite", True):
+                return 1
+        if args.save:
+            Path(args.save).write_bytes(dump_npz({**out, "scenarios": scenarios, "map_digest": bmap.digest(),
+                                                  "map": bmap.source, "duration": duration}))
     return 0
 
 
