@@ -48,8 +48,9 @@ def plot():
 @click.argument("map_path", required=False, default="")
 @click.option("--out", required=True, type=click.Path(dir_okay=False), help="PNG file to write.")
 def plot_map(map_path, out):
-    """A behaviour-performance map (a map file or a map-elites run folder; default: the shipped map):
-    coverage and QD score against evaluations, and the best elite over pairs of duty factors."""
+    """A behaviour-performance map (a map file, a map-elites run folder or a shipped map's name; default:
+    the shipped map): coverage and QD score against evaluations, and the best elite over pairs of duty
+    factors."""
     from gaitlab.core.robot import build_robot
     from gaitlab.optimizers.maps import load_map
     from gaitlab.reports.plots import map_figure

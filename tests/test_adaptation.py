@@ -359,6 +359,19 @@ def test_the_shipped_map_loads():
     assert bmap.solutions.shape[1] == 91 and bmap.measures.shape[1] == 6
 
 
+def test_shipped_maps_load_by_name(tmp_path, monkeypatch):
+    from gaitlab.optimizers.maps import DEFAULT_MAP, shipped_maps
+
+    names = shipped_maps()
+    assert DEFAULT_MAP[:-4] in names
+    monkeypatch.chdir(tmp_path)  # a name is looked up among the shipped maps when no such file is here
+    for name, path in names.items():
+        assert load_map(name).source == str(path) == load_map(name + ".npz").source
+    assert load_map(DEFAULT_MAP[:-4]).digest() == load_map().digest()
+    with pytest.raises(ConfigError, match="shipped maps: .*hexapod-sincos-duty"):
+        load_map("no-such-map")
+
+
 # ------------------------------------------------------------------------------ statistics
 def test_bench_statistics_by_hand(tmp_path):
     from gaitlab.core.adapt import _median_evals, _seed_row, _to_budget, first_reaching, markdown_table

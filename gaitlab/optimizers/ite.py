@@ -33,7 +33,8 @@ class IteConfig:
     """Options of ``ite``.
 
     Attributes:
-        map: path of the map (``.npz`` or a map-elites run folder); empty: the map shipped with gaitlab.
+        map: path of the map (``.npz`` or a map-elites run folder) or the name of a shipped map; empty: the
+            default map shipped with gaitlab.
         alpha: stop once the best trial reaches this share of the best predicted performance.
         kappa: UCB exploration weight.
         length_scale: Matern 5/2 length scale, in descriptor units.

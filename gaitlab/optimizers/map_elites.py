@@ -7,8 +7,8 @@ Each generation asks ``batch_size`` gaits:
 
 * the first ``random_generations`` generations draw gaits from the controller's init ranges (the
   first candidate is the run's initial gait, e.g. the tripod preset, when one is given);
-* or, with ``seed_map`` (a map file, a map-elites run folder, or ``shipped``), the first generations
-  play that map's elites instead, ``batch_size`` at a time in cell order (the last batch topped up with
+* or, with ``seed_map`` (a map file, a map-elites run folder, a shipped map's name or ``shipped``), the
+  first generations play that map's elites instead, ``batch_size`` at a time in cell order (the last batch topped up with
   random gaits): the elites are re-scored in this run's episode, so a map built with other bins, another
   episode length or on another engine seeds this one honestly; variation starts once they are told;
 * after that, Iso+LineDD variation (Vassiliades & Mouret 2018) of elites drawn uniformly from the

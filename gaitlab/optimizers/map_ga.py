@@ -30,7 +30,8 @@ class MapGAConfig(GAConfig):
     plus
 
     Attributes:
-        map: path of the map (``.npz`` or a map-elites run folder); empty: the map shipped with gaitlab.
+        map: path of the map (``.npz`` or a map-elites run folder) or the name of a shipped map; empty: the
+            default map shipped with gaitlab.
         screen: elites evaluated before the GA starts (a multiple of ``pop_size``, at least ``pop_size``).
         rescore: re-score the kept parents every generation, as the study's GA does (needed when t_max is
             jittered). ``false`` (with ``tmax_jitter=false``): a (mu + lambda) GA on a deterministic engine,

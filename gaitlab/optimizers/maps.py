@@ -97,18 +97,41 @@ def default_map_path() -> Path:
     return Path(str(resources.files("gaitlab") / "data" / "maps" / DEFAULT_MAP))
 
 
+def shipped_maps() -> dict[str, Path]:
+    """The maps shipped with gaitlab: name (file name without ``.npz``) -> path."""
+    folder = default_map_path().parent
+    return {p.stem: p for p in sorted(folder.glob("*.npz"))}
+
+
+def resolve_map_path(path: str | Path | None) -> Path:
+    """The file of a map spec: ``None`` or ``""``: the default shipped map; a run folder: its ``map.npz``;
+    a path that does not exist but is the name of a shipped map (``hexapod-sincos-duty``, with or without
+    ``.npz``): that map."""
+    if not path:
+        return default_map_path()
+    p = Path(path)
+    if p.is_dir():
+        return p / "map.npz"
+    if not p.exists() and p.parent == Path("."):
+        shipped = shipped_maps()
+        name = p.name[:-4] if p.name.endswith(".npz") else p.name
+        if name in shipped:
+            return shipped[name]
+    return p
+
+
 def load_map(path: str | Path | None = None) -> BehaviourMap:
-    """Read a map (``None`` or ``""``: the shipped one); a run folder reads its ``map.npz``.
+    """Read a map (``None`` or ``""``: the default shipped one; the name of a shipped map; a file; a run
+    folder, which reads its ``map.npz``: see :func:`resolve_map_path`).
 
     Raises ConfigError, in one line, for a missing, damaged or pickled file.
     """
     from gaitlab.core.artifacts import load_npz
 
-    p = default_map_path() if not path else Path(path)
-    if p.is_dir():
-        p = p / "map.npz"
+    p = resolve_map_path(path)
     if not p.is_file():
-        hint = " (build one with 'gaitlab run --optimizer map-elites')" if not path else ""
+        hint = (" (build one with 'gaitlab run --optimizer map-elites'; shipped maps: "
+                f"{', '.join(shipped_maps()) or 'none'})")
         raise ConfigError(f"map {str(p)!r} does not exist{hint}")
     d = load_npz(p)
     try:
