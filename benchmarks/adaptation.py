@@ -4,12 +4,14 @@
     python benchmarks/adaptation.py --only its       # one experiment (its, leg-losses, light, heavy)
     python benchmarks/adaptation.py --quick          # a smoke run: 1 seed, 2 trials, S1 only (CI)
     python benchmarks/adaptation.py --only its --publish   # and write its table, JSON and figure into docs/
+    python benchmarks/adaptation.py --only its --map hexapod-square-duty --tag square --publish   # another map
 
 Each experiment is a ``gaitlab bench adapt`` into ``<out>/<experiment>/`` (every run a run folder,
 finished runs kept, unfinished ones resumed), so an interrupted benchmark continues where it stopped.
 The summaries (``summary.json``, ``summary.md``, ``curves.png``) are what docs/benchmarks.md quotes;
 ``--publish`` copies them to docs/bench/<experiment>.json, docs/figures/bench-<experiment>.png and the
-table between the ``<!-- bench:<experiment>:start -->`` / ``end`` markers of docs/benchmarks.md.
+table between the ``<!-- bench:<experiment>:start -->`` / ``end`` markers of docs/benchmarks.md. With
+``--tag T`` an experiment is stored and published as ``<experiment>-T`` (the same experiment on another map).
 
 Experiments (medians over the seeds; ``noise`` = a fixed servo-command offset pattern of 0.02 rad
 std per seed, so that seeds differ for IT&E, which is deterministic on a deterministic simulator):
@@ -75,7 +77,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="bench-results", help="folder of the experiments' bench folders")
     ap.add_argument("--only", action="append", choices=sorted(EXPERIMENTS), help="run only these experiments")
     ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--map", default="", help="map (default: the shipped one)")
+    ap.add_argument("--map", default="", help="map: a file, run folder or shipped map's name (default: the shipped one)")
+    ap.add_argument("--tag", default="", help="published and stored as EXPERIMENT-TAG (results with another map)")
     ap.add_argument("--quick", action="store_true", help="1 seed, 2 trials of IT&E on S1 in a temporary folder")
     ap.add_argument("--publish", action="store_true", help="write each experiment's table, JSON and figure into docs/")
     args = ap.parse_args(argv)
@@ -98,8 +101,9 @@ def main(argv=None) -> int:
     for name in args.only or list(EXPERIMENTS):
         exp = EXPERIMENTS[name]
         scenarios = [s.name for item in exp["scenarios"] for s in expand(item)]
-        target = Path(args.out) / name
-        print(f"== {name}: {', '.join(exp['optimizers'])} on {len(scenarios)} scenario(s), {args.seeds} seeds, "
+        label = f"{name}-{args.tag}" if args.tag else name
+        target = Path(args.out) / label
+        print(f"== {label}: {', '.join(exp['optimizers'])} on {len(scenarios)} scenario(s), {args.seeds} seeds, "
               f"budget {exp['budget']}", flush=True)
 
         def progress(rec):
@@ -114,7 +118,7 @@ def main(argv=None) -> int:
         if table:
             print(table, flush=True)
         if args.publish:
-            publish(name, target, table)
+            publish(label, target, table)
     return 0
 
 
