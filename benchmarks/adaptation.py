@@ -5,6 +5,7 @@
     python benchmarks/adaptation.py --quick          # a smoke run: 1 seed, 2 trials, S1 only (CI)
     python benchmarks/adaptation.py --only its --publish   # and write its table, JSON and figure into docs/
     python benchmarks/adaptation.py --only its --map hexapod-square-duty --tag square --publish   # another map
+    python benchmarks/adaptation.py --only light --optimizers ite --tag square --map hexapod-square-duty
 
 Each experiment is a ``gaitlab bench adapt`` into ``<out>/<experiment>/`` (every run a run folder,
 finished runs kept, unfinished ones resumed), so an interrupted benchmark continues where it stopped.
@@ -78,6 +79,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", action="append", choices=sorted(EXPERIMENTS), help="run only these experiments")
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--map", default="", help="map: a file, run folder or shipped map's name (default: the shipped one)")
+    ap.add_argument("--optimizers", default="", help="run only these of an experiment's optimizers (comma-separated)")
     ap.add_argument("--tag", default="", help="published and stored as EXPERIMENT-TAG (results with another map)")
     ap.add_argument("--quick", action="store_true", help="1 seed, 2 trials of IT&E on S1 in a temporary folder")
     ap.add_argument("--publish", action="store_true", help="write each experiment's table, JSON and figure into docs/")
@@ -100,17 +102,20 @@ def main(argv=None) -> int:
         return 0
     for name in args.only or list(EXPERIMENTS):
         exp = EXPERIMENTS[name]
+        optimizers = exp["optimizers"]
+        if args.optimizers:
+            optimizers = _tables.names(args.optimizers, optimizers, "--optimizers", f"optimizer of {name!r}")
         scenarios = [s.name for item in exp["scenarios"] for s in expand(item)]
         label = f"{name}-{args.tag}" if args.tag else name
         target = Path(args.out) / label
-        print(f"== {label}: {', '.join(exp['optimizers'])} on {len(scenarios)} scenario(s), {args.seeds} seeds, "
+        print(f"== {label}: {', '.join(optimizers)} on {len(scenarios)} scenario(s), {args.seeds} seeds, "
               f"budget {exp['budget']}", flush=True)
 
         def progress(rec):
             print(f"[{rec['done']}/{rec['total']}] {rec['scenario']} {rec['optimizer']} seed {rec['seed']}: "
                   f"final {rec['final']:.3f} ({100 * rec['share']:.0f} % of {rec['reference']})", flush=True)
 
-        summary = run_bench(scenarios, exp["optimizers"], list(range(args.seeds)), exp["budget"], target, bmap,
+        summary = run_bench(scenarios, optimizers, list(range(args.seeds)), exp["budget"], target, bmap,
                             backend=exp.get("backend", "mujoco"), noise=exp["noise"], progress=progress)
         plot_bench(summary["rows"], target / "curves.png")
         print((target / "summary.md").read_text(), flush=True)
