@@ -353,10 +353,13 @@ def test_a_pruned_map_keeps_its_good_elites_byte_for_byte(small_map, tmp_path):
         prune_map_file(small_map, tmp_path / "none.npz", full.objectives.max() + 1.0)
 
 
-def test_the_shipped_map_loads():
+def test_the_shipped_maps_load():
     bmap = load_map()
     assert bmap.size > 0 and bmap.robot == "hexapod" and bmap.controller == "sincos"
     assert bmap.solutions.shape[1] == 91 and bmap.measures.shape[1] == 6
+    square = load_map("hexapod-square-duty")  # Cully et al.'s controller: 36 genes in [0, 1]
+    assert square.size > 0 and square.controller == "square" and square.solutions.shape[1] == 36
+    assert square.measures.shape[1] == 6 and 0 <= square.solutions.min() and square.solutions.max() <= 1
 
 
 def test_shipped_maps_load_by_name(tmp_path, monkeypatch):
