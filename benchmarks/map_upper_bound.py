@@ -177,7 +177,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenarios", default="", help="comma-separated (default: S1, or those of --scores)")
     ap.add_argument("--quick", action="store_true", help="the map's best 64 elites, 1 s episodes")
-    ap.add_argument("--map", default="", help="a map file or map-elites run folder (default: the shipped map)")
+    ap.add_argument("--map", default="", help="a map file, map-elites run folder or shipped map's name (default: the shipped map)")
     ap.add_argument("--save", default="", help="write every elite's score per scenario to this .npz")
     ap.add_argument("--scores", default="", help="read the scores from this .npz (made by --save) instead of playing")
     args = ap.parse_args(argv)
