@@ -134,6 +134,8 @@ def played_cells(bmap, scenario: str, duration: float, trials: int, out: Path) -
 def statistics(scenario: str, bmap, map_path: str, scores: np.ndarray, duration: float, tripod: float) -> dict:
     """The JSON row of one scenario (module docstring) from the (N,) scores [m in ``duration`` s] of the
     map's elites and the intact tripod's ``tripod`` [m, same episode]."""
+    from gaitlab.optimizers.ite import IteConfig
+
     intact = bmap.objectives
     best_intact = float(np.max(intact))
     order = np.argsort(-scores)
@@ -149,8 +151,6 @@ def statistics(scenario: str, bmap, map_path: str, scores: np.ndarray, duration:
                 "elites_at_90pct_tripod": int(good.sum())})
     for k in (10, 50):
         row[f"top{k}_prior_at_90pct_tripod"] = round(float(good[prior[:k]].mean()), 3)
-    from gaitlab.optimizers.ite import IteConfig
-
     speed = walked / duration - intact / bmap.duration  # [m/s], the GP's units
     row["residual_corr"] = residual_correlation(bmap.measures, speed, IteConfig.length_scale)
     replay = ite_replay(bmap, map_path, scores, duration, 0.9 * tripod)
@@ -158,6 +158,7 @@ def statistics(scenario: str, bmap, map_path: str, scores: np.ndarray, duration:
     rank[prior] = np.arange(len(prior))
     row["ite_replay"] = {"trials": replay["trials"], "best": replay["best"],
                          "first_at_90pct_tripod": replay["first_at_target"],
+                         "cells": [int(bmap.index[r]) for r in replay["rows"]],
                          "prior_ranks": [int(rank[r]) for r in replay["rows"]]}
     return row
 
@@ -206,8 +207,7 @@ def main(argv=None) -> int:
             row["wall_s"] = round(time.perf_counter() - t0, 1)
             if args.quick:  # the replay must play what ite plays on the engine, trial for trial
                 cells = played_cells(bmap, scen, duration, 20, Path(tmp) / f"ite-{scen}")
-                replayed = [int(bmap.index[r]) for r in ite_replay(bmap, map_path, scores, duration, 0.0)["rows"]]
-                row["replay_matches_ite"] = cells == replayed
+                row["replay_matches_ite"] = cells == row["ite_replay"]["cells"]
             print(json.dumps(row), flush=True)
             out[f"scores.{scen}"] = scores
             if not np.isfinite(row["best_damaged_m"]) or not row.get("replay_matches_ite", True):
