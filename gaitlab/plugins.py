@@ -91,6 +91,8 @@ def gaitlab_register_measures(register):
     register("final-position", f"{m}:FinalPosition", description="(x, y) of the base at the end, from its start [m]")
     register("heading", f"{m}:Heading", description="yaw of the body at the end [rad]")
     register("body-height", f"{m}:BodyHeight", description="mean height of the base [m]")
+    register("body-clearance", f"{m}:BodyClearance",
+             description="lowest torso corner above the floor, highest base [m]")
 
 
 @hookimpl

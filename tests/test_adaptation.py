@@ -86,6 +86,61 @@ def test_duty_factor_on_mujoco():
         assert 0.05 < res.measures[0, 9] < 0.3  # mean body height [m]
 
 
+def test_body_clearance_by_hand():
+    """Lowest torso corner and highest base from the base pose: upright, then rolled 30 degrees."""
+    from gaitlab.core.measures import BodyClearance
+    from gaitlab.core.types import Rollout
+    from gaitlab.robots.spec import hexapod
+
+    robot = hexapod()  # torso 0.24 x 0.14 x 0.05 m
+    a = math.radians(30.0)
+    z = np.array([[0.13, 0.10, 0.20], [0.10, 0.10, 0.10]])
+    quat = np.zeros((2, 3, 4))
+    quat[0, :, 0] = 1.0
+    quat[1, :] = [math.cos(a / 2), math.sin(a / 2), 0.0, 0.0]  # roll about x
+    pos = np.zeros((2, 3, 3))
+    pos[..., 2] = z
+    zeros = np.zeros((2, 3, 18))
+    ro = Rollout(t=np.array([0.01, 0.02, 0.03]), base_pos=pos, base_quat=quat, base_start=pos[:, 0],
+                 joint_pos=zeros, joint_vel=zeros, joint_torque=zeros, foot_pos=np.zeros((2, 3, 6, 3)),
+                 foot_vel=np.zeros((2, 3, 6, 3)), foot_contact=np.zeros((2, 3, 6), bool),
+                 unstable=np.zeros(2, bool))
+    m = BodyClearance(robot)
+    got = m(ro)
+    assert m.labels == ("clearance.min", "height.max") and got.shape == (2, 2)
+    assert got[0] == pytest.approx([0.10 - 0.025, 0.20])
+    assert got[1] == pytest.approx([0.10 - 0.07 * math.sin(a) - 0.025 * math.cos(a), 0.10])
+    with pytest.raises(ConfigError, match="box torso"):
+        BodyClearance(object())  # an imported robot has no box torso
+
+
+@pytest.mark.parametrize("backend", ["mujoco", "pybullet"])
+def test_body_clearance_sees_a_torso_on_the_floor(backend):
+    """Folded legs (femurs up 1 rad, feet out 1 rad) leave the torso on the floor: clearance about 0 on
+    both engines; the tripod walks with the torso well clear of it."""
+    if backend == "pybullet":
+        pytest.importorskip("pybullet")
+    from gaitlab.core.plugins import get_registry
+
+    cfg = RunConfig(duration=2.0, backend=backend, measures=("body-clearance",))
+    comps = build_components(cfg, get_registry())
+    try:
+        tripod = comps.controller.preset("tripod")
+        names = comps.controller.space.names
+        folded = np.zeros_like(tripod)
+        for i, n in enumerate(names):
+            if n.endswith("femur.G"):
+                folded[i] = -1.0
+            elif n.endswith("tibia.G"):
+                folded[i] = 1.0
+        res = comps.evaluator(np.stack([tripod, comps.controller.space.clip(folded)]))
+    finally:
+        comps.close()
+    (walk_low, walk_high), (lying_low, _) = res.measures
+    assert walk_low > 0.04 and walk_high < 0.3, res.measures
+    assert -0.005 < lying_low <= 0.002, res.measures
+
+
 class ToyMapElites(Optimizer):
     """The seam of issue 11: a MAP-Elites in a dozen lines against tell(params, scores, measures, info)."""
 
@@ -157,6 +212,32 @@ def test_map_elites_fills_cells_on_mujoco(small_map):
     # every elite is the best evaluation told in its cell
     best = max(e["score"] for e in evals if e["failure"] is None)
     assert bmap.objectives.max() == pytest.approx(best)
+
+
+def test_safe_map_elites_keeps_torso_draggers_and_jumpers_out(tmp_path):
+    """safe=true: no elite of the map touched the floor with its torso or rose above max_height, and the
+    episodes that did are counted, not lost (they stay in evaluations.jsonl)."""
+    import dataclasses
+
+    cfg = dataclasses.replace(MAP_CFG, generations=2, optimizer_config={"batch_size": 48, "bins": 3, "safe": True,
+                                                                        "max_height": 0.2})
+    start_run(cfg, out=tmp_path / "r")
+    bmap = load_map(tmp_path / "r")
+    evals = RunStore(tmp_path / "r").read_evaluations()
+    assert len(evals[0]["measures"]) == 6 + 2  # duty factors, then body-clearance
+    fine = [e for e in evals if e["failure"] is None]
+    unsafe = [e for e in fine if e["measures"][6] <= 0.0 or e["measures"][7] > 0.2]
+    assert 0 < len(unsafe) < len(fine)
+    assert RunStore(tmp_path / "r").read_metrics()[-1]["kept_out"] == len(unsafe)
+    by_params = {tuple(np.round(e["params"], 9)): e for e in fine}
+    for sol in bmap.solutions:
+        low, high = by_params[tuple(np.round(sol, 9))]["measures"][6:]
+        assert low > 0.0 and high <= 0.2
+    assert bmap.measures.shape[1] == 6  # the map is laid over the duty factors only
+    from gaitlab.core.artifacts import load_npz
+
+    safety = load_npz(Path(bmap.source))["safety"]
+    assert safety["max_height"] == 0.2 and safety["kept_out"] == len(unsafe)
 
 
 def test_map_elites_resumes_to_the_same_map(small_map, tmp_path):

@@ -17,7 +17,11 @@ Each generation asks ``batch_size`` gaits:
   (which also reaches the controller's discrete frequency choices).
 
 Told gaits enter the cell of their measures when they beat its elite. Episodes that flipped or
-diverged are not added. Parents are drawn with this optimizer's own generator from the elites in cell
+diverged are not added. With ``safe=true``, neither are episodes in which the torso touched the floor or
+the base rose above ``max_height`` (the ``body-clearance`` measure): the rule of Cully et al.'s reference
+simulator (resibots' ``hexapod_dart``, whose duty-factor maps stop an episode on a body collision, a centre
+of mass above 0.3 m or a turn-over, and keep the gait out of the map). It keeps out gaits that drag the
+torso or bounce, whose intact speed says little about the robot once a leg is gone (docs/benchmarks.md). Parents are drawn with this optimizer's own generator from the elites in cell
 order, so a seed fixes the map and a resumed run continues exactly.
 
 The map is an artifact of the run: ``<run>/map.npz`` (see :meth:`MapElites.artifacts`), holding the
@@ -33,6 +37,9 @@ from typing import Any
 import numpy as np
 
 from gaitlab.core.optimizer import Optimizer
+
+#: The measure ``safe=true`` reads: (B, 2) lowest torso corner and highest base over the episode [m].
+SAFETY_MEASURE = "body-clearance"
 
 
 @dataclass(frozen=True)
@@ -50,6 +57,12 @@ class MapElitesConfig:
         qd_offset: objective offset of the QD score (a cell counts ``objective - qd_offset``).
         seed_map: a map whose elites the first generations play (path of a ``.npz`` or a run folder;
             ``shipped``: the map shipped with gaitlab); empty: random generations.
+        safe: keep out of the map the episodes whose torso touched the floor (lowest torso corner at or
+            below ``clearance`` [m]) or whose base rose above ``max_height`` [m] (flipped ones are always
+            kept out); needs a robot with a box torso.
+        max_height: [m] the reference's 0.3 m, for robots of the default hexapod's size (it stands with its
+            base 0.13 m up; a fully stretched leg reaches 0.21 m, so above 0.3 m the robot is in the air).
+        clearance: [m] the torso counts as touching the floor when its lowest corner is at or below it.
     """
 
     measure: str = "duty-factor"
@@ -63,6 +76,9 @@ class MapElitesConfig:
     redraw_rate: float = 0.02
     qd_offset: float = -10.0
     seed_map: str = ""
+    safe: bool = False
+    max_height: float = 0.3
+    clearance: float = 0.0
 
     def __post_init__(self):
         if self.bins < 1 or self.batch_size < 1 or self.random_generations < 1:
@@ -71,6 +87,8 @@ class MapElitesConfig:
             raise ValueError(f"high ({self.high}) must be > low ({self.low})")
         if self.iso_sigma < 0 or self.line_sigma < 0 or not 0 <= self.redraw_rate <= 1:
             raise ValueError("iso_sigma and line_sigma must be >= 0, redraw_rate in [0, 1]")
+        if not self.max_height > 0:
+            raise ValueError(f"max_height must be > 0 m, got {self.max_height}")
 
 
 class MapElites(Optimizer):
@@ -86,6 +104,7 @@ class MapElites(Optimizer):
         self.curves: dict[str, list] = {"evaluations": [], "coverage": [], "qd_score": [], "elites": [],
                                         "best": []}
         self.seed_solutions, self.seed_digest = self._load_seed_map(self.config.seed_map)
+        self.kept_out = 0  # episodes safe=true kept out of the map so far (neither flipped nor diverged)
 
     def _load_seed_map(self, spec: str) -> tuple[np.ndarray | None, str]:
         """(S, P) the seed map's elites clipped to the bounds, and its digest; (None, "") without one."""
@@ -110,7 +129,8 @@ class MapElites(Optimizer):
     def required_measures(cls, config: Any = None) -> tuple[str, ...]:
         from gaitlab.core.config import build_config
 
-        return (build_config(MapElitesConfig, config, "optimizer 'map-elites'").measure,)
+        c = build_config(MapElitesConfig, config, "optimizer 'map-elites'")
+        return (c.measure, SAFETY_MEASURE) if c.safe else (c.measure,)
 
     # ------------------------------------------------------------------------------ archive
     def _make_archive(self, m: int):
@@ -170,15 +190,22 @@ class MapElites(Optimizer):
     def _tell(self, params: np.ndarray, scores: np.ndarray, measures: np.ndarray, info: dict) -> None:
         if measures.shape[1] == 0:
             raise ValueError(f"optimizer 'map-elites' needs the {self.config.measure!r} measure in tell()")
-        own = info.get("measure_columns", {}).get(self.config.measure)
+        columns = info.get("measure_columns", {})
+        unsafe = np.zeros(len(scores), bool)
+        if self.config.safe:
+            unsafe = self.unsafe(self._columns(measures, columns, SAFETY_MEASURE, last=2))
+        own = columns.get(self.config.measure)
         if own is not None:  # the run may compute other measures after this optimizer's own
             measures = measures[:, own[0]:own[1]]
+        elif self.config.safe:  # without a run's columns: in the order of required_measures
+            measures = measures[:, :-2]
         if self.archive is None:
             self.archive = self._make_archive(measures.shape[1])
         failed = np.asarray(info.get("flipped", np.zeros(len(scores), bool)), dtype=bool) | \
             np.asarray(info.get("unstable", np.zeros(len(scores), bool)), dtype=bool) | \
             ~np.all(np.isfinite(measures), axis=1)
-        ok = ~failed
+        self.kept_out += int((unsafe & ~failed).sum())  # flipped or diverged ones stay out anyway
+        ok = ~(failed | unsafe)
         if ok.any():
             lo, hi = self.config.low, self.config.high
             self.archive.add(params[ok], scores[ok], np.clip(measures[ok], lo, hi))
@@ -189,17 +216,35 @@ class MapElites(Optimizer):
         self.curves["elites"].append(int(stats.num_elites))
         self.curves["best"].append(float(stats.obj_max) if stats.num_elites else float("nan"))
 
+    @staticmethod
+    def _columns(measures: np.ndarray, columns: dict, name: str, last: int) -> np.ndarray:
+        """The columns of measure ``name`` in ``measures``: from the run's ``columns`` map, else the ``last``
+        columns (the order of :meth:`required_measures`)."""
+        where = columns.get(name)
+        return measures[:, where[0]:where[1]] if where is not None else measures[:, -last:]
+
+    def unsafe(self, clearance: np.ndarray) -> np.ndarray:
+        """(B,) episodes ``safe=true`` keeps out, from their (B, 2) ``body-clearance`` values (lowest torso
+        corner, highest base [m]): the torso touched the floor or the base rose above ``max_height``. A
+        diverged episode's NaN row is not flagged here (it fails anyway)."""
+        low, high = clearance[:, 0], clearance[:, 1]
+        with np.errstate(invalid="ignore"):
+            return (low <= self.config.clearance) | (high > self.config.max_height)
+
     def generation_metrics(self) -> dict:
         if not self.curves["coverage"]:
             return {}
-        return {"coverage": self.curves["coverage"][-1], "qd_score": self.curves["qd_score"][-1],
-                "elites": self.curves["elites"][-1]}
+        out = {"coverage": self.curves["coverage"][-1], "qd_score": self.curves["qd_score"][-1],
+               "elites": self.curves["elites"][-1]}
+        if self.config.safe:
+            out["kept_out"] = self.kept_out
+        return out
 
     # ------------------------------------------------------------------------------ state
     def state_dict(self) -> dict:
         state = super().state_dict()
         state["own"] = {"elites": self.elites(), "curves": {k: list(v) for k, v in self.curves.items()},
-                        "seed_digest": self.seed_digest}
+                        "seed_digest": self.seed_digest, "kept_out": self.kept_out}
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -211,6 +256,7 @@ class MapElites(Optimizer):
                               f"(digest {own.get('seed_digest', '')!r}, now {self.seed_digest!r})")
         super().load_state_dict({**state, "own": {}})
         self.curves = {k: list(v) for k, v in own["curves"].items()}
+        self.kept_out = int(own.get("kept_out", 0))
         e = own["elites"]
         self.archive = None
         if len(e["index"]):
@@ -230,4 +276,6 @@ class MapElites(Optimizer):
             "curve_coverage": np.asarray(self.curves["coverage"], dtype=float),
             "curve_qd_score": np.asarray(self.curves["qd_score"], dtype=float),
             "curve_best": np.asarray(self.curves["best"], dtype=float),
+            "safety": ({"measure": SAFETY_MEASURE, "max_height": c.max_height, "clearance": c.clearance,
+                        "kept_out": self.kept_out} if c.safe else {}),
         }}
