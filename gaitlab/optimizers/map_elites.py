@@ -21,8 +21,8 @@ diverged are not added. With ``safe=true``, neither are episodes in which the to
 the base rose above ``max_height`` (the ``body-clearance`` measure): the rule of Cully et al.'s reference
 simulator (resibots' ``hexapod_dart``, whose duty-factor maps stop an episode on a body collision, a centre
 of mass above 0.3 m or a turn-over, and keep the gait out of the map). It keeps out gaits that drag the
-torso or bounce, whose intact speed says little about the robot once a leg is gone (docs/benchmarks.md). Parents are drawn with this optimizer's own generator from the elites in cell
-order, so a seed fixes the map and a resumed run continues exactly.
+torso or bounce (docs/benchmarks.md, "A third map"). Parents are drawn with this optimizer's own
+generator from the elites in cell order, so a seed fixes the map and a resumed run continues exactly.
 
 The map is an artifact of the run: ``<run>/map.npz`` (see :meth:`MapElites.artifacts`), holding the
 elites' solutions (N, P), objectives (N,), measures (N, M), cell indices (N,), the grid and the
@@ -62,6 +62,8 @@ class MapElitesConfig:
             kept out); needs a robot with a box torso.
         max_height: [m] the reference's 0.3 m, for robots of the default hexapod's size (it stands with its
             base 0.13 m up; a fully stretched leg reaches 0.21 m, so above 0.3 m the robot is in the air).
+            The reference tests the centre of mass; gaitlab tests the base (the torso's centre), which
+            sits above it, so it is slightly stricter.
         clearance: [m] the torso counts as touching the floor when its lowest corner is at or below it.
     """
 
