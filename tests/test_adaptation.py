@@ -434,6 +434,27 @@ def test_a_pruned_map_keeps_its_good_elites_byte_for_byte(small_map, tmp_path):
         prune_map_file(small_map, tmp_path / "none.npz", full.objectives.max() + 1.0)
 
 
+def test_merged_maps_hold_every_elite_of_each(small_map, tmp_path):
+    from gaitlab.optimizers.maps import merge_map_files
+
+    part = tmp_path / "part.npz"
+    bmap = load_map(small_map)
+    prune_map_file(small_map, part, float(np.median(bmap.objectives)))
+    n = merge_map_files([small_map, part], tmp_path / "union.npz")
+    union, half = load_map(tmp_path / "union.npz"), load_map(part)
+    assert n == union.size == bmap.size + half.size
+    assert np.array_equal(union.solutions, np.concatenate([bmap.solutions, half.solutions]))
+    assert np.array_equal(union.index[bmap.size:], half.index)  # a cell may hold one elite per source
+    assert union.controller_config == bmap.controller_config and union.duration == bmap.duration
+    from gaitlab.core.artifacts import load_npz
+
+    assert load_npz(tmp_path / "union.npz")["merged"]["digests"] == [bmap.digest(), half.digest()]
+    with pytest.raises(ConfigError, match="duration differ"):
+        merge_map_files([small_map, "hexapod-sincos-duty"], tmp_path / "no.npz")  # 2 s against 5 s episodes
+    with pytest.raises(ConfigError, match="two maps"):
+        merge_map_files([small_map], tmp_path / "no.npz")
+
+
 def test_the_shipped_maps_load():
     bmap = load_map()
     assert bmap.size > 0 and bmap.robot == "hexapod" and bmap.controller == "sincos"
@@ -441,6 +462,26 @@ def test_the_shipped_maps_load():
     square = load_map("hexapod-square-duty")  # Cully et al.'s controller: 36 genes in [0, 1]
     assert square.size > 0 and square.controller == "square" and square.solutions.shape[1] == 36
     assert square.measures.shape[1] == 6 and 0 <= square.solutions.min() and square.solutions.max() <= 1
+
+
+def test_the_safe_map_obeys_its_rule_on_mujoco():
+    """The best elites of hexapod-sincos-safe, replayed in its episode, keep the torso off the floor and the
+    base below 0.3 m, and score what the map says."""
+    from gaitlab.core.artifacts import load_npz
+    from gaitlab.core.plugins import get_registry
+
+    safe = load_map("hexapod-sincos-safe")
+    assert load_npz(safe.source)["safety"]["max_height"] == 0.3
+    top = np.argsort(-safe.objectives)[:4]
+    cfg = RunConfig(controller=safe.controller, controller_config=safe.controller_config, duration=safe.duration,
+                    control_dt=safe.control_dt, measures=("body-clearance",), early_stop=True)
+    comps = build_components(cfg, get_registry())
+    try:
+        res = comps.evaluator(safe.solutions[top], with_rollout=False)
+    finally:
+        comps.close()
+    assert np.allclose(res.scores, safe.objectives[top], atol=1e-6)
+    assert np.all(res.measures[:, 0] > 0.0) and np.all(res.measures[:, 1] <= 0.3), res.measures
 
 
 def test_shipped_maps_load_by_name(tmp_path, monkeypatch):

@@ -185,3 +185,41 @@ def prune_map_file(src: str | Path, dst: str | Path, min_objective: float) -> tu
                      "source_digest": source.digest()}
     Path(dst).write_bytes(dump_npz(out, compress=True))
     return int(keep.sum()), source.size
+
+
+#: What two maps must share to be merged: the episode their elites were scored in, and the grid.
+_SAME_EPISODE = ("measure", "controller", "controller_config", "robot", "duration", "control_dt", "backend",
+                 "fitness", "fitness_config", "bins")
+
+
+def merge_map_files(sources: list[str | Path], dst: str | Path) -> int:
+    """Write to ``dst`` one map holding every elite of ``sources`` (map files, run folders or shipped maps'
+    names), which must share their episode and grid (controller and options, robot, duration, control
+    period, backend, fitness, measure, bins and ranges): a union of repertoires, where a cell may hold one
+    elite per source. IT&E's GP then spans all of them, each elite with its own intact score as prior mean.
+
+    The elites are copied byte for byte, in source order; the first source's curves and episode record
+    are kept, and the file records the merge under ``merged`` (each source's path, digest and size).
+    Returns the number of elites written. Raises ConfigError for fewer than two sources or a mismatch.
+    """
+    from gaitlab.core.artifacts import dump_npz, load_npz
+
+    if len(sources) < 2:
+        raise ConfigError("merging maps needs at least two maps")
+    maps = [load_map(s) for s in sources]
+    first = maps[0]
+    for other in maps[1:]:
+        for key in _SAME_EPISODE:
+            if getattr(other, key) != getattr(first, key):
+                raise ConfigError(f"cannot merge {other.source!r} into {first.source!r}: their {key} differ "
+                                  f"({getattr(other, key)!r} vs {getattr(first, key)!r})")
+        if not np.array_equal(other.ranges, first.ranges):
+            raise ConfigError(f"cannot merge {other.source!r} into {first.source!r}: their grid ranges differ")
+    raws = [load_npz(m.source) for m in maps]
+    out = {k: v for k, v in raws[0].items() if k != "pruned"}
+    for k in _PER_ELITE:
+        out[k] = np.concatenate([np.asarray(r[k]) for r in raws])
+    out["merged"] = {"sources": [m.source for m in maps], "digests": [m.digest() for m in maps],
+                     "sizes": [m.size for m in maps]}
+    Path(dst).write_bytes(dump_npz(out, compress=True))
+    return int(sum(m.size for m in maps))
