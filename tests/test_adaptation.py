@@ -449,6 +449,8 @@ def test_merged_maps_hold_every_elite_of_each(small_map, tmp_path):
     from gaitlab.core.artifacts import load_npz
 
     assert load_npz(tmp_path / "union.npz")["merged"]["digests"] == [bmap.digest(), half.digest()]
+    merge_map_files([part, small_map], tmp_path / "union2.npz")  # the first source's pruning is not the union's
+    assert "pruned" in load_npz(part) and "pruned" not in load_npz(tmp_path / "union2.npz")
     with pytest.raises(ConfigError, match="duration differ"):
         merge_map_files([small_map, "hexapod-sincos-duty"], tmp_path / "no.npz")  # 2 s against 5 s episodes
     with pytest.raises(ConfigError, match="two maps"):

@@ -199,7 +199,8 @@ def merge_map_files(sources: list[str | Path], dst: str | Path) -> int:
     elite per source. IT&E's GP then spans all of them, each elite with its own intact score as prior mean.
 
     The elites are copied byte for byte, in source order; the first source's curves and episode record
-    are kept, and the file records the merge under ``merged`` (each source's path, digest and size).
+    are kept (not its ``pruned`` or ``safety`` record, which need not hold for the others), and the file
+    records the merge under ``merged`` (each source's path, digest and size).
     Returns the number of elites written. Raises ConfigError for fewer than two sources or a mismatch.
     """
     from gaitlab.core.artifacts import dump_npz, load_npz
@@ -216,7 +217,7 @@ def merge_map_files(sources: list[str | Path], dst: str | Path) -> int:
         if not np.array_equal(other.ranges, first.ranges):
             raise ConfigError(f"cannot merge {other.source!r} into {first.source!r}: their grid ranges differ")
     raws = [load_npz(m.source) for m in maps]
-    out = {k: v for k, v in raws[0].items() if k != "pruned"}
+    out = {k: v for k, v in raws[0].items() if k not in ("pruned", "safety")}
     for k in _PER_ELITE:
         out[k] = np.concatenate([np.asarray(r[k]) for r in raws])
     out["merged"] = {"sources": [m.source for m in maps], "digests": [m.digest() for m in maps],
