@@ -240,6 +240,22 @@ def test_safe_map_elites_keeps_torso_draggers_and_jumpers_out(tmp_path):
     assert safety["max_height"] == 0.2 and safety["kept_out"] == len(unsafe)
 
 
+def test_safe_map_elites_without_a_runs_columns_reads_the_last_two():
+    """Told directly (no run, so no measure columns), measures come in required_measures' order: the duty
+    factors, then body-clearance; a torso on the floor or a jump keeps the gait out."""
+    from gaitlab.core.types import ParamSpace
+    from gaitlab.optimizers.map_elites import MapElites
+
+    assert MapElites.required_measures({"safe": True}) == ("duty-factor", "body-clearance")
+    space = ParamSpace(("a",), np.zeros(1), np.ones(1), np.zeros(1), np.ones(1))
+    opt = MapElites(space, {"batch_size": 3, "bins": 2, "safe": True}, rng=np.random.default_rng(0))
+    params = opt.ask()
+    duty = np.array([[0.1, 0.1], [0.1, 0.9], [0.9, 0.9]])
+    clearance = np.array([[0.05, 0.2], [0.0, 0.2], [0.05, 0.31]])  # fine, torso on the floor, a jump
+    opt.tell(params, np.array([1.0, 2.0, 3.0]), np.hstack([duty, clearance]))
+    assert opt.elites()["objective"].tolist() == [1.0] and opt.kept_out == 2
+
+
 def test_map_elites_resumes_to_the_same_map(small_map, tmp_path):
     import dataclasses
 

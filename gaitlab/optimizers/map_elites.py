@@ -194,8 +194,9 @@ class MapElites(Optimizer):
             raise ValueError(f"optimizer 'map-elites' needs the {self.config.measure!r} measure in tell()")
         columns = info.get("measure_columns", {})
         unsafe = np.zeros(len(scores), bool)
-        if self.config.safe:
-            unsafe = self.unsafe(self._columns(measures, columns, SAFETY_MEASURE, last=2))
+        if self.config.safe:  # its columns, or the last two (the order of required_measures)
+            where = columns.get(SAFETY_MEASURE, (measures.shape[1] - 2, measures.shape[1]))
+            unsafe = self.unsafe(measures[:, where[0]:where[1]])
         own = columns.get(self.config.measure)
         if own is not None:  # the run may compute other measures after this optimizer's own
             measures = measures[:, own[0]:own[1]]
@@ -217,13 +218,6 @@ class MapElites(Optimizer):
         self.curves["qd_score"].append(float(stats.qd_score))
         self.curves["elites"].append(int(stats.num_elites))
         self.curves["best"].append(float(stats.obj_max) if stats.num_elites else float("nan"))
-
-    @staticmethod
-    def _columns(measures: np.ndarray, columns: dict, name: str, last: int) -> np.ndarray:
-        """The columns of measure ``name`` in ``measures``: from the run's ``columns`` map, else the ``last``
-        columns (the order of :meth:`required_measures`)."""
-        where = columns.get(name)
-        return measures[:, where[0]:where[1]] if where is not None else measures[:, -last:]
 
     def unsafe(self, clearance: np.ndarray) -> np.ndarray:
         """(B,) episodes ``safe=true`` keeps out, from their (B, 2) ``body-clearance`` values (lowest torso
