@@ -25,6 +25,8 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
 * ``its-pybullet``: the same with the trials on PyBullet (the map is MuJoCo's): the map as a simulator's prior
   and the other engine as the "real" robot, which is how IT&E is meant to be used.
 * ``leg-losses``: IT&E on the 21 one- and two-leg losses, 20 trials.
+* ``leg-losses-pybullet``: the same with the trials on PyBullet (the MuJoCo map as the prior), with the
+  one-line summary over the losses above the per-loss table.
 * ``ite-settings``: the same with IT&E's GP length scale, UCB kappa and observation noise each changed
   from Cully et al.'s values: how much the trials and the recovered speed depend on them.
 * ``light``: the study's light damage from the tripod, 32 evaluations, 10 s: GA (the study's, uniform and
@@ -57,6 +59,8 @@ EXPERIMENTS = {
     "its-pybullet": dict(scenarios=["S1", "S2", "S3", "S4"], optimizers=["ite"], budget=20, noise=0.02,
                          backend="pybullet"),
     "leg-losses": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02),
+    "leg-losses-pybullet": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02,
+                                backend="pybullet", table="settings+rows"),
     "ite-settings": dict(scenarios=["all-leg-loss"], optimizers=["ite", "ite:length_scale=0.2", "ite:length_scale=0.8",
                                                                 "ite:kappa=0.3", "ite:noise=0.01"],
                          budget=20, noise=0.02, table="settings"),
@@ -119,7 +123,11 @@ def main(argv=None) -> int:
                             backend=exp.get("backend", "mujoco"), noise=exp["noise"], progress=progress)
         plot_bench(summary["rows"], target / "curves.png")
         print((target / "summary.md").read_text(), flush=True)
-        table = settings_table(summary["rows"]) if exp.get("table") == "settings" else None
+        table = None
+        if exp.get("table") == "settings":
+            table = settings_table(summary["rows"])
+        elif exp.get("table") == "settings+rows":
+            table = settings_table(summary["rows"]) + "\n" + (target / "summary.md").read_text(encoding="utf-8")
         if table:
             print(table, flush=True)
         if args.publish:
