@@ -263,12 +263,13 @@ def map_figure(bmap, title: str = "", labels: tuple[str, ...] = ()) -> Figure:
     c = bmap.curves
     ax = axes[0]
     if "evaluations" in c and len(c["evaluations"]):
-        ax.plot(c["evaluations"], 100 * np.asarray(c["coverage"]), color="C0", lw=2.5)
+        evals = np.asarray(c["evaluations"]) / 1000.0  # thousands: long builds' tick labels stay apart
+        ax.plot(evals, 100 * np.asarray(c["coverage"]), color="C0", lw=2.5)
         ax.set_ylabel("coverage [% of cells]", color="C0")
         ax2 = ax.twinx()
-        ax2.plot(c["evaluations"], c["qd_score"], color="C1", ls="--")
+        ax2.plot(evals, c["qd_score"], color="C1", ls="--")
         ax2.set_ylabel("QD score", color="C1")
-    ax.set_xlabel("evaluations")
+    ax.set_xlabel("evaluations [thousands]")
     kept = (f"\n(pruned from {bmap.pruned['of']:,}: score >= {bmap.pruned['min_objective']:g})"
             if bmap.pruned else "")
     ax.set_title(f"{bmap.size:,} elites, {100 * bmap.coverage:.1f} % of {bmap.cells:,}{kept}", fontsize=9)
