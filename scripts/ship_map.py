@@ -4,9 +4,9 @@
 
 Only the elites that walk at least ``--min-objective`` metres on the intact robot are kept, byte for
 byte, in a compressed file, so the package stays a few MB. IT&E picks trials by its prior (the map's
-scores) plus a small exploration term, so elites far below the map's top are not played: on the
-5-bin map of docs/benchmarks.md the pruned file replays the full map's IT&E trials exactly
-(S1-S4, with and without servo noise).
+scores) plus a small exploration term, so elites far below the map's top are not played: for each
+shipped map of docs/benchmarks.md the pruned file replays the full map's IT&E trials exactly (S1-S4
+without servo noise, trial by trial; the 900-generation map was also checked with noise).
 """
 
 from __future__ import annotations
