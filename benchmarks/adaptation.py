@@ -89,16 +89,16 @@ def main(argv=None) -> int:
     ap.add_argument("--publish", action="store_true", help="write each experiment's table, JSON and figure into docs/")
     args = ap.parse_args(argv)
 
-    from gaitlab.core.adapt import plot_bench, run_bench
-    from gaitlab.core.scenarios import expand
+    from gaitlab.engine.scenarios import expand
     from gaitlab.optimizers.maps import load_map
+    from gaitlab.studies.adapt import plot_bench, run_bench
 
     bmap = load_map(args.map or None)
     if args.quick:
         out = Path(tempfile.mkdtemp(prefix="gaitlab-bench-adapt-"))
         try:
             summary = run_bench(["S1"], ["ite"], [0], 2, out, bmap)
-            from gaitlab.core.adapt import markdown_table
+            from gaitlab.studies.adapt import markdown_table
 
             sys.stdout.write(markdown_table(summary["rows"]))
         finally:

@@ -7,7 +7,7 @@
     python benchmarks/controllers.py --timing           # CPU time of 8 random 10 s episodes, open vs closed loop
 
 For every controller (``foot-sequence``, ``reflex``), engine (``mujoco``, ``pybullet``), start and seed it
-runs gaitlab's GA (:func:`gaitlab.core.runner.start_run`: the default pop 8, ``--early-stop``, the fitness
+runs gaitlab's GA (:func:`gaitlab.runs.lifecycle.start_run`: the default pop 8, ``--early-stop``, the fitness
 ``distance``) on the intact hexapod and records the best score of generation 0, the best after the last
 generation and their ratio (the issue's bar: at least 2). Two starts (``--init``): ``tripod``, the GA's
 default (generation 0 is the controller's tripod preset and its mutants), and ``random`` (generation 0
@@ -40,7 +40,8 @@ def run_one(controller: str, engine: str, seed: int, generations: int, duration:
             runs_dir: Path, workers: int, init: str = "random") -> dict:
     """One GA run from ``init`` (``tripod`` or ``random``), resumed if its folder holds an unfinished one,
     -> its record."""
-    from gaitlab.core.runner import RunConfig, resume_run, start_run
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import resume_run, start_run
 
     out = runs_dir / f"{controller}-{engine}-{init}-s{seed}-g{generations}-d{duration:g}-p{pop}"
     cfg = RunConfig(controller=controller, backend=engine, generations=generations, duration=duration, seed=seed,
@@ -64,7 +65,7 @@ def timing(engines) -> None:
     """CPU seconds of 8 random episodes of 10 s per controller and engine (one thread), stdout."""
     import numpy as np
 
-    from gaitlab.core.episode import EpisodeSpec, build_episode
+    from gaitlab.engine.episode import EpisodeSpec, build_episode
 
     for e in engines:
         for c in ("sincos", "foot-sequence", "reflex"):

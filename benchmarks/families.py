@@ -30,9 +30,9 @@ BEGIN, END = "<!-- bench:families:start -->", "<!-- bench:families:end -->"
 
 
 def one(family: str, scenario: str, seed: int, generations: int, duration: float, out: Path) -> dict:
-    from gaitlab.core.adapt import _run_one
-    from gaitlab.core.runner import RunConfig
-    from gaitlab.core.runstore import RunStore
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.store import RunStore
+    from gaitlab.studies.adapt import _run_one
 
     cfg = RunConfig(controller=family, optimizer="ga", optimizer_config={"init": "random"}, scenario=scenario,
                     seed=seed, generations=generations, duration=duration, early_stop=True)

@@ -85,7 +85,7 @@ def load() -> float:
 
 
 def scenario_defects(name: str) -> tuple:
-    from gaitlab.core.scenarios import get_scenario
+    from gaitlab.engine.scenarios import get_scenario
 
     return tuple(dict(d) for d in get_scenario(name).defects)
 
@@ -113,7 +113,7 @@ def gait_set(n: int, seed: int = 0) -> list[dict]:
     gaits, 40 % tripod mutants (Gaussian, 3 / 10 / 20 % of each gene's range), 20 % elites of the shipped
     map (half drawn from its best 100, half from all of them)."""
     from gaitlab.controllers.sincos import SinCosController
-    from gaitlab.core.robot import build_robot
+    from gaitlab.engine.robots import build_robot
     from gaitlab.optimizers.maps import load_map
 
     rng = np.random.default_rng(seed)
@@ -142,7 +142,7 @@ _EPISODES: dict = {}
 
 
 def _episode(spec_dict: dict):
-    from gaitlab.core.episode import EpisodeSpec, build_episode
+    from gaitlab.engine.episode import EpisodeSpec, build_episode
 
     spec = EpisodeSpec(**{**spec_dict, "defects": tuple(spec_dict["defects"]), "measures": ()})
     key = spec.key()
@@ -153,7 +153,7 @@ def _episode(spec_dict: dict):
 
 def _evaluate(spec_dict: dict, params: np.ndarray) -> dict:
     """Worker job: scores, forward distances [m], flags and the CPU time [s] of ``params`` in the episode."""
-    from gaitlab.core.fitness import forward_distance
+    from gaitlab.engine.metrics import forward_distance
 
     ep = _episode(spec_dict)
     c0 = time.process_time()
@@ -285,7 +285,8 @@ def run_ga(store: Store, engine: str, generations: int, duration: float, repeats
            fidelities: tuple = ("reference", "fast"), first_seed: int = 0) -> None:
     import tempfile
 
-    from gaitlab.core.runner import RunConfig, start_run
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     sec = store.section("ga").setdefault(engine, {})
     for r in range(first_seed, first_seed + repeats):  # a fidelity compared with reference on its own seeds
@@ -313,7 +314,7 @@ def run_early_stop(store: Store, engine: str, pop: int, duration: float, repeats
                    population: str = "random") -> None:
     """Early stop off and on, interleaved, on a ``random`` generation (the study's GA from random gaits) or
     on ``tripod`` mutants (2 % of each gene's range: they walk, nothing flips: the cost of early stop)."""
-    from gaitlab.core.episode import EpisodeSpec, build_episode
+    from gaitlab.engine.episode import EpisodeSpec, build_episode
 
     sec = store.section("early_stop").setdefault(engine, {}).setdefault(f"{robot}, {population}", {})
     be_cfg = {"threads": 0} if engine == "mujoco" else {}
@@ -491,7 +492,7 @@ def main(argv=None) -> int:
         args.ga_fidelities = "reference,draft"
         args.json, args.fresh, args.out = str(Path(tempfile.mkdtemp()) / "fidelity.json"), True, "-"
         settings = {e: [s for s in settings[e] if s[0] in QUICK_SETTINGS[e]] for e in engines}
-    from gaitlab.core.executors import available_cores
+    from gaitlab.engine.executors import available_cores
 
     workers = args.workers or available_cores()
     store = Store(Path(args.json), args.fresh)

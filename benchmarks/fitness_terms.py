@@ -35,8 +35,8 @@ VARIANTS = {
 
 
 def describe(params, duration: float, backend: str) -> dict:
-    from gaitlab.core.episode import EpisodeSpec, build_episode
-    from gaitlab.core.fitness_terms import final_heading_error, term_values
+    from gaitlab.engine.episode import EpisodeSpec, build_episode
+    from gaitlab.fitnesses.terms import final_heading_error, term_values
 
     ep = build_episode(EpisodeSpec(controller="sincos", backend=backend, duration=duration))
     try:
@@ -62,7 +62,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.quick:
         a.seeds, a.generations, a.duration = 1, 2, 2.0
-    from gaitlab.core.runner import RunConfig, start_run
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     names = a.variants.split(",")
     unknown = [n for n in names if n not in VARIANTS]

@@ -37,10 +37,10 @@ BEGIN, END = "<!-- bench:learners:start -->", "<!-- bench:learners:end -->"
 
 def one(learner: str, scenario: str, seed: int, generations: int, duration: float, out: Path) -> dict:
     """One learner run into ``out/<scenario>/<learner>/seed<seed>`` (resumed if unfinished) -> its row."""
-    from gaitlab.core.adapt import _run_one
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import RunConfig
-    from gaitlab.core.runstore import RunStore
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.store import RunStore
+    from gaitlab.studies.adapt import _run_one
 
     cls = get_registry().get("optimizer", learner)
     cfg = RunConfig(optimizer=learner, controller=cls.controller_name or "sincos", scenario=scenario, seed=seed,

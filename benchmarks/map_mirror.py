@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitlab.core.robot import mirror_legs
+from gaitlab.api.robot import mirror_legs
 
 
 def mirror_columns(names: tuple[str, ...], robot) -> np.ndarray:
@@ -48,10 +48,11 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="check 8 elites in 1 s episodes, write nothing (CI)")
     args = ap.parse_args(argv)
 
-    from gaitlab.core.artifacts import dump_npz, load_npz
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import RunConfig, build_components
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.formats.artifacts import dump_npz, load_npz
     from gaitlab.optimizers.maps import load_map
+    from gaitlab.runs.build import build_components
+    from gaitlab.runs.config import RunConfig
 
     bmap = load_map(args.map or None)
     n_check = 8 if args.quick else args.check

@@ -43,8 +43,9 @@ DISTANCE_BINS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.8)
 def play_elites(scenario: str, bmap, duration: float) -> np.ndarray:
     """(N,) scores [m] of the map's N elites on ``scenario`` in ``duration`` [s] episodes (the map's
     controller and backend, no noise)."""
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import RunConfig, build_components
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.runs.build import build_components
+    from gaitlab.runs.config import RunConfig
 
     cfg = RunConfig(scenario=scenario, controller=bmap.controller, controller_config=bmap.controller_config,
                     duration=duration, control_dt=bmap.control_dt, backend=bmap.backend, early_stop=True)
@@ -98,8 +99,8 @@ def ite_replay(bmap, map_path: str, scores: np.ndarray, duration: float, target:
 
     Returns ``trials`` (until IT&E stops or ``budget``), ``best`` [m], ``rows`` (the elites played, in the
     map's order), ``first_at_target`` (trial number, or None)."""
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import build_robot
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.engine.robots import build_robot
     from gaitlab.optimizers.ite import IntelligentTrialAndError
 
     registry = get_registry()
@@ -123,8 +124,8 @@ def ite_replay(bmap, map_path: str, scores: np.ndarray, duration: float, target:
 def played_cells(bmap, scenario: str, duration: float, trials: int, out: Path) -> list[int]:
     """The map cells ``ite`` (default settings) plays on ``scenario`` when it runs for real (a run folder in
     ``out``, ``duration`` [s] trials): what :func:`ite_replay` must reproduce."""
-    from gaitlab.core.adapt import map_run_config
-    from gaitlab.core.runner import start_run
+    from gaitlab.runs.lifecycle import start_run
+    from gaitlab.studies.adapt import map_run_config
 
     start_run(map_run_config(bmap, scenario, trials, duration=duration), out=out)
     rows = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
@@ -165,14 +166,14 @@ def statistics(scenario: str, bmap, map_path: str, scores: np.ndarray, duration:
 
 def intact_tripod(scenario: str, bmap, duration: float) -> float:
     """The tripod preset's score [m] on the intact robot in the map's episode (the bench's reference)."""
-    from gaitlab.core.adapt import references
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.studies.adapt import references
 
     return references(scenario, duration, bmap, bmap.backend, get_registry(), {})["intact_tripod"]
 
 
 def main(argv=None) -> int:
-    from gaitlab.core.artifacts import dump_npz, load_npz
+    from gaitlab.formats.artifacts import dump_npz, load_npz
     from gaitlab.optimizers.maps import load_map, prune_map_file
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

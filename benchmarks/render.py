@@ -32,8 +32,8 @@ def _cpu() -> float:
 
 
 def measure(backend: str, duration: float, width: int, height: int, fps: float, quality: str, folder: Path) -> dict:
-    from gaitlab.core.episode import EpisodeSpec, build_episode
-    from gaitlab.core.render import RenderOptions, render_episodes
+    from gaitlab.engine.episode import EpisodeSpec, build_episode
+    from gaitlab.engine.render import RenderOptions, render_episodes
     from gaitlab.reports.video import clip_frames, write_video
 
     t0, c0 = time.perf_counter(), _cpu()
@@ -75,7 +75,7 @@ def main(argv=None) -> int:
     import gaitlab.backends.mujoco  # noqa: F401  (imports are not part of a clip's time)
     import gaitlab.backends.pybullet  # noqa: F401
     import gaitlab.reports.video  # noqa: F401
-    from gaitlab.core.render import RenderUnavailable
+    from gaitlab.engine.render import RenderUnavailable
 
     load0 = os.getloadavg()[0]
     rows = []

@@ -41,8 +41,9 @@ ROBOTS = [
 
 
 def one(robot: str, controller: str, engine: str, generations: int, pop: int, duration: float, seed: int) -> dict:
-    from gaitlab.core.errors import ConfigError
-    from gaitlab.core.runner import RunConfig, start_run
+    from gaitlab.api.errors import ConfigError
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     cfg = RunConfig(robot=robot, controller=controller, backend=engine, generations=generations, duration=duration,
                     seed=seed, optimizer="ga", optimizer_config={"init": "random", "pop_size": pop})

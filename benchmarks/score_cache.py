@@ -5,7 +5,7 @@
 
 The study's GA keeps the top half of its population and scores it again every generation; a gait played
 again for the same episode length gives the same score (episodes are deterministic), so the run's
-:class:`gaitlab.core.score_cache.ScoreCache` plays it once. Every run here is ``gaitlab run`` with its
+:class:`gaitlab.engine.score_cache.ScoreCache` plays it once. Every run here is ``gaitlab run`` with its
 defaults (sincos, tripod start, population 8, 10 s episodes, t_max jitter on odd generations) but the
 engine and the generations, once with ``--score-cache`` and once with ``--no-score-cache``, the two
 interleaved seed by seed. Reported: the episodes each played (counted at the Evaluator), the evaluations
@@ -37,8 +37,9 @@ def run_pair(engine: str, seed: int, generations: int, duration: float) -> dict:
     """The default GA run with the cache on and off: episodes played, evals/s, identical records."""
     import numpy as np
 
-    from gaitlab.core.evaluate import Evaluator
-    from gaitlab.core.runner import RunConfig, start_run
+    from gaitlab.engine.evaluate import Evaluator
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     played = []
     real = Evaluator.__call__

@@ -46,7 +46,7 @@ STUDY_EVALS_PER_S = 1.0  # the CoppeliaSim study: about one 10 s gait per second
 
 # ------------------------------------------------------------------------------------ helpers
 def cores() -> int:
-    from gaitlab.core.executors import available_cores
+    from gaitlab.engine.executors import available_cores
 
     return available_cores()
 
@@ -60,7 +60,7 @@ def machine() -> dict:
                 break
     except OSError:
         pass
-    from gaitlab.core.runstore import versions
+    from gaitlab.runs.store import versions
 
     mem = ""
     try:
@@ -119,7 +119,7 @@ def timed_cpu(fn, pids=()) -> tuple[float, float]:
 
 def pool_pids(pool) -> list[int]:
     """Worker pids of a concurrent.futures ProcessPoolExecutor (benchmark only: a private attribute)."""
-    return list(getattr(pool, "_processes", None) or {})
+    return list(pool._processes or {})
 
 
 def med(xs) -> float:
@@ -136,9 +136,9 @@ def episode_recipe(backend: str, backend_config: dict, robot, duration: float):
     ``EvalRecipe`` of round one, so that ``benchmarks/revisions.py`` can run this script against an older
     checkout of gaitlab."""
     try:
-        from gaitlab.core.episode import EpisodeSpec
+        from gaitlab.engine.episode import EpisodeSpec
     except ImportError:  # round one
-        from gaitlab.core.executors import EvalRecipe
+        from gaitlab.engine.executors import EvalRecipe
 
         return EvalRecipe(backend=backend, backend_config=backend_config, robot=robot, duration=duration)
     return EpisodeSpec(backend=backend, backend_config=backend_config, robot=robot.name, duration=duration)
@@ -150,8 +150,8 @@ def bench_mujoco(pop: int, duration: float, repeats: int) -> dict:
 
     from gaitlab.backends.mujoco import MujocoBackend
     from gaitlab.controllers.sincos import SinCosController
-    from gaitlab.core.evaluate import Evaluator
-    from gaitlab.core.fitness import DistanceFitness
+    from gaitlab.engine.evaluate import Evaluator
+    from gaitlab.fitnesses.distance import DistanceFitness
     from gaitlab.robots import hexapod
 
     n_cores = cores()
@@ -275,7 +275,7 @@ def _ping(_):
 
 
 def _bench_pybullet_workers(n, ctx, backend_config, recipe, params, targets, n_sub, repeats) -> dict:
-    from gaitlab.core.executors import ProcessExecutor
+    from gaitlab.engine.executors import ProcessExecutor
 
     pop = params.shape[0]
     bare_pool = ProcessPoolExecutor(n, mp_context=ctx, initializer=_bare_init, initargs=(backend_config,))
@@ -317,8 +317,8 @@ def bench_pybullet(pop: int, duration: float, repeats: int, workers: tuple[int, 
 
     from gaitlab.backends.pybullet import PybulletBackend
     from gaitlab.controllers.sincos import SinCosController
-    from gaitlab.core.evaluate import Evaluator
-    from gaitlab.core.fitness import DistanceFitness
+    from gaitlab.engine.evaluate import Evaluator
+    from gaitlab.fitnesses.distance import DistanceFitness
     from gaitlab.robots import hexapod
 
     robot = hexapod()
@@ -355,8 +355,8 @@ def peak_rss_mb(pid: int | str = "self") -> float:
 def _memory_child(engine: str, pop: int, duration: float) -> dict:
     """Run in a fresh process: evaluate a population once, report peak resident memory [MB]."""
     from gaitlab.controllers.sincos import SinCosController
-    from gaitlab.core.evaluate import Evaluator
-    from gaitlab.core.fitness import DistanceFitness
+    from gaitlab.engine.evaluate import Evaluator
+    from gaitlab.fitnesses.distance import DistanceFitness
     from gaitlab.robots import hexapod
 
     robot = hexapod()
@@ -371,7 +371,7 @@ def _memory_child(engine: str, pop: int, duration: float) -> dict:
             before = peak_rss_mb()
             generation_record(ev(params))
             return {"engine": engine, "worker_mb": peak_rss_mb(), "before_eval_mb": before}
-    from gaitlab.core.executors import ProcessExecutor
+    from gaitlab.engine.executors import ProcessExecutor
 
     recipe = episode_recipe("pybullet", {}, robot, duration)
     with ProcessExecutor(workers=cores()).bind(recipe) as ex:
@@ -390,7 +390,8 @@ def bench_memory(engine: str, pop: int, duration: float) -> dict:
 
 # ------------------------------------------------------------------------------------ GA run
 def bench_ga(generations: int, pop: int, duration: float) -> dict:
-    from gaitlab.core.runner import RunConfig, start_run
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     cfg = RunConfig(backend="mujoco", optimizer="ga", optimizer_config={"pop_size": pop}, generations=generations,
                     duration=duration, seed=0)

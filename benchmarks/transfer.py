@@ -35,7 +35,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="2 generations of 1 s episodes, 1 seed, on stdout only")
     args = ap.parse_args(argv)
 
-    from gaitlab.core.transfer import markdown_table, run_transfer
+    from gaitlab.studies.transfer import markdown_table, run_transfer
 
     if args.quick:
         modes = (args.modes or "mujoco,pybullet,both,randomized").split(",")
@@ -73,7 +73,7 @@ def _publish(parts: list[dict], out: Path) -> None:
     """Every scenario's summary in one docs/bench/transfer.json, the figure to docs/figures."""
     import json
 
-    from gaitlab.core.transfer import markdown_table, plot_transfer
+    from gaitlab.studies.transfer import markdown_table, plot_transfer
 
     rows = [r for p in parts for r in p["rows"]]
     summary = [s for p in parts for s in p["summary"]]

@@ -3,7 +3,7 @@
 Targets are ``"module:Class"`` strings: nothing here imports an engine.
 """
 
-from gaitlab.core.hookspecs import hookimpl
+from gaitlab.api.hookspecs import hookimpl
 
 
 @hookimpl
@@ -12,6 +12,8 @@ def gaitlab_register_backends(register):
              description="MuJoCo via dm-control; populations batched with mujoco.rollout")
     register("pybullet", "gaitlab.backends.pybullet:PybulletBackend", requires=("pybullet",),
              description="PyBullet in DIRECT mode")
+    register("drake", "gaitlab.backends.drake:DrakeBackend", requires=("pydrake",),
+             description="Drake MultibodyPlant (discrete, SAP contact, PD actuators); episodes one by one")
 
 
 @hookimpl
@@ -60,9 +62,9 @@ def gaitlab_register_optimizers(register):
 
 @hookimpl
 def gaitlab_register_fitnesses(register):
-    register("distance", "gaitlab.core.fitness:DistanceFitness",
+    register("distance", "gaitlab.fitnesses.distance:DistanceFitness",
              description="Forward distance of the base [m], minus optional yaw/tilt/drift/contact terms; flipped -10")
-    register("slip", "gaitlab.core.fitness:SlipFitness",
+    register("slip", "gaitlab.fitnesses.distance:SlipFitness",
              description="Forward distance minus weight x foot slip (mean foot path while touching) [m]")
 
 
@@ -86,7 +88,7 @@ def gaitlab_register_defects(register):
 
 @hookimpl
 def gaitlab_register_measures(register):
-    m = "gaitlab.core.measures"
+    m = "gaitlab.measures.basic"
     register("duty-factor", f"{m}:DutyFactor", description="per leg, share of the episode the foot touches the floor")
     register("final-position", f"{m}:FinalPosition", description="(x, y) of the base at the end, from its start [m]")
     register("heading", f"{m}:Heading", description="yaw of the body at the end [rad]")
@@ -119,7 +121,7 @@ def gaitlab_register_scenarios(register):
 
 @hookimpl
 def gaitlab_register_executors(register):
-    m = "gaitlab.core.executors"
+    m = "gaitlab.engine.executors"
     register("serial", f"{m}:SerialExecutor", description="one episode after another in this process")
     register("threads", f"{m}:ThreadsExecutor",
              description="the backend's own batched threads (MuJoCo: mujoco.rollout); --workers sets them")

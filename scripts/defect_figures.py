@@ -5,9 +5,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from gaitlab.core.defects import build_defects, parse_defect
-from gaitlab.core.plugins import get_registry
 from gaitlab.defects.scenarios import SCENARIOS
+from gaitlab.engine.damage import build_defects, parse_defect
+from gaitlab.engine.registry import get_registry
 from gaitlab.robots import hexapod
 from gaitlab.robots.diagram import draw_robot
 

@@ -6,8 +6,8 @@ import textwrap
 ABSURD_GAINS = textwrap.dedent('''
     from dataclasses import dataclass, replace
 
-    from gaitlab.core.defects import Defect
-    from gaitlab.core.hookspecs import hookimpl
+    from gaitlab.api.defects import Defect
+    from gaitlab.api.hookspecs import hookimpl
 
 
     @dataclass(frozen=True)

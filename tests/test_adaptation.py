@@ -15,12 +15,14 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.optimizer import Optimizer
-from gaitlab.core.runner import RunConfig, build_components, resume_run, start_run
-from gaitlab.core.runstore import RunStore
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.optimizer import Optimizer
 from gaitlab.optimizers.gp import MapPriorGP, matern52
 from gaitlab.optimizers.maps import load_map, prune_map_file
+from gaitlab.runs.build import build_components
+from gaitlab.runs.config import RunConfig
+from gaitlab.runs.lifecycle import resume_run, start_run
+from gaitlab.runs.store import RunStore
 
 pytest.importorskip("ribs")
 
@@ -61,7 +63,7 @@ def test_gp_posterior_by_hand():
 
 # ------------------------------------------------------------------------------- measures
 def test_duty_factor_on_mujoco():
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
 
     reg = get_registry()
     for scenario, removed in (("intact", None), ("S1", 0)):
@@ -88,8 +90,8 @@ def test_duty_factor_on_mujoco():
 
 def test_body_clearance_by_hand():
     """Lowest torso corner and highest base from the base pose: upright, then rolled 30 degrees."""
-    from gaitlab.core.measures import BodyClearance
-    from gaitlab.core.types import Rollout
+    from gaitlab.api.types import Rollout
+    from gaitlab.measures.basic import BodyClearance
     from gaitlab.robots.spec import hexapod
 
     robot = hexapod()  # torso 0.24 x 0.14 x 0.05 m
@@ -111,7 +113,9 @@ def test_body_clearance_by_hand():
     assert got[0] == pytest.approx([0.10 - 0.025, 0.20])
     assert got[1] == pytest.approx([0.10 - 0.07 * math.sin(a) - 0.025 * math.cos(a), 0.10])
     with pytest.raises(ConfigError, match="box torso"):
-        BodyClearance(object())  # an imported robot has no box torso
+        from types import SimpleNamespace
+
+        BodyClearance(SimpleNamespace(name="imported", body_size=None))  # an imported robot has no box torso
 
 
 @pytest.mark.parametrize("backend", ["mujoco", "pybullet"])
@@ -120,7 +124,7 @@ def test_body_clearance_sees_a_torso_on_the_floor(backend):
     both engines; the tripod walks with the torso well clear of it."""
     if backend == "pybullet":
         pytest.importorskip("pybullet")
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
 
     cfg = RunConfig(duration=2.0, backend=backend, measures=("body-clearance",))
     comps = build_components(cfg, get_registry())
@@ -168,8 +172,9 @@ class ToyMapElites(Optimizer):
                 self.cells[key] = (float(s), p.copy())
 
 
+@pytest.mark.slow
 def test_toy_map_elites_fills_an_archive_from_duty_factors(monkeypatch):
-    from gaitlab.core import plugins
+    from gaitlab.engine import registry as plugins
 
     real = plugins.Registry.get
 
@@ -177,8 +182,8 @@ def test_toy_map_elites_fills_an_archive_from_duty_factors(monkeypatch):
         return ToyMapElites if (kind, name) == ("optimizer", "toy-map-elites") else real(self, kind, name)
 
     monkeypatch.setattr(plugins.Registry, "get", get)
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import make_optimizer
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.runs.build import make_optimizer
 
     cfg = RunConfig(optimizer="toy-map-elites", controller_config=SHARED, duration=2.0, executor="threads")
     reg = get_registry()
@@ -196,6 +201,7 @@ def test_toy_map_elites_fills_an_archive_from_duty_factors(monkeypatch):
 
 
 # ------------------------------------------------------------------------------ map-elites
+@pytest.mark.slow
 def test_map_elites_fills_cells_on_mujoco(small_map):
     bmap = load_map(small_map)
     assert bmap.size >= 10 and bmap.cells == 3 ** 6
@@ -214,6 +220,7 @@ def test_map_elites_fills_cells_on_mujoco(small_map):
     assert bmap.objectives.max() == pytest.approx(best)
 
 
+@pytest.mark.slow
 def test_safe_map_elites_keeps_torso_draggers_and_jumpers_out(tmp_path):
     """safe=true: no elite of the map touched the floor with its torso or rose above max_height, and the
     episodes that did are counted, not lost (they stay in evaluations.jsonl)."""
@@ -234,7 +241,7 @@ def test_safe_map_elites_keeps_torso_draggers_and_jumpers_out(tmp_path):
         low, high = by_params[tuple(np.round(sol, 9))]["measures"][6:]
         assert low > 0.0 and high <= 0.2
     assert bmap.measures.shape[1] == 6  # the map is laid over the duty factors only
-    from gaitlab.core.artifacts import load_npz
+    from gaitlab.formats.artifacts import load_npz
 
     safety = load_npz(Path(bmap.source))["safety"]
     assert safety["max_height"] == 0.2 and safety["kept_out"] == len(unsafe)
@@ -243,7 +250,7 @@ def test_safe_map_elites_keeps_torso_draggers_and_jumpers_out(tmp_path):
 def test_safe_map_elites_without_a_runs_columns_reads_the_last_two():
     """Told directly (no run, so no measure columns), measures come in required_measures' order: the duty
     factors, then body-clearance; a torso on the floor or a jump keeps the gait out."""
-    from gaitlab.core.types import ParamSpace
+    from gaitlab.api.types import ParamSpace
     from gaitlab.optimizers.map_elites import MapElites
 
     assert MapElites.required_measures({"safe": True}) == ("duty-factor", "body-clearance")
@@ -256,6 +263,7 @@ def test_safe_map_elites_without_a_runs_columns_reads_the_last_two():
     assert opt.elites()["objective"].tolist() == [1.0] and opt.kept_out == 2
 
 
+@pytest.mark.slow
 def test_map_elites_resumes_to_the_same_map(small_map, tmp_path):
     import dataclasses
 
@@ -268,6 +276,7 @@ def test_map_elites_resumes_to_the_same_map(small_map, tmp_path):
     assert len(RunStore(part).read_evaluations()) == 4 * 48
 
 
+@pytest.mark.slow
 def test_map_elites_seeded_from_a_map_replays_its_elites_first(small_map, tmp_path):
     """seed_map: the first generations re-score the seed map's elites (cell order, last batch topped up
     with random gaits) into a finer grid, then variation goes on; a resume refuses a changed seed map."""
@@ -302,7 +311,7 @@ def test_map_elites_seeded_from_a_map_replays_its_elites_first(small_map, tmp_pa
 
 # ------------------------------------------------------------------------------------- ite
 def test_ite_improves_over_the_maps_best_prior_gait(small_map, tmp_path):
-    from gaitlab.core.adapt import map_run_config, score_params
+    from gaitlab.studies.adapt import map_run_config, score_params
 
     bmap = load_map(small_map)
     cfg = map_run_config(bmap, "S1", trials=6, optimizer_config={"alpha": 1.0})
@@ -332,7 +341,7 @@ def test_spread_elites_picks_far_apart_walkers():
 
 
 def test_map_ga_screens_the_map_then_evolves_the_best(small_map, tmp_path):
-    from gaitlab.core.adapt import map_run_config
+    from gaitlab.studies.adapt import map_run_config
 
     bmap = load_map(small_map)
     cfg = map_run_config(bmap, "S1", 4, optimizer="map-ga", optimizer_config={"screen": 16, "pop_size": 8})
@@ -380,6 +389,7 @@ def test_plot_map(small_map, tmp_path):
     assert (tmp_path / "map.png").stat().st_size > 5000
 
 
+@pytest.mark.slow
 def test_adapt_cli_and_bench(small_map, tmp_path):
     from gaitlab.cli import cli
 
@@ -462,7 +472,7 @@ def test_merged_maps_hold_every_elite_of_each(small_map, tmp_path):
     assert np.array_equal(union.solutions, np.concatenate([bmap.solutions, half.solutions]))
     assert np.array_equal(union.index[bmap.size:], half.index)  # a cell may hold one elite per source
     assert union.controller_config == bmap.controller_config and union.duration == bmap.duration
-    from gaitlab.core.artifacts import load_npz
+    from gaitlab.formats.artifacts import load_npz
 
     assert load_npz(tmp_path / "union.npz")["merged"]["digests"] == [bmap.digest(), half.digest()]
     merge_map_files([part, small_map], tmp_path / "union2.npz")  # the first source's pruning is not the union's
@@ -485,8 +495,8 @@ def test_the_shipped_maps_load():
 def test_the_safe_map_obeys_its_rule_on_mujoco():
     """The best elites of hexapod-sincos-safe, replayed in its episode, keep the torso off the floor and the
     base below 0.3 m, and score what the map says."""
-    from gaitlab.core.artifacts import load_npz
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.formats.artifacts import load_npz
 
     safe = load_map("hexapod-sincos-safe")
     assert load_npz(safe.source)["safety"]["max_height"] == 0.3
@@ -517,7 +527,7 @@ def test_shipped_maps_load_by_name(tmp_path, monkeypatch):
 
 # ------------------------------------------------------------------------------ statistics
 def test_bench_statistics_by_hand(tmp_path):
-    from gaitlab.core.adapt import _median_evals, _seed_row, _to_budget, first_reaching, markdown_table
+    from gaitlab.studies.adapt import _median_evals, _seed_row, _to_budget, first_reaching, markdown_table
 
     curve, wall = _to_budget(np.array([0.2, 0.5, 0.95]), np.array([1.0, 2.0, 3.0]), budget=6)
     assert curve.tolist() == [0.2, 0.5, 0.95, 0.95, 0.95, 0.95] and wall[-1] == 3.0  # stopped early: best kept
@@ -541,8 +551,9 @@ def test_bench_statistics_by_hand(tmp_path):
             "2 (3/3) | 3 (3/3) |") in table
 
 
+@pytest.mark.slow
 def test_bench_refuses_a_folder_made_with_other_settings(small_map, tmp_path):
-    from gaitlab.core.adapt import run_bench
+    from gaitlab.studies.adapt import run_bench
 
     bmap = load_map(small_map)
     run_bench(["S1"], ["ite"], [0], 1, tmp_path, bmap)
@@ -563,8 +574,8 @@ def test_map_elites_uses_its_own_measure_columns(tmp_path):
 
 
 def test_payload_and_push_cannot_switch_mid_episode():
-    from gaitlab.core.defects import build_defects
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.damage import build_defects
+    from gaitlab.engine.registry import get_registry
     from gaitlab.robots import hexapod
 
     for inner, why in (("defect=payload,mass=1.0", "structure"), ("defect=push,impulse=1.0", "already timed")):

@@ -9,10 +9,10 @@ import time
 import numpy as np
 import pytest
 
-from gaitlab.core import budget
-from gaitlab.core.budget import BudgetError, parse_bytes, parse_seconds
-from gaitlab.core.episode import EpisodeSpec, build_episode
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
+from gaitlab.engine import budget
+from gaitlab.engine.budget import BudgetError, parse_bytes, parse_seconds
+from gaitlab.engine.episode import EpisodeSpec, build_episode
 
 FAST = ["--generations", "1", "--executor", "serial", "--quiet"]
 
@@ -20,13 +20,14 @@ FAST = ["--generations", "1", "--executor", "serial", "--quiet"]
 def refused_fast(tmp_path, monkeypatch, capsys, *args):
     """``gaitlab run ARGS`` in this process: exit 2, one line on stderr, within a second, nothing built."""
     from gaitlab import cli
-    from gaitlab.core import runner
+    from gaitlab.engine import episode
+    from gaitlab.runs import lifecycle
 
     def never(*a, **k):
         raise AssertionError("a simulator was built before the budget check")
 
-    monkeypatch.setattr(runner, "build_components", never)
-    monkeypatch.setattr(runner, "make_backend", never)
+    monkeypatch.setattr(lifecycle, "build_components", never)
+    monkeypatch.setattr(episode, "make_backend", never)
     t0, cpu0 = time.perf_counter(), time.process_time()
     rc = cli.main(["run", *FAST, *args, "--out", str(tmp_path / "run")])
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - cpu0
@@ -68,7 +69,7 @@ def test_pybullet_records_at_the_control_rate_and_is_bounded_by_time(tmp_path, m
 
 
 def test_budgets_are_options_of_run_config_and_resume(tmp_path, monkeypatch, capsys):
-    from gaitlab.core.runner import RunConfig
+    from gaitlab.runs.config import RunConfig
 
     assert RunConfig().max_memory == 4e9 and RunConfig().max_batch_time == 3600
     with pytest.raises(ConfigError, match="max_memory"):
@@ -78,8 +79,8 @@ def test_budgets_are_options_of_run_config_and_resume(tmp_path, monkeypatch, cap
     # the budget is raised with the option the message names: the same long episode is then accepted
     line = refused_fast(tmp_path, monkeypatch, capsys, "--duration", "5000", "--max-memory", "1GB")
     assert "budget of 1 GB" in line
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import check_budget
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.runs.build import check_budget
 
     plan = check_budget(RunConfig(duration=5000, max_memory=parse_bytes("10GB"), max_batch_time=1e9), get_registry())
     assert plan.chunk >= 1 and plan.memory <= 10e9
@@ -136,8 +137,9 @@ def test_a_chunked_batch_scores_bit_identically(engine):
 
 def test_a_run_in_chunks_reports_progress_and_matches_one_in_a_piece(tmp_path, capsys):
     from gaitlab.cli import main
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import RunConfig, check_budget
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.runs.build import check_budget
+    from gaitlab.runs.config import RunConfig
 
     base = ["run", "--generations", "2", "--pop-size", "8", "--duration", "0.5", "--seed", "5", "--init", "random",
             "--executor", "serial", "--optimizer-opt", "tmax_jitter=false",
@@ -187,15 +189,16 @@ def test_the_memory_estimate_bounds_what_a_batch_allocates():
 
 
 def test_resume_raises_a_budget_for_itself_only(tmp_path, monkeypatch):
-    from gaitlab.core import runner
-    from gaitlab.core.runstore import RunStore
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import resume_run
+    from gaitlab.runs.store import RunStore
 
-    store = RunStore.create(tmp_path / "run", runner.RunConfig(duration=5000, executor="serial").to_dict())
+    store = RunStore.create(tmp_path / "run", RunConfig(duration=5000, executor="serial").to_dict())
     store.close()
     with pytest.raises(BudgetError, match="one episode of 5002 s"):
-        runner.resume_run(store.path)
+        resume_run(store.path)
     with pytest.raises(ConfigError, match="resume cannot change seed"):
-        runner.resume_run(store.path, seed=3)
+        resume_run(store.path, seed=3)
 
     class Built(Exception):
         pass
@@ -203,7 +206,9 @@ def test_resume_raises_a_budget_for_itself_only(tmp_path, monkeypatch):
     def built(*a, **k):
         raise Built
 
-    monkeypatch.setattr(runner, "build_components", built)
+    from gaitlab.runs import lifecycle
+
+    monkeypatch.setattr(lifecycle, "build_components", built)
     with pytest.raises(Built):  # the raised budget passed the check; the run would now be built
-        runner.resume_run(store.path, max_memory=parse_bytes("20GB"), max_batch_time=1e9)
+        resume_run(store.path, max_memory=parse_bytes("20GB"), max_batch_time=1e9)
     assert RunStore(store.path).read_config()["max_memory"] == 4e9  # config.json keeps the run's own

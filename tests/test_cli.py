@@ -31,6 +31,7 @@ def read_metrics(run_dir):
     return [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 def test_run_from_random_init_improves_over_generation_zero(tmp_path, engine):
     out = tmp_path / "run"
@@ -58,6 +59,7 @@ def test_run_from_random_init_improves_over_generation_zero(tmp_path, engine):
     assert res["score"] == pytest.approx(gait["scores"][engine], abs=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 def test_same_seed_same_scores(tmp_path, engine):
     runs = []
@@ -91,6 +93,7 @@ def test_default_run_folder_is_created_under_runs(tmp_path):
     assert len(read_metrics(folders[0])) == 1
 
 
+@pytest.mark.slow
 def test_existing_run_folder_is_not_overwritten(tmp_path):
     out = tmp_path / "run"
     assert gaitlab("run", "--generations", 1, "--duration", 1, "--out", out, "--quiet").returncode == 0

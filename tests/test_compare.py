@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from click.testing import CliRunner
 
 from gaitlab.cli import cli
-from gaitlab.core.compare import parse_variant
+from gaitlab.studies.compare import parse_variant
 
 
 def test_parse_variant():
@@ -16,6 +17,7 @@ def test_parse_variant():
     assert parse_variant("cmaes").label == "cmaes"
 
 
+@pytest.mark.slow
 def test_compare_runs_every_variant_and_seed_and_resumes(tmp_path):
     out = tmp_path / "cmp"
     args = ["compare", "--variant", "u=ga:crossover=uniform,init=random,pop_size=4",

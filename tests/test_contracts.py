@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from gaitlab.core.plugins import get_registry
+from gaitlab.engine.registry import get_registry
 from gaitlab.testing import check_backend, check_defect
 
 REGISTRY = get_registry()
@@ -26,8 +26,12 @@ DEFECT_CONFIGS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", REGISTRY.names("backend"))
 def test_backend_contract(name):
+    usable, why = REGISTRY.spec("backend", name).status()
+    if not usable:  # an engine whose extra is not installed (drake: pip install "gaitlab[drake]")
+        pytest.skip(f"backend {name!r}: {why}")
     with REGISTRY.get("backend", name)() as be:
         check_backend(be)
 
@@ -47,7 +51,7 @@ def test_defect_contract(name):
 def test_checks_catch_a_broken_defect():
     from dataclasses import dataclass
 
-    from gaitlab.core.defects import Defect
+    from gaitlab.api.defects import Defect
 
     @dataclass(frozen=True)
     class Cfg:

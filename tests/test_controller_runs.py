@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 
 from gaitlab.controllers.sincos import SinCosController
-from gaitlab.core.runner import RunConfig, start_run
-from gaitlab.core.runstore import RunStore
+from gaitlab.runs.config import RunConfig
+from gaitlab.runs.lifecycle import start_run
+from gaitlab.runs.store import RunStore
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 @pytest.mark.parametrize("controller", ["sine", "sincos", "cpg"])
 def test_ga_improves_over_generation_zero(tmp_path, controller, engine):
@@ -45,6 +47,7 @@ def test_shared_frequency_and_mirror_symmetry_shrink_the_space(robot):
     assert np.all(table[..., 1] == table[:, :1, 1]) and np.all(table[..., 4] == table[..., 1])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 @pytest.mark.parametrize("optimizer, options", [("random", {"pop_size": 4}), ("cmaes", {"pop_size": 4})])
 def test_every_optimizer_writes_the_same_run_folder(tmp_path, optimizer, options, engine):

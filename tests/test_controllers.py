@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gaitlab.api.errors import ConfigError
 from gaitlab.controllers.gaits import gait_phases, wrap_angle
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.evaluate import Evaluator
-from gaitlab.core.fitness import DistanceFitness
-from gaitlab.core.plugins import get_registry
+from gaitlab.engine.evaluate import Evaluator
+from gaitlab.engine.registry import get_registry
+from gaitlab.fitnesses.distance import DistanceFitness
 from gaitlab.testing import check_controller
 
 REGISTRY = get_registry()
@@ -82,6 +82,7 @@ def rollouts(request, robot):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("name", CONTROLLERS)
 def test_presets_walk_forward(rollouts, engine, name):

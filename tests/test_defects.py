@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gaitlab.api.errors import ConfigError, GaitlabError
 from gaitlab.controllers.sincos import SinCosController
-from gaitlab.core.defects import build_defects, parse_defect
-from gaitlab.core.errors import ConfigError, GaitlabError
-from gaitlab.core.evaluate import Evaluator
-from gaitlab.core.fitness import DistanceFitness
-from gaitlab.core.plugins import get_registry
 from gaitlab.defects.scenarios import FAMILIES, SCENARIOS, get_scenario
+from gaitlab.engine.damage import build_defects, parse_defect
+from gaitlab.engine.evaluate import Evaluator
+from gaitlab.engine.registry import get_registry
+from gaitlab.fitnesses.distance import DistanceFitness
 
 ENGINES = ["mujoco", "pybullet"]
 
@@ -228,6 +228,7 @@ def test_study_light_damage_slows_the_tripod(robot, registry, request, engine):
     assert s_light[0] < 0.9 * s_intact[0], (s_light[0], s_intact[0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ENGINES)
 def test_cli_runs_the_study_scenarios(tmp_path, engine):
     import json
@@ -271,9 +272,10 @@ def test_a_frozen_servo_stays_frozen_whatever_the_order(robot, registry):
 def test_payload_edits_both_engines_models_alike():
     """A model-level defect: a 1 kg load 10 cm behind and 5 cm left of the body centre. Both engines compile
     the described mass, the centre of mass moves by m d / M, and the tripod's distance changes alike."""
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import RunConfig, build_components
+    from gaitlab.engine.registry import get_registry
     from gaitlab.robots import hexapod
+    from gaitlab.runs.build import build_components
+    from gaitlab.runs.config import RunConfig
     from gaitlab.testing import check_defect
     from gaitlab.testing.defects import engine_mass_properties
 
@@ -306,8 +308,9 @@ def test_payload_edits_both_engines_models_alike():
 def test_push_shoves_the_body_alike_on_both_engines():
     """A 1 N s shove to the left at t = 1 s of the robot standing still: both engines move the body left by
     the same ~1 cm within 0.1 s, and nothing before the push changes."""
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import RunConfig, build_components
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.runs.build import build_components
+    from gaitlab.runs.config import RunConfig
 
     registry = get_registry()
     moved = {}

@@ -12,9 +12,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from gaitlab.core.episode import EpisodeSpec, build_episode
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.scenarios import get_scenario
+from gaitlab.api.errors import ConfigError
+from gaitlab.engine.episode import EpisodeSpec, build_episode
+from gaitlab.engine.scenarios import get_scenario
 
 FIELDS = ("base_pos", "base_quat", "joint_pos", "joint_vel", "joint_torque", "foot_pos", "foot_vel", "foot_contact",
           "unstable")

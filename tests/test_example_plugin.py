@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitlab.core import plugins
+from gaitlab.engine import registry as plugins
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "gaitlab-straight"
 
@@ -19,20 +19,21 @@ def test_example_plugin_registers_and_scores(monkeypatch, tmp_path):
     monkeypatch.setattr(plugins, "_entry_points", lambda: real + [ep])
     registry = plugins.get_registry()
     assert "straight" in registry.names("fitness") and not registry.failures
-    from gaitlab.core.runner import RunConfig, start_run
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     result = start_run(RunConfig(fitness="straight", fitness_config={"drift_weight": 2.0}, generations=2,
                                  duration=2.0), out=tmp_path / "run")
     assert np.isfinite(result.best_score)
     # the penalty applies: the straight score is below the plain forward distance of the same gait
-    from gaitlab.core.runstore import RunStore
+    from gaitlab.runs.store import RunStore
 
     assert RunStore(result.path).read_metrics()[-1]["best_so_far"] == result.best_score
     distance = registry.get("fitness", "distance")()
     straight = registry.get("fitness", "straight")({"drift_weight": 2.0})
     from gaitlab.backends.mujoco import MujocoBackend
     from gaitlab.controllers.sincos import SinCosController
-    from gaitlab.core.evaluate import Evaluator
+    from gaitlab.engine.evaluate import Evaluator
     from gaitlab.robots import hexapod
 
     robot = hexapod()
@@ -53,8 +54,10 @@ def test_example_plugin_adds_a_robot_a_scenario_and_a_measure(monkeypatch, tmp_p
     assert not registry.failures
     assert "hexapod-long-legs" in registry.names("robot") and "rear-loss" in registry.names("scenario")
     assert registry.spec("measure", "lateral-drift").plugin == "straight"
-    from gaitlab.core.runner import RunConfig, build_components, start_run
-    from gaitlab.core.runstore import RunStore
+    from gaitlab.runs.build import build_components
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
+    from gaitlab.runs.store import RunStore
 
     cfg = RunConfig(robot="hexapod-long-legs", scenario="rear-loss", measures=("lateral-drift",), generations=2,
                     duration=2.0)
@@ -83,7 +86,9 @@ def test_example_plugin_robot_from_a_model_file_of_another_package(monkeypatch, 
     monkeypatch.setattr(plugins, "_entry_points", lambda: real + [ep])
     registry = plugins.get_registry()
     assert registry.spec("robot", "gymnasium-ant").plugin == "straight"
-    from gaitlab.core.runner import RunConfig, build_robot, start_run
+    from gaitlab.engine.robots import build_robot
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     ant = build_robot("gymnasium-ant", registry)
     assert ant.name == "gymnasium-ant" and ant.n_legs == 4 and ant.n_joints == 8

@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gaitlab.api.errors import ConfigError, PluginError
 from gaitlab.controllers.sincos import SinCosController
-from gaitlab.core.defects import build_defects
-from gaitlab.core.errors import ConfigError, PluginError
-from gaitlab.core.evaluate import Evaluator
-from gaitlab.core.executors import EvalRecipe, ProcessExecutor, split_batch
-from gaitlab.core.fitness import DistanceFitness
-from gaitlab.core.plugins import get_registry
+from gaitlab.engine.damage import build_defects
+from gaitlab.engine.evaluate import Evaluator
+from gaitlab.engine.executors import EvalRecipe, ProcessExecutor, split_batch
+from gaitlab.engine.registry import get_registry
+from gaitlab.fitnesses.distance import DistanceFitness
 
 DURATION = 0.6
 #: a run-time defect (noise, seeded) and a model defect, so workers must rebuild both from the recipe
@@ -84,6 +84,7 @@ def test_split_batch_is_contiguous_and_ordered():
             assert max(sizes) - min(sizes) <= 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 def test_processes_give_bit_identical_scores_and_rollouts(engine, robot, population):
     ref = serial_result(engine, robot, population)
@@ -126,7 +127,7 @@ def dask_cluster():
 
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 def test_dask_local_cluster_gives_bit_identical_scores(engine, robot, population, dask_cluster):
-    from gaitlab.core.executors import DaskExecutor
+    from gaitlab.engine.executors import DaskExecutor
 
     ref = serial_result(engine, robot, population)
     cfg = {"threads": 1} if engine == "mujoco" else {}
@@ -144,6 +145,7 @@ def test_a_worker_that_cannot_build_reports_the_real_error(robot, population):
         ex.evaluate(population)
 
 
+@pytest.mark.slow
 def test_a_killed_worker_is_replaced_and_the_batch_retried(robot, population, tmp_path, monkeypatch):
     ref = serial_result("pybullet", robot, population)
     marker = tmp_path / "killed"
@@ -151,7 +153,7 @@ def test_a_killed_worker_is_replaced_and_the_batch_retried(robot, population, tm
     monkeypatch.syspath_prepend(str(FAULTINJECT))  # spawned workers get this sys.path and import the module
     import gaitlab_faultinject
 
-    from gaitlab.core.executors import base
+    from gaitlab.engine.executors import base
 
     monkeypatch.setattr(base, "evaluate_chunk", gaitlab_faultinject.evaluate_chunk_or_die)
     with ProcessExecutor(workers=2).bind(recipe_for("pybullet", robot)) as ex:
@@ -162,7 +164,8 @@ def test_a_killed_worker_is_replaced_and_the_batch_retried(robot, population, tm
 
 
 def test_workers_option_sets_the_backends_threads():
-    from gaitlab.core.runner import RunConfig, build_components
+    from gaitlab.runs.build import build_components
+    from gaitlab.runs.config import RunConfig
 
     registry = get_registry()
     for cfg, threads in ((RunConfig(workers=1), 1), (RunConfig(workers=3), 3), (RunConfig(executor="serial"), 1),
@@ -196,6 +199,7 @@ def serial_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_cli_default_executor_is_processes_for_pybullet_and_recorded(tmp_path, serial_run):
     out = tmp_path / "run"
     proc = gaitlab(*RUN, "--workers", 2, "--out", out)
@@ -206,6 +210,7 @@ def test_cli_default_executor_is_processes_for_pybullet_and_recorded(tmp_path, s
     assert scores_of(out) == scores_of(serial_run)
 
 
+@pytest.mark.slow
 def test_cli_dask_address(tmp_path, serial_run, dask_cluster):
     out = tmp_path / "run"
     proc = gaitlab(*RUN, "--address", dask_cluster.scheduler_address, "--out", out)
@@ -215,6 +220,7 @@ def test_cli_dask_address(tmp_path, serial_run, dask_cluster):
     assert scores_of(out) == scores_of(serial_run)
 
 
+@pytest.mark.slow
 def test_cli_unreachable_dask_scheduler_is_a_one_line_error(tmp_path):
     pytest.importorskip("distributed")
     out = tmp_path / "run"
@@ -229,6 +235,7 @@ def test_cli_threads_on_pybullet_is_a_one_line_error(tmp_path):
     assert "use --executor processes" in proc.stderr and not (tmp_path / "run").exists()
 
 
+@pytest.mark.slow
 def test_cli_worker_killed_mid_generation_recovers(tmp_path, serial_run):
     out, marker = tmp_path / "run", tmp_path / "marker"
     proc = gaitlab(*RUN, "--workers", 2, "--out", out, env=kill_env(f"at=1,once={marker}"))
@@ -237,6 +244,7 @@ def test_cli_worker_killed_mid_generation_recovers(tmp_path, serial_run):
     assert scores_of(out) == scores_of(serial_run)
 
 
+@pytest.mark.slow
 def test_cli_worker_that_keeps_dying_stops_cleanly_and_resumes(tmp_path, serial_run):
     out = tmp_path / "run"
     proc = gaitlab(*RUN, "--workers", 2, "--out", out, env=kill_env("at=1"))

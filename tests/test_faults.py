@@ -15,8 +15,8 @@ import types
 
 import pytest
 
-from gaitlab.core import plugins
-from gaitlab.core.faults import EXIT_PLUGIN_FAULT, PluginFault
+from gaitlab.api.faults import EXIT_PLUGIN_FAULT, PluginFault
+from gaitlab.engine import registry as plugins
 
 PACKAGE = "gaitlab-faulty-plugin"
 
@@ -24,9 +24,9 @@ PLUGIN = textwrap.dedent('''
     import numpy as np
 
     from gaitlab.controllers.sincos import SinCosController
-    from gaitlab.core.defects import Defect
-    from gaitlab.core.fitness import DistanceFitness
-    from gaitlab.core.hookspecs import hookimpl
+    from gaitlab.api.defects import Defect
+    from gaitlab.fitnesses.distance import DistanceFitness
+    from gaitlab.api.hookspecs import hookimpl
     from gaitlab.optimizers.random_search import RandomSearch
 
 
@@ -175,7 +175,7 @@ LOOP_CASES = {  # calls the run loop makes on an optimizer besides ask / tell (e
 @pytest.mark.parametrize("case", list(LOOP_CASES))
 def test_the_run_loops_other_calls_into_an_optimizer_are_guarded(faulty, tmp_path, capsys, case):
     from gaitlab.cli import main
-    from gaitlab.core.runstore import run_summary
+    from gaitlab.runs.store import run_summary
 
     extra, expected = LOOP_CASES[case]
     rc = main([*BASE, *extra, "--out", str(tmp_path / "run")])
@@ -215,7 +215,7 @@ def test_faults_cross_process_boundaries_intact():
 HOOKS = textwrap.dedent('''
     import warnings
 
-    from gaitlab.core.hookspecs import hookimpl
+    from gaitlab.api.hookspecs import hookimpl
 
 
     @hookimpl

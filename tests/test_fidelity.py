@@ -6,11 +6,12 @@ import json
 
 import pytest
 
+from gaitlab.api.errors import ConfigError
 from gaitlab.cli import main
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.fidelity import resolve_fidelity, score_key
-from gaitlab.core.plugins import get_registry
-from gaitlab.core.runner import RunConfig, build_components
+from gaitlab.engine.fidelity import resolve_fidelity, score_key
+from gaitlab.engine.registry import get_registry
+from gaitlab.runs.build import build_components
+from gaitlab.runs.config import RunConfig
 
 #: The profiles benchmarks/fidelity.py chose (docs/performance.md); a change must come with a new study.
 MUJOCO_FAST = {"solver_iterations": 10}

@@ -7,10 +7,12 @@ import json
 import numpy as np
 import pytest
 
-from gaitlab.core.config import build_config
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.fitness import DistanceConfig, DistanceFitness, score_distance
-from gaitlab.core.fitness_terms import (
+from gaitlab.api.config import build_config
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.types import Rollout
+from gaitlab.engine.metrics import score_distance
+from gaitlab.fitnesses.distance import DistanceConfig, DistanceFitness
+from gaitlab.fitnesses.terms import (
     contact_share,
     final_heading_error,
     lateral_drift,
@@ -18,7 +20,6 @@ from gaitlab.core.fitness_terms import (
     tilt_rms,
     yaw_error,
 )
-from gaitlab.core.types import Rollout
 
 
 def quat_z(angle):

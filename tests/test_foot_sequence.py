@@ -8,11 +8,11 @@ import json
 import numpy as np
 import pytest
 
+from gaitlab.api.errors import ConfigError
 from gaitlab.controllers import legik
 from gaitlab.controllers.foot_sequence import FootSequenceController, catmull_rom_periodic
-from gaitlab.core.defects import build_defects
-from gaitlab.core.episode import EpisodeSpec, build_episode
-from gaitlab.core.errors import ConfigError
+from gaitlab.engine.damage import build_defects
+from gaitlab.engine.episode import EpisodeSpec, build_episode
 from gaitlab.robots.spec import hexapod, octopod, quadruped, quat_to_matrix
 
 
@@ -31,7 +31,7 @@ def reachable_points(robot, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarr
 
 def shortened() -> object:
     """The hexapod with leg RR's femur and tibia cut to 60 % by the ``shorten-leg`` defect."""
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
 
     registry = get_registry()
     return build_defects([{"name": "shorten-leg", "leg": 2, "fraction": 0.6, "segments": "tibia+femur"}], hexapod(), registry).robot
@@ -82,7 +82,7 @@ def test_ik_matches_the_engines_forward_kinematics(engine, name):
     targets = ctrl.neutral + rng.uniform([-0.05, -0.03, -0.03], [0.05, 0.03, 0.06], size=(4, robot.n_legs, 3))
     q, clipped = legik.inverse(ctrl.geometry, targets)
     assert not clipped.any() and np.all(np.abs(q) < 1.0)
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
 
     with get_registry().get("backend", engine)() as be:
         model = be.build(robot)
@@ -153,8 +153,10 @@ def test_tripod_preset_walks_forward(engine):
     assert score > 0.2  # [m] in 3 s (measured: ~0.35 on both engines)
 
 
+@pytest.mark.slow
 def test_a_short_ga_run_improves(tmp_path):
-    from gaitlab.core.runner import RunConfig, start_run
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     cfg = RunConfig(controller="foot-sequence", generations=6, duration=2.0, seed=0, early_stop=True,
                     optimizer_config={"init": "random"}, workers=1)

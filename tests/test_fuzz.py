@@ -19,14 +19,15 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from gaitlab.core.config import load_json_file
-from gaitlab.core.defects import build_defects, parse_defect
-from gaitlab.core.errors import GaitlabError
-from gaitlab.core.evaluate import control_times
-from gaitlab.core.gait import SCHEMA, check_params, load_gait
-from gaitlab.core.plugins import get_registry
-from gaitlab.core.runner import RunConfig, build_robot
+from gaitlab.api.config import load_json_file
+from gaitlab.api.errors import GaitlabError
+from gaitlab.engine.damage import build_defects, parse_defect
+from gaitlab.engine.evaluate import control_times
+from gaitlab.engine.registry import get_registry
+from gaitlab.engine.robots import build_robot
+from gaitlab.formats.gait import SCHEMA, check_params, load_gait
 from gaitlab.robots import ROBOTS, hexapod
+from gaitlab.runs.config import RunConfig
 
 REGISTRY = get_registry()
 ROBOT = hexapod()
@@ -172,6 +173,7 @@ def use_defects(ds) -> None:
     ds.describe()
 
 
+@pytest.mark.slow
 @settings(max_examples=250, **SETTINGS)
 @given(bad=bad_defect_spec(), before=st.lists(st.sampled_from(VALID_SPECS[5:8]), max_size=2))
 def test_malformed_defect_specs_are_rejected(bad, before):
@@ -295,6 +297,7 @@ def test_the_valid_gait_loads(scratch):
     np.testing.assert_array_equal(gait_pipeline(path), TRIPOD)
 
 
+@pytest.mark.slow
 @settings(max_examples=300, **SETTINGS)
 @given(data=malformed_gait())
 def test_malformed_gait_files_are_rejected(scratch, data):
@@ -404,6 +407,7 @@ def one_line_error(proc, *words):
         assert w in lines[0], lines[0]
 
 
+@pytest.mark.slow
 def test_command_line_bad_files_and_specs(tmp_path):
     cfg = tmp_path / "cfg.json"
     cfg.write_text(json.dumps({"generations": 2, "gens": 3}))
@@ -427,6 +431,7 @@ def test_command_line_bad_files_and_specs(tmp_path):
     assert not any((tmp_path / n).exists() for n in "abc")
 
 
+@pytest.mark.slow
 def test_config_file_with_command_line_overrides(tmp_path):
     cfg = tmp_path / "cfg.json"
     cfg.write_text(json.dumps({"generations": 5, "duration": 0.5, "seed": 7,
@@ -468,7 +473,7 @@ def tiny_run(tmp_path_factory):
             "--executor", "serial",
             "--optimizer-opt", "tmax_jitter=false", "--seed", "3", "--quiet", "--out", str(out)]
     assert main(args) == 0
-    from gaitlab.core.runstore import RunStore
+    from gaitlab.runs.store import RunStore
 
     store = RunStore(out)  # one generation left for resume (status.json says "complete": resume does not trust it)
     store.rewrite_config({**store.read_config(), "generations": 2})
@@ -544,7 +549,7 @@ def _reseal_checkpoint(run: Path) -> None:
     """Recompute checkpoint.json's checksums, so that a damage made on purpose is not caught by them."""
     import hashlib
 
-    from gaitlab.core import plaindata
+    from gaitlab.formats import plaindata
 
     header = json.loads((run / "checkpoint.json").read_text())
     if isinstance(header, dict) and "data" in header:
@@ -647,7 +652,7 @@ def resume_checked(tiny_run, draw_damage) -> None:
         lines = err.strip().splitlines()
         assert "Traceback" not in err, (done, err)
         if rc == 0:  # harmless: the run went on to its end, its records whole
-            from gaitlab.core.runstore import RunStore
+            from gaitlab.runs.store import RunStore
 
             assert len(RunStore(run).read_metrics()) == 2, done
             assert not [ln for ln in lines if ln.startswith("gaitlab: error")], (done, err)
@@ -655,6 +660,7 @@ def resume_checked(tiny_run, draw_damage) -> None:
             assert rc == 2 and len(lines) == 1 and lines[0].startswith("gaitlab: error: "), (done, rc, err)
 
 
+@pytest.mark.slow
 @settings(max_examples=40, **{**SETTINGS, "deadline": None}, **NO_SHRINK)
 @given(data=st.data())
 def test_damaged_run_folders_resume_or_fail_in_one_line(tiny_run, data):
@@ -665,6 +671,7 @@ def test_damaged_run_folders_resume_or_fail_in_one_line(tiny_run, data):
     resume_checked(tiny_run, draw_damage)
 
 
+@pytest.mark.slow
 @settings(max_examples=25, **{**SETTINGS, "deadline": None}, **NO_SHRINK)
 @given(data=st.data())
 def test_consistently_edited_checkpoints_resume_or_fail_in_one_line(tiny_run, data):

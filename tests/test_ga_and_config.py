@@ -8,10 +8,10 @@ from typing import Literal
 import numpy as np
 import pytest
 
+from gaitlab.api.config import build_config, parse_kv
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.optimizer import OrderError
 from gaitlab.controllers.sincos import SinCosController
-from gaitlab.core.config import build_config, parse_kv
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.optimizer import OrderError
 from gaitlab.optimizers.ga import GeneticAlgorithm
 
 

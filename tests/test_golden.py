@@ -16,7 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from gaitlab.core.runner import RunConfig, start_run
+from gaitlab.runs.config import RunConfig
+from gaitlab.runs.lifecycle import start_run
 
 
 def same(a, b, path="records", rel=1e-9) -> None:
@@ -58,6 +59,7 @@ CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_golden_metrics(tmp_path, engine, case):

@@ -13,8 +13,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import gaitlab  # noqa: F401  (registers gaitlab/Walk-v0)
-from gaitlab.core.episode import EpisodeSpec, build_episode
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
+from gaitlab.engine.episode import EpisodeSpec, build_episode
 
 
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
@@ -78,6 +78,7 @@ def test_bad_options_are_config_errors():
         gym.make("gaitlab/Walk-v0", step_time=0.055)
 
 
+@pytest.mark.slow
 def test_hill_climbing_trains_a_few_hundred_steps():
     """A tiny learner on the environment: (1+1) hill climbing over discrete action sequences, 30 episodes of 10
     steps (300 environment steps, 6 s of simulated walking on MuJoCo); it must find a sequence that walks

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from gaitlab.core import hookspecs
+from gaitlab.api import hookspecs
 
 ROOT = Path(__file__).resolve().parent.parent
 HOOKS = sorted(n for n, f in inspect.getmembers(hookspecs, inspect.isfunction) if n.startswith("gaitlab_"))

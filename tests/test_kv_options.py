@@ -9,8 +9,8 @@ import sys
 
 import pytest
 
-from gaitlab.core.config import parse_kv, split_kv_items
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.config import parse_kv, split_kv_items
+from gaitlab.api.errors import ConfigError
 
 
 def test_json_values():
@@ -65,6 +65,7 @@ def test_cli_validate_and_compare_reject_malformed_values(tmp_path):
         assert len(lines) == 1 and "unclosed" in lines[0], lines
 
 
+@pytest.mark.slow
 def test_cli_list_value_reaches_the_controller(tmp_path):
     phases = "[0,1.57,3.14,0,1.57,3.14]"
     out = tmp_path / "run"

@@ -8,8 +8,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from gaitlab.core.fitness import SlipFitness
-from gaitlab.core.metrics import (
+from gaitlab.api.types import Rollout
+from gaitlab.engine.metrics import (
     SLIP_SPEED_THRESHOLD,
     G,
     basic_metrics,
@@ -18,7 +18,7 @@ from gaitlab.core.metrics import (
     mechanical_energy,
     slip_distance,
 )
-from gaitlab.core.types import Rollout
+from gaitlab.fitnesses.distance import SlipFitness
 
 DT = 0.01
 T = 200  # 2 s
@@ -206,18 +206,19 @@ def test_slip_fitness():
 
 
 def test_slip_fitness_is_registered():
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
 
     registry = get_registry()
     assert registry.get("fitness", "slip") is SlipFitness
 
 
 def test_top_gaits_keep_the_k_best_distinct(tmp_path):
-    from gaitlab.core.runstore import RunStore
+    from gaitlab.runs.store import RunStore
 
     store = RunStore(tmp_path)
     cfg = SimpleNamespace(backend="mujoco", controller="sincos", controller_config={}, robot="hexapod",
-                          duration=2.0, control_dt=0.01, optimizer="ga", seed=0)
+                          duration=2.0, control_dt=0.01, optimizer="ga", seed=0, randomize={}, draws=1,
+                          fidelity="reference", aggregate="min")
     p = np.arange(12, dtype=float).reshape(4, 3)
     store.update_top_gaits(p, [0.1, 0.4, np.nan, 0.2], cfg, [], 0, k=3)
     store.update_top_gaits(p[:2], [0.1, 0.5], cfg, [], 1, duration=3.0, k=3)  # the elite again, with a better score

@@ -1,4 +1,4 @@
-"""Scoring on several engines and under randomised physics (gaitlab.core.multi), on the real engines.
+"""Scoring on several engines and under randomised physics (gaitlab.engine.multi), on the real engines.
 
 Small budgets: 1-2 s episodes, populations of 4-8, 2-3 generations.
 """
@@ -13,8 +13,8 @@ import sys
 import numpy as np
 import pytest
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.multi import (
+from gaitlab.api.errors import ConfigError
+from gaitlab.engine.multi import (
     aggregate_scores,
     draw_physics,
     parse_aggregate,
@@ -22,8 +22,10 @@ from gaitlab.core.multi import (
     search_key,
     timestep_choices,
 )
-from gaitlab.core.plugins import get_registry
-from gaitlab.core.runner import RunConfig, build_components, resume_run, start_run
+from gaitlab.engine.registry import get_registry
+from gaitlab.runs.build import build_components
+from gaitlab.runs.config import RunConfig
+from gaitlab.runs.lifecycle import resume_run, start_run
 
 RANGES = {"friction": [0.6, 1.4], "gain": [0.8, 1.2], "torque": [0.7, 1.0], "mass": [0.9, 1.1],
           "latency": [0.0, 0.03], "timestep": [0.001, 0.002]}
@@ -82,8 +84,8 @@ def test_variants_and_keys():
 
 def test_physics_defect_changes_both_engines_alike():
     """Mass, gains and friction drawn into the robot reach both engines' models (total mass agrees)."""
-    from gaitlab.core.episode import build_episode
-    from gaitlab.core.runner import episode_spec
+    from gaitlab.engine.episode import build_episode
+    from gaitlab.runs.build import episode_spec
 
     reg = get_registry()
     masses = {}
@@ -110,6 +112,7 @@ def _scores_of(cfg, params):
         comps.close()
 
 
+@pytest.mark.slow
 def test_cross_engine_scores_are_each_engines_own():
     """Scored on both engines, each variant's score is what that engine alone gives; the search sees the min."""
     rng = np.random.default_rng(0)
@@ -125,6 +128,7 @@ def test_cross_engine_scores_are_each_engines_own():
     assert not np.array_equal(alone["mujoco"], alone["pybullet"])  # two engines, two answers
 
 
+@pytest.mark.slow
 def test_randomized_physics_deterministic_whatever_the_workers():
     rng = np.random.default_rng(1)
     base = dict(duration=1.0, randomize=RANGES, draws=3, aggregate="mean", seed=2)
@@ -144,6 +148,7 @@ def test_randomized_physics_deterministic_whatever_the_workers():
     assert not np.array_equal(m1, c)  # another seed, other draws
 
 
+@pytest.mark.slow
 def test_cross_engine_run_records_every_engine(tmp_path):
     cfg = RunConfig(backend="mujoco,pybullet", aggregate="mean", generations=2, duration=1.0, seed=3,
                     optimizer_config={"pop_size": 4, "init": "random"})
@@ -166,6 +171,7 @@ def test_cross_engine_run_records_every_engine(tmp_path):
     assert "mujoco and pybullet (mean of the scores)" in md and "on mujoco" in md
 
 
+@pytest.mark.slow
 def test_cross_engine_run_resumes_after_a_kill(tmp_path):
     """SIGKILL a cross-engine run after its second generation; resumed, it ends as the uninterrupted one."""
     args = ["run", "--backend", "mujoco,pybullet", "--generations", "4", "--pop-size", "4", "--duration", "1",

@@ -8,18 +8,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitlab.core.episodic import EpisodicLearner
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.optimizer import Optimizer
-from gaitlab.core.plaindata import roundtrip
-from gaitlab.core.plugins import get_registry
-from gaitlab.core.types import ParamSpace
+from gaitlab.api.episodic import EpisodicLearner
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.optimizer import Optimizer
+from gaitlab.api.types import ParamSpace
+from gaitlab.engine.registry import get_registry
+from gaitlab.formats.plaindata import roundtrip
 from gaitlab.testing import check_optimizer
 from gaitlab.testing.optimizers import synthetic_info, synthetic_measures, synthetic_space
 
 REGISTRY = get_registry()
 # ask/tell optimizers; episodic learners (qlearning) drive their own episodes: tests/test_qlearning_gait.py
-OPTIMIZERS = [n for n in REGISTRY.names("optimizer") if not issubclass(REGISTRY.get("optimizer", n), EpisodicLearner)]
+# (the usable ones: an optimizer whose extra is not installed, such as 'dqn', is left out)
+OPTIMIZERS = [n for n in REGISTRY.names("optimizer") if REGISTRY.spec("optimizer", n).status()[0]
+              and not issubclass(REGISTRY.get("optimizer", n), EpisodicLearner)]
 #: Configs the built-ins need on a space without a preset gait.
 CONFIGS = {"ga": {"init": "random"}, "map-elites": {"batch_size": 16}}
 _MAPS = Path(tempfile.mkdtemp(prefix="gaitlab-test-maps-"))
@@ -28,7 +30,7 @@ _MAPS = Path(tempfile.mkdtemp(prefix="gaitlab-test-maps-"))
 def synthetic_map(space: ParamSpace, score=None, n: int = 200) -> Path:
     """A map file for ``space``: n gaits from its init ranges, scored by ``score`` (or the first gene), at random
     6-D descriptors; written the way a map-elites run writes its map."""
-    from gaitlab.core.artifacts import dump_npz
+    from gaitlab.formats.artifacts import dump_npz
 
     rng = np.random.default_rng(3)
     sol = space.sample(rng, n)

@@ -11,11 +11,12 @@ import sys
 import numpy as np
 import pytest
 
-from gaitlab.core import plaindata
-from gaitlab.core.episodic import EpisodicLearner
-from gaitlab.core.plaindata import PlainDataError, load_plain, roundtrip, save_plain
-from gaitlab.core.runner import RunConfig, make_optimizer
-from gaitlab.core.runstore import RunStore
+from gaitlab.api.episodic import EpisodicLearner
+from gaitlab.formats import plaindata
+from gaitlab.formats.plaindata import PlainDataError, load_plain, roundtrip, save_plain
+from gaitlab.runs.build import make_optimizer
+from gaitlab.runs.config import RunConfig
+from gaitlab.runs.store import RunStore
 from gaitlab.testing.optimizers import synthetic_info, synthetic_measures
 
 
@@ -125,7 +126,7 @@ class _Payload:
 def test_checkpoint_states_are_plain_data(name, extra):
     """The state of every built-in optimizer (CMA-ES's pycma object included) survives the plain encoding
     (check_optimizer proves the exact continuation for the ask/tell ones)."""
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
 
     registry = get_registry()
     cfg = RunConfig(optimizer=name, **extra)
@@ -141,7 +142,7 @@ def test_checkpoint_states_are_plain_data(name, extra):
 
 
 def test_cmaes_replay_is_bit_identical_and_checked():
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
     from gaitlab.testing.optimizers import synthetic_space
 
     cls = get_registry().get("optimizer", "cmaes")
@@ -182,6 +183,7 @@ def _gaitlab(*args, env=None):
                           timeout=300, env=env)
 
 
+@pytest.mark.slow
 def test_resume_refuses_a_planted_pickle_and_never_runs_it(tmp_path):
     """A run folder with a checkpoint.pkl that would write a marker file when unpickled: resume refuses it
     in one line (exit 2) and the marker is never written -- also next to a valid plain checkpoint."""
@@ -206,7 +208,7 @@ def test_resume_refuses_a_planted_pickle_and_never_runs_it(tmp_path):
 
 def test_resume_continues_from_plain_checkpoint_exactly(tmp_path):
     """Stop a CMA-ES run after 2 of 4 generations (by its config), resume it to 4: same metrics as 4 at once."""
-    from gaitlab.core.runner import resume_run, start_run
+    from gaitlab.runs.lifecycle import resume_run, start_run
 
     cfg = RunConfig(optimizer="cmaes", generations=4, duration=0.5, seed=3, executor="serial",
                     optimizer_config={"pop_size": 4})

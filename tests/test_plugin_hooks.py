@@ -10,14 +10,14 @@ import textwrap
 import numpy as np
 import pytest
 
-from gaitlab.core import plugins
+from gaitlab.engine import registry as plugins
 
 PLUGIN = textwrap.dedent('''
     import click
 
     from gaitlab.controllers.sine import SineController
-    from gaitlab.core.executors import SerialExecutor
-    from gaitlab.core.hookspecs import hookimpl
+    from gaitlab.engine.executors import SerialExecutor
+    from gaitlab.api.hookspecs import hookimpl
 
     CALLS = []
 
@@ -88,7 +88,8 @@ def test_gaitlab_register_controllers_adds_a_usable_controller(hook_plugin):
 
 
 def test_gaitlab_register_executors_adds_an_executor_a_run_uses(hook_plugin, tmp_path):
-    from gaitlab.core.runner import RunConfig, start_run
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     registry = plugins.get_registry()
     assert "counting" in registry.names("executor")

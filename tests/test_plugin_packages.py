@@ -21,16 +21,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitlab.core.errors import PluginError
-from gaitlab.core.evaluate import Evaluator
-from gaitlab.core.interfaces import Backend, Fitness
-from gaitlab.core.optimizer import Optimizer
-from gaitlab.core.plugins import get_registry
-from gaitlab.core.types import Rollout
+from gaitlab.api.errors import PluginError
+from gaitlab.api.interfaces import Backend, Fitness
+from gaitlab.api.optimizer import Optimizer
+from gaitlab.api.types import Rollout
+from gaitlab.engine.evaluate import Evaluator
+from gaitlab.engine.registry import get_registry
 from gaitlab.robots import hexapod
 
 GOOD_PLUGIN = textwrap.dedent('''
-    from gaitlab.core.hookspecs import hookimpl
+    from gaitlab.api.hookspecs import hookimpl
 
 
     @hookimpl
@@ -48,8 +48,8 @@ GOOD_HILL = textwrap.dedent('''
 
     import numpy as np
 
-    from gaitlab.core.interfaces import Fitness
-    from gaitlab.core.optimizer import Optimizer
+    from gaitlab.api.interfaces import Fitness
+    from gaitlab.api.optimizer import Optimizer
 
 
     @dataclass(frozen=True)
@@ -154,6 +154,7 @@ def test_plugins_lists_the_broken_package_by_name(plugin_env):
     assert json.loads(disabled.stdout)["failed_plugins"] == []
 
 
+@pytest.mark.slow
 def test_run_with_the_working_plugin_succeeds_next_to_the_broken_one(plugin_env, tmp_path):
     out = tmp_path / "run"
     proc = gaitlab("run", "--optimizer", "hill-climb", "--generations", 2, "--duration", 0.5, "--out", out, "--quiet",
@@ -165,6 +166,7 @@ def test_run_with_the_working_plugin_succeeds_next_to_the_broken_one(plugin_env,
     assert gaitlab("resume", out, env=plugin_env).returncode == 0
 
 
+@pytest.mark.slow
 def test_broken_or_lying_plugins_fail_with_one_line_naming_them(plugin_env, tmp_path):
     proc = gaitlab("run", "--optimizer", "warp-es", "--out", tmp_path / "a", env=plugin_env)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr

@@ -11,8 +11,9 @@ import textwrap
 
 import pytest
 
-from gaitlab.core import hookspecs, plugins
-from gaitlab.core.errors import PluginError
+from gaitlab.api import hookspecs
+from gaitlab.api.errors import PluginError
+from gaitlab.engine import registry as plugins
 
 
 def test_builtins_come_through_the_entry_point_group():
@@ -35,7 +36,7 @@ def test_every_hookspec_is_documented_and_every_register_hook_has_a_kind():
 
 
 def test_registration_is_lazy_no_engine_imported():
-    code = ("import sys; from gaitlab.core.plugins import get_registry; r = get_registry(); "
+    code = ("import sys; from gaitlab.engine.registry import get_registry; r = get_registry(); "
             "print([m for m in ('mujoco', 'dm_control', 'pybullet') if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "[]", out.stderr
@@ -45,7 +46,7 @@ def test_registration_is_lazy_no_engine_imported():
 def fake_plugins(tmp_path, monkeypatch):
     """Two plugin modules on sys.path, advertised as entry points: one works, one raises on import."""
     (tmp_path / "good_gaitlab_plugin.py").write_text(textwrap.dedent('''
-        from gaitlab.core.hookspecs import hookimpl
+        from gaitlab.api.hookspecs import hookimpl
 
         @hookimpl
         def gaitlab_register_backends(register):
@@ -54,12 +55,12 @@ def fake_plugins(tmp_path, monkeypatch):
 
         @hookimpl
         def gaitlab_register_fitnesses(register):
-            from gaitlab.core.fitness import DistanceFitness
+            from gaitlab.fitnesses.distance import DistanceFitness
             register("distance2", DistanceFitness, description="a class, not a string")
     '''))
     (tmp_path / "broken_gaitlab_plugin.py").write_text("raise RuntimeError('kaboom at import')\n")
     (tmp_path / "bad_register_plugin.py").write_text(textwrap.dedent('''
-        from gaitlab.core.hookspecs import hookimpl
+        from gaitlab.api.hookspecs import hookimpl
 
         @hookimpl
         def gaitlab_register_optimizers(register):
@@ -102,7 +103,7 @@ def test_disable_and_load_only(fake_plugins, monkeypatch):
 
 def test_duplicate_names_are_rejected(fake_plugins, tmp_path, monkeypatch):
     (tmp_path / "dup_plugin.py").write_text(textwrap.dedent('''
-        from gaitlab.core.hookspecs import hookimpl
+        from gaitlab.api.hookspecs import hookimpl
 
         @hookimpl
         def gaitlab_register_backends(register):
@@ -134,7 +135,7 @@ def test_plugins_command_lists_every_component_and_unusable_ones(fake_plugins):
 
 def test_lifecycle_hooks_are_called_and_isolated(tmp_path, monkeypatch):
     (tmp_path / "logger_plugin.py").write_text(textwrap.dedent('''
-        from gaitlab.core.hookspecs import hookimpl
+        from gaitlab.api.hookspecs import hookimpl
         EVENTS = []
 
         @hookimpl
@@ -154,7 +155,8 @@ def test_lifecycle_hooks_are_called_and_isolated(tmp_path, monkeypatch):
     real = plugins._entry_points()
     monkeypatch.setattr(plugins, "_entry_points",
                         lambda: real + [importlib.metadata.EntryPoint("logger", "logger_plugin", "gaitlab")])
-    from gaitlab.core.runner import RunConfig, start_run
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     result = start_run(RunConfig(generations=2, duration=0.5), out=tmp_path / "run")
     import logger_plugin

@@ -9,8 +9,8 @@ import pytest
 
 gym = pytest.importorskip("gymnasium")
 
-from gaitlab.core.errors import ConfigError  # noqa: E402
-from gaitlab.core.plaindata import roundtrip  # noqa: E402
+from gaitlab.api.errors import ConfigError  # noqa: E402
+from gaitlab.formats.plaindata import roundtrip  # noqa: E402
 from gaitlab.optimizers.qlearning import TabularQLearning  # noqa: E402
 
 SEEDS = (0, 1, 2)
@@ -20,6 +20,7 @@ def frozen_lake():
     return gym.make("FrozenLake-v1", map_name="4x4", is_slippery=True)
 
 
+@pytest.mark.slow
 def test_frozenlake_success_rate():
     """10,000 episodes per seed; success over the last 1,000 >= 0.65 on average (the study: 0.71)."""
     rates = []

@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 
+from gaitlab.api.errors import ConfigError
 from gaitlab.controllers.angles import AnglesController
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.evaluate import Evaluator
-from gaitlab.core.fitness import DistanceFitness
+from gaitlab.engine.evaluate import Evaluator
+from gaitlab.fitnesses.distance import DistanceFitness
 from gaitlab.optimizers.qlearning_angles import QLearningAngles
 from gaitlab.optimizers.qlearning_gait import PoseGaitEnv
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from gaitlab.controllers.poses import PosesController
-from gaitlab.core.evaluate import Evaluator
-from gaitlab.core.fitness import DistanceFitness
+from gaitlab.engine.evaluate import Evaluator
+from gaitlab.fitnesses.distance import DistanceFitness
 from gaitlab.optimizers.qlearning_gait import PoseGaitEnv, QLearningGait
 
 
@@ -51,6 +51,7 @@ def test_greedy_gait_follows_the_policy(robot):
     assert np.all(opt.gait() == 4)
 
 
+@pytest.mark.slow
 def test_qlearning_run_learns_a_forward_gait_on_mujoco(tmp_path):
     out = tmp_path / "q"
     proc = subprocess.run([sys.executable, "-m", "gaitlab", "run", "--optimizer", "qlearning", "--generations", "6",
@@ -71,6 +72,7 @@ def test_qlearning_run_learns_a_forward_gait_on_mujoco(tmp_path):
     assert json.loads(proc.stdout)["distance_m"] > 0.2
 
 
+@pytest.mark.slow
 def test_qlearning_runs_on_pybullet_and_rejects_other_controllers(tmp_path):
     out = tmp_path / "qpb"
     proc = subprocess.run([sys.executable, "-m", "gaitlab", "run", "--backend", "pybullet", "--optimizer", "qlearning",

@@ -9,16 +9,17 @@ import json
 import numpy as np
 import pytest
 
+from gaitlab.api.defects import Defect
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.interfaces import ClosedLoopController
 from gaitlab.controllers.reflex import ReflexController, neighbour_matrices
 from gaitlab.controllers.sincos import SinCosController
-from gaitlab.core.defects import Defect, DefectSet, build_defects
-from gaitlab.core.episode import EpisodeSpec, build_episode
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.evaluate import Evaluator
-from gaitlab.core.executors import ProcessExecutor
-from gaitlab.core.fitness import DistanceFitness
-from gaitlab.core.interfaces import ClosedLoopController
-from gaitlab.core.plugins import get_registry
+from gaitlab.engine.damage import DefectSet, build_defects
+from gaitlab.engine.episode import EpisodeSpec, build_episode
+from gaitlab.engine.evaluate import Evaluator
+from gaitlab.engine.executors import ProcessExecutor
+from gaitlab.engine.registry import get_registry
+from gaitlab.fitnesses.distance import DistanceFitness
 from gaitlab.robots.spec import hexapod, octopod, quadruped
 
 FIELDS = ("base_pos", "base_quat", "joint_pos", "joint_vel", "foot_pos", "foot_vel")
@@ -139,6 +140,7 @@ def test_reflex_walks_forward_and_is_deterministic(engine):
     assert np.all(a.rollout.joint_torque[:, :, 3:6] == 0) and not a.rollout.foot_contact[:, :, 1].any()
 
 
+@pytest.mark.slow
 def test_processes_executor_gives_the_same_scores_with_1_and_2_workers():
     spec = EpisodeSpec(controller="reflex", backend="pybullet", duration=0.6)
     params = ReflexController(hexapod()).space.sample(np.random.default_rng(2), 3)
@@ -153,7 +155,8 @@ def test_processes_executor_gives_the_same_scores_with_1_and_2_workers():
 
 
 def test_a_short_ga_run_improves(tmp_path):
-    from gaitlab.core.runner import RunConfig, start_run
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     cfg = RunConfig(controller="reflex", generations=5, duration=1.5, seed=0, early_stop=True,
                     optimizer_config={"init": "random", "pop_size": 4}, workers=1)

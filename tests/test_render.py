@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitlab.core.episode import EpisodeSpec, build_episode
-from gaitlab.core.render import RenderOptions, RenderUnavailable, render_episodes
+from gaitlab.engine.episode import EpisodeSpec, build_episode
+from gaitlab.engine.render import RenderOptions, RenderUnavailable, render_episodes
 from gaitlab.robots.marks import LOCKED, TORSO
 
 pytest.importorskip("PIL")

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import pytest
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.runstore import RunStore
+from gaitlab.api.errors import ConfigError
+from gaitlab.runs.store import RunStore
 
 RUN = ["run", "--backend", "mujoco", "--generations", "12", "--pop-size", "8", "--duration", "1", "--seed", "4",
        "--init", "random"]
@@ -97,6 +97,7 @@ CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("moment", list(CASES))
 def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path, reference, moment):
     out = tmp_path / "run"

@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.robot import mirror_legs
 from gaitlab.controllers.gaits import gait_phases
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.robot import build_robot, mirror_legs, parse_robot
+from gaitlab.engine.robots import build_robot, parse_robot
 from gaitlab.robots import hexapod, octopod, quadruped
 
 DATA = Path(sysconfig.get_paths()["purelib"])
@@ -64,9 +65,9 @@ def test_robot_options_and_their_errors():
 
 
 def test_scenarios_follow_the_legs(capsys):
-    from gaitlab.core.defects import build_defects
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.scenarios import check_scenario, get_scenario
+    from gaitlab.engine.damage import build_defects
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.engine.scenarios import check_scenario, get_scenario
 
     reg = get_registry()
     oct_ = octopod()
@@ -84,8 +85,9 @@ def test_scenarios_follow_the_legs(capsys):
 
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 def test_small_runs_on_the_octopod_with_per_leg_measures(tmp_path, engine):
-    from gaitlab.core.runner import RunConfig, start_run
-    from gaitlab.core.runstore import RunStore
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
+    from gaitlab.runs.store import RunStore
 
     cfg = RunConfig(robot="octopod", backend=engine, generations=2, duration=0.5, scenario="leg-loss:R1",
                     optimizer_config={"pop_size": 4}, measures=("duty-factor",), executor="serial")
@@ -119,8 +121,8 @@ def test_import_a1_urdf():
 
 @needs_a1
 def test_leg_map_and_defects_on_imported_robots(tmp_path):
-    from gaitlab.core.defects import build_defects
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.damage import build_defects
+    from gaitlab.engine.registry import get_registry
 
     legmap = tmp_path / "legs.toml"
     legmap.write_text('[legs]\nleft = ["FL_hip_joint", "FL_upper_joint", "FL_lower_joint"]\n'
@@ -138,9 +140,11 @@ def test_leg_map_and_defects_on_imported_robots(tmp_path):
 
 @needs_a1
 def test_a1_on_both_engines_same_model_and_a_short_evolution(tmp_path):
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import RunConfig, make_backend, start_run
+    from gaitlab.engine.episode import make_backend
+    from gaitlab.engine.registry import get_registry
     from gaitlab.reports.validation.report import model_summary
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     robot = build_robot(f"{A1}{A1_POSE}")
     summary = {}
@@ -160,8 +164,10 @@ def test_a1_on_both_engines_same_model_and_a_short_evolution(tmp_path):
 
 @needs_ant
 def test_ant_mjcf_on_mujoco_and_refused_by_pybullet(tmp_path):
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import RunConfig, make_backend, start_run
+    from gaitlab.engine.episode import make_backend
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     ant = build_robot(str(ANT))
     assert ant.leg_names == ("FR", "RR", "RL", "FL") and ant.n_joints == 8 and ant.format == "mjcf"

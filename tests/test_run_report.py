@@ -54,6 +54,7 @@ def run_dir(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_the_page_embeds_every_figure_and_the_clip(run_dir):
     html = (run_dir / "report.html").read_text()
     files = run_dir / "report_files"

@@ -10,8 +10,8 @@ import sys
 
 import pytest
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.runstore import RunStore, list_runs
+from gaitlab.api.errors import ConfigError
+from gaitlab.runs.store import RunStore, list_runs
 
 QUICK = ["--generations", "1", "--duration", "0.5", "--pop-size", "4", "--quiet", "--executor", "serial"]
 
@@ -21,6 +21,7 @@ def gaitlab(*args, timeout=300):
                           timeout=timeout)
 
 
+@pytest.mark.slow
 def test_runs_started_at_once_get_distinct_folders_and_both_complete(tmp_path):
     runs = tmp_path / "runs"
     procs = [subprocess.Popen([sys.executable, "-m", "gaitlab", "run", *QUICK, "--runs-dir", str(runs), "--name", "same"],
@@ -44,6 +45,7 @@ def test_create_unique_in_the_same_second(tmp_path):
             s.close()
 
 
+@pytest.mark.slow
 def test_a_locked_folder_is_refused(tmp_path):
     out = tmp_path / "run"
     proc = gaitlab("run", *QUICK, "--out", out)
@@ -75,14 +77,15 @@ def test_a_locked_folder_is_refused(tmp_path):
 
 
 def test_a_run_failing_before_its_first_generation_leaves_no_folder(tmp_path, monkeypatch):
-    from gaitlab.core import runner
-    from gaitlab.core.runner import RunConfig, start_run
+    from gaitlab.engine.evaluate import Evaluator
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     def boom(*args, **kwargs):
         raise RuntimeError("failed in generation 0")
 
     cfg = RunConfig(generations=2, duration=0.5, executor="serial", optimizer_config={"pop_size": 4})
-    monkeypatch.setattr(runner.Evaluator, "__call__", boom)
+    monkeypatch.setattr(Evaluator, "__call__", boom)
     for kwargs in ({"out": tmp_path / "explicit"}, {"runs_dir": tmp_path / "runs"}):
         with pytest.raises(RuntimeError):
             start_run(cfg, **kwargs)
@@ -94,10 +97,11 @@ def test_a_run_failing_before_its_first_generation_leaves_no_folder(tmp_path, mo
 
 
 def test_a_run_failing_later_is_kept_as_failed_and_resumable(tmp_path, monkeypatch):
-    from gaitlab.core import runner
-    from gaitlab.core.runner import RunConfig, resume_run, start_run
+    from gaitlab.engine.evaluate import Evaluator
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import resume_run, start_run
 
-    real = runner.Evaluator.__call__
+    real = Evaluator.__call__
     calls = []
 
     def second_fails(self, *args, **kwargs):
@@ -107,7 +111,7 @@ def test_a_run_failing_later_is_kept_as_failed_and_resumable(tmp_path, monkeypat
         return real(self, *args, **kwargs)
 
     cfg = RunConfig(generations=2, duration=0.5, executor="serial", optimizer_config={"pop_size": 4})
-    monkeypatch.setattr(runner.Evaluator, "__call__", second_fails)
+    monkeypatch.setattr(Evaluator, "__call__", second_fails)
     with pytest.raises(RuntimeError):
         start_run(cfg, out=tmp_path / "run")
     assert [r["state"] for r in list_runs(tmp_path)] == ["failed"]

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gaitlab.core.evaluate import Evaluator
-from gaitlab.core.fitness import DistanceFitness
-from gaitlab.core.interfaces import Controller
-from gaitlab.core.types import ParamSpace
+from gaitlab.api.interfaces import Controller
+from gaitlab.api.types import ParamSpace
+from gaitlab.engine.evaluate import Evaluator
+from gaitlab.fitnesses.distance import DistanceFitness
 
 
 def mujoco_feet(backend, robot, q):

@@ -8,9 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from gaitlab.core.evaluate import EvalResult, Evaluator
-from gaitlab.core.runner import RunConfig, start_run
-from gaitlab.core.score_cache import ScoreCache
+from gaitlab.engine.evaluate import EvalResult, Evaluator
+from gaitlab.engine.score_cache import ScoreCache
+from gaitlab.runs.config import RunConfig
+from gaitlab.runs.lifecycle import start_run
 
 
 class FakeEvaluate:
@@ -66,6 +67,7 @@ def _records(path):
     return evals, metrics
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 def test_a_ga_run_with_the_cache_equals_one_without_and_plays_fewer_episodes(tmp_path, monkeypatch, engine):
     played = []

@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
+from gaitlab.api.errors import ConfigError
 from gaitlab.controllers.square import HALF_WIDTH, KERNEL, SAMPLES, SquareController, square_waves
-from gaitlab.core.errors import ConfigError
 
 
 def test_the_filter_is_a_normalised_gaussian_of_three_samples():
@@ -91,7 +91,7 @@ def test_the_tripod_preset_moves_the_two_groups_half_a_period_apart(robot):
 
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 def test_the_tripod_walks_with_the_groups_in_antiphase(engine):
-    from gaitlab.core.episode import EpisodeSpec, build_episode
+    from gaitlab.engine.episode import EpisodeSpec, build_episode
 
     pytest.importorskip(engine)
     ep = build_episode(EpisodeSpec(controller="square", backend=engine, duration=5.0))

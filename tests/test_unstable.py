@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from plugin_sources import ABSURD_GAINS  # noqa: E402  (tests/ is on sys.path)
 
-from gaitlab.core import plugins
-from gaitlab.core.checks import MAX_BASE_SPEED, check_rollout, unstable_episodes
-from gaitlab.core.defects import build_defects
-from gaitlab.core.evaluate import Evaluator
-from gaitlab.core.types import Rollout
+from gaitlab.api.types import Rollout
+from gaitlab.engine import registry as plugins
+from gaitlab.engine.checks import MAX_BASE_SPEED, check_rollout, unstable_episodes
+from gaitlab.engine.damage import build_defects
+from gaitlab.engine.evaluate import Evaluator
 from gaitlab.robots import hexapod
 
 
@@ -48,7 +48,8 @@ def test_exploding_robot_is_flagged_by_the_backend_and_scored_failed(engine, req
 
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
 def test_run_with_an_unstable_robot_completes_with_failures_counted(tmp_path, engine, absurd_gains):
-    from gaitlab.core.runner import RunConfig, start_run
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.lifecycle import start_run
 
     cfg = RunConfig(backend=engine, defects=({"name": "absurd-gains"},), generations=2, duration=0.5,
                     optimizer_config={"pop_size": 4, "init": "random"}, executor="serial")

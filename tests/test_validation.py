@@ -32,6 +32,7 @@ def report_dir(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_report_content(report_dir):
     data = json.loads((report_dir / "report.json").read_text())
     gait = data["gait"]
@@ -90,6 +91,7 @@ def test_chromium_renders_the_plots(report_dir, tmp_path):
     assert rows.max() - rows.min() > 2500, "plots should run down the whole page"
 
 
+@pytest.mark.slow
 def test_validate_run_folder_ranks_its_top_gaits(tmp_path):
     run = tmp_path / "run"
     proc = gaitlab("run", "--generations", 2, "--pop-size", 4, "--seed", 2, "--init", "random", "--duration", 2,

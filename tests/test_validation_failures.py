@@ -1,5 +1,5 @@
 """Validation episodes carry a run's failure flags: a diverged episode is flagged ``unstable`` by the
-shared checks (:func:`gaitlab.core.checks.check_rollout`) even where the engine itself does not flag
+shared checks (:func:`gaitlab.engine.checks.check_rollout`) even where the engine itself does not flag
 it, and the report says so (data, verdict, HTML and Markdown)."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from plugin_sources import ABSURD_GAINS  # noqa: E402  (tests/ is on sys.path)
 
-from gaitlab.core import plugins
+from gaitlab.engine import registry as plugins
 from gaitlab.reports import validation as v
 
 
@@ -43,6 +43,7 @@ def _subject(defects, **kw):
     return v.Subject(label="tripod", controller="sincos", params=params, defects=defects, duration=0.5, **kw)
 
 
+@pytest.mark.slow
 def test_diverged_episodes_are_flagged_in_the_report(registry, tmp_path):
     pytest.importorskip("matplotlib")
     opts = v.Options(backends=("mujoco", "pybullet"), seeds=2, sweeps=False)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from gaitlab.controllers.sincos import SinCosController
-from gaitlab.core.evaluate import Evaluator
-from gaitlab.core.fitness import DistanceFitness
+from gaitlab.engine.evaluate import Evaluator
+from gaitlab.fitnesses.distance import DistanceFitness
 
 
 @pytest.fixture(scope="module")

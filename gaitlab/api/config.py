@@ -2,7 +2,7 @@
 
 Every component (backend, controller, optimizer, fitness) declares a ``Config`` frozen dataclass.
 :func:`build_config` turns a mapping from a CLI option or a JSON file into that dataclass, and raises
-:class:`~gaitlab.core.errors.ConfigError` with a message naming the component and the field.
+:class:`~gaitlab.api.errors.ConfigError` with a message naming the component and the field.
 """
 
 from __future__ import annotations
@@ -14,13 +14,13 @@ import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-from gaitlab.core.errors import ConfigError, short_repr
+from gaitlab.api.errors import ConfigError, short_repr
 
 C = TypeVar("C")
 
 
 def _type_name(tp: Any) -> str:
-    return getattr(tp, "__name__", str(tp))
+    return tp.__name__ if isinstance(tp, type) else str(tp)
 
 
 def _coerce(value: Any, tp: Any, where: str) -> Any:

@@ -1,6 +1,6 @@
 """The episodic-learner interface: optimizers that drive their own closed-loop episodes.
 
-An ask/tell :class:`gaitlab.core.optimizer.Optimizer` proposes parameter vectors and the runner scores
+An ask/tell :class:`gaitlab.api.optimizer.Optimizer` proposes parameter vectors and the runner scores
 them open loop. An :class:`EpisodicLearner` instead learns on the backend's step interface (a
 Gymnasium-style environment it builds itself with :meth:`make_env`), and after each generation the
 runner scores its current greedy gait (:meth:`gait`, a parameter vector of its controller) with the
@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gaitlab.core.interfaces import Component
+from gaitlab.api.interfaces import Component
 
 
 class EpisodicLearner(Component, abc.ABC):

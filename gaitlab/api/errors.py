@@ -4,6 +4,9 @@
 class GaitlabError(Exception):
     """A problem the user can fix (bad option, bad file, missing engine). Shown without a traceback."""
 
+    #: The command line's exit status for it (2: a user error; subclasses name their own).
+    exit_code: int = 2
+
 
 class ConfigError(GaitlabError, ValueError):
     """An invalid configuration value, gait file or spec."""

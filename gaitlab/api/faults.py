@@ -12,7 +12,7 @@ chained as the fault's cause). A GaitlabError a plugin raises on purpose (a Conf
 options) passes through unchanged. Values a plugin returns are checked by the caller, which raises
 :func:`bad_value` (a PluginFault too) naming the plugin.
 
-The package comes from the registry: :meth:`gaitlab.core.plugins.PluginSpec.load` records, for each
+The package comes from the registry: :meth:`gaitlab.engine.registry.PluginSpec.load` records, for each
 loaded class or object, its kind, registered name and distribution (:func:`remember`). A component
 that was not loaded through the registry (built directly in a test) is named by its class attribute
 ``name`` and the distribution of its top-level module. Engine-free.
@@ -25,7 +25,7 @@ import importlib.metadata
 import weakref
 from typing import Any
 
-from gaitlab.core.errors import GaitlabError, PluginError
+from gaitlab.api.errors import GaitlabError, PluginError
 
 #: Exit status of ``gaitlab`` when a plugin raised (see docs/reliability.md).
 EXIT_PLUGIN_FAULT = 4
@@ -91,9 +91,24 @@ def origin(component: Any, kind: str | None = None) -> tuple[str, str, str]:
         if info is not None:
             return info
     cls = component if isinstance(component, type) else type(component)
-    name = getattr(component, "name", "") or cls.__name__
-    return (kind or getattr(component, "kind", "") or "plugin", str(name),
-            _distribution(getattr(cls, "__module__", "")))
+    name = _declared(component, cls, "name") or cls.__name__
+    return (kind or _declared(component, cls, "kind") or "plugin", str(name), _distribution(cls.__module__))
+
+
+def _declared(component: Any, cls: type, attr: str) -> str:
+    """The component's (or its class's) declared ``attr``, "" where none is: a plugin's code may hand any
+    object to the fault machinery, so this reads the instance's and the classes' namespaces only."""
+    if not isinstance(component, type):
+        try:
+            own = vars(component)
+        except TypeError:  # an object without a __dict__
+            own = {}
+        if attr in own:
+            return str(own[attr] or "")
+    for klass in cls.__mro__:
+        if attr in vars(klass):
+            return str(vars(klass)[attr] or "")
+    return ""
 
 
 def one_line(text: str, limit: int = MAX_MESSAGE) -> str:

@@ -1,6 +1,6 @@
 """pluggy hook specifications of gaitlab (project name ``gaitlab``, hooks prefixed ``gaitlab_``).
 
-A plugin is a module (or object) with functions marked ``@gaitlab.core.hookspecs.hookimpl``,
+A plugin is a module (or object) with functions marked ``@gaitlab.api.hookspecs.hookimpl``,
 advertised in its package's ``pyproject.toml``::
 
     [project.entry-points.gaitlab]
@@ -43,17 +43,17 @@ KINDS = tuple(REGISTER_HOOKS)
 
 @hookspec
 def gaitlab_register_backends(register):
-    """Register physics backends (subclasses of :class:`gaitlab.core.interfaces.Backend`)."""
+    """Register physics backends (subclasses of :class:`gaitlab.api.interfaces.Backend`)."""
 
 
 @hookspec
 def gaitlab_register_controllers(register):
-    """Register gait controllers (subclasses of :class:`gaitlab.core.interfaces.Controller`)."""
+    """Register gait controllers (subclasses of :class:`gaitlab.api.interfaces.Controller`)."""
 
 
 @hookspec
 def gaitlab_register_optimizers(register):
-    """Register optimizers (subclasses of :class:`gaitlab.core.optimizer.Optimizer`)."""
+    """Register optimizers (subclasses of :class:`gaitlab.api.optimizer.Optimizer`)."""
 
 
 @hookspec
@@ -63,7 +63,7 @@ def gaitlab_register_defects(register):
 
 @hookspec
 def gaitlab_register_fitnesses(register):
-    """Register fitness functions (subclasses of :class:`gaitlab.core.interfaces.Fitness`)."""
+    """Register fitness functions (subclasses of :class:`gaitlab.api.interfaces.Fitness`)."""
 
 
 @hookspec
@@ -73,19 +73,19 @@ def gaitlab_register_executors(register):
 
 @hookspec
 def gaitlab_register_measures(register):
-    """Register behaviour measures (subclasses of :class:`gaitlab.core.measures.Measure`): functions of a
+    """Register behaviour measures (subclasses of :class:`gaitlab.api.measures.Measure`): functions of a
     Rollout giving (B, M) values with declared labels and bounds, e.g. per-leg duty factors."""
 
 
 @hookspec
 def gaitlab_register_robots(register):
     """Register robots: a name and a factory (``"module:function"``) returning a description that implements
-    :class:`gaitlab.core.robot.LeggedRobot` (e.g. a :class:`gaitlab.robots.spec.RobotSpec`)."""
+    :class:`gaitlab.api.robot.LeggedRobot` (e.g. a :class:`gaitlab.robots.spec.RobotSpec`)."""
 
 
 @hookspec
 def gaitlab_register_scenarios(register):
-    """Register damage scenarios (:class:`gaitlab.core.scenarios.Scenario`, a name and defect specs) or
+    """Register damage scenarios (:class:`gaitlab.api.scenarios.Scenario`, a name and defect specs) or
     families of them (a tuple of Scenarios)."""
 
 
@@ -96,7 +96,7 @@ def gaitlab_register_commands(cli):
 
 @hookspec
 def gaitlab_run_started(run):
-    """A run began; ``run`` is the :class:`gaitlab.core.runner.RunContext` (folder, config)."""
+    """A run began; ``run`` is the :class:`gaitlab.runs.config.RunContext` (folder, config)."""
 
 
 @hookspec

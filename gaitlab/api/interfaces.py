@@ -1,8 +1,8 @@
 """Abstract interfaces that plugins implement: Backend, Controller, Fitness.
 
-The Optimizer interface lives in :mod:`gaitlab.core.optimizer` (it owns more shared logic).
+The Optimizer interface lives in :mod:`gaitlab.api.optimizer` (it owns more shared logic).
 Each component declares a frozen dataclass ``Config``; constructors take ``config`` as a mapping or a
-``Config`` instance and validate it with :func:`gaitlab.core.config.build_config`.
+``Config`` instance and validate it with :func:`gaitlab.api.config.build_config`.
 """
 
 from __future__ import annotations
@@ -13,9 +13,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gaitlab.core.budget import RolloutCost
-from gaitlab.core.config import build_config
-from gaitlab.core.types import ParamSpace, Rollout
+from gaitlab.api.config import build_config
+from gaitlab.api.types import ParamSpace, Rollout, RolloutCost
 
 
 @dataclass(frozen=True)
@@ -46,9 +45,9 @@ class BackendCapabilities:
         timestep: the backend's ``Config`` has a ``timestep`` option [s] (``--timestep``).
         step_session: :meth:`Backend.session` gives a closed-loop step interface (episodic learners).
         render: :meth:`Backend.render` plays an episode into RGB frames.
-        model_edits: the backend applies the robot's ``model_edits`` (:class:`gaitlab.core.robot.ModelEdit`)
+        model_edits: the backend applies the robot's ``model_edits`` (:class:`gaitlab.api.robot.ModelEdit`)
             to the model it emits (a payload).
-        pushes: ``rollout`` accepts ``pushes`` (:class:`gaitlab.core.defects.Push`: forces on the body during
+        pushes: ``rollout`` accepts ``pushes`` (:class:`gaitlab.api.defects.Push`: forces on the body during
             the episode).
         early_stop: ``rollout`` accepts ``early_stop=True``: an episode may stop at a control sample at which
             its body is upside down (:attr:`Rollout.flipped` is then decided); its later samples repeat the
@@ -78,7 +77,7 @@ class Backend(Component, abc.ABC):
     #: What the backend can do, declared (never probed): see :class:`BackendCapabilities`.
     capabilities: ClassVar[BackendCapabilities] = BackendCapabilities()
     #: Named fidelity profiles: profile name -> backend options (``--fidelity``; see
-    #: :func:`gaitlab.core.fidelity.resolve_fidelity`). ``reference`` (the backend's defaults) always exists.
+    #: :func:`gaitlab.engine.fidelity.resolve_fidelity`). ``reference`` (the backend's defaults) always exists.
     fidelity_profiles: ClassVar[dict[str, dict]] = {"reference": {}}
     #: Nominal physics steps per second on one core (the default :meth:`rollout_cost` uses it).
     nominal_steps_per_second: ClassVar[float] = 10_000.0
@@ -87,7 +86,7 @@ class Backend(Component, abc.ABC):
     def rollout_cost(cls, config: Any, robot, control_steps: int, substeps: int) -> RolloutCost:
         """What rolling out one episode of ``control_steps`` control steps of ``substeps`` physics steps each
         costs with the options ``config`` (a mapping or Config) on ``robot``, estimated from numbers alone,
-        before the engine is imported (see :mod:`gaitlab.core.budget`).
+        before the engine is imported (see :mod:`gaitlab.engine.budget`).
 
         The default: no memory beyond the Rollout, one episode at a time on one core at
         :attr:`nominal_steps_per_second`. A backend that buffers every physics step (MuJoCo) or runs
@@ -117,7 +116,7 @@ class Backend(Component, abc.ABC):
             targets: (B, T, J) joint-angle targets [rad], held for ``control_dt`` each (zero-order
                 hold); target k acts during [k dt_c, (k+1) dt_c).
             control_dt: control period [s], an integer multiple of the physics timestep.
-            fault: optional :class:`gaitlab.core.defects.Fault`: from control step
+            fault: optional :class:`gaitlab.api.defects.Fault`: from control step
                 ``round(fault.time / control_dt)`` on, the robot is ``fault.robot`` (same structure;
                 servos, locks and friction may differ).
 
@@ -139,7 +138,7 @@ class Backend(Component, abc.ABC):
 
     def substeps(self, control_dt: float) -> int:
         """Physics steps per control step; raises ConfigError if ``control_dt`` is not a multiple."""
-        from gaitlab.core.errors import ConfigError
+        from gaitlab.api.errors import ConfigError
 
         n = round(control_dt / self.timestep)
         if n < 1 or abs(n * self.timestep - control_dt) > 1e-9:
@@ -153,20 +152,25 @@ class Backend(Component, abc.ABC):
         raise NotImplementedError(f"backend {self.name!r} has no step interface")
 
     def render(self, model: Any, states, camera, options) -> np.ndarray:
-        """Draw poses of ``model``'s robot (declare ``capabilities.render``; see :mod:`gaitlab.core.render`).
+        """Draw poses of ``model``'s robot (declare ``capabilities.render``; see :mod:`gaitlab.engine.render`).
 
         Args:
             model: from :meth:`build`.
-            states: :class:`gaitlab.core.render.FrameStates`: F base poses and joint angles (sampled from
+            states: :class:`gaitlab.engine.render.FrameStates`: F base poses and joint angles (sampled from
                 a Rollout) and the robot(s) to draw, damage marked.
-            camera: :class:`gaitlab.core.render.CameraPath`: the camera of every frame.
-            options: :class:`gaitlab.core.render.RenderOptions`: size, quality.
+            camera: :class:`gaitlab.engine.render.CameraPath`: the camera of every frame.
+            options: :class:`gaitlab.engine.render.RenderOptions`: size, quality.
 
         Returns:
             (F, H, W, 3) uint8 RGB frames. Must not step the physics or change ``model``'s dynamics: a
             rendered episode is the evaluated one.
         """
         raise NotImplementedError(f"backend {self.name!r} cannot render")
+
+    def model_mass(self, model: Any) -> float | None:
+        """Mass of ``model`` as the engine computes it [kg] (the robot-equality checks compare it), or None
+        where the engine does not report it."""
+        return None
 
     def close(self) -> None:
         """Release engine resources (idempotent)."""
@@ -189,9 +193,12 @@ class StepSession(abc.ABC):
     removed legs).
     """
 
+    #: The simulation of this session diverged (its engine says so; the Evaluator then stops the episode).
+    diverged: bool = False
+
     def apply_fault(self, robot) -> None:
         """From now on the robot is ``robot`` (same structure: servos, locks, friction may differ), as
-        :class:`gaitlab.core.defects.Fault` does in ``rollout``; ``reset`` restores the session's own robot.
+        :class:`gaitlab.api.defects.Fault` does in ``rollout``; ``reset`` restores the session's own robot.
         Sessions that cannot raise NotImplementedError (closed-loop runs then refuse ``fault-at``)."""
         raise NotImplementedError(f"{type(self).__name__} cannot switch the robot mid-episode")
 
@@ -215,6 +222,9 @@ class Controller(Component, abc.ABC):
     Subclasses set ``self.space`` (a ParamSpace) in ``__init__`` and implement ``_trajectory``;
     the public ``trajectory`` checks shapes and clips the output into the joint limits.
     """
+
+    #: Played on the step interface (:class:`ClosedLoopController`), not as an open-loop trajectory.
+    closed_loop: ClassVar[bool] = False
 
     kind = "controller"
 
@@ -247,7 +257,7 @@ class Controller(Component, abc.ABC):
         out = np.asarray(self._trajectory(p2, t), dtype=float)
         expected = (p2.shape[0], t.size, self.limits.shape[0])
         if out.shape != expected:
-            from gaitlab.core.errors import PluginError
+            from gaitlab.api.errors import PluginError
 
             raise PluginError(f"controller {self.name!r} returned shape {out.shape}, expected {expected}")
         out = np.clip(out, self.limits[:, 0], self.limits[:, 1])
@@ -262,7 +272,7 @@ class Controller(Component, abc.ABC):
         return {}
 
     def preset(self, name: str) -> np.ndarray:
-        from gaitlab.core.errors import ConfigError
+        from gaitlab.api.errors import ConfigError
 
         presets = self.presets()
         if name not in presets:
@@ -276,7 +286,7 @@ class ClosedLoopController(Controller):
 
     The Evaluator runs it on the backend's step interface (:meth:`Backend.session`) instead of
     ``Backend.rollout``, episode by episode or (MuJoCo) the batch stepped together, and builds the same
-    :class:`Rollout`, so fitness, measures and failure flags are unchanged (:mod:`gaitlab.core.closedloop`).
+    :class:`Rollout`, so fitness, measures and failure flags are unchanged (:mod:`gaitlab.engine.closedloop`).
     Subclasses set ``self.space`` as any controller and implement :meth:`reset` and :meth:`act`. The
     target of control step k is held for [k dt_c, (k+1) dt_c) and computed from the observation at
     k dt_c (the initial state for k = 0). :meth:`trajectory` has no meaning here and raises ConfigError.
@@ -312,7 +322,7 @@ class ClosedLoopController(Controller):
         """
 
     def _trajectory(self, params: np.ndarray, t: np.ndarray) -> np.ndarray:
-        from gaitlab.core.errors import ConfigError
+        from gaitlab.api.errors import ConfigError
 
         raise ConfigError(f"controller {self.name!r} is closed loop: it has no open-loop trajectory (it is played "
                           "on the backend's step interface by the Evaluator)")
@@ -320,7 +330,7 @@ class ClosedLoopController(Controller):
 
 def is_closed_loop(controller) -> bool:
     """True for a controller played on the step interface (:class:`ClosedLoopController`)."""
-    return bool(getattr(controller, "closed_loop", False))
+    return controller.closed_loop
 
 
 # ---------------------------------------------------------------------------------------- fitness

@@ -15,8 +15,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gaitlab.core.interfaces import Component
-from gaitlab.core.types import ParamSpace
+from gaitlab.api.interfaces import Component
+from gaitlab.api.types import ParamSpace
 
 #: Score given to an evaluation whose score is NaN or infinite.
 FAILED_SCORE = -1e9
@@ -60,8 +60,8 @@ class Optimizer(Component, abc.ABC):
         """(B, P) candidates inside the space's bounds. Call ``tell`` with their scores next."""
         if self._pending is not None:
             raise OrderError(f"optimizer {self.name!r}: ask() called twice without tell()")
-        from gaitlab.core.errors import PluginError
-        from gaitlab.core.faults import plugin_code
+        from gaitlab.api.errors import PluginError
+        from gaitlab.api.faults import plugin_code
 
         with plugin_code(self):
             raw = self._ask()
@@ -111,7 +111,7 @@ class Optimizer(Component, abc.ABC):
             self.best_score = float(scores[i])
             self.best_params = params[i].copy()
         self.evaluations += len(scores)
-        from gaitlab.core.faults import plugin_code
+        from gaitlab.api.faults import plugin_code
 
         with plugin_code(self):  # an exception in the subclass is reported as that plugin's fault
             self._tell(params, scores, measures, info)
@@ -128,7 +128,7 @@ class Optimizer(Component, abc.ABC):
         """B, the candidates each ``ask`` returns with ``config`` (a mapping or Config) for P = ``n_params``,
         known before the optimizer is built (the run checks its memory and time budget with it). Default:
         the Config's ``pop_size`` or ``batch_size`` option if it has one, else None (unknown)."""
-        from gaitlab.core.config import build_config
+        from gaitlab.api.config import build_config
 
         cfg = build_config(cls.Config, config, f"optimizer {cls.name!r}")
         for option in ("pop_size", "batch_size"):
@@ -146,7 +146,7 @@ class Optimizer(Component, abc.ABC):
     def artifacts(self) -> dict[str, dict]:
         """Files this optimizer owns in the run folder, e.g. ``{"map": {"solutions": (N, P) array, ...}}``.
 
-        The runner writes each, after every generation, with :meth:`gaitlab.core.runstore.RunStore.save_artifact`
+        The runner writes each, after every generation, with :meth:`gaitlab.runs.store.RunStore.save_artifact`
         as ``<run>/<name>.npz`` (numpy arrays and JSON-able values; read back without pickle). Default: none.
         """
         return {}

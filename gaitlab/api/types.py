@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,3 +170,23 @@ def concat_rollouts(parts: list[Rollout]) -> Rollout:
               "foot_pos", "foot_vel", "foot_contact", "unstable")
     joined = {f: np.concatenate([getattr(p, f) for p in parts], axis=0) for f in fields}
     return Rollout(t=parts[0].t, engine=parts[0].engine, **joined)
+
+
+@dataclass(frozen=True)
+class RolloutCost:
+    """What a backend's rollout of one episode costs, declared from its options before anything is built.
+
+    Attributes:
+        physics_steps: physics steps of one episode.
+        working_bytes: memory one episode holds while it runs, beyond its Rollout at the control rate
+            (MuJoCo: the state and sensor data of every physics step) [bytes].
+        in_flight: episodes that run at once in one rollout call (threads x episodes per call).
+        parallel: cores one rollout call keeps busy.
+        steps_per_second: nominal physics steps per second on one core for this robot.
+    """
+
+    physics_steps: int
+    working_bytes: int = 0
+    in_flight: int = 1
+    parallel: int = 1
+    steps_per_second: float = 10_000.0

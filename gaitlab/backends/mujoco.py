@@ -14,14 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.core.budget import RolloutCost
-from gaitlab.core.checks import MAX_DISTANCE as EXPLODED_DISTANCE
-from gaitlab.core.checks import MAX_HEIGHT as EXPLODED_HEIGHT
-from gaitlab.core.interfaces import Backend, BackendCapabilities, StepSession
+from gaitlab.api.interfaces import Backend, BackendCapabilities, StepSession
+from gaitlab.api.types import RolloutCost
+from gaitlab.engine.checks import MAX_DISTANCE as EXPLODED_DISTANCE
+from gaitlab.engine.checks import MAX_HEIGHT as EXPLODED_HEIGHT
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # dm_control must not try to open an X display
 
-from gaitlab.core.types import Rollout
+from gaitlab.api.types import Rollout
 from gaitlab.robots.mjcf import build_mjcf, sensor_layout
 from gaitlab.robots.spec import RobotSpec
 
@@ -145,8 +145,8 @@ class MujocoBackend(Backend):
         controls of every step: an episode of N physics steps holds N x (state + 2 sensors + 2 controls)
         float64 while it runs (the sensors twice when a fault splits it); ``threads`` threads run ``chunk``
         episodes each at once."""
-        from gaitlab.core.config import build_config
-        from gaitlab.core.executors import available_cores
+        from gaitlab.api.config import build_config
+        from gaitlab.engine.executors import available_cores
 
         cfg = build_config(cls.Config, config, f"backend {cls.name!r}")
         n = int(control_steps) * int(substeps) + 1
@@ -165,7 +165,7 @@ class MujocoBackend(Backend):
 
         self._mujoco = mujoco
         self._rollout_mod = mj_rollout
-        from gaitlab.core.executors import available_cores
+        from gaitlab.engine.executors import available_cores
 
         self.threads = self.config.threads or available_cores()
         self._pool = None  # concurrent.futures.ThreadPoolExecutor of `threads` threads, made on first use
@@ -181,6 +181,9 @@ class MujocoBackend(Backend):
 
         if isinstance(robot, ImportedRobot):
             return self._build_imported(robot)
+        from gaitlab.robots.mjcf import import_dm_control
+
+        import_dm_control()
         from dm_control import mjcf
 
         mujoco = self._mujoco
@@ -204,11 +207,14 @@ class MujocoBackend(Backend):
                            layout=sensor_layout(robot))
 
     def _build_imported(self, robot) -> MujocoModel:
-        """Compile a robot imported from a model file (:func:`gaitlab.robots.imported.mujoco_spec`)."""
+        """Compile a robot imported from a model file (:func:`gaitlab.robots.imported_mujoco.mujoco_spec`)."""
+        from gaitlab.robots.mjcf import import_dm_control
+
+        import_dm_control()
         from dm_control.mujoco import Physics, wrapper
 
-        from gaitlab.core.errors import ConfigError
-        from gaitlab.robots.imported import mujoco_spec
+        from gaitlab.api.errors import ConfigError
+        from gaitlab.robots.imported_mujoco import mujoco_spec
 
         mujoco = self._mujoco
         spec = mujoco_spec(robot, timestep=self.config.timestep, solver_iterations=self.config.solver_iterations)
@@ -488,7 +494,7 @@ class MujocoSession(StepSession):
         self.model = model
         self.data = self._mj.MjData(model.model) if data is None else data
         m = model.model
-        names = np.array(getattr(model.robot, "file_joint_names", model.robot.joint_names))[self._jp]
+        names = np.array(model.robot.file_joint_names)[self._jp]
         self._qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in names], dtype=int)
         self._vadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in names], dtype=int)
 

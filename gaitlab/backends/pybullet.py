@@ -18,12 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.core.budget import RolloutCost
-from gaitlab.core.checks import MAX_BASE_SPEED, MAX_JOINT_SPEED
-from gaitlab.core.checks import MAX_DISTANCE as EXPLODED_DISTANCE
-from gaitlab.core.checks import MAX_HEIGHT as EXPLODED_HEIGHT
-from gaitlab.core.interfaces import Backend, BackendCapabilities, StepSession
-from gaitlab.core.types import Rollout
+from gaitlab.api.interfaces import Backend, BackendCapabilities, StepSession
+from gaitlab.api.types import Rollout, RolloutCost
+from gaitlab.backends.pybullet_model import PybulletModel
+from gaitlab.engine.checks import MAX_BASE_SPEED, MAX_JOINT_SPEED
+from gaitlab.engine.checks import MAX_DISTANCE as EXPLODED_DISTANCE
+from gaitlab.engine.checks import MAX_HEIGHT as EXPLODED_HEIGHT
 from gaitlab.robots.spec import RobotSpec
 from gaitlab.robots.urdf import urdf_xml
 
@@ -69,30 +69,6 @@ class PybulletConfig:
             raise ValueError("solver_iterations must be >= 1")
 
 
-@dataclass
-class PybulletModel:
-    """A robot loaded in this backend's physics client."""
-
-    robot: RobotSpec
-    body: int
-    plane: int
-    joints: list[int]  # PyBullet joint indices of the present joints, in RobotSpec order
-    feet: list[int]  # PyBullet link indices of the present feet
-    kp: np.ndarray  # (J',) servo gains in force now
-    kv: np.ndarray
-    tau_max: np.ndarray
-    z0: float
-    dynamics_of: RobotSpec | None = None  # the robot whose servos / limits / friction are applied
-    #: an imported robot's base: its centre of mass (3,) and inertial frame (x, y, z, w) in the base link
-    #: frame (PyBullet reports the inertial frame; a Rollout gives the link frame). None: they coincide.
-    base_inertial: tuple | None = None
-    foot_points: np.ndarray | None = None  # (L', 3) an imported robot's foot points in the foot link frames [m]
-
-    def servo_list(self) -> list[tuple[float, float, float]]:
-        """(kp, kv, tau_max) of each present joint, as floats, for the servo loop."""
-        return list(zip(self.kp.tolist(), self.kv.tolist(), self.tau_max.tolist()))
-
-
 class PybulletBackend(Backend):
     """PyBullet in DIRECT mode (no GUI), one physics client per backend instance."""
 
@@ -110,7 +86,7 @@ class PybulletBackend(Backend):
     def rollout_cost(cls, config, robot, control_steps: int, substeps: int) -> RolloutCost:
         """One episode at a time; it records at the control rate only (one episode's arrays, and their copy
         into the batch's)."""
-        from gaitlab.core.budget import rollout_bytes
+        from gaitlab.engine.budget import rollout_bytes
 
         cost = super().rollout_cost(config, robot, control_steps, substeps)
         return dataclasses.replace(cost, working_bytes=2 * rollout_bytes(control_steps, robot.n_joints, robot.n_legs))
@@ -400,11 +376,11 @@ class PybulletBackend(Backend):
         """(F, H, W, 3) uint8 frames of poses of ``model``'s robot, drawn by TinyRenderer in a client of their
         own (:mod:`gaitlab.backends.render_pybullet`)."""
         from gaitlab.backends.render_pybullet import render_frames
-        from gaitlab.core.render import RenderUnavailable
+        from gaitlab.engine.render import RenderUnavailable
 
         if not isinstance(model.robot, RobotSpec):
             raise RenderUnavailable(f"PyBullet renders gaitlab's own robot descriptions only, not the imported "
-                                    f"model {getattr(model.robot, 'name', '?')!r}: render it with --backend mujoco")
+                                    f"model {model.robot.name!r}: render it with --backend mujoco")
         return render_frames(self._p, self.urdf(model.robot), model, states, camera, options)
 
     def close(self) -> None:

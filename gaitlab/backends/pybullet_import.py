@@ -15,7 +15,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
 
 #: Largest relative difference of total mass between PyBullet's load of an MJCF and MuJoCo's.
 MASS_TOLERANCE = 0.01
@@ -74,7 +74,7 @@ def _urdf_copy(robot, tmp: str) -> str:
 
 def build_imported(backend, robot):
     """Load an imported robot into ``backend`` (a PybulletBackend) -> PybulletModel."""
-    from gaitlab.backends.pybullet import PybulletModel
+    from gaitlab.backends.pybullet_model import PybulletModel
 
     if not all(robot.present):
         raise ConfigError("removing a leg of an imported robot is not supported")

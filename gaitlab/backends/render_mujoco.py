@@ -19,7 +19,7 @@ import os
 
 import numpy as np
 
-from gaitlab.core.render import (
+from gaitlab.engine.render import (
     FLOOR_RGBA,
     GRID_MAJOR,
     GRID_MAJOR_RGBA,

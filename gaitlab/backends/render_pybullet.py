@@ -14,7 +14,7 @@ import tempfile
 
 import numpy as np
 
-from gaitlab.core.render import (
+from gaitlab.engine.render import (
     FLOOR_RGBA,
     GRID_MAJOR,
     GRID_MAJOR_RGBA,
@@ -33,7 +33,7 @@ TEXTURE_PX = 400
 
 
 def grid_texture() -> np.ndarray:
-    """(N, N, 3) uint8 texture of one metre of floor: the grid of :mod:`gaitlab.core.render` (lines on the
+    """(N, N, 3) uint8 texture of one metre of floor: the grid of :mod:`gaitlab.engine.render` (lines on the
     cell edges, so repeats join seamlessly)."""
     n = TEXTURE_PX
     img = np.empty((n, n, 3), dtype=np.uint8)

@@ -1,4 +1,4 @@
-"""CLI commands ``adapt`` (recover a damaged robot from a map) and ``bench adapt`` (registered in cli.py)."""
+"""CLI commands ``adapt`` (recover a damaged robot from a map) and ``bench adapt`` (registered in gaitlab/cli/app.py)."""
 
 from __future__ import annotations
 
@@ -35,11 +35,11 @@ def adapt(scenario, defects, map_path, trials, backend, duration, seed, ite_opt,
 
     from rich.console import Console
 
-    from gaitlab.core.adapt import map_run_config
-    from gaitlab.core.config import parse_kv
-    from gaitlab.core.defects import parse_defect
-    from gaitlab.core.runner import start_run
+    from gaitlab.api.config import parse_kv
+    from gaitlab.engine.damage import parse_defect
     from gaitlab.optimizers.maps import load_map
+    from gaitlab.runs.lifecycle import start_run
+    from gaitlab.studies.adapt import map_run_config
 
     bmap = load_map(map_path or None)
     opts = {}
@@ -95,9 +95,9 @@ def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duratio
     """
     from pathlib import Path
 
-    from gaitlab.core.adapt import plot_bench, run_bench
-    from gaitlab.core.scenarios import expand
+    from gaitlab.engine.scenarios import expand
     from gaitlab.optimizers.maps import load_map
+    from gaitlab.studies.adapt import plot_bench, run_bench
 
     names = [s.name for item in _split(scenarios) for s in expand(item)]
     opts = [o.replace(";", ",") for o in _split(optimizers)]
@@ -139,8 +139,8 @@ def bench_transfer(scenarios, modes, seeds, generations, init, duration, out, as
     """
     from pathlib import Path
 
-    from gaitlab.core.scenarios import expand
-    from gaitlab.core.transfer import run_transfer
+    from gaitlab.engine.scenarios import expand
+    from gaitlab.studies.transfer import run_transfer
 
     names = [s.name for item in _split(scenarios) for s in expand(item)]
 

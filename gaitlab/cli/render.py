@@ -1,50 +1,33 @@
-"""CLI command ``render`` (registered in gaitlab/cli.py): a video of a gait walking. Heavy imports stay inside."""
+"""CLI command ``render`` (registered in gaitlab/cli/app.py): a video of a gait walking. Heavy imports stay inside."""
 
 from __future__ import annotations
 
 import click
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
 
 
 def gait_and_params(gait_file, preset, controller):
     """(Gait, how to get its params from the built controller, a label) of a gait file or a preset."""
-    from gaitlab.core.gait import Gait, check_params, load_gait
+    from gaitlab.engine.gait_episode import gait_source
 
-    if (gait_file is None) == (preset is None):
-        raise click.UsageError("give either a GAIT_FILE or --preset NAME")
-    if gait_file is not None:
-        gait = load_gait(gait_file)
-        return gait, (lambda ctrl: check_params(gait, ctrl, where=f"gait file {gait_file!r}")), str(gait_file)
-    gait = Gait(controller=controller, params=None)
-    return gait, (lambda ctrl: ctrl.preset(preset)), f"preset {preset!r}"
-
-
-def gait_episode(gait, backend: str, robot=None, scenario=None, defects=(), duration=None, backend_config=None):
-    """The EpisodeSpec of a gait as ``gaitlab eval`` builds it: the gait's robot and damage (or
-    ``scenario``'s), plus extra ``defects``, on ``backend``."""
-    from gaitlab.core.defects import damage_specs
-    from gaitlab.core.episode import EpisodeSpec
-
-    return EpisodeSpec(robot=robot or gait.robot, defects=tuple(damage_specs(gait.defects, scenario, defects)),
-                       controller=gait.controller, controller_config=dict(gait.controller_config), backend=backend,
-                       backend_config=dict(backend_config or {}), duration=duration or gait.duration,
-                       control_dt=gait.control_dt)
+    src = gait_source(gait_file, preset, controller)
+    return src.gait, src.params_of, str(gait_file) if gait_file is not None else f"preset {preset!r}"
 
 
 def render_clips(gait, params_of, backends: list[str], options, robot=None, scenario=None, defects=(),
                  duration=None, backend_config=None, registry=None):
     """Build the gait's episode on each backend (as ``gaitlab eval`` does) and render it; list of Clips."""
-    from gaitlab.core.episode import build_episode
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.render import render_episodes
+    from gaitlab.engine.gait_episode import gait_episode
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.engine.render import render_episodes
 
     registry = registry or get_registry()
-    specs = [gait_episode(gait, b, robot, scenario, defects, duration, backend_config) for b in backends]
     episodes = []
     try:
-        for spec in specs:
-            episodes.append(build_episode(spec, registry))
+        for b in backends:
+            episodes.append(gait_episode(gait, b, registry, robot=robot, scenario=scenario, defects=defects,
+                                         duration=duration, backend_config=backend_config))
         params = params_of(episodes[0].controller)
         return render_episodes(episodes, params, options)
     finally:
@@ -85,7 +68,7 @@ def render(gait_file, preset, controller, backend, side_by_side, backends, robot
     The episode is evaluated exactly as 'gaitlab eval' does (the printed score is that evaluation's); the
     frames are its states, drawn headless (MuJoCo: EGL or OSMesa, MUJOCO_GL; PyBullet: TinyRenderer).
     """
-    from gaitlab.core.render import RenderOptions
+    from gaitlab.engine.render import RenderOptions
     from gaitlab.reports.video import GAP, clip_frames, video_format, write_video
 
     engines = [b.strip() for b in backends.split(",") if b.strip()] if side_by_side else [backend]
@@ -155,12 +138,12 @@ def view(gait_file, preset, controller, robot, scenario, defects, duration, spee
     if not speed > 0:
         raise ConfigError(f"--speed must be > 0, got {speed}")
     os.environ.setdefault("MUJOCO_GL", "glfw")  # the viewer's window, before mujoco is imported
-    from gaitlab.core.episode import build_episode
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.render import frame_states
+    from gaitlab.engine.gait_episode import gait_episode
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.engine.render import frame_states
 
     gait, params_of, source = gait_and_params(gait_file, preset, controller)
-    ep = build_episode(gait_episode(gait, "mujoco", robot, scenario, defects, duration), get_registry())
+    ep = gait_episode(gait, "mujoco", get_registry(), robot=robot, scenario=scenario, defects=defects, duration=duration)
     try:
         params = params_of(ep.controller)
         result = ep.evaluator(params[None])

@@ -9,32 +9,25 @@ import click
 
 def robot_summary(robot) -> dict:
     """Plain data: legs, joints (limits, servos), masses, and for an imported robot what was not mapped."""
-    from gaitlab.core.robot import leg_joint_indices
+    from gaitlab.api.robot import leg_joint_indices
 
     limits = robot.joint_limits
     out = {"name": robot.name, "kind": type(robot).__name__, "mass_kg": float(robot.total_mass),
            "n_legs": robot.n_legs, "n_joints": robot.n_joints, "legs": []}
-    joints = getattr(robot, "joints", None)  # an imported robot's joints carry their servos
+    servos = robot.joint_servos()
     for leg_name, idx in zip(robot.leg_names, leg_joint_indices(robot)):
         rows = []
         for k in idx:
             row = {"name": robot.joint_names[k], "range_rad": [float(limits[k, 0]), float(limits[k, 1])]}
-            if joints is not None:
-                j = joints[k]
-                row.update(kp=j.kp, kv=j.kv, torque_limit=j.torque_limit, servo=j.servo_source, initial=j.initial)
+            row.update(servos[k])
             rows.append(row)
         out["legs"].append({"name": leg_name, "joints": rows})
-    legs = getattr(robot, "legs", ())
-    for entry, leg in zip(out["legs"], legs):
+    for entry, leg in zip(out["legs"], robot.legs):
         entry["mount_m"] = [float(x) for x in leg.mount]
-        if hasattr(leg, "foot"):
+        entry["mass_kg"] = float(leg.mass)
+        if robot.path is not None:  # an imported leg: the link its foot is
             entry["foot"] = leg.foot
-            entry["mass_kg"] = float(leg.mass)
-        elif hasattr(leg, "servos"):  # a parametric leg
-            entry["mass_kg"] = float(leg.mass)
-            for row, servo in zip(entry["joints"], leg.servos):
-                row.update(kp=servo.kp, kv=servo.kv, torque_limit=servo.torque_limit, servo="parametric")
-    if hasattr(robot, "path"):
+    if robot.path is not None:
         out.update(path=robot.path, format=robot.format, base=robot.base, spawn_height_m=robot.spawn_height,
                    not_mapped=list(robot.notes))
     return out
@@ -47,14 +40,14 @@ def inspect_cmd(robot, as_json):
     """What gaitlab finds in ROBOT: a model file (.xml MJCF, .urdf; options after ':', e.g.
     'a1.urdf:pose=[0,0.8,-1.6]') or a registered robot (e.g. 'quadruped:tibia=0.1'): legs, joints, ranges,
     masses, servos, and what it could not map."""
-    from gaitlab.core.runner import build_robot
+    from gaitlab.engine.robots import build_robot
 
     spec = build_robot(robot)
     data = robot_summary(spec)
     if as_json:
         click.echo(json.dumps(data))
         return
-    if hasattr(spec, "path"):
+    if spec.path is not None:
         from gaitlab.robots.imported import describe
 
         click.echo(describe(spec))

@@ -1,4 +1,4 @@
-"""CLI commands ``gaits``, ``plot`` and ``compare`` (registered in gaitlab/cli.py). Heavy imports stay inside."""
+"""CLI commands ``gaits``, ``plot`` and ``compare`` (registered in gaitlab/cli/app.py). Heavy imports stay inside."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import click
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON object.")
 def gaits(robot, as_json):
     """List the preset gaits of every controller ('gaitlab eval --preset NAME --controller C')."""
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import build_robot
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.engine.robots import build_robot
 
     registry = get_registry()
     spec = build_robot(robot)
@@ -51,7 +51,7 @@ def plot_map(map_path, out):
     """A behaviour-performance map (a map file, a map-elites run folder or a shipped map's name; default:
     the shipped map): coverage and QD score against evaluations, and the best elite over pairs of duty
     factors."""
-    from gaitlab.core.robot import build_robot
+    from gaitlab.engine.robots import build_robot
     from gaitlab.optimizers.maps import load_map
     from gaitlab.reports.plots import map_figure
 
@@ -73,23 +73,18 @@ def plot_map(map_path, out):
 @click.option("--out", required=True, type=click.Path(dir_okay=False), help="PNG file to write.")
 def plot_gait(gait_file, preset, controller, backend, scenario, duration, window, out):
     """Joint trajectories and the foot-contact (gait) diagram of a gait played on a backend."""
-    from gaitlab.core.defects import damage_specs
-    from gaitlab.core.episode import EpisodeSpec, build_episode
-    from gaitlab.core.gait import Gait, check_params, load_gait
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.gait_episode import gait_episode, gait_source
+    from gaitlab.engine.registry import get_registry
     from gaitlab.reports.gaitplot import gait_figure
 
-    if (gait_file is None) == (preset is None):
-        raise click.UsageError("give either a GAIT_FILE or --preset NAME")
     registry = get_registry()
-    gait = load_gait(gait_file) if gait_file else Gait(controller=controller, params=None)
+    src = gait_source(gait_file, preset, controller)
+    gait = src.gait
     dur = duration or gait.duration
-    ep = build_episode(EpisodeSpec(robot=gait.robot, defects=tuple(damage_specs(gait.defects, scenario)),
-                                   controller=gait.controller, controller_config=dict(gait.controller_config),
-                                   backend=backend, duration=dur, control_dt=gait.control_dt), registry)
+    ep = gait_episode(gait, backend, registry, scenario=scenario, duration=dur)
     try:
         ctrl, damage, ev = ep.controller, ep.defects, ep.evaluator
-        params = ctrl.preset(preset) if preset else check_params(gait, ctrl, where=f"gait file {gait_file!r}")
+        params = src.params_of(ctrl)
         targets = ev.targets(params[None])[0]
         res = ev(params[None])
     finally:
@@ -109,9 +104,9 @@ def plot_gait(gait_file, preset, controller, backend, scenario, duration, window
 @click.option("--x", "x", type=click.Choice(["evaluations", "generation"]), default="evaluations", show_default=True)
 def plot_run(run_dirs, out, x):
     """Learning curves (best so far, per generation best) of one or more run folders."""
-    from gaitlab.core.errors import ConfigError
-    from gaitlab.core.runstore import RunStore
+    from gaitlab.api.errors import ConfigError
     from gaitlab.reports.gaitplot import curves_figure
+    from gaitlab.runs.store import RunStore
 
     groups = {}
     for d in run_dirs:
@@ -141,11 +136,11 @@ def compare(variants, optimizers, seeds, generations, backend, controller, contr
     from rich.console import Console
     from rich.table import Table
 
-    from gaitlab.core.compare import parse_variant, run_comparison
-    from gaitlab.core.errors import ConfigError
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import RunConfig
+    from gaitlab.api.errors import ConfigError
+    from gaitlab.engine.registry import get_registry
     from gaitlab.reports.gaitplot import curves_figure
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.studies.compare import parse_variant, run_comparison
 
     parsed = [parse_variant(v) for v in variants]
     if optimizers:
@@ -154,7 +149,7 @@ def compare(variants, optimizers, seeds, generations, backend, controller, contr
         raise click.UsageError("give at least one --variant or --optimizers")
     if seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {seeds}")
-    from gaitlab.core.config import parse_kv
+    from gaitlab.api.config import parse_kv
 
     ctrl_cfg: dict = {}
     for item in controller_opt:

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import click
 
+from gaitlab.cli.options import _kv
+
 
 def _floats(text: str, what: str) -> tuple[float, ...]:
     try:
@@ -22,13 +24,6 @@ def _floats(text: str, what: str) -> tuple[float, ...]:
     return values
 
 
-def _kv(ctx, param, value):
-    from gaitlab.core.config import parse_kv
-
-    out: dict = {}
-    for item in value or ():
-        out.update(parse_kv(item, f"option {param.opts[0]}"))
-    return out
 
 
 @click.command()
@@ -61,10 +56,10 @@ def validate(targets, preset, controller, backends, robot, scenario, defects, se
     TARGETS is one gait file (GAIT.json), or one or more run folders: their top-k gaits are scored on
     every engine (rank correlation; a transfer matrix when the runs were evolved on different engines).
     """
-    from gaitlab.core.defects import damage_specs
-    from gaitlab.core.errors import ConfigError
-    from gaitlab.core.gait import Gait, load_gait
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.api.errors import ConfigError
+    from gaitlab.engine.damage import damage_specs
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.formats.gait import Gait, load_gait
     from gaitlab.reports import validation as v
 
     t0 = time.perf_counter()
@@ -105,8 +100,8 @@ def validate(targets, preset, controller, backends, robot, scenario, defects, se
             gait = Gait(controller=controller, params=None, robot=robot or "hexapod")
             ctrl = registry.get("controller", controller)
             specs = damage_specs([], scenario, defects)
-            from gaitlab.core.defects import build_defects
-            from gaitlab.core.runner import build_robot
+            from gaitlab.engine.damage import build_defects
+            from gaitlab.engine.robots import build_robot
 
             damaged = build_defects(specs, build_robot(gait.robot), registry).robot
             params = ctrl(damaged).preset(preset)

@@ -37,11 +37,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.interfaces import Controller
+from gaitlab.api.robot import require_three_joint_legs
+from gaitlab.api.types import ParamSpace
 from gaitlab.controllers.gaits import gait_phases
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.interfaces import Controller
-from gaitlab.core.robot import require_three_joint_legs
-from gaitlab.core.types import ParamSpace
 
 NETWORK_GENES = ("omega", "coupling")
 LEG_GENES = ("psi", "lift_phase", "coxa.amp", "coxa.offset", "femur.amp", "femur.offset",

@@ -39,12 +39,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.interfaces import Controller
+from gaitlab.api.robot import require_three_joint_legs
+from gaitlab.api.types import ParamSpace
 from gaitlab.controllers import legik
 from gaitlab.controllers.gaits import GAITS, swing_onsets
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.interfaces import Controller
-from gaitlab.core.robot import require_three_joint_legs
-from gaitlab.core.types import ParamSpace
 
 AXES = ("dx", "dy", "dz")
 #: Hard bounds and initial ranges (low, high) of the offsets [m] and the period [s].

@@ -15,7 +15,7 @@ two-link problem of the femur and tibia, on the branch ``q_t = asin(...)`` in [-
 above the foot: the branch of the zero pose). A point out of reach is first moved onto the workspace:
 its distance from the femur joint is clipped into ``[|f - t| + margin, f + t - margin]`` along the same
 direction (and a point inside the coxa's circle is pushed out to it); the joint limits are applied by
-the controller afterwards (:meth:`gaitlab.core.interfaces.Controller.trajectory`). Engine-free, vectorised
+the controller afterwards (:meth:`gaitlab.api.interfaces.Controller.trajectory`). Engine-free, vectorised
 over any leading batch axes.
 """
 

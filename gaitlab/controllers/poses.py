@@ -23,10 +23,10 @@ from typing import Literal
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.interfaces import Controller
-from gaitlab.core.robot import require_three_joint_legs
-from gaitlab.core.types import ParamSpace
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.interfaces import Controller
+from gaitlab.api.robot import require_three_joint_legs
+from gaitlab.api.types import ParamSpace
 
 POSES = ("back-down", "front-down", "lifted")
 BACK, FRONT, LIFTED = 0, 1, 2

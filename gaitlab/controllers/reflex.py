@@ -1,6 +1,6 @@
 """A reflex controller (Cruse / Walknet style): local swing-stance rules in each leg, coupled to its neighbours.
 
-Closed loop (:class:`gaitlab.core.interfaces.ClosedLoopController`): every control step it reads each leg's
+Closed loop (:class:`gaitlab.api.interfaces.ClosedLoopController`): every control step it reads each leg's
 coxa angle and foot contact and decides per leg, vectorised over the batch:
 
 * **stance**: the coxa target moves back (towards negative angles: the foot goes back and the body
@@ -45,11 +45,11 @@ from typing import Literal
 
 import numpy as np
 
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.interfaces import ClosedLoopController
+from gaitlab.api.robot import require_three_joint_legs
+from gaitlab.api.types import ParamSpace
 from gaitlab.controllers.gaits import GAITS, _ranks, swing_onsets
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.interfaces import ClosedLoopController
-from gaitlab.core.robot import require_three_joint_legs
-from gaitlab.core.types import ParamSpace
 
 #: gene -> (low, high) hard bounds. Random gaits and the GA's mutations draw from the whole range (the rules
 #: keep most gaits on their feet, so there is no need for a narrower start).

@@ -25,9 +25,9 @@ from typing import Literal
 
 import numpy as np
 
-from gaitlab.core.interfaces import Controller
-from gaitlab.core.robot import mirror_legs, require_three_joint_legs
-from gaitlab.core.types import ParamSpace
+from gaitlab.api.interfaces import Controller
+from gaitlab.api.robot import mirror_legs, require_three_joint_legs
+from gaitlab.api.types import ParamSpace
 from gaitlab.robots.spec import JOINT_KINDS
 
 GENES = ("A", "B", "C", "D", "E", "F", "G")
@@ -74,7 +74,7 @@ class SinCosController(Controller):
         source, shift = np.arange(n_l), np.zeros(n_l)
         if self.config.symmetry == "none":
             return source, shift
-        from gaitlab.core.errors import ConfigError
+        from gaitlab.api.errors import ConfigError
 
         images = mirror_legs(self.robot)
         for i, leg in enumerate(self.robot.legs):

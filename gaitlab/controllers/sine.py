@@ -19,11 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaitlab.api.interfaces import Controller
+from gaitlab.api.robot import three_joint_legs
+from gaitlab.api.types import ParamSpace
 from gaitlab.controllers.gaits import gait_phases
 from gaitlab.controllers.sincos import BOUNDS, FREQUENCY_CHOICES, INIT
-from gaitlab.core.interfaces import Controller
-from gaitlab.core.robot import three_joint_legs
-from gaitlab.core.types import ParamSpace
 
 GENES = ("A", "B", "C")
 
@@ -48,7 +48,7 @@ class SineController(Controller):
         super().__init__(robot, config)
         self.space = self._make_space()
         # a robot that stands in a pose other than all-zero angles (an imported one) oscillates about it
-        neutral = getattr(robot, "neutral_pose", None)
+        neutral = robot.neutral_pose
         self._neutral = None if neutral is None else np.asarray(neutral, dtype=float).reshape(self.n_joints)
 
     def _make_space(self) -> ParamSpace:

@@ -29,11 +29,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.interfaces import Controller
+from gaitlab.api.robot import require_three_joint_legs
+from gaitlab.api.types import ParamSpace
 from gaitlab.controllers.gaits import swing_onsets
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.interfaces import Controller
-from gaitlab.core.robot import require_three_joint_legs
-from gaitlab.core.types import ParamSpace
 
 #: Samples of one period, the Gaussian filter's standard deviation and half width (in samples).
 SAMPLES, SIGMA, HALF_WIDTH = 100, 3.0, 10

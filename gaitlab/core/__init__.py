@@ -1,9 +1,8 @@
-"""Engine-free core of gaitlab: types, interfaces, plugins, evaluation, fitness and the run store.
-
-Nothing in ``gaitlab.core`` imports mujoco, dm_control or pybullet.
+"""Deprecated package: gaitlab 0.1's ``gaitlab.core``, split into :mod:`gaitlab.api` (contracts),
+:mod:`gaitlab.engine` (evaluation), :mod:`gaitlab.runs`, :mod:`gaitlab.studies` and the built-in plugin
+packages. Every documented ``gaitlab.core.*`` path still imports, with a DeprecationWarning naming the new one.
 """
 
-from gaitlab.core.errors import ConfigError, GaitlabError, PluginError
-from gaitlab.core.types import ParamSpace, Rollout
+from gaitlab.core._moved import forward
 
-__all__ = ["ConfigError", "GaitlabError", "ParamSpace", "PluginError", "Rollout"]
+__getattr__ = forward(__name__, ('gaitlab.api.errors', 'gaitlab.api.types'))

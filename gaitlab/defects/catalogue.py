@@ -13,10 +13,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from gaitlab.core.config import build_config
-from gaitlab.core.defects import Defect, Push, joint_kind_index, present_leg
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.robot import ModelEdit
+from gaitlab.api.config import build_config
+from gaitlab.api.defects import Defect, Push, joint_kind_index, present_leg
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.robot import ModelEdit
 from gaitlab.robots.spec import JOINT_KINDS, LinkSpec, RobotSpec
 
 
@@ -29,7 +29,7 @@ def _parametric(defect, robot) -> None:
     """ConfigError unless ``robot`` is a parametric RobotSpec (what this defect edits)."""
     if not isinstance(robot, RobotSpec):
         raise ConfigError(f"defect {defect.name!r} edits the parametric robot description and cannot apply to "
-                          f"robot {getattr(robot, 'name', '?')!r} ({type(robot).__name__}); on imported robots "
+                          f"robot {robot.name!r} ({type(robot).__name__}); on imported robots "
                           "use 'latency' or 'noise'")
 
 
@@ -290,7 +290,7 @@ class PhysicsConfig:
 class Physics(Defect):
     """Physics parameters scaled together: floor friction, servo gains and torque limits, body mass.
 
-    Not damage but a draw of randomised physics (``--randomize``, :mod:`gaitlab.core.multi`): one
+    Not damage but a draw of randomised physics (``--randomize``, :mod:`gaitlab.engine.multi`): one
     instance per drawn episode, applied on top of the scenario's defects on every engine alike.
     """
 
@@ -509,7 +509,7 @@ class FaultAt(Defect):
         own = {k: config.pop(k) for k in ("at", "defect") if k in config}
         self.config = build_config(FaultAtConfig, own, f"defect {self.name!r}")
         if registry is None:
-            from gaitlab.core.plugins import get_registry
+            from gaitlab.engine.registry import get_registry
 
             registry = get_registry()
         cls = registry.get("defect", self.config.defect)
@@ -541,7 +541,7 @@ class FaultAt(Defect):
     @property
     def causal(self) -> bool:
         """Causal when the inner defect is (or does not edit targets at all)."""
-        return type(self.inner).modify_targets is Defect.modify_targets or bool(getattr(self.inner, "causal", False))
+        return type(self.inner).modify_targets is Defect.modify_targets or self.inner.causal
 
     def claims(self, robot):
         return self.inner.claims(robot)

@@ -3,14 +3,15 @@
 Hexapod legs: FR, MR, RR, RL, ML, FL (the study's legs 1..6, numbered around the body). A scenario that names
 a leg a robot does not have refuses to run on it (one line). ``all-leg-loss`` is a family: the hexapod's 6
 single-leg and 15 two-leg losses, named ``leg-loss:<legs>``; ``leg-loss:<legs>`` (e.g. ``leg-loss:R2+L3``)
-works for the legs of any robot (see :func:`gaitlab.core.scenarios.get_scenario`).
+works for the legs of any robot (see :func:`gaitlab.engine.scenarios.get_scenario`).
 """
 
 from __future__ import annotations
 
 import itertools
 
-from gaitlab.core.scenarios import Scenario, expand, get_scenario, leg_loss  # noqa: F401  (re-exported)
+from gaitlab.api.scenarios import Scenario, leg_loss  # noqa: F401  (re-exported)
+from gaitlab.engine.scenarios import expand, get_scenario  # noqa: F401  (re-exported)
 
 LEG_NAMES = ("FR", "MR", "RR", "RL", "ML", "FL")
 

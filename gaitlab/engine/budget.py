@@ -25,10 +25,12 @@ side; they are not a measurement (docs/reliability.md). Engine-free.
 from __future__ import annotations
 
 import math
+import os
 import re
 from dataclasses import dataclass
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.types import RolloutCost
 
 #: Default memory budget of a batch [bytes] (``--max-memory 4GB``).
 DEFAULT_MAX_MEMORY = 4e9
@@ -40,32 +42,20 @@ _UNITS = {"": 1, "b": 1, "k": 1e3, "kb": 1e3, "m": 1e6, "mb": 1e6, "g": 1e9, "gb
 _TIMES = {"": 1, "s": 1, "sec": 1, "min": 60, "m": 60, "h": 3600, "hr": 3600, "d": 86400}
 
 
+def available_cores() -> int:
+    """CPU cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 class BudgetError(ConfigError):
     """A batch that does not fit the memory or time budget (one line, exit status 2)."""
 
 
-@dataclass(frozen=True)
-class RolloutCost:
-    """What a backend's rollout of one episode costs, declared from its options before anything is built.
-
-    Attributes:
-        physics_steps: physics steps of one episode.
-        working_bytes: memory one episode holds while it runs, beyond its Rollout at the control rate
-            (MuJoCo: the state and sensor data of every physics step) [bytes].
-        in_flight: episodes that run at once in one rollout call (threads x episodes per call).
-        parallel: cores one rollout call keeps busy.
-        steps_per_second: nominal physics steps per second on one core for this robot.
-    """
-
-    physics_steps: int
-    working_bytes: int = 0
-    in_flight: int = 1
-    parallel: int = 1
-    steps_per_second: float = 10_000.0
-
-
 def rollout_bytes(control_steps: int, n_joints: int, n_legs: int) -> int:
-    """Bytes of one episode's :class:`~gaitlab.core.types.Rollout`: T samples of base pose (7), joint
+    """Bytes of one episode's :class:`~gaitlab.api.types.Rollout`: T samples of base pose (7), joint
     positions, speeds and torques (3 J), foot positions and velocities (6 L) as float64 and foot
     contacts (L) as bool."""
     return control_steps * ((7 + 3 * n_joints + 6 * n_legs) * 8 + n_legs) + 64
@@ -169,7 +159,6 @@ def plan_batch(batch: int, n_params: int, control_steps: int, n_joints: int, n_l
         duration, timestep: the episode length [s] and physics step [s], only to word the message.
     """
     if cores is None:
-        from gaitlab.core.executors.workers import available_cores
 
         cores = available_cores()
     batch = int(batch)

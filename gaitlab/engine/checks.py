@@ -14,8 +14,8 @@ import dataclasses
 
 import numpy as np
 
-from gaitlab.core.errors import PluginError
-from gaitlab.core.types import Rollout
+from gaitlab.api.errors import PluginError
+from gaitlab.api.types import Rollout
 
 #: |x| or |y| of the base beyond this [m]: the robot was thrown away.
 MAX_DISTANCE = 100.0

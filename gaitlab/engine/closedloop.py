@@ -1,6 +1,6 @@
-"""Closed-loop episodes: a :class:`~gaitlab.core.interfaces.ClosedLoopController` played on the backends' step
-interface (:meth:`Backend.session <gaitlab.core.interfaces.Backend.session>`), recorded as the same
-:class:`~gaitlab.core.types.Rollout` as ``Backend.rollout`` gives, so fitness, measures and failure flags
+"""Closed-loop episodes: a :class:`~gaitlab.api.interfaces.ClosedLoopController` played on the backends' step
+interface (:meth:`Backend.session <gaitlab.api.interfaces.Backend.session>`), recorded as the same
+:class:`~gaitlab.api.types.Rollout` as ``Backend.rollout`` gives, so fitness, measures and failure flags
 apply unchanged. Engine-free.
 
 Per control step k (T steps of ``control_dt``): the controller turns the observation at k dt_c into joint
@@ -18,7 +18,7 @@ Defects:
   the session's model is built from the damaged robot, as for ``rollout``;
 * run-time target edits (latency, noise, locked servos' held targets): applied at every step to the
   targets issued so far, keeping the last row, which is exact for defects that declare
-  :attr:`~gaitlab.core.defects.Defect.causal` (row k of their output depends on rows <= k only; the
+  :attr:`~gaitlab.api.defects.Defect.causal` (row k of their output depends on rows <= k only; the
   built-in ones do); a run-time defect that does not is refused (ConfigError);
 * ``fault-at``: the session switches robot at the fault's control step (:meth:`StepSession.apply_fault`);
 * pushes: refused (ConfigError): the step interface has no external forces.
@@ -33,10 +33,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from gaitlab.core.checks import MAX_DISTANCE, MAX_HEIGHT
-from gaitlab.core.errors import ConfigError, PluginError
-from gaitlab.core.faults import plugin_code
-from gaitlab.core.types import Rollout
+from gaitlab.api.errors import ConfigError, PluginError
+from gaitlab.api.faults import plugin_code
+from gaitlab.api.types import Rollout
+from gaitlab.engine.checks import MAX_DISTANCE, MAX_HEIGHT
 
 #: Observation keys recorded into the Rollout, with their per-episode shapes (J joints, L legs).
 RECORDED = ("base_pos", "base_quat", "joint_pos", "joint_vel", "joint_torque", "foot_pos", "foot_vel", "foot_contact")
@@ -59,13 +59,13 @@ def check_closed_loop(backend, defects, pushes) -> None:
 
 
 def _target_defect_ok(defect) -> bool:
-    from gaitlab.core.defects import Defect
+    from gaitlab.api.defects import Defect
 
-    return type(defect).modify_targets is Defect.modify_targets or bool(getattr(defect, "causal", False))
+    return type(defect).modify_targets is Defect.modify_targets or defect.causal
 
 
 def _needs_target_edits(defects) -> bool:
-    from gaitlab.core.defects import Defect
+    from gaitlab.api.defects import Defect
 
     return bool(defects) and any(type(d).modify_targets is not Defect.modify_targets for d in defects.defects)
 
@@ -95,10 +95,10 @@ def closed_loop_rollout(backend, model, controller, params: np.ndarray, t: np.nd
 
     Args:
         backend, model: a backend with a step interface and ``backend.build(robot)``.
-        controller: a :class:`~gaitlab.core.interfaces.ClosedLoopController` of ``model``'s robot.
+        controller: a :class:`~gaitlab.api.interfaces.ClosedLoopController` of ``model``'s robot.
         params: (B, P) parameter vectors; t: (T,) control step start times k dt_c [s].
         control_dt: control period [s]; defects: the DefectSet (run-time target edits); fault: optional
-            :class:`gaitlab.core.defects.Fault`; early_stop: stop stepping flipped episodes.
+            :class:`gaitlab.api.defects.Fault`; early_stop: stop stepping flipped episodes.
         played: optional list that receives the (B, T, J) joint targets sent to the engine [rad] (after the
             run-time defects; a stopped episode's later rows repeat its last).
 
@@ -118,7 +118,7 @@ def closed_loop_rollout(backend, model, controller, params: np.ndarray, t: np.nd
         played.append(np.concatenate(sent, axis=0))
     if len(parts) == 1:
         return parts[0]
-    from gaitlab.core.types import concat_rollouts
+    from gaitlab.api.types import concat_rollouts
 
     return concat_rollouts(parts)
 
@@ -178,7 +178,7 @@ def _play_group(backend, model, controller, params, t, control_dt, defects, faul
             for i, s in enumerate(sessions):
                 if active[i]:
                     o = s.step(targets[i], n_sub)
-                    if getattr(s, "diverged", False):
+                    if s.diverged:
                         diverged[i] = True
                     new.append(o)
                 else:

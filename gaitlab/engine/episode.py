@@ -4,7 +4,7 @@ An :class:`EpisodeSpec` says everything that fixes how a gait is scored: the rob
 controller, the backend and its options, the fitness, the behaviour measures, the episode length and the
 control period. It is plain data (names, numbers, JSON-able options), so it is picklable, hashable by
 digest and can be written down. :func:`build_episode` turns it into live components and an
-:class:`~gaitlab.core.evaluate.Evaluator`; runs (``gaitlab.core.runner.build_components``), the
+:class:`~gaitlab.engine.evaluate.Evaluator`; runs (``gaitlab.runs.build.build_components``), the
 executors' workers, ``gaitlab eval``, ``gaitlab plot gait`` and the adaptation benchmark all build their
 evaluator here, so every path applies the same defects, checks and failure flags.
 """
@@ -16,8 +16,8 @@ import json
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from gaitlab.core.budget import DEFAULT_MAX_MEMORY
-from gaitlab.core.errors import PluginError
+from gaitlab.api.errors import PluginError
+from gaitlab.engine.budget import DEFAULT_MAX_MEMORY
 
 
 @dataclass(frozen=True)
@@ -32,8 +32,8 @@ class EpisodeSpec:
         fitness, fitness_config: the score of an episode.
         measures: behaviour measure specs computed with every score.
         duration: default episode length t_max [s]; control_dt: control period [s].
-        early_stop: stop episodes once the robot flipped (see :class:`~gaitlab.core.evaluate.Evaluator`).
-        max_memory: memory budget of a batch [bytes] (:mod:`gaitlab.core.budget`): larger batches are
+        early_stop: stop episodes once the robot flipped (see :class:`~gaitlab.engine.evaluate.Evaluator`).
+        max_memory: memory budget of a batch [bytes] (:mod:`gaitlab.engine.budget`): larger batches are
             evaluated in chunks; it does not change a score.
     """
 
@@ -82,7 +82,7 @@ class Episode:
 
 def make_backend(registry, name: str, config: dict | None = None):
     """A started backend ``name`` with ``config``; PluginError naming it if its engine cannot start."""
-    from gaitlab.core.faults import plugin_code
+    from gaitlab.api.faults import plugin_code
 
     cls = registry.get("backend", name)
     with plugin_code(cls, "backend"):
@@ -101,12 +101,12 @@ def build_episode(spec: EpisodeSpec, registry=None, *, backend=None, executor=No
         backend: an open backend to reuse (it stays open on ``Episode.close``); default: a new one.
         executor: an executor for the Evaluator (a remote one must already be bound to this spec).
     """
-    from gaitlab.core.defects import build_defects
-    from gaitlab.core.evaluate import Evaluator
-    from gaitlab.core.faults import plugin_code
-    from gaitlab.core.measures import build_measures
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.robot import build_robot
+    from gaitlab.api.faults import plugin_code
+    from gaitlab.engine.damage import build_defects
+    from gaitlab.engine.evaluate import Evaluator
+    from gaitlab.engine.measuring import build_measures
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.engine.robots import build_robot
 
     registry = registry if registry is not None else get_registry()
     intact = build_robot(spec.robot, registry)

@@ -7,14 +7,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.core.budget import DEFAULT_MAX_MEMORY, BatchPlan, plan_batch
-from gaitlab.core.checks import check_rollout, check_scores
-from gaitlab.core.errors import ConfigError, PluginError
-from gaitlab.core.faults import bad_value, plugin_code
-from gaitlab.core.fitness import failure_reasons
-from gaitlab.core.interfaces import Backend, Controller, Fitness, is_closed_loop
-from gaitlab.core.measures import compute_measures
-from gaitlab.core.types import Rollout, concat_rollouts
+from gaitlab.api.errors import ConfigError, PluginError
+from gaitlab.api.faults import bad_value, plugin_code
+from gaitlab.api.interfaces import Backend, Controller, Fitness, is_closed_loop
+from gaitlab.api.types import Rollout, concat_rollouts
+from gaitlab.engine.budget import DEFAULT_MAX_MEMORY, BatchPlan, plan_batch
+from gaitlab.engine.checks import check_rollout, check_scores
+from gaitlab.engine.measuring import compute_measures
+from gaitlab.engine.metrics import failure_reasons
 
 
 @dataclass
@@ -28,7 +28,7 @@ class EvalResult:
         measures: (B, M) behaviour measures, the Evaluator's measures concatenated in order ((B, 0) when
             none were asked for; NaN rows for diverged episodes).
         variant_scores: a multi-variant evaluation's (B,) scores per variant key (several engines,
-            randomised physics: :class:`gaitlab.core.multi.MultiEvaluator`); None for one episode kind.
+            randomised physics: :class:`gaitlab.engine.multi.MultiEvaluator`); None for one episode kind.
     """
 
     scores: np.ndarray
@@ -75,22 +75,22 @@ class Evaluator:
         backend: an engine backend; model: ``backend.build(robot)``.
         controller: the gait law; fitness: the score function.
         duration: default episode length t_max [s]; control_dt: control period [s].
-        defects: optional :class:`gaitlab.core.defects.DefectSet` whose run-time part edits the targets
+        defects: optional :class:`gaitlab.engine.damage.DefectSet` whose run-time part edits the targets
             and whose ``fault`` (if any) switches the robot mid-episode. ``model`` must have been built
             from ``defects.robot``.
-        measures: optional list of :class:`gaitlab.core.measures.Measure` computed from every batch's Rollout
+        measures: optional list of :class:`gaitlab.api.measures.Measure` computed from every batch's Rollout
             (``EvalResult.measures``).
-        executor: optional :class:`gaitlab.core.executors.Executor`. A remote one (``processes``,
+        executor: optional :class:`gaitlab.engine.executors.Executor`. A remote one (``processes``,
             ``dask``, bound to the recipe of these same components) gets each batch cut into contiguous
             chunks, evaluates them in its workers and returns the rows in order (bit-identical scores);
             otherwise episodes run here on ``backend``.
         early_stop: stop episodes once their body is upside down (the backend must declare
-            ``capabilities.early_stop`` and the fitness :attr:`~gaitlab.core.interfaces.Fitness.flip_decides`,
+            ``capabilities.early_stop`` and the fitness :attr:`~gaitlab.api.interfaces.Fitness.flip_decides`,
             so no score changes). Flipped episodes then have NaN measures (a stopped episode's tail is not
             played; MAP-Elites skips flipped episodes anyway), and one that flips and would have diverged
             later is reported ``flipped``, not ``unstable`` (the same score).
         max_memory: memory budget of a batch [bytes]; a larger batch is evaluated in chunks of episodes
-            (:mod:`gaitlab.core.budget`), and an episode that alone exceeds it is refused (BudgetError).
+            (:mod:`gaitlab.engine.budget`), and an episode that alone exceeds it is refused (BudgetError).
     """
 
     def __init__(self, backend: Backend, model, controller: Controller, fitness: Fitness,
@@ -126,10 +126,10 @@ class Evaluator:
             if not decided:
                 raise ConfigError(f"fitness {fitness.name!r} does not declare that a flip decides its score "
                                   "(flip_decides), so early stop could change scores")
-        #: The controller acts on observations (:mod:`gaitlab.core.closedloop`): episodes run on the step interface.
+        #: The controller acts on observations (:mod:`gaitlab.engine.closedloop`): episodes run on the step interface.
         self.closed_loop = is_closed_loop(controller)
         if self.closed_loop:
-            from gaitlab.core.closedloop import check_closed_loop
+            from gaitlab.engine.closedloop import check_closed_loop
 
             check_closed_loop(backend, defects, self.pushes)
         backend.substeps(control_dt)  # validates the control period against the timestep
@@ -162,7 +162,7 @@ class Evaluator:
 
     def plan(self, batch: int, duration: float | None = None, keep_rollout: bool = False) -> BatchPlan:
         """How a batch of ``batch`` episodes of ``duration`` [s] fits :attr:`max_memory` (chunks of episodes);
-        BudgetError when not even one episode does. See :mod:`gaitlab.core.budget`."""
+        BudgetError when not even one episode does. See :mod:`gaitlab.engine.budget`."""
         duration = self.duration if duration is None else duration
         steps = control_times(duration, self.control_dt).size
         robot = self.controller.robot
@@ -174,6 +174,9 @@ class Evaluator:
                           max_memory=self.max_memory, lanes=self.executor.n_workers if remote else 1,
                           keep_rollout=keep_rollout, duration=duration,
                           timestep=self.backend.timestep if backend_cls.capabilities.timestep else None)
+
+    def close(self) -> None:
+        """Nothing to release: the backend and the executor are closed by whoever built them."""
 
     def __call__(self, params: np.ndarray, duration: float | None = None, *, with_rollout: bool = True) -> EvalResult:
         """Scores of (B, P) ``params``, in chunks of episodes when the batch does not fit :attr:`max_memory`
@@ -213,7 +216,7 @@ class Evaluator:
 
     def _closed_loop_rollout(self, params: np.ndarray, duration: float | None, played: list | None = None) -> Rollout:
         """The Rollout of a closed-loop controller's episodes, played on the step interface."""
-        from gaitlab.core.closedloop import closed_loop_rollout
+        from gaitlab.engine.closedloop import closed_loop_rollout
 
         t = control_times(self.duration if duration is None else duration, self.control_dt)
         rollout = closed_loop_rollout(self.backend, self.model, self.controller, params, t, self.control_dt,

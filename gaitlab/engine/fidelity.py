@@ -4,13 +4,13 @@ A backend declares its profiles as the class attribute ``fidelity_profiles`` (pr
 options). ``reference`` is the backend's defaults, the settings every score in the documentation and the
 golden tests are measured with; ``fast`` is the fastest setting whose scores still rank gaits as
 ``reference`` does (benchmarks/fidelity.py measures it; docs/performance.md). A search at ``fast``
-re-scores its best gaits at ``reference`` at the end (:func:`gaitlab.core.runner.start_run`), and
+re-scores its best gaits at ``reference`` at the end (:func:`gaitlab.runs.lifecycle.start_run`), and
 ``gaitlab eval`` / ``validate`` score at ``reference`` unless asked otherwise. Engine-free.
 """
 
 from __future__ import annotations
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
 
 #: The profile every backend has: its own defaults.
 REFERENCE = "reference"
@@ -18,7 +18,7 @@ REFERENCE = "reference"
 
 def fidelity_profiles(backend_cls) -> dict[str, dict]:
     """Profile name -> backend options of ``backend_cls`` (``reference`` always present)."""
-    profiles = dict(getattr(backend_cls, "fidelity_profiles", None) or {})
+    profiles = dict(backend_cls.fidelity_profiles)
     profiles.setdefault(REFERENCE, {})
     return profiles
 
@@ -32,7 +32,7 @@ def resolve_fidelity(backend_cls, fidelity: str, backend_config: dict | None = N
     """
     profiles = fidelity_profiles(backend_cls)
     if fidelity not in profiles:
-        raise ConfigError(f"backend {getattr(backend_cls, 'name', backend_cls)!r} has no fidelity profile "
+        raise ConfigError(f"backend {backend_cls.name!r} has no fidelity profile "
                           f"{fidelity!r}; profiles: {', '.join(sorted(profiles))}")
     return {**profiles[fidelity], **dict(backend_config or {})}
 

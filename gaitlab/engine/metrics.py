@@ -1,6 +1,6 @@
 """Gait metrics computed from a Rollout, the same way for every engine.
 
-Everything here reads only the engine-neutral :class:`~gaitlab.core.types.Rollout` fields, so a metric
+Everything here reads only the engine-neutral :class:`~gaitlab.api.types.Rollout` fields, so a metric
 means the same thing on MuJoCo and on PyBullet. Conventions: world z up, +x forward (the fitness
 direction); the robot starts facing +x. A sample k of a Rollout stands for the control interval that
 ends at ``t[k]``; time integrals weight each sample by ``dt_k = t[k] - t[k-1]`` (``t[-1] := 0``).
@@ -23,8 +23,7 @@ import math
 
 import numpy as np
 
-from gaitlab.core.fitness import forward_distance
-from gaitlab.core.types import Rollout
+from gaitlab.api.types import Rollout
 
 G = 9.81
 SLIP_SPEED_THRESHOLD = 0.05
@@ -35,6 +34,27 @@ MIN_DISTANCE = 0.01
 
 
 # ----------------------------------------------------------------------------- array helpers
+def forward_distance(rollout: Rollout) -> np.ndarray:
+    """(B,) x displacement of the base from its start to the last sample [m]."""
+    return rollout.base_pos[:, -1, 0] - rollout.base_start[:, 0]
+
+
+def score_distance(rollout: Rollout, flipped_score: float = -10.0, unstable_score: float = -10.0) -> np.ndarray:
+    """(B,) forward distance, replaced by ``flipped_score`` / ``unstable_score`` for failed episodes."""
+    score = forward_distance(rollout).astype(float)
+    score = np.where(rollout.flipped, flipped_score, score)
+    score = np.where(rollout.unstable | ~np.isfinite(score), unstable_score, score)
+    return score
+
+
+def failure_reasons(rollout: Rollout) -> list[str | None]:
+    """Per episode ``"unstable"``, ``"flipped"`` or None."""
+    out: list[str | None] = []
+    for unstable, flipped in zip(rollout.unstable, rollout.flipped):
+        out.append("unstable" if unstable else "flipped" if flipped else None)
+    return out
+
+
 def sample_weights(t: np.ndarray) -> np.ndarray:
     """(T,) duration [s] each sample stands for: ``t[k] - t[k-1]``, the first ``t[0]``."""
     t = np.asarray(t, dtype=float)

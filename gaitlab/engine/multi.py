@@ -9,7 +9,7 @@ variant's score is kept (``evaluations.jsonl``, ``metrics.jsonl``, the gait file
 This module is engine-free: it turns a run's options into :class:`Variant` s (plain data: a backend name,
 backend options and extra defects each) and combines the Evaluators built from them
 (:class:`MultiEvaluator`). The runner builds one episode, backend and executor per variant
-(:func:`gaitlab.core.runner.build_components`); the engines run side by side, one thread per engine
+(:func:`gaitlab.runs.build.build_components`); the engines run side by side, one thread per engine
 (MuJoCo's own threads and PyBullet's worker processes at once), the draws of one engine in turn.
 
 Determinism: the physics draws come from the run's seed alone (a spawned child of it, distinct from the
@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.fidelity import REFERENCE, score_key
+from gaitlab.api.errors import ConfigError
+from gaitlab.engine.fidelity import REFERENCE, score_key
 
 #: Named ranges ``--randomize`` accepts, what each scales or sets, and its unit.
 RANDOMIZABLE: dict[str, str] = {
@@ -197,10 +197,10 @@ def run_variants(cfg) -> list[Variant]:
     """The variants a RunConfig scores each gait on: every engine of ``cfg.backend`` x every physics draw
     (one variant per engine without ``cfg.randomize``). A plain run has one variant (its backend)."""
     backends = parse_backends(cfg.backend)
-    ranges = getattr(cfg, "randomize", {}) or {}
-    draws = int(getattr(cfg, "draws", 1) or 1)
+    ranges = cfg.randomize or {}
+    draws = int(cfg.draws or 1)
     physics = draw_physics(ranges, draws, cfg.seed, cfg.control_dt) if ranges else []
-    if (len(backends) > 1 or physics) and getattr(cfg, "fidelity", REFERENCE) != REFERENCE:
+    if (len(backends) > 1 or physics) and cfg.fidelity != REFERENCE:
         raise ConfigError("--fidelity other than reference cannot be combined with several backends or "
                           "--randomize yet")
     out = []
@@ -216,7 +216,7 @@ def run_variants(cfg) -> list[Variant]:
 
 def is_multi(cfg) -> bool:
     """True when ``cfg`` scores each gait on more than one engine or on randomised physics."""
-    return len(parse_backends(cfg.backend)) > 1 or bool(getattr(cfg, "randomize", None))
+    return len(parse_backends(cfg.backend)) > 1 or bool(cfg.randomize)
 
 
 def search_key(cfg) -> str:
@@ -224,9 +224,9 @@ def search_key(cfg) -> str:
     ``mujoco@fast``) for a plain run; ``"<engines joined by +>[~<K>]:<aggregate>"`` otherwise, e.g.
     ``mujoco+pybullet:min`` or ``mujoco~4:mean``."""
     if not is_multi(cfg):
-        return score_key(cfg.backend, getattr(cfg, "fidelity", REFERENCE))
+        return score_key(cfg.backend, cfg.fidelity)
     engines = "+".join(parse_backends(cfg.backend))
-    draws = f"~{int(getattr(cfg, 'draws', 1) or 1)}" if getattr(cfg, "randomize", None) else ""
+    draws = f"~{int(cfg.draws or 1)}" if cfg.randomize else ""
     return f"{engines}{draws}:{cfg.aggregate}"
 
 
@@ -234,7 +234,7 @@ def describe_search(cfg) -> str:
     """What a run's gaits were scored on, in words: ``"mujoco"``, ``"mujoco and pybullet (min of the
     scores)"``, ``"mujoco under randomised physics (4 draws of friction 0.7-1.3, ...; mean)"``."""
     engines = " and ".join(parse_backends(cfg.backend))
-    ranges = check_randomize(getattr(cfg, "randomize", {}) or {})
+    ranges = check_randomize(cfg.randomize or {})
     if ranges:
         what = ", ".join(f"{k} {lo:g}-{hi:g}" for k, (lo, hi) in ranges.items())
         return f"{engines} under randomised physics ({int(cfg.draws)} draws of {what}; {cfg.aggregate} of the scores)"
@@ -249,10 +249,10 @@ class MultiEvaluator:
 
     Args:
         variants: the V variants, in order.
-        evaluators: their V :class:`~gaitlab.core.evaluate.Evaluator` s (same controller parameterisation).
+        evaluators: their V :class:`~gaitlab.engine.evaluate.Evaluator` s (same controller parameterisation).
         aggregate: how the V scores of a gait combine (:func:`aggregate_scores`).
 
-    Calling it returns an :class:`~gaitlab.core.evaluate.EvalResult` whose ``scores`` are the aggregate,
+    Calling it returns an :class:`~gaitlab.engine.evaluate.EvalResult` whose ``scores`` are the aggregate,
     ``variant_scores`` every variant's (B,) scores by key, ``failures`` a gait's failure on any variant
     (the first in variant order: a gait that flips on one engine is not to be trusted), ``measures`` the
     variants' mean (NaN where any variant has none) and ``rollout`` the first variant's.
@@ -295,7 +295,7 @@ class MultiEvaluator:
         return [(i, self.evaluators[i](params, duration, with_rollout=with_rollout and i == 0)) for i in indices]
 
     def __call__(self, params: np.ndarray, duration: float | None = None, *, with_rollout: bool = True):
-        from gaitlab.core.evaluate import EvalResult
+        from gaitlab.engine.evaluate import EvalResult
 
         params = np.atleast_2d(np.asarray(params, dtype=float))
         lanes = list(self._lanes.values())

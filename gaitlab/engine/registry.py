@@ -23,9 +23,9 @@ from typing import Any
 
 import pluggy
 
-from gaitlab.core import hookspecs
-from gaitlab.core.errors import PluginError
-from gaitlab.core.faults import remember
+from gaitlab.api import hookspecs
+from gaitlab.api.errors import PluginError
+from gaitlab.api.faults import remember
 
 ENTRY_POINT_GROUP = "gaitlab"
 BUILTIN = "builtin"

@@ -6,7 +6,7 @@ A clip is made in three steps, so that what is drawn is the episode that was sco
    call, checks and score as ``gaitlab eval`` and a run);
 2. its Rollout is sampled at the video's frame times (:func:`frame_states`: base pose and joint angles)
    and a camera path follows the robot (:func:`follow_camera`);
-3. the backend draws those poses (:meth:`gaitlab.core.interfaces.Backend.render`): it sets the kinematic
+3. the backend draws those poses (:meth:`gaitlab.api.interfaces.Backend.render`): it sets the kinematic
    state of a copy of the model and renders it, without stepping the physics, so rendering cannot
    change a score.
 
@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError, GaitlabError
+from gaitlab.api.errors import ConfigError, GaitlabError
 
 QUALITIES = ("fast", "high")
 #: The floor both engines draw: a grid of GRID_STEP [m] lines, a darker one every GRID_MAJOR [m], on FLOOR_RGBA.
@@ -162,7 +162,7 @@ def frame_indices(n_samples: int, control_dt: float, fps: float) -> np.ndarray:
 
 def frame_states(rollout, i: int, robot, fps: float, control_dt: float, intact=None, fault=None) -> FrameStates:
     """Episode ``i`` of ``rollout`` sampled at ``fps`` (see :func:`frame_indices`); ``fault`` (a
-    :class:`gaitlab.core.defects.Fault` or None) switches the drawn robot at its time."""
+    :class:`gaitlab.api.defects.Fault` or None) switches the drawn robot at its time."""
     k = frame_indices(rollout.t.size, control_dt, fps)
     t = rollout.t[k]
     switch = None
@@ -222,20 +222,20 @@ def check_can_render(backend) -> None:
 
 
 def _draw(episode, states: FrameStates, camera: CameraPath, options: RenderOptions) -> np.ndarray:
-    from gaitlab.core.faults import bad_value, plugin_code
+    from gaitlab.api.faults import bad_value, plugin_code
 
     backend = episode.backend
     with plugin_code(backend):
         frames = backend.render(episode.model, states, camera, options)
     expected = (len(states), options.height, options.width, 3)
     if not isinstance(frames, np.ndarray) or frames.shape != expected or frames.dtype != np.uint8:
-        got = getattr(frames, "shape", type(frames).__name__)
+        got = frames.shape if isinstance(frames, np.ndarray) else type(frames).__name__
         raise bad_value(backend, f"frames {got} from render, expected a uint8 array {expected}")
     return frames
 
 
 def render_episodes(episodes: list, params: np.ndarray, options: RenderOptions) -> list[Clip]:
-    """Evaluate ``params`` (P,) on every built :class:`gaitlab.core.episode.Episode` and draw each
+    """Evaluate ``params`` (P,) on every built :class:`gaitlab.engine.episode.Episode` and draw each
     episode's Rollout; with several episodes (a side-by-side) they share one camera path and frame times.
 
     Returns:

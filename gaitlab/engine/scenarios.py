@@ -6,18 +6,8 @@ a tuple of Scenarios that ``gaitlab bench`` and ``gaitlab scenarios`` expand (``
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-from gaitlab.core.errors import ConfigError, PluginError
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A named list of defect specs (``{"name": defect, **options}``)."""
-
-    name: str
-    description: str
-    defects: tuple[dict, ...]
+from gaitlab.api.errors import ConfigError, PluginError
+from gaitlab.api.scenarios import Scenario, leg_loss
 
 
 def _registered(registry) -> dict[str, object]:
@@ -25,26 +15,19 @@ def _registered(registry) -> dict[str, object]:
     for name in registry.names("scenario"):
         obj = registry.get("scenario", name)
         if not (isinstance(obj, Scenario) or (isinstance(obj, tuple) and obj and all(isinstance(s, Scenario) for s in obj))):
-            raise PluginError(f"scenario {name!r} is not a gaitlab.core.scenarios.Scenario or a tuple of them")
+            raise PluginError(f"scenario {name!r} is not a gaitlab.api.scenarios.Scenario or a tuple of them")
         out[name] = obj
     return out
 
 
 def scenarios(registry=None) -> tuple[dict[str, Scenario], dict[str, tuple[Scenario, ...]]]:
     """(named scenarios, families) of every loaded plugin, in registration order."""
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
 
     reg = _registered(registry if registry is not None else get_registry())
     single = {n: s for n, s in reg.items() if isinstance(s, Scenario)}
     families = {n: s for n, s in reg.items() if isinstance(s, tuple)}
     return single, families
-
-
-def leg_loss(legs: tuple[str, ...]) -> Scenario:
-    """The scenario ``leg-loss:<A>+<B>...``: the legs named removed (any robot that has them)."""
-    label = "+".join(legs)
-    return Scenario(f"leg-loss:{label}", f"leg{'s' if len(legs) > 1 else ''} {label} removed",
-                    tuple({"name": "remove-leg", "leg": leg} for leg in legs))
 
 
 def get_scenario(name: str, registry=None) -> Scenario:

@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from gaitlab.core.evaluate import EvalResult
+from gaitlab.engine.evaluate import EvalResult
 
 #: Rows a run's cache holds by default (the newest): many generations of the study's population.
 DEFAULT_CAPACITY = 4096

@@ -1,6 +1,6 @@
 """``gaitlab/Walk-v0``: a Gymnasium environment of any gaitlab robot, damage and backend.
 
-The environment steps the backend's closed-loop step interface (:meth:`gaitlab.core.interfaces.Backend.session`)
+The environment steps the backend's closed-loop step interface (:meth:`gaitlab.api.interfaces.Backend.session`)
 on the same model a run evaluates, so its episodes are the engine's and the damage's own. See
 docs/gymnasium.md for the full description; in short (J joints, L legs of the intact robot; a removed
 leg's joints and foot read 0):
@@ -32,7 +32,7 @@ slice                 size   meaning                                            
 
 Reward: the increase of the fitness's score over the step. With the ``distance`` fitness and no terms
 that is the forward (+x) progress of the body [m]; with its yaw/tilt/drift/contact weights the score of
-the episode so far is recomputed each step (:mod:`gaitlab.core.fitness_terms`). An episode whose body
+the episode so far is recomputed each step (:mod:`gaitlab.fitnesses.terms`). An episode whose body
 turns upside down (or whose simulation diverges) terminates with a last reward that makes the return
 the fitness's ``flipped_score`` (``unstable_score``): the return of every episode is the fitness's score
 of the episode played. Episodes are truncated after ``duration`` seconds.
@@ -50,7 +50,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
 
 ACTION_TYPES = ("targets", "deltas", "discrete")
 #: observation bounds (values beyond them are clipped): joint speed [rad/s], body speed [m/s], height [m]
@@ -85,9 +85,9 @@ class WalkEnv(gym.Env):
                  fitness_config: dict | None = None, action_type: str = "targets", control_dt: float = 0.01,
                  step_time: float | None = None, duration: float = 5.0, max_delta: float = 0.1,
                  angles_config: dict | None = None, render_mode: str | None = None):
-        from gaitlab.core.episode import EpisodeSpec, build_episode
-        from gaitlab.core.plugins import get_registry
-        from gaitlab.core.scenarios import check_scenario, get_scenario
+        from gaitlab.engine.episode import EpisodeSpec, build_episode
+        from gaitlab.engine.registry import get_registry
+        from gaitlab.engine.scenarios import check_scenario, get_scenario
 
         if action_type not in ACTION_TYPES:  # before anything is built
             raise ConfigError(f"action_type must be one of {', '.join(ACTION_TYPES)}, got {action_type!r}")
@@ -95,7 +95,7 @@ class WalkEnv(gym.Env):
             raise ConfigError("WalkEnv does not render; use 'gaitlab render' on a gait file")
         self.render_mode = None
         registry = get_registry()
-        from gaitlab.core.robot import build_robot
+        from gaitlab.engine.robots import build_robot
 
         check_scenario(scenario, build_robot(robot, registry), registry)
         specs = tuple(dict(d) for d in get_scenario(scenario).defects) + tuple(defects)
@@ -137,7 +137,7 @@ class WalkEnv(gym.Env):
         if fitness.name not in STEP_FITNESSES:
             raise ConfigError(f"the environment's reward needs a fitness it can score step by step "
                               f"({', '.join(STEP_FITNESSES)}), got {fitness.name!r}")
-        if action_type == "discrete" and getattr(controller, "name", None) != "angles":
+        if action_type == "discrete" and controller.name != "angles":
             raise ConfigError("action_type 'discrete' plays actions of the 'angles' controller")
         if not duration > 0 or not control_dt > 0 or not max_delta > 0:
             raise ConfigError("duration, control_dt and max_delta must be > 0")
@@ -167,7 +167,7 @@ class WalkEnv(gym.Env):
         self.limits = np.asarray(self.robot.joint_limits, dtype=float)  # (J, 2)
         j, n_l = self.robot.n_joints, self.robot.n_legs
         self.n_joints, self.n_legs = j, n_l
-        self._weights = getattr(self.fitness.config, "weights", {})
+        self._weights = self.fitness.config.weights  # the step fitnesses (distance) declare their terms
         self._flipped_score = float(self.fitness.config.flipped_score)
         self._unstable_score = float(self.fitness.config.unstable_score)
 
@@ -250,8 +250,8 @@ class WalkEnv(gym.Env):
         score = float(self._pos[n - 1, 0] - start[0])
         if not self._weights:
             return score
-        from gaitlab.core.fitness_terms import TERM_FUNCTIONS
-        from gaitlab.core.types import Rollout
+        from gaitlab.api.types import Rollout
+        from gaitlab.fitnesses.terms import TERM_FUNCTIONS
 
         z = np.zeros((1, n, self.n_joints))
         feet = np.zeros((1, n, self.n_legs, 3))

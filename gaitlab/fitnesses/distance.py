@@ -6,8 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.core.interfaces import Fitness
-from gaitlab.core.types import Rollout
+from gaitlab.api.interfaces import Fitness
+from gaitlab.api.types import Rollout
+from gaitlab.engine.metrics import forward_distance, score_distance
 
 
 @dataclass(frozen=True)
@@ -22,7 +23,7 @@ class DistanceConfig:
         drift: metres one metre of lateral drift costs [m/m] (>= 0).
         contact: metres a foot-contact share of 1 (every foot always down) costs [m] (>= 0).
 
-    The terms are defined in :mod:`gaitlab.core.fitness_terms`; with every weight 0 (the default) the
+    The terms are defined in :mod:`gaitlab.fitnesses.terms`; with every weight 0 (the default) the
     score is the plain forward distance, computed exactly as before the terms existed.
     """
 
@@ -49,7 +50,7 @@ class DistanceFitness(Fitness):
     """Forward (+x) displacement of the base at the end of the episode [m]; flipped robots score -10.
 
     Optional penalty terms (``--fitness-opt yaw=0.5,tilt=0.2``, see :class:`DistanceConfig` and
-    :mod:`gaitlab.core.fitness_terms`): ``score = distance - sum_k weight_k term_k`` for episodes that
+    :mod:`gaitlab.fitnesses.terms`): ``score = distance - sum_k weight_k term_k`` for episodes that
     neither flipped nor diverged.
     """
 
@@ -65,34 +66,13 @@ class DistanceFitness(Fitness):
         weights = self.config.weights
         if not weights:  # the study's fitness, bit-identical to before the terms
             return score_distance(rollout, self.config.flipped_score, self.config.unstable_score)
-        from gaitlab.core.fitness_terms import TERM_FUNCTIONS
+        from gaitlab.fitnesses.terms import TERM_FUNCTIONS
 
         score = forward_distance(rollout).astype(float)
         for name, w in weights.items():
             score = score - w * TERM_FUNCTIONS[name](rollout)
         score = np.where(rollout.flipped, self.config.flipped_score, score)
         return np.where(rollout.unstable | ~np.isfinite(score), self.config.unstable_score, score)
-
-
-def forward_distance(rollout: Rollout) -> np.ndarray:
-    """(B,) x displacement of the base from its start to the last sample [m]."""
-    return rollout.base_pos[:, -1, 0] - rollout.base_start[:, 0]
-
-
-def score_distance(rollout: Rollout, flipped_score: float = -10.0, unstable_score: float = -10.0) -> np.ndarray:
-    """(B,) forward distance, replaced by ``flipped_score`` / ``unstable_score`` for failed episodes."""
-    score = forward_distance(rollout).astype(float)
-    score = np.where(rollout.flipped, flipped_score, score)
-    score = np.where(rollout.unstable | ~np.isfinite(score), unstable_score, score)
-    return score
-
-
-def failure_reasons(rollout: Rollout) -> list[str | None]:
-    """Per episode ``"unstable"``, ``"flipped"`` or None."""
-    out: list[str | None] = []
-    for unstable, flipped in zip(rollout.unstable, rollout.flipped):
-        out.append("unstable" if unstable else "flipped" if flipped else None)
-    return out
 
 
 @dataclass(frozen=True)
@@ -118,7 +98,7 @@ class SlipFitness(Fitness):
     """Forward distance minus ``weight`` x foot slip [m], to evolve gaits that grip instead of sliding.
 
     Foot slip is the horizontal path a foot centre travels while it touches the floor, averaged over
-    the legs that touched (:func:`gaitlab.core.metrics.mean_slip_distance`), so both terms are metres:
+    the legs that touched (:func:`gaitlab.engine.metrics.mean_slip_distance`), so both terms are metres:
     a gait whose feet each slide 0.5 m while the body walks 1.5 m scores 1.0 with weight 1.
     Flipped robots score -10 as with ``distance``.
     """
@@ -131,7 +111,7 @@ class SlipFitness(Fitness):
         return self.config.flipped_score == self.config.unstable_score
 
     def __call__(self, rollout: Rollout) -> np.ndarray:
-        from gaitlab.core.metrics import mean_slip_distance  # metrics imports this module
+        from gaitlab.engine.metrics import mean_slip_distance  # metrics imports this module
 
         score = forward_distance(rollout).astype(float) - self.config.weight * mean_slip_distance(rollout)
         score = np.where(rollout.flipped, self.config.flipped_score, score)

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gaitlab.core.types import Rollout
+from gaitlab.api.types import Rollout
 
 #: term name -> (unit, one-line meaning), the order the fitness subtracts them in
 TERMS: dict[str, tuple[str, str]] = {

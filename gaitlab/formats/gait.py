@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError, short_repr
+from gaitlab.api.errors import ConfigError, short_repr
 
 SCHEMA = "gaitlab.gait/1"
 
@@ -128,7 +128,7 @@ def gait_from_json(data: Any, where: str = "gait") -> Gait:
 
 def load_gait(path: str | os.PathLike) -> Gait:
     """Read and validate a gait file; ConfigError with a one-line reason on any problem."""
-    from gaitlab.core.config import load_json_file
+    from gaitlab.api.config import load_json_file
 
     p = Path(path)
     data = load_json_file(p, "gait file")

@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
 
 FORMAT = "gaitlab.plain/1"
 _TAGS = ("__array__", "__tuple__", "__float__", "__items__")

@@ -12,7 +12,7 @@ Start: the mean starts at ``initial[0]`` (a preset gait, e.g. the tripod the run
 given and ``start="initial"``, else at the centre of the init ranges.
 
 Scores: gaitlab maximises, pycma minimises; the optimizer tells pycma ``-scores`` (failures, i.e.
-NaN / inf scores, arrive as :data:`gaitlab.core.optimizer.FAILED_SCORE` and rank last).
+NaN / inf scores, arrive as :data:`gaitlab.api.optimizer.FAILED_SCORE` and rank last).
 
 Randomness and state: pycma's sampler draws its N(0, 1) numbers through its ``randn`` option;
 gaitlab sets that option to a small object that draws from ``self.rng``, so every random number
@@ -42,8 +42,8 @@ from typing import Literal
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.optimizer import Optimizer
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.optimizer import Optimizer
 
 
 @dataclass(frozen=True)
@@ -113,7 +113,7 @@ class CMAES(Optimizer):
     @classmethod
     def batch_size(cls, config, n_params: int) -> int:
         """``pop_size``, or pycma's default 4 + floor(3 ln P)."""
-        from gaitlab.core.config import build_config
+        from gaitlab.api.config import build_config
 
         pop = build_config(cls.Config, config, "optimizer 'cmaes'").pop_size
         return pop if pop is not None else 4 + int(3 * np.log(max(1, n_params)))

@@ -34,9 +34,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gaitlab.core.config import build_config
-from gaitlab.core.episodic import EpisodicLearner
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.config import build_config
+from gaitlab.api.episodic import EpisodicLearner
+from gaitlab.api.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,31 @@ class DQNConfig:
                               "must be >= 1 and learning_starts >= 0")
         if not (0 <= self.epsilon_end <= self.epsilon_start <= 1):
             raise ConfigError("need 0 <= epsilon_end <= epsilon_start <= 1")
+
+
+def _keep_triton_out() -> bool:
+    """Keep Triton from loading into a process that holds Mesa's LLVM; True if it was kept out.
+
+    torch's default (CUDA) build imports Triton the first time an optimizer steps, to see whether it could
+    compile kernels. Triton carries its own LLVM; in a process where Mesa's LLVM is loaded already (MuJoCo's
+    or PyBullet's offscreen rendering through EGL / OSMesa), loading the second one ends the process with a
+    segmentation fault. This learner runs torch on one CPU thread and never compiles, so where Mesa is loaded
+    and Triton is not, ``import triton`` is made to fail (torch then treats Triton as absent) for the rest of
+    the process. A CPU build of torch has no Triton and is not affected.
+    """
+    import sys
+
+    if "triton" in sys.modules:
+        return False
+    try:
+        with open("/proc/self/maps") as f:
+            maps = f.read()
+    except OSError:  # not Linux: no Mesa-with-LLVM clash known
+        return False
+    if "libLLVM" not in maps and "libgallium" not in maps:
+        return False
+    sys.modules["triton"] = None  # the documented way to make an import fail (importlib: ImportError)
+    return True
 
 
 def _to_numpy(obj):
@@ -172,6 +197,7 @@ class DQNGait(EpisodicLearner):
     @contextmanager
     def _own_generators(self):
         """Run the body with this learner's states of the global generators (and keep them after)."""
+        _keep_triton_out()  # before torch's optimizers first look for Triton
         import torch
 
         saved = (random.getstate(), np.random.get_state(), torch.get_rng_state(), torch.get_num_threads())
@@ -192,12 +218,12 @@ class DQNGait(EpisodicLearner):
 
     # ------------------------------------------------------------------ episodic interface
     def make_env(self, session, controller, control_dt: float, n_substeps: int, duration: float, defects=None):
-        from gaitlab.core.fitness import DistanceFitness
         from gaitlab.envs.walk import WalkEnv
+        from gaitlab.fitnesses.distance import DistanceFitness
 
         robot = controller.robot
         if defects is None:
-            from gaitlab.core.defects import DefectSet
+            from gaitlab.engine.damage import DefectSet
 
             defects = DefectSet([], robot)
         env = WalkEnv.on_session(session, robot, defects, DistanceFitness(), controller, "discrete", control_dt,

@@ -15,8 +15,8 @@ from typing import Literal
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.optimizer import Optimizer
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.optimizer import Optimizer
 
 
 @dataclass(frozen=True)
@@ -142,7 +142,7 @@ class GeneticAlgorithm(Optimizer):
 
     @classmethod
     def longest_episode(cls, config, base: float) -> float:
-        from gaitlab.core.config import build_config
+        from gaitlab.api.config import build_config
 
         return base + 2.0 if build_config(cls.Config, config, "optimizer 'ga'").tmax_jitter else base
 

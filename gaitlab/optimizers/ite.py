@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.optimizer import Optimizer
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.optimizer import Optimizer
 from gaitlab.optimizers.gp import MapPriorGP
 from gaitlab.optimizers.maps import load_map
 

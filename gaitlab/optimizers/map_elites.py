@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.optimizer import Optimizer
+from gaitlab.api.optimizer import Optimizer
 
 #: The measure ``safe=true`` reads: (B, 2) lowest torso corner and highest base over the episode [m].
 SAFETY_MEASURE = "body-clearance"
@@ -112,7 +112,7 @@ class MapElites(Optimizer):
         """(S, P) the seed map's elites clipped to the bounds, and its digest; (None, "") without one."""
         if not spec:
             return None, ""
-        from gaitlab.core.errors import ConfigError
+        from gaitlab.api.errors import ConfigError
         from gaitlab.optimizers.maps import load_map
 
         bmap = load_map(None if spec == "shipped" else spec)
@@ -129,7 +129,7 @@ class MapElites(Optimizer):
 
     @classmethod
     def required_measures(cls, config: Any = None) -> tuple[str, ...]:
-        from gaitlab.core.config import build_config
+        from gaitlab.api.config import build_config
 
         c = build_config(MapElitesConfig, config, "optimizer 'map-elites'")
         return (c.measure, SAFETY_MEASURE) if c.safe else (c.measure,)
@@ -246,7 +246,7 @@ class MapElites(Optimizer):
     def load_state_dict(self, state: dict) -> None:
         own = state.get("own", {})
         if own.get("seed_digest", "") != self.seed_digest:
-            from gaitlab.core.errors import ConfigError
+            from gaitlab.api.errors import ConfigError
 
             raise ConfigError("optimizer 'map-elites': the seed map changed since the run was checkpointed "
                               f"(digest {own.get('seed_digest', '')!r}, now {self.seed_digest!r})")

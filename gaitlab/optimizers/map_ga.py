@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
 from gaitlab.optimizers.ga import GAConfig, GeneticAlgorithm
 from gaitlab.optimizers.maps import load_map
 

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
 
 #: File name of the shipped map (package data in ``gaitlab/data/maps``).
 DEFAULT_MAP = "hexapod-sincos-duty.npz"
@@ -126,7 +126,7 @@ def load_map(path: str | Path | None = None) -> BehaviourMap:
 
     Raises ConfigError, in one line, for a missing, damaged or pickled file.
     """
-    from gaitlab.core.artifacts import load_npz
+    from gaitlab.formats.artifacts import load_npz
 
     p = resolve_map_path(path)
     if not p.is_file():
@@ -173,7 +173,7 @@ def prune_map_file(src: str | Path, dst: str | Path, min_objective: float) -> tu
     elites before and after, the source map's digest) under ``pruned``. Returns (elites kept, elites in
     ``src``). Raises ConfigError when ``src`` is not a map or no elite would be kept.
     """
-    from gaitlab.core.artifacts import dump_npz, load_npz
+    from gaitlab.formats.artifacts import dump_npz, load_npz
 
     source = load_map(src)  # validates the file
     raw = load_npz(source.source)
@@ -203,7 +203,7 @@ def merge_map_files(sources: list[str | Path], dst: str | Path) -> int:
     records the merge under ``merged`` (each source's path, digest and size).
     Returns the number of elites written. Raises ConfigError for fewer than two sources or a mismatch.
     """
-    from gaitlab.core.artifacts import dump_npz, load_npz
+    from gaitlab.formats.artifacts import dump_npz, load_npz
 
     if len(sources) < 2:
         raise ConfigError("merging maps needs at least two maps")

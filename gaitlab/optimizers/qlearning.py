@@ -21,7 +21,7 @@ Not here yet: the robot version of the study's Q-learning (states from discretis
 observations, actions as joint-target changes) needs the backends' closed-loop step interface
 (``reset`` / ``step(targets, n_substeps)`` / ``observe``, design notes section 2), which does not
 exist yet. It will be a Gymnasium-style wrapper around a backend step session, trained with this
-same agent. This agent is not an ask/tell :class:`~gaitlab.core.optimizer.Optimizer` and is not
+same agent. This agent is not an ask/tell :class:`~gaitlab.api.optimizer.Optimizer` and is not
 registered as a ``gaitlab run`` optimizer.
 """
 
@@ -34,8 +34,8 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.config import build_config
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.config import build_config
+from gaitlab.api.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ actuators, **3^4 = 81 states and 12 actions** (a 972-entry Q table); ``groups=le
 3^18 = 387,420,489 states, which no table holds (refused above :data:`MAX_TABLE` entries).
 
 One environment step is one gait step (``step_time`` s) played closed loop through
-:meth:`gaitlab.core.interfaces.Backend.session` (:class:`gaitlab.optimizers.qlearning_gait.PoseGaitEnv`:
+:meth:`gaitlab.api.interfaces.Backend.session` (:class:`gaitlab.optimizers.qlearning_gait.PoseGaitEnv`:
 the same joint targets as the open-loop trajectory of the same actions), the reward is the body's
 forward progress in that step [m], a flip ends the episode with ``fall_penalty``. The agent is the
 study's (:class:`gaitlab.optimizers.qlearning.TabularQLearning`), the learned gait the greedy action
@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
 from gaitlab.optimizers.qlearning_gait import QLearningGait, QLearningGaitConfig
 
 #: largest Q table (states x actions) the learner allocates (8e6 float64 = 64 MB)

@@ -3,7 +3,7 @@
 The robot's legs take discrete poses (``poses`` controller: back-down, front-down, lifted; grouped
 as two tripods by default), the state is the legs' current poses (9 states), an action picks the next
 poses (9 actions), one environment step is one gait step played through
-:meth:`gaitlab.core.interfaces.Backend.session`, and the reward is the forward progress of the body
+:meth:`gaitlab.api.interfaces.Backend.session`, and the reward is the forward progress of the body
 during that gait step [m], with ``fall_penalty`` (and the end of the episode) when the body flips.
 
 The learner is the study's agent (:class:`gaitlab.optimizers.qlearning.TabularQLearning`: epsilon
@@ -23,9 +23,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gaitlab.core.config import build_config
-from gaitlab.core.episodic import EpisodicLearner
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.config import build_config
+from gaitlab.api.episodic import EpisodicLearner
+from gaitlab.api.errors import ConfigError
 from gaitlab.optimizers.qlearning import QLearningConfig, TabularQLearning
 
 
@@ -120,7 +120,7 @@ class QLearningGait(EpisodicLearner):
     Unlike ask/tell optimizers it drives its own episodes: the runner calls :meth:`learn` with an
     environment, then scores :meth:`gait` with the usual open-loop evaluation. It has the same
     ``generation`` / ``evaluations`` / ``best`` / ``state_dict`` surface as
-    :class:`gaitlab.core.optimizer.Optimizer`.
+    :class:`gaitlab.api.optimizer.Optimizer`.
     """
 
     name = "qlearning"

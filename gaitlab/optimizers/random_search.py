@@ -1,7 +1,7 @@
 """Random search: every generation draws ``pop_size`` fresh vectors from the space's init ranges.
 
 The baseline every other optimizer should beat. Candidates come from
-:meth:`gaitlab.core.types.ParamSpace.sample` (uniform over ``init_low..init_high``, discrete
+:meth:`gaitlab.api.types.ParamSpace.sample` (uniform over ``init_low..init_high``, discrete
 ``choices`` where the space has them), so the search never looks outside the init ranges and
 ignores every score it is told; the base class still keeps the best-so-far and counts
 generations and evaluations (``pop_size`` evaluations per generation, like ``ga``).
@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.optimizer import Optimizer
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.optimizer import Optimizer
 
 
 @dataclass(frozen=True)

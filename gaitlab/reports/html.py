@@ -142,7 +142,7 @@ def episode_label(seed_index: int, seeds: int) -> str:
 
 def failure_rows(gait: dict) -> tuple[list[str], list[list[str]]]:
     """Every episode (engines x seeds, and the sweep points) that failed as a run would flag it:
-    ``unstable`` (the simulation diverged: the shared checks of :mod:`gaitlab.core.checks`) or
+    ``unstable`` (the simulation diverged: the shared checks of :mod:`gaitlab.engine.checks`) or
     ``flipped``. Empty rows when none did."""
     head = ["engine", "episode", "failure", "forward distance [m]"]
     rows = []

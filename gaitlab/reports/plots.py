@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from gaitlab.core.metrics import SLIP_SPEED_THRESHOLD, euler_angles
+from gaitlab.engine.metrics import SLIP_SPEED_THRESHOLD, euler_angles
 
 DPI = 90
 COLORS = {"mujoco": "#1f77b4", "pybullet": "#d62728"}

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError, GaitlabError
+from gaitlab.api.errors import ConfigError, GaitlabError
 
 TEMPLATE = "run_report.html.j2"
 FILES = "report_files"
@@ -64,9 +64,9 @@ class RunData:
 
 def read_run(path: str | Path) -> RunData:
     """The run folder at ``path``; ConfigError if it is not one or has no finished generation."""
-    from gaitlab.core.gait import load_gait
-    from gaitlab.core.runner import RunConfig
-    from gaitlab.core.runstore import RunStore
+    from gaitlab.formats.gait import load_gait
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.store import RunStore
 
     store = RunStore(path)
     config = RunConfig.from_dict(store.read_config())
@@ -187,7 +187,7 @@ def path_figure(rollout) -> bytes:
 # ------------------------------------------------------------------------------------- the report
 def spec_backend(cfg) -> str:
     """The engine a run's best gait is replayed on in its report (the first of several)."""
-    from gaitlab.core.multi import parse_backends
+    from gaitlab.engine.multi import parse_backends
 
     return parse_backends(cfg.backend)[0]
 
@@ -196,10 +196,10 @@ def _best_episode(data: RunData, registry, options: ReportOptions) -> dict:
     """Replay the best gait on the run's episode: rollout, figures' inputs, the clip (or why there is none)."""
     import dataclasses
 
-    from gaitlab.core.episode import build_episode
-    from gaitlab.core.gait import check_params
-    from gaitlab.core.render import RenderOptions, RenderUnavailable, render_episodes
-    from gaitlab.core.runner import episode_spec
+    from gaitlab.engine.episode import build_episode
+    from gaitlab.engine.render import RenderOptions, RenderUnavailable, render_episodes
+    from gaitlab.formats.gait import check_params
+    from gaitlab.runs.build import episode_spec
 
     gait = data.best
     # a run scored on several engines or physics draws is replayed on its first engine's nominal physics
@@ -235,7 +235,7 @@ def _best_episode(data: RunData, registry, options: ReportOptions) -> dict:
 
 
 def _config_rows(data: RunData, best: dict | None) -> list[list[str]]:
-    from gaitlab.core.multi import describe_search
+    from gaitlab.engine.multi import describe_search
 
     cfg = data.config
     last = data.metrics[-1]
@@ -278,10 +278,10 @@ def write_run_report(run_dir: str | Path, out: str | Path | None = None, options
                      registry=None) -> dict[str, Path]:
     """Write ``report.html`` (self-contained), ``report.md`` and ``report_files/`` (the figures and the clip)
     for the run folder ``run_dir`` into ``out`` (default: the run folder). Returns the written files."""
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runstore import versions
+    from gaitlab.engine.registry import get_registry
     from gaitlab.reports import html
     from gaitlab.reports.gaitplot import gait_figure
+    from gaitlab.runs.store import versions
 
     options = options or ReportOptions()
     registry = registry or get_registry()
@@ -299,7 +299,7 @@ def write_run_report(run_dir: str | Path, out: str | Path | None = None, options
         ctrl_cls = registry.get("controller", data.config.controller)
         robot = best["robot"] if best else None
         if robot is None:
-            from gaitlab.core.robot import build_robot
+            from gaitlab.engine.robots import build_robot
 
             robot = build_robot(data.config.robot, registry)
         space = ctrl_cls(robot, data.config.controller_config).space

@@ -1,4 +1,4 @@
-"""Video files of rendered clips (:mod:`gaitlab.core.render`): overlay, side by side, MP4 / WebM / GIF.
+"""Video files of rendered clips (:mod:`gaitlab.engine.render`): overlay, side by side, MP4 / WebM / GIF.
 
 The overlay writes the label (engine), the time and the forward distance on each frame with Pillow;
 files are written with imageio (MP4 and WebM through imageio-ffmpeg's bundled ffmpeg, GIF through Pillow).
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
 
 #: Extension -> (format name, needs ffmpeg).
 FORMATS = {".mp4": ("mp4", True), ".webm": ("webm", True), ".gif": ("gif", False)}

@@ -38,162 +38,21 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
-
-GRAVITY = 9.81
-#: Joint error at which a derived servo saturates [rad] (the hexapod: 1.5 N m / 8 N m/rad = 0.19 rad).
-SATURATION_ERROR = 0.2
-#: kv / kp of derived servos [s] (the hexapod: 0.05 / 8).
-DAMPING_RATIO = 0.00625
-#: Gap between the lowest point of the robot and the floor when it is placed [m].
-SPAWN_CLEARANCE = 0.002
-
-
-@dataclass(frozen=True)
-class ImportedJoint:
-    """An actuated hinge of an imported robot.
-
-    Attributes:
-        name: gaitlab's name ``"<leg>.<file name>"``; file_name: its name in the model file.
-        limits: (low, high) [rad] (+-pi for a joint without limits).
-        kp [N m/rad], kv [N m s/rad], torque_limit [N m]: the position servo.
-        initial: the angle the robot starts in [rad].
-        servo_source: where the servo comes from (``file position actuator``, ``file motor``, ``URDF
-            effort``, ``derived``, ``option``).
-    """
-
-    name: str
-    file_name: str
-    limits: tuple[float, float]
-    kp: float
-    kv: float
-    torque_limit: float
-    servo_source: str
-    initial: float = 0.0
-
-
-@dataclass(frozen=True)
-class ImportedLeg:
-    """A leg of an imported robot.
-
-    Attributes:
-        name: e.g. ``"FR"``; joints: its joints' file names, base outwards; foot: the foot body's name.
-        mount: (3,) hip position (first hinge anchor) in the base frame at the initial pose [m].
-        foot_point: (3,) the foot's contact point in the foot body's frame [m].
-        foot_radius: radius of the touch volume around ``foot_point`` [m].
-        present: False when the leg has been removed.
-        mass: of the leg's subtree of bodies [kg].
-    """
-
-    name: str
-    joints: tuple[str, ...]
-    foot: str
-    mount: tuple[float, float, float]
-    foot_point: tuple[float, float, float]
-    foot_radius: float
-    present: bool = True
-    mass: float = 0.0
-
-    @property
-    def side(self) -> int:
-        """+1 for a left leg (mount y > 0), -1 for a right leg."""
-        return 1 if self.mount[1] > 0 else -1
-
-
-@dataclass(frozen=True)
-class ImportedRobot:
-    """A legged robot read from a model file (implements :class:`gaitlab.core.robot.LeggedRobot`).
-
-    Attributes:
-        name: the model's name; path: the absolute path of the file; format: ``mjcf`` or ``urdf``.
-        base: name of the floating base body (link); base_has_freejoint: the file gives it a free joint.
-        legs: (L,) the legs, around the body; joints: (J,) the actuated hinges, leg-major.
-        mass: total mass [kg]; spawn_height: base height at which the robot is placed [m].
-        base_com: (3,) the base's centre of mass in its frame [m] (base_pos of a Rollout is the frame's origin).
-        armature: the largest armature (rotor inertia) of a leg joint [kg m^2] (PyBullet has none).
-        rigid: file joints made rigid (off the leg chains, or not hinges), with the reason.
-        notes: what the import could not map, for ``inspect``.
-    """
-
-    name: str
-    path: str
-    format: str
-    base: str
-    base_has_freejoint: bool
-    legs: tuple[ImportedLeg, ...]
-    joints: tuple[ImportedJoint, ...]
-    mass: float
-    spawn_height: float
-    base_com: tuple[float, float, float]
-    armature: float = 0.0
-    rigid: tuple[tuple[str, str], ...] = ()
-    notes: tuple[str, ...] = ()
-    model_edits: tuple = ()
-    metadata: dict = field(default_factory=dict, compare=False, hash=False)
-
-    # ------------------------------------------------------------------ LeggedRobot
-    @property
-    def n_legs(self) -> int:
-        return len(self.legs)
-
-    @property
-    def leg_names(self) -> tuple[str, ...]:
-        return tuple(leg.name for leg in self.legs)
-
-    @property
-    def n_joints(self) -> int:
-        return len(self.joints)
-
-    @property
-    def joint_names(self) -> tuple[str, ...]:
-        return tuple(j.name for j in self.joints)
-
-    @property
-    def file_joint_names(self) -> tuple[str, ...]:
-        """(J,) the joints' names in the model file (what the engines call them)."""
-        return tuple(j.file_name for j in self.joints)
-
-    @property
-    def leg_joints(self) -> tuple[tuple[int, ...], ...]:
-        """(L,) per leg the indices of its joints in the joint vector."""
-        out, k = [], 0
-        for leg in self.legs:
-            out.append(tuple(range(k, k + len(leg.joints))))
-            k += len(leg.joints)
-        return tuple(out)
-
-    @property
-    def present(self) -> np.ndarray:
-        return np.array([leg.present for leg in self.legs], dtype=bool)
-
-    @property
-    def joint_present(self) -> np.ndarray:
-        return np.repeat(self.present, [len(leg.joints) for leg in self.legs])
-
-    @property
-    def joint_limits(self) -> np.ndarray:
-        """(J, 2) [rad]."""
-        return np.array([j.limits for j in self.joints], dtype=float)
-
-    nominal_joint_limits = joint_limits
-
-    @property
-    def total_mass(self) -> float:
-        return self.mass
-
-    def initial_joint_angles(self) -> np.ndarray:
-        """(J,) the standing pose [rad]: option ``pose``, else zero moved into each joint's range."""
-        return np.array([j.initial for j in self.joints], dtype=float)
-
-    @property
-    def neutral_pose(self) -> np.ndarray:
-        """(J,) the angles the ``sine`` controller oscillates about [rad]: the initial pose."""
-        return self.initial_joint_angles()
+from gaitlab.api.errors import ConfigError
+from gaitlab.robots.imported_model import (  # noqa: F401  (re-exported)
+    DAMPING_RATIO,
+    GRAVITY,
+    SATURATION_ERROR,
+    SPAWN_CLEARANCE,
+    ImportedJoint,
+    ImportedLeg,
+    ImportedRobot,
+    describe,
+)
 
 
 # ---------------------------------------------------------------------------------------------- reading
@@ -533,93 +392,4 @@ def import_robot(path: str | None = None, legs: str | None = None, kp: float | N
         base_com=tuple(float(x) for x in model.body_ipos[b0]), rigid=tuple(rigid), notes=tuple(notes),
         armature=max(float(model.dof_armature[model.jnt_dofadr[j]]) for j in used))
 
-
-# -------------------------------------------------------------------------------------- MuJoCo model
-def mujoco_spec(robot: ImportedRobot, timestep: float = 0.002, solver_iterations: int = 50):
-    """The ``mujoco.MjSpec`` gaitlab simulates for ``robot``: the file's bodies and joints, a free base placed
-    at ``spawn_height``, rigid joints removed, the file's actuators, sensors, keyframes and floor replaced
-    by gaitlab's (a plane; position servos named like gaitlab's joints; the sensors of
-    :func:`gaitlab.robots.mjcf.sensor_layout`); no self-collision (PyBullet's default). A removed leg is
-    not supported (ConfigError)."""
-    mujoco = _mujoco()
-    if not all(robot.present):
-        raise ConfigError("removing a leg of an imported robot is not supported")
-    spec = load_spec(robot.path)
-    for el in list(spec.actuators) + list(spec.sensors) + list(spec.keys):
-        spec.delete(el)
-    for g in list(spec.worldbody.geoms):  # the file's floor: gaitlab places its own
-        spec.delete(g)
-    base = spec.body(robot.base)
-    if not robot.base_has_freejoint:
-        base.add_freejoint()
-    rigid = {n for n, _ in robot.rigid}
-    for j in list(spec.joints):
-        if j.name in rigid:
-            spec.delete(j)
-    spec.option.timestep = timestep
-    spec.option.iterations = solver_iterations
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    spec.option.impratio = 10
-    for g in spec.geoms:  # collide with the floor only
-        if g.contype or g.conaffinity:
-            g.contype, g.conaffinity = 1, 0
-    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
-                            friction=[1.0, 0.005, 0.0001], contype=0, conaffinity=1, condim=3)
-    # the base placed upright, its lowest point SPAWN_CLEARANCE above the floor
-    base.pos = [0.0, 0.0, robot.spawn_height]
-    base.quat = [1.0, 0.0, 0.0, 0.0]
-    base.add_site(name="gaitlab.base", pos=[0.0, 0.0, 0.0], size=[0.01])
-    for leg in robot.legs:
-        _spec_body(spec, leg.foot).add_site(name=f"gaitlab.foot.{leg.name}", pos=list(leg.foot_point),
-                                     size=[leg.foot_radius], rgba=[0, 0, 0, 0])
-    for j in robot.joints:
-        spec.add_actuator(name=j.name, target=j.file_name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                          gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-                          gainprm=[j.kp] + [0] * 9, biasprm=[0, -j.kp, -j.kv] + [0] * 7,
-                          ctrlrange=list(j.limits), ctrllimited=1,
-                          forcerange=[-j.torque_limit, j.torque_limit], forcelimited=1)
-    sens = mujoco.mjtSensor
-    obj = mujoco.mjtObj
-    spec.add_sensor(name="base_pos", type=sens.mjSENS_FRAMEPOS, objtype=obj.mjOBJ_SITE, objname="gaitlab.base")
-    spec.add_sensor(name="base_quat", type=sens.mjSENS_FRAMEQUAT, objtype=obj.mjOBJ_SITE, objname="gaitlab.base")
-    for kind, t in (("q", sens.mjSENS_JOINTPOS), ("dq", sens.mjSENS_JOINTVEL)):
-        for j in robot.joints:
-            spec.add_sensor(name=f"{kind}.{j.name}", type=t, objtype=obj.mjOBJ_JOINT, objname=j.file_name)
-    for j in robot.joints:
-        spec.add_sensor(name=f"tau.{j.name}", type=sens.mjSENS_ACTUATORFRC, objtype=obj.mjOBJ_ACTUATOR,
-                        objname=j.name)
-    for kind, t in (("foot_pos", sens.mjSENS_FRAMEPOS), ("foot_vel", sens.mjSENS_FRAMELINVEL)):
-        for leg in robot.legs:
-            spec.add_sensor(name=f"{kind}.{leg.name}", type=t, objtype=obj.mjOBJ_SITE,
-                            objname=f"gaitlab.foot.{leg.name}")
-    for leg in robot.legs:
-        spec.add_sensor(name=f"touch.{leg.name}", type=sens.mjSENS_TOUCH, objtype=obj.mjOBJ_SITE,
-                        objname=f"gaitlab.foot.{leg.name}")
-    return spec
-
-
-def _spec_body(spec, ref: str):
-    """The MjSpec body named ``ref``, or ``"#<id>"`` for an unnamed one (its index in the file's tree)."""
-    return spec.bodies[int(ref[1:])] if ref.startswith("#") else spec.body(ref)
-
-
-def describe(robot: ImportedRobot) -> str:
-    """What the import found, as text (``gaitlab robot inspect``)."""
-    lines = [f"{robot.name}: {robot.format.upper()} {robot.path}",
-             f"base {robot.base!r} ({'free joint in the file' if robot.base_has_freejoint else 'free joint added'}), "
-             f"mass {robot.mass:.3f} kg, placed at {robot.spawn_height:.3f} m",
-             f"{robot.n_legs} legs, {robot.n_joints} actuated joints:"]
-    for leg, idx in zip(robot.legs, robot.leg_joints):
-        lines.append(f"  {leg.name}: hip at ({leg.mount[0]:+.3f}, {leg.mount[1]:+.3f}, {leg.mount[2]:+.3f}) m, "
-                     f"foot {leg.foot!r}, {leg.mass:.3f} kg, {len(idx)} joints")
-        for k in idx:
-            j = robot.joints[k]
-            lines.append(f"    {j.file_name}: range [{j.limits[0]:+.3f}, {j.limits[1]:+.3f}] rad, kp {j.kp:.4g} "
-                         f"N m/rad, kv {j.kv:.4g} N m s/rad, torque limit {j.torque_limit:.4g} N m ({j.servo_source})")
-    for note in robot.notes:
-        lines.append(f"not mapped: {note}")
-    return "\n".join(lines)
-
-
-__all__ = ["ImportedJoint", "ImportedLeg", "ImportedRobot", "describe", "import_robot", "mujoco_spec"]
+__all__ = ["ImportedJoint", "ImportedLeg", "ImportedRobot", "describe", "import_robot"]

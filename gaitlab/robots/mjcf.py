@@ -1,6 +1,6 @@
 """MJCF (MuJoCo) emitter for a :class:`~gaitlab.robots.spec.RobotSpec`, built with ``dm_control.mjcf``.
 
-The model declares as sensors everything a :class:`~gaitlab.core.types.Rollout` needs, so that
+The model declares as sensors everything a :class:`~gaitlab.api.types.Rollout` needs, so that
 ``mujoco.rollout`` returns all metrics of a batch with no Python step loop. Sensor layout, in order
 (``sensor_layout`` gives the slices):
 
@@ -25,10 +25,32 @@ LOCK_ARMATURE = 0.05
 
 
 def _import_mjcf():
-    os.environ.setdefault("MUJOCO_GL", "egl")  # dm_control must not try to open an X display
+    import_dm_control()
     from dm_control import mjcf
 
     return mjcf
+
+
+def import_dm_control() -> None:
+    """Import dm_control (once per process) without its own OpenGL renderer.
+
+    gaitlab draws with ``mujoco.Renderer`` (``MUJOCO_GL``: headless EGL by default), never with dm_control's
+    renderer. Left to itself, dm_control opens an EGL display as it is imported, which loads Mesa's LLVM
+    into the process; Triton (which torch's default CUDA build imports from its optimizers, e.g. in the
+    ``dqn`` optimizer) then loads its own LLVM and the process dies of a segmentation fault. So dm_control is
+    imported with ``MUJOCO_GL=disable``, and ``MUJOCO_GL`` is restored for MuJoCo's own renderer.
+    """
+    import sys
+
+    if "dm_control.mujoco" in sys.modules:
+        return
+    os.environ.setdefault("MUJOCO_GL", "egl")  # MuJoCo's renderer: headless, never an X display
+    saved = os.environ["MUJOCO_GL"]
+    os.environ["MUJOCO_GL"] = "disable"
+    try:
+        import dm_control.mujoco  # noqa: F401
+    finally:
+        os.environ["MUJOCO_GL"] = saved
 
 
 def _yaw_quat(yaw: float) -> list[float]:

@@ -31,8 +31,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.robot import JOINT_KINDS  # noqa: E402  (re-exported)
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.robot import JOINT_KINDS  # noqa: E402  (re-exported)
 
 #: Half-width of the range a locked joint is confined to [rad].
 LOCK_TOLERANCE = 1e-3
@@ -193,7 +193,7 @@ class RobotSpec:
         floor_friction: sliding friction coefficient of the floor; the contact coefficient of a foot is
             ``foot_friction * floor_friction`` on every engine.
         spawn_clearance: gap between the lowest foot and the floor when the robot is placed [m].
-        model_edits: :class:`gaitlab.core.robot.ModelEdit` s the backends apply to the models they emit
+        model_edits: :class:`gaitlab.api.robot.ModelEdit` s the backends apply to the models they emit
             (a payload); defects add them.
     """
 
@@ -265,6 +265,32 @@ class RobotSpec:
         radii = np.array([leg.foot_radius for leg in self.legs])
         lowest = np.nanmin(feet[:, 2] - radii)
         return float(-lowest + self.spawn_clearance)
+
+    @property
+    def leg_joints(self) -> tuple[tuple[int, ...], ...]:
+        """(L,) per leg its three joint indices (coxa, femur, tibia)."""
+        return tuple((3 * i, 3 * i + 1, 3 * i + 2) for i in range(self.n_legs))
+
+    @property
+    def file_joint_names(self) -> tuple[str, ...]:
+        return self.joint_names
+
+    @property
+    def neutral_pose(self) -> None:
+        return None
+
+    @property
+    def body_size(self) -> tuple[float, float, float]:
+        return self.body.size
+
+    parametric = True
+    path = None
+
+    def joint_servos(self) -> tuple[dict, ...]:
+        q = self.initial_joint_angles()
+        servos = [s for leg in self.legs for s in leg.servos]
+        return tuple({"kp": s.kp, "kv": s.kv, "torque_limit": s.torque_limit, "servo": "parametric",
+                      "initial": float(q[k])} for k, s in enumerate(servos))
 
     @property
     def total_mass(self) -> float:

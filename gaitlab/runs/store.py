@@ -5,7 +5,7 @@ Layout::
     <run>/config.json      resolved RunConfig, versions, command line
     <run>/metrics.jsonl    one JSON line per generation, flushed and fsynced as written
     <run>/checkpoint.json  optimizer state (RNG included) after the last finished generation, as plain
-                           data (:mod:`gaitlab.core.plaindata`), with its arrays in
+                           data (:mod:`gaitlab.formats.plaindata`), with its arrays in
                            ``checkpoint.<digest>.npz``; never a pickle
     <run>/best_gait.json   the best gait so far, in the gait-file format
     <run>/top_gaits.json   the k best distinct gaits so far (``gaitlab validate RUN_DIR`` reads them)
@@ -34,9 +34,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gaitlab.core import plaindata
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.gait import write_json_atomic
+from gaitlab.api.errors import ConfigError
+from gaitlab.formats import plaindata
+from gaitlab.formats.gait import write_json_atomic
 
 CONFIG = "config.json"
 METRICS = "metrics.jsonl"
@@ -56,7 +56,7 @@ TOP_K = 10
 def versions() -> dict[str, str]:
     """Versions of gaitlab, Python and the engines that are installed (read without importing them)."""
     out = {"python": platform.python_version()}
-    for dist in ("gaitlab", "numpy", "mujoco", "dm-control", "pybullet", "pluggy"):
+    for dist in ("gaitlab", "numpy", "mujoco", "dm-control", "pybullet", "drake", "pluggy"):
         try:
             out[dist] = importlib.metadata.version(dist)
         except importlib.metadata.PackageNotFoundError:
@@ -370,7 +370,7 @@ class RunStore:
     def save_artifact(self, name: str, arrays: dict[str, Any]) -> Path:
         """Write ``<run>/<name>.npz`` atomically from a dict of numpy arrays (and JSON-able values, stored as
         a JSON string under ``__meta__``). The one call through which optimizers save what they own."""
-        from gaitlab.core.artifacts import dump_npz
+        from gaitlab.formats.artifacts import dump_npz
 
         target = self.path / f"{name}.npz"
         write_bytes_atomic(target, dump_npz(arrays))
@@ -378,14 +378,14 @@ class RunStore:
 
     def load_artifact(self, name: str) -> dict[str, Any] | None:
         """The arrays of ``<run>/<name>.npz`` (loaded without pickle), or None if absent."""
-        from gaitlab.core.artifacts import load_npz
+        from gaitlab.formats.artifacts import load_npz
 
         f = self.path / f"{name}.npz"
         return load_npz(f) if f.exists() else None
 
     # ------------------------------------------------------------------------------ checkpoint
     def save_checkpoint(self, state: dict[str, Any]) -> None:
-        """Write ``state`` (plain data: see :mod:`gaitlab.core.plaindata`) as the run's checkpoint, atomically.
+        """Write ``state`` (plain data: see :mod:`gaitlab.formats.plaindata`) as the run's checkpoint, atomically.
 
         Raises TypeError naming the offending value when the state is not plain data."""
         plaindata.save_plain(self.path / CHECKPOINT, state)
@@ -453,8 +453,8 @@ class RunStore:
         """
         import numpy as np
 
-        from gaitlab.core.gait import Gait
-        from gaitlab.core.multi import search_key
+        from gaitlab.engine.multi import search_key
+        from gaitlab.formats.gait import Gait
 
         key_of = search_key(cfg)  # the search's scores
         seen = self._top_gaits(key_of)

@@ -25,9 +25,11 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.runner import RunConfig, build_components, resume_run, start_run
-from gaitlab.core.runstore import RunStore
+from gaitlab.api.errors import ConfigError
+from gaitlab.runs.build import build_components
+from gaitlab.runs.config import RunConfig
+from gaitlab.runs.lifecycle import resume_run, start_run
+from gaitlab.runs.store import RunStore
 
 #: Optimizers that search a behaviour-performance map (their reference is the map's best gait).
 MAP_OPTIMIZERS = ("ite", "map-ga")  # optimizers that search a map: they run with its controller
@@ -38,7 +40,7 @@ STUDY_DURATION = 10.0
 
 def score_params(cfg: RunConfig, params: np.ndarray) -> np.ndarray:
     """(B,) scores of (B, P) ``params`` in the episode of ``cfg`` (robot, damage, controller, backend)."""
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
 
     comps = build_components(dataclasses.replace(cfg, executor="auto"), get_registry())
     try:
@@ -72,7 +74,7 @@ class OptimizerSpec:
 
     @classmethod
     def parse(cls, text: str) -> OptimizerSpec:
-        from gaitlab.core.config import parse_kv
+        from gaitlab.api.config import parse_kv
 
         name, _, rest = text.partition(":")
         name = name.strip()
@@ -89,7 +91,7 @@ class OptimizerSpec:
 
 def batch_size(registry, spec: OptimizerSpec) -> int:
     """Evaluations per generation of an optimizer with these options (1 for trial-by-trial ones)."""
-    from gaitlab.core.config import build_config
+    from gaitlab.api.config import build_config
 
     cls = registry.get("optimizer", spec.name)
     conf = build_config(cls.Config, spec.options, f"optimizer {spec.label!r}")
@@ -168,7 +170,7 @@ def references(scenario: str, duration: float, bmap, backend: str, registry, cac
     out = {}
     base = RunConfig(backend=backend, robot=bmap.robot, duration=duration, control_dt=bmap.control_dt)
     tripod = registry.get("controller", base.controller)
-    from gaitlab.core.runner import build_robot
+    from gaitlab.engine.robots import build_robot
 
     tri = tripod(build_robot(bmap.robot), base.controller_config).preset("tripod")
     best = bmap.solutions[bmap.best()]
@@ -201,7 +203,7 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
         [m], the medians over seeds and ``per_seed`` (each seed's best-so-far curve [m], shares, evaluations
         and wall time [s] to 90 % / 100 % of its reference, stop reason).
     """
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
 
     registry = get_registry()
     out = Path(out)
@@ -343,7 +345,7 @@ def markdown_table(rows: list[dict]) -> str:
 
 
 def _write(out: Path, rows: list[dict], budget: int) -> None:
-    from gaitlab.core.gait import write_json_atomic
+    from gaitlab.formats.gait import write_json_atomic
 
     write_json_atomic(out / "summary.json", {"schema": "gaitlab.bench_adapt/1", "budget": budget, "rows": rows})
     (out / "summary.md").write_text(markdown_table(rows), encoding="utf-8")

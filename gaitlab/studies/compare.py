@@ -15,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitlab.core.config import parse_kv
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.runner import RunConfig, resume_run, start_run
-from gaitlab.core.runstore import RunStore
+from gaitlab.api.config import parse_kv
+from gaitlab.api.errors import ConfigError
+from gaitlab.runs.config import RunConfig
+from gaitlab.runs.lifecycle import resume_run, start_run
+from gaitlab.runs.store import RunStore
 
 
 @dataclass(frozen=True)

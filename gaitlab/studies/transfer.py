@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.runner import RunConfig
+from gaitlab.api.errors import ConfigError
+from gaitlab.runs.config import RunConfig
 
 #: The engines every gait is played on.
 ENGINES = ("mujoco", "pybullet")
@@ -45,7 +45,7 @@ MODES: dict[str, dict[str, Any]] = {
 
 def mode_engines(mode: str) -> tuple[str, ...]:
     """The engines a mode evolves on."""
-    from gaitlab.core.multi import parse_backends
+    from gaitlab.engine.multi import parse_backends
 
     return parse_backends(MODES[mode]["backend"])
 
@@ -64,9 +64,9 @@ def play_on_engines(cfg: RunConfig, params: np.ndarray, duration: float) -> dict
     early stop) for ``duration`` [s]: per engine ``score``, ``distance_m``, ``slip_distance_ratio``, ``failure``."""
     import dataclasses
 
-    from gaitlab.core.metrics import basic_metrics
-    from gaitlab.core.plugins import get_registry
-    from gaitlab.core.runner import build_components
+    from gaitlab.engine.metrics import basic_metrics
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.runs.build import build_components
 
     out = {}
     for engine in ENGINES:
@@ -113,10 +113,10 @@ def one(scenario: str, mode: str, seed: int, generations: int, out: Path, init: 
         duration: float = 10.0) -> dict:
     """Run (or continue) one (scenario, mode, seed) into ``out/<scenario>/<mode>/seed<k>`` and play its best
     gait on both engines; the result is cached in the run folder's ``transfer.json``."""
-    from gaitlab.core.adapt import _run_one
-    from gaitlab.core.gait import load_gait, write_json_atomic
-    from gaitlab.core.multi import run_variants
-    from gaitlab.core.runstore import RunStore
+    from gaitlab.engine.multi import run_variants
+    from gaitlab.formats.gait import load_gait, write_json_atomic
+    from gaitlab.runs.store import RunStore
+    from gaitlab.studies.adapt import _run_one
 
     cfg = run_config(scenario, mode, seed, generations, init, duration)
     path = out / scenario / mode / f"seed{seed}"
@@ -281,7 +281,7 @@ def run_transfer(scenarios: list[str], modes: list[str], seeds: list[int], gener
 
 
 def _write(out: Path, rows: list[dict], generations: int, init: str, duration: float) -> dict:
-    from gaitlab.core.gait import write_json_atomic
+    from gaitlab.formats.gait import write_json_atomic
 
     summary = summarise(rows)
     data = {"schema": "gaitlab.bench_transfer/1", "generations": generations, "init": init, "duration": duration,

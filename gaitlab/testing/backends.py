@@ -18,13 +18,13 @@ import dataclasses
 
 import numpy as np
 
-from gaitlab.core.interfaces import Backend, BackendCapabilities
-from gaitlab.core.types import Rollout
+from gaitlab.api.interfaces import Backend, BackendCapabilities
+from gaitlab.api.types import Rollout
 
 
 def _check(ok, be: Backend, rule: str) -> None:
     if not ok:
-        raise AssertionError(f"backend {getattr(be, 'name', '?')!r}: {rule}")
+        raise AssertionError(f"backend {be.name!r}: {rule}")
 
 
 def _targets(robot, n_steps: int, rng: np.random.Generator, batch: int = 2) -> np.ndarray:
@@ -63,7 +63,7 @@ def check_backend(be: Backend, robot=None, control_dt: float = 0.01, duration: f
     from gaitlab.robots import hexapod
 
     robot = robot or hexapod()
-    _check(isinstance(be, Backend), be, "must be a subclass of gaitlab.core.interfaces.Backend")
+    _check(isinstance(be, Backend), be, "must be a subclass of gaitlab.api.interfaces.Backend")
     caps = type(be).capabilities
     _check(isinstance(caps, BackendCapabilities), be, "`capabilities` must be a BackendCapabilities")
     options = {f.name for f in dataclasses.fields(be.Config)} if dataclasses.is_dataclass(be.Config) else set()
@@ -128,10 +128,10 @@ def check_render(be: Backend, model, ro: Rollout, robot, targets: np.ndarray, co
     """``render`` (declared by ``capabilities.render``) draws a few poses of ``ro`` into (F, H, W, 3) uint8
     frames that are not blank and differ as the robot moves, and leaves the physics as it was (the same
     targets give the same rollout afterwards). Skipped with a warning where the engine cannot render here
-    (:class:`gaitlab.core.render.RenderUnavailable`: no headless GL library)."""
+    (:class:`gaitlab.engine.render.RenderUnavailable`: no headless GL library)."""
     import warnings
 
-    from gaitlab.core.render import RenderOptions, RenderUnavailable, follow_camera, frame_states
+    from gaitlab.engine.render import RenderOptions, RenderUnavailable, follow_camera, frame_states
 
     options = RenderOptions(width=48, height=32, fps=5.0, follow=False)
     states = frame_states(ro, 0, robot, options.fps, control_dt)

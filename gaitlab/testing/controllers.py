@@ -14,13 +14,13 @@ import dataclasses
 
 import numpy as np
 
-from gaitlab.core.errors import PluginError
-from gaitlab.core.interfaces import Controller
-from gaitlab.core.types import ParamSpace
+from gaitlab.api.errors import PluginError
+from gaitlab.api.interfaces import Controller
+from gaitlab.api.types import ParamSpace
 
 
 def _fail(ctrl: Controller, rule: str) -> AssertionError:
-    return AssertionError(f"controller {getattr(ctrl, 'name', '?')!r}: {rule}")
+    return AssertionError(f"controller {ctrl.name!r}: {rule}")
 
 
 def _check(ok, ctrl: Controller, rule: str) -> None:
@@ -30,7 +30,7 @@ def _check(ok, ctrl: Controller, rule: str) -> None:
 
 def check_space(ctrl: Controller, rng: np.random.Generator, n: int = 8) -> None:
     """The ParamSpace: consistent sizes, unique names, and ``sample`` inside the hard bounds."""
-    space = getattr(ctrl, "space", None)
+    space = vars(ctrl).get("space")
     _check(isinstance(space, ParamSpace), ctrl, f"self.space must be a ParamSpace, got {type(space).__name__}")
     p = space.size
     _check(p >= 1, ctrl, "the parameter space is empty")
@@ -81,7 +81,7 @@ def check_controller(controller: Controller, rng: np.random.Generator | int | No
     in its bounds; presets of length P inside the bounds; ``trajectory`` returns (B, T, J) for (B, P)
     params and (T, J) for (P,) params, finite and inside ``robot.joint_limits``, deterministic, and
     row i of a batch equals the trajectory of row i alone; params of the wrong length raise
-    ``ValueError``. A closed-loop controller (:class:`~gaitlab.core.interfaces.ClosedLoopController`) is
+    ``ValueError``. A closed-loop controller (:class:`~gaitlab.api.interfaces.ClosedLoopController`) is
     checked through ``reset`` / ``act`` on synthetic observations instead: finite (B, J) targets,
     deterministic, rows independent.
 
@@ -96,7 +96,7 @@ def check_controller(controller: Controller, rng: np.random.Generator | int | No
     """
     ctrl = controller
     rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    _check(isinstance(ctrl, Controller), ctrl, f"must subclass gaitlab.core.interfaces.Controller, got {type(ctrl)}")
+    _check(isinstance(ctrl, Controller), ctrl, f"must subclass gaitlab.api.interfaces.Controller, got {type(ctrl)}")
     _check(isinstance(ctrl.name, str) and ctrl.name, ctrl, "the class needs a non-empty `name`")
     cfg_cls = type(ctrl).Config
     _check(dataclasses.is_dataclass(cfg_cls) and cfg_cls.__dataclass_params__.frozen, ctrl,
@@ -115,7 +115,7 @@ def check_controller(controller: Controller, rng: np.random.Generator | int | No
     params = np.concatenate([space.sample(rng, n), np.stack([space.low, space.high])]
                             + ([np.stack(list(presets.values()))] if presets else []))
     b = params.shape[0]
-    if getattr(ctrl, "closed_loop", False):
+    if ctrl.closed_loop:
         _check_closed_loop(ctrl, params, t, rng)
         return
     try:

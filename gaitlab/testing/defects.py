@@ -15,24 +15,24 @@ import dataclasses
 
 import numpy as np
 
-from gaitlab.core.defects import Defect
+from gaitlab.api.defects import Defect
 from gaitlab.robots.spec import RobotSpec
 
 
 def _check(ok, d: Defect, rule: str) -> None:
     if not ok:
-        raise AssertionError(f"defect {getattr(d, 'name', '?')!r}: {rule}")
+        raise AssertionError(f"defect {d.name!r}: {rule}")
 
 
 def check_defect(defect: Defect, robot: RobotSpec | None = None, registry=None) -> RobotSpec:
     """Config, both phases, determinism and the spec round trip; returns the damaged robot."""
-    from gaitlab.core.defects import build_defects
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.damage import build_defects
+    from gaitlab.engine.registry import get_registry
     from gaitlab.robots import hexapod
 
     robot = robot or hexapod()
     registry = registry or get_registry()
-    _check(isinstance(defect, Defect), defect, "must be a subclass of gaitlab.core.defects.Defect")
+    _check(isinstance(defect, Defect), defect, "must be a subclass of gaitlab.api.defects.Defect")
     _check(isinstance(defect.name, str) and defect.name, defect, "needs a non-empty name")
     _check(dataclasses.is_dataclass(defect.config), defect, "config must be a (frozen) dataclass instance")
     defect.check(robot)

@@ -9,7 +9,7 @@ Call :func:`check_optimizer` from a plugin's test suite::
         check_optimizer(MyOptimizer)
 
 Every broken rule raises ``AssertionError`` with a message naming the optimizer and the rule. The
-checks run a few generations on a small synthetic :class:`~gaitlab.core.types.ParamSpace` with a
+checks run a few generations on a small synthetic :class:`~gaitlab.api.types.ParamSpace` with a
 cheap deterministic score, so they take milliseconds for a typical optimizer.
 """
 
@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.optimizer import FAILED_SCORE, Optimizer, OrderError
-from gaitlab.core.types import ParamSpace
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.optimizer import FAILED_SCORE, Optimizer, OrderError
+from gaitlab.api.types import ParamSpace
 
 #: Generations run by the determinism check.
 DETERMINISM_GENERATIONS = 3
@@ -82,7 +82,7 @@ def check_optimizer(cls: type[Optimizer], space: ParamSpace | None = None, confi
     """Check that ``cls`` honours the Optimizer contract.
 
     Args:
-        cls: an :class:`~gaitlab.core.optimizer.Optimizer` subclass.
+        cls: an :class:`~gaitlab.api.optimizer.Optimizer` subclass.
         space: the space to run on; default :func:`synthetic_space`.
         config: the config mapping (or ``Config`` instance) to build it with.
         initial: optional (P,) or (N, P) starting parameters, for optimizers that need a preset.
@@ -93,7 +93,7 @@ def check_optimizer(cls: type[Optimizer], space: ParamSpace | None = None, confi
     Python's global RNGs disturbed between calls, give identical asks), tell before ask and a
     second ask before tell raise OrderError, NaN / inf scores are handled as failures, state
     round-trip (after a tell and in the middle of a generation, through the plain-data encoding that
-    checkpoints use -- JSON and numpy arrays, no pickle: :func:`gaitlab.core.plaindata.roundtrip` --
+    checkpoints use -- JSON and numpy arrays, no pickle: :func:`gaitlab.formats.plaindata.roundtrip` --
     into a fresh instance with another seed) continues identically, and the best-so-far is monotone and equals
     the best finite score told.
 
@@ -102,7 +102,7 @@ def check_optimizer(cls: type[Optimizer], space: ParamSpace | None = None, confi
     """
     space = space if space is not None else synthetic_space()
     score = _score_fn(space)
-    label = f"optimizer {getattr(cls, 'name', '') or cls.__name__!r}"
+    label = f"optimizer {cls.name or cls.__name__!r}"
 
     def make(seed: int = 0) -> Optimizer:
         return cls(space, config, rng=np.random.default_rng(seed), initial=initial)
@@ -123,7 +123,7 @@ def _fail(label: str, rule: str, detail: str = "") -> None:
 
 def _check_class(cls, space, label, initial) -> None:
     if not (isinstance(cls, type) and issubclass(cls, Optimizer)):
-        _fail(label, "must be a subclass of gaitlab.core.optimizer.Optimizer", repr(cls))
+        _fail(label, "must be a subclass of gaitlab.api.optimizer.Optimizer", repr(cls))
     if not isinstance(cls.name, str) or not cls.name:
         _fail(label, "must set a non-empty class attribute `name`")
     if not dataclasses.is_dataclass(cls.Config) or not cls.Config.__dataclass_params__.frozen:
@@ -263,7 +263,7 @@ def _check_nan(make, space, score, label) -> None:
 
 
 def _roundtrip(state: dict, label: str) -> dict:
-    from gaitlab.core.plaindata import roundtrip
+    from gaitlab.formats.plaindata import roundtrip
 
     try:
         return roundtrip(state)

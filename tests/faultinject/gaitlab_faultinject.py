@@ -6,8 +6,8 @@ of an executor included) and set:
 
 * ``GAITLAB_TEST_CRASH=POINT[@N]``: the process SIGKILLs itself the N-th time (default 1) it passes
   ``POINT``: ``checkpoint`` (the new ``checkpoint.json`` written to its temp file and synced, not yet
-  renamed: :func:`gaitlab.core.plaindata.write_bytes_atomic`'s ``before_rename``) or ``metrics`` (half
-  of a ``metrics.jsonl`` line written and synced: :meth:`gaitlab.core.runstore.RunStore.append_metrics`).
+  renamed: :func:`gaitlab.formats.plaindata.write_bytes_atomic`'s ``before_rename``) or ``metrics`` (half
+  of a ``metrics.jsonl`` line written and synced: :meth:`gaitlab.runs.store.RunStore.append_metrics`).
 * ``GAITLAB_TEST_KILL_WORKER=at=N[,once=PATH]``: the worker process that evaluates a chunk of the N-th
   batch (0-based) of an executor, or of any later one, SIGKILLs itself before evaluating it; with
   ``once=PATH`` only while PATH does not exist (the dying worker creates it), so the retry succeeds.
@@ -41,9 +41,9 @@ def _passed(point: str) -> bool:
 
 
 def evaluate_chunk_or_die(task):
-    """:func:`gaitlab.core.executors.workers.evaluate_chunk`, after dying as ``GAITLAB_TEST_KILL_WORKER`` says."""
-    from gaitlab.core.config import parse_kv
-    from gaitlab.core.executors import workers
+    """:func:`gaitlab.engine.executors.workers.evaluate_chunk`, after dying as ``GAITLAB_TEST_KILL_WORKER`` says."""
+    from gaitlab.api.config import parse_kv
+    from gaitlab.engine.executors import workers
 
     opts = parse_kv(os.environ.get(KILL_WORKER, ""), KILL_WORKER)
     if opts and task.batch >= int(opts.get("at", 0)):
@@ -61,14 +61,14 @@ def evaluate_chunk_or_die(task):
 
 def install_worker_kill() -> None:
     """Make executors map :func:`evaluate_chunk_or_die` (in the process that owns the executor)."""
-    from gaitlab.core.executors import base
+    from gaitlab.engine.executors import base
 
     base.evaluate_chunk = evaluate_chunk_or_die
 
 
 def install_crash_points() -> None:
-    from gaitlab.core import plaindata
-    from gaitlab.core.runstore import METRICS, RunStore
+    from gaitlab.formats import plaindata
+    from gaitlab.runs.store import METRICS, RunStore
 
     real_write = plaindata.write_bytes_atomic
 

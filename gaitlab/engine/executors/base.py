@@ -7,15 +7,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gaitlab.core.episode import EpisodeSpec
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.executors.workers import (
-    ChunkTask,
-    available_cores,
-    evaluate_chunk,
-    split_batch,
-)
-from gaitlab.core.interfaces import Component
+from gaitlab.api.errors import ConfigError
+from gaitlab.api.interfaces import Component
+from gaitlab.engine.episode import EpisodeSpec
+from gaitlab.engine.executors.workers import ChunkTask, available_cores, evaluate_chunk, split_batch
 
 
 # ------------------------------------------------------------------------------------- executors
@@ -24,7 +19,7 @@ class Executor(Component):
 
     Local executors (``remote = False``) run in this process through the backend; they only choose how
     many threads a batching backend uses (:meth:`backend_config`). Remote executors evaluate chunks of
-    a batch in workers that rebuild the simulator from an :class:`~gaitlab.core.episode.EpisodeSpec` (:meth:`bind`).
+    a batch in workers that rebuild the simulator from an :class:`~gaitlab.engine.episode.EpisodeSpec` (:meth:`bind`).
     """
 
     kind = "executor"
@@ -81,15 +76,19 @@ class Executor(Component):
         """``[fn(x) for x in items]``, in order; remote executors run the calls in their workers."""
         return [fn(x) for x in items]
 
+    @property
+    def chunks_per_worker(self) -> int:
+        """Chunks a batch is cut into per worker (1; remote executors: their ``chunks_per_worker`` option)."""
+        return 1
+
     def chunks(self, n: int) -> list[slice]:
         """How a batch of ``n`` episodes is cut (contiguous slices, in order)."""
-        per = getattr(self.config, "chunks_per_worker", 1)
-        return split_batch(n, self.n_workers * per)
+        return split_batch(n, self.n_workers * self.chunks_per_worker)
 
     def evaluate(self, params: np.ndarray, duration: float | None = None, with_rollout: bool = True):
         """Evaluate (B, P) ``params`` in the workers -> EvalResult with rows in order."""
-        from gaitlab.core.evaluate import EvalResult
-        from gaitlab.core.types import concat_rollouts
+        from gaitlab.api.types import concat_rollouts
+        from gaitlab.engine.evaluate import EvalResult
 
         if self.recipe is None:
             raise ConfigError(f"executor {self.name!r} has no recipe: call bind(recipe) first")

@@ -6,11 +6,9 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.executors.base import Executor
-from gaitlab.core.executors.workers import (
-    WorkerError,
-)
+from gaitlab.api.errors import ConfigError
+from gaitlab.engine.executors.base import Executor
+from gaitlab.engine.executors.workers import WorkerError
 
 
 @dataclass(frozen=True)
@@ -43,6 +41,10 @@ class DaskExecutor(Executor):
     name = "dask"
     Config = DaskConfig
     remote = True
+
+    @property
+    def chunks_per_worker(self) -> int:
+        return self.config.chunks_per_worker
 
     def __init__(self, config: Any = None, workers: int = 0):
         super().__init__(config, workers)

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from gaitlab.core.errors import ConfigError
-from gaitlab.core.executors.base import Executor
+from gaitlab.api.errors import ConfigError
+from gaitlab.engine.executors.base import Executor
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from gaitlab.core.executors.base import Executor
+from gaitlab.engine.executors.base import Executor
 
 
 # ------------------------------------------------------------------------------------ resolution

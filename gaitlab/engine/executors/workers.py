@@ -3,7 +3,6 @@ batch split."""
 
 from __future__ import annotations
 
-import os
 import signal
 import threading
 from dataclasses import dataclass
@@ -11,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.episode import EpisodeSpec, build_episode
-from gaitlab.core.errors import GaitlabError
+from gaitlab.api.errors import GaitlabError
+from gaitlab.engine.budget import available_cores  # noqa: F401  (re-exported)
+from gaitlab.engine.episode import EpisodeSpec, build_episode
 
 
 class WorkerError(GaitlabError):
@@ -21,21 +21,13 @@ class WorkerError(GaitlabError):
     exit_code = 3
 
 
-def available_cores() -> int:
-    """CPU cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
-
-
 # ------------------------------------------------------------------------------------------ recipe
 #: What a worker rebuilds its evaluation from (an alias kept for plugins written against round one).
 EvalRecipe = EpisodeSpec
 
 
 def build_evaluator(spec: EpisodeSpec):
-    """Build ``spec``'s episode in this worker -> its local Evaluator (see :func:`gaitlab.core.episode.build_episode`)."""
+    """Build ``spec``'s episode in this worker -> its local Evaluator (see :func:`gaitlab.engine.episode.build_episode`)."""
     return build_episode(spec).evaluator
 
 

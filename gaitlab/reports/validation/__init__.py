@@ -18,7 +18,7 @@ The table then shows the mean over the N episodes and their standard deviation (
 difference between engines smaller than twice the spread is reported as within the run-to-run noise.
 
 Modules: :mod:`.subject` (what is validated, options, run folders), :mod:`.simulate` (episodes through
-the shared :class:`~gaitlab.core.evaluate.Evaluator`, so they carry a run's failure flags),
+the shared :class:`~gaitlab.engine.evaluate.Evaluator`, so they carry a run's failure flags),
 :mod:`.stats` (tolerances, aggregation, comparison, rank correlation with ``scipy.stats``),
 :mod:`.verdict` (plain-words conclusions), :mod:`.report` (the two validations) and :mod:`.output`
 (files). This package re-exports their public names.

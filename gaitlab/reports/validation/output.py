@@ -12,7 +12,7 @@ import numpy as np
 
 def default_out(label: str, parent: str | Path = "reports") -> Path:
     """``reports/<timestamp>_validate-<label>``."""
-    from gaitlab.core.runstore import default_run_dir
+    from gaitlab.runs.store import default_run_dir
 
     return default_run_dir(parent, f"validate-{label}")
 
@@ -46,8 +46,8 @@ def write_report(out: str | Path, gait=None, runs: dict | None = None,
     """
     import json
 
-    from gaitlab.core.runstore import versions
     from gaitlab.reports import html, plots
+    from gaitlab.runs.store import versions
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.metrics import SLIP_SPEED_THRESHOLD
-from gaitlab.core.multi import describe_search, parse_backends, search_key
+from gaitlab.engine.metrics import SLIP_SPEED_THRESHOLD
+from gaitlab.engine.multi import describe_search, parse_backends, search_key
 from gaitlab.reports.validation.simulate import Engines, SimResult, simulate
 from gaitlab.reports.validation.stats import TOLERANCES, aggregate, compare, spearman
 from gaitlab.reports.validation.subject import Options, Subject, check_timesteps, load_run, run_subject
@@ -49,12 +49,12 @@ def model_summary(backend, robot, control_dt: float = 0.01) -> dict:
     import numpy as np
 
     model = backend.build(robot)
-    mass = getattr(backend, "model_mass", None)
+    mass = backend.model_mass(model)
     n = int(round(STAND_DURATION / control_dt))
     targets = np.broadcast_to(robot.initial_joint_angles(), (1, n, robot.n_joints)).copy()
     ro = backend.rollout(model, targets, control_dt)
     tail = max(1, int(round(0.2 / control_dt)))
-    return {"mass_kg": float(mass(model)) if mass is not None else float(robot.total_mass),
+    return {"mass_kg": float(mass) if mass is not None else float(robot.total_mass),
             "joints": int(np.sum(robot.joint_present)), "legs": int(np.sum(robot.present)),
             "standing_height_m": float(np.mean(ro.base_pos[0, -tail:, 2]))}
 
@@ -65,7 +65,7 @@ def validate_gait(subject: Subject, options: Options, registry=None, progress=No
     ``data["failures"][engine]`` lists each episode's failure (``"unstable"``, ``"flipped"`` or None) as
     a run would record it; sweep points carry theirs as ``"failure"``.
     """
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
 
     registry = registry or get_registry()
     say = progress or (lambda msg: None)
@@ -136,7 +136,7 @@ def validate_runs(paths: list, options: Options, duration: float | None = None, 
                   progress=None) -> dict:
     """Score the top-k gaits of each run on every engine with the run's own fitness: rank correlation
     per run, transfer matrix, and each gait's failure (``failures[engine]``) as a run records it."""
-    from gaitlab.core.plugins import get_registry
+    from gaitlab.engine.registry import get_registry
 
     registry = registry or get_registry()
     say = progress or (lambda msg: None)

@@ -1,8 +1,8 @@
-"""Simulation of validation episodes through the shared :class:`gaitlab.core.evaluate.Evaluator`.
+"""Simulation of validation episodes through the shared :class:`gaitlab.engine.evaluate.Evaluator`.
 
 Every episode goes the way a run's episodes go: controller targets, the damage's run-time defects,
-the backend's rollout, then the shared plugin-boundary checks (:func:`gaitlab.core.checks.check_rollout`
-flags diverged episodes ``unstable`` on every engine; :func:`~gaitlab.core.checks.check_scores`) and the
+the backend's rollout, then the shared plugin-boundary checks (:func:`gaitlab.engine.checks.check_rollout`
+flags diverged episodes ``unstable`` on every engine; :func:`~gaitlab.engine.checks.check_scores`) and the
 fitness. Validation adds two things on top of the damage, in :class:`EpisodeDefects`: the sweep's
 extra defects (a friction factor on the damaged robot) and per-episode servo-command noise.
 """
@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.defects import DefectSet, Fault, build_defects
-from gaitlab.core.metrics import basic_metrics
+from gaitlab.api.defects import Fault
+from gaitlab.engine.damage import DefectSet, build_defects
+from gaitlab.engine.metrics import basic_metrics
 from gaitlab.reports.validation.subject import DEFAULT_NOISE_STD, Subject
 
 
@@ -28,7 +29,7 @@ class Engines:
         self._open: dict[tuple, Any] = {}
 
     def get(self, name: str, **overrides):
-        from gaitlab.core.runner import make_backend
+        from gaitlab.engine.episode import make_backend
 
         cfg = {**self.base_config, **overrides}
         key = (name, tuple(sorted(cfg.items())))
@@ -49,7 +50,7 @@ class Engines:
 
 
 class EpisodeDefects(DefectSet):
-    """The damage of a batch of validation episodes, as the :class:`~gaitlab.core.evaluate.Evaluator` sees it.
+    """The damage of a batch of validation episodes, as the :class:`~gaitlab.engine.evaluate.Evaluator` sees it.
 
     Args:
         damage: the subject's damage (built for the intact robot).
@@ -119,7 +120,7 @@ class SimResult:
         rollout: the checked Rollout of the batch, B = len(rows).
         rows: per episode ``(gait k, noise seed or None)``.
         mass: total mass of the simulated robot [kg]; robot: its RobotSpec.
-        scores: (B,) fitness scores (after :func:`~gaitlab.core.checks.check_scores`).
+        scores: (B,) fitness scores (after :func:`~gaitlab.engine.checks.check_scores`).
         failures: (B,) ``"unstable"``, ``"flipped"`` or None, as in a run.
     """
 
@@ -131,7 +132,7 @@ class SimResult:
     failures: list | None = None
 
     def metrics(self, i: int) -> dict:
-        """:func:`~gaitlab.core.metrics.basic_metrics` of episode ``i``."""
+        """:func:`~gaitlab.engine.metrics.basic_metrics` of episode ``i``."""
         return basic_metrics(self.rollout, i, mass=self.mass)
 
     def episode_metrics(self) -> list[dict]:
@@ -143,12 +144,12 @@ def simulate(subject: Subject, engines: Engines, backend: str, registry, extra_d
              fitness=None) -> SimResult:
     """Play ``subject`` on ``backend``: every gait (K) x every noise seed (None = nominal) in one batch.
 
-    The episodes go through :class:`~gaitlab.core.evaluate.Evaluator`, so they carry the same failure
+    The episodes go through :class:`~gaitlab.engine.evaluate.Evaluator`, so they carry the same failure
     flags and checks as a run's. ``extra_defects`` are applied on top of the subject's damage (see
     :class:`EpisodeDefects`); ``fitness`` scores the episodes (default: the ``distance`` fitness).
     """
-    from gaitlab.core.evaluate import Evaluator
-    from gaitlab.core.runner import build_robot
+    from gaitlab.engine.evaluate import Evaluator
+    from gaitlab.engine.robots import build_robot
 
     damage = build_defects(subject.defects, build_robot(subject.robot), registry)
     ctrl = registry.get("controller", subject.controller)(damage.robot, subject.controller_config)

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.core.errors import ConfigError
+from gaitlab.api.errors import ConfigError
 
 #: friction factors of the sweep (multiplying the floor friction of the gait's scenario)
 DEFAULT_FRICTIONS = (0.3, 0.5, 0.75, 1.0, 1.5)
@@ -104,7 +104,7 @@ def check_timesteps(timesteps, control_dt: float) -> None:
 # ----------------------------------------------------------------------------- run folders
 @dataclass
 class RunEntry:
-    """A run folder: its path, its :class:`~gaitlab.core.runner.RunConfig` and its gaits, best first."""
+    """A run folder: its path, its :class:`~gaitlab.runs.config.RunConfig` and its gaits, best first."""
 
     path: Path
     config: Any
@@ -113,9 +113,9 @@ class RunEntry:
 
 def load_run(path, top_k: int) -> RunEntry:
     """A run folder's config and its top-k gaits (``top_gaits.json``, else ``best_gait.json``)."""
-    from gaitlab.core.gait import gait_from_json, load_gait
-    from gaitlab.core.runner import RunConfig
-    from gaitlab.core.runstore import BEST_GAIT, RunStore
+    from gaitlab.formats.gait import gait_from_json, load_gait
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.store import BEST_GAIT, RunStore
 
     store = RunStore(path)
     cfg = RunConfig.from_dict(store.read_config())

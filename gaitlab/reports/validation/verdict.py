@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from gaitlab.core.metrics import SLIP_SPEED_THRESHOLD
+from gaitlab.engine.metrics import SLIP_SPEED_THRESHOLD
 from gaitlab.reports.validation.stats import num
 
 #: slip_distance_ratio above which a gait's progress "relies on foot sliding" / shows "noticeable sliding"

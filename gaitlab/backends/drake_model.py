@@ -1,0 +1,199 @@
+"""Drake models of gaitlab's parametric robots (the build half of :mod:`gaitlab.backends.drake`).
+
+The robot is the URDF text the PyBullet backend loads (:func:`gaitlab.robots.urdf.urdf_xml`), parsed into a
+discrete ``MultibodyPlant``; the floor is a ``HalfSpace`` on the world body. What Drake does not read from
+that URDF is added here, from the same RobotSpec numbers:
+
+* one ``JointActuator`` per driven joint with Drake's PD controller (``PdControllerGains(kp, kv)``) and the
+  servo's torque limit as its effort limit, i.e. ``tau = clip(kp (q* - q) - kv dq, +-torque_limit)``, the
+  servo law of the other engines (Drake computes it implicitly inside the contact solver). A passive servo
+  (:attr:`gaitlab.robots.spec.ServoSpec.passive`: a freed joint, a motor weakened to zero) gets no actuator;
+* friction: gaitlab's coefficient of a contact is ``foot_friction * floor_friction`` (the product rule of
+  PyBullet, reproduced by the MJCF), whereas Drake combines two geometries' coefficients as
+  ``2 a b / (a + b)``. The floor gets ``F = max`` of every coefficient wanted and each robot geometry the
+  ``x = t F / (2 F - t)`` for which Drake's combination gives exactly the wanted ``t`` (``F =
+  floor_friction`` when no foot is grippier than 1);
+* no self-collision (as PyBullet without ``URDF_USE_SELF_COLLISION`` and the MJCF): every contact pair inside
+  the robot is filtered out, so only robot-floor contacts exist.
+
+Joint limits (a lock's narrowed range included) and masses / inertias come from the URDF itself.
+Imports pydrake only inside its functions.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gaitlab.robots.spec import JOINT_KINDS, RobotSpec
+from gaitlab.robots.urdf import urdf_xml
+
+
+class _HalfSpaceWarningFilter(logging.Filter):
+    """Drops Drake's note that rigid half spaces take no part in deformable contact (gaitlab has none)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "half spaces are not currently supported for deformable" not in record.getMessage()
+
+
+logging.getLogger("drake").addFilter(_HalfSpaceWarningFilter())
+
+
+@dataclass
+class DrakeModel:
+    """A robot compiled for Drake: the diagram (plant + scene graph), a working context and its simulator.
+
+    Attributes:
+        robot: the RobotSpec it was built from.
+        diagram, plant, instance: the Drake diagram, its MultibodyPlant and the robot's model instance.
+        context, plant_context: the working root context and the plant's subcontext (episodes run in it).
+        initial: a root context holding the initial state (standing pose at rest); ``reset`` copies it.
+        simulator: a ``Simulator`` on ``context``.
+        q_index, v_index: (J',) positions / velocities of the present joints in the plant's q / v (RobotSpec
+            order). base_q: start of the torso's floating positions (w, x, y, z, px, py, pz).
+        tau_index: (J',) index of each present joint in the model instance's actuation vector; -1: passive.
+        feet: the present legs' foot bodies; foot_slot: geometry id -> index among the present feet.
+        z0: the torso's height at the start [m]. torso: the torso body.
+        fault_cache: the models of robots a mid-episode fault switches to (see ``DrakeBackend``).
+    """
+
+    robot: RobotSpec
+    diagram: object
+    plant: object
+    instance: object
+    context: object
+    plant_context: object
+    initial: object
+    simulator: object
+    q_index: np.ndarray
+    v_index: np.ndarray
+    base_q: int
+    tau_index: np.ndarray
+    feet: list
+    foot_slot: dict
+    torso: object
+    z0: float
+    n_actuators: int
+    fault_cache: dict = field(default_factory=dict)
+
+
+def friction_pair(targets: list[float]) -> tuple[float, list[float]]:
+    """Floor and per-geometry coefficients whose Drake combination ``2 a b / (a + b)`` gives ``targets``.
+
+    Returns (floor F, [x_i]) with ``2 x_i F / (x_i + F) == t_i`` (to rounding) for every wanted t_i >= 0."""
+    floor = max(targets) if targets else 0.0
+    if floor <= 0.0:
+        return 0.0, [0.0] * len(targets)
+    return floor, [t * floor / (2.0 * floor - t) for t in targets]
+
+
+def _proximity(config, friction: float, shape=None, floor: bool = False):
+    """Proximity properties of one geometry: Coulomb friction (static = dynamic) and, for hydroelastic
+    contact, a compliant robot geometry or a rigid floor."""
+    from pydrake.geometry import (
+        AddCompliantHydroelasticProperties,
+        AddContactMaterial,
+        AddRigidHydroelasticProperties,
+        ProximityProperties,
+    )
+    from pydrake.multibody.plant import CoulombFriction
+
+    props = ProximityProperties()
+    AddContactMaterial(dissipation=None, point_stiffness=None, friction=CoulombFriction(friction, friction),
+                       properties=props)
+    if config.contact == "hydroelastic":
+        if floor:
+            AddRigidHydroelasticProperties(props)
+        else:
+            AddCompliantHydroelasticProperties(resolution_hint=_resolution(shape),
+                                               hydroelastic_modulus=config.hydroelastic_modulus, properties=props)
+            props.AddProperty("material", "hunt_crossley_dissipation", config.hunt_crossley_dissipation)
+    return props
+
+
+def _resolution(shape) -> float:
+    """Mesh resolution of a compliant geometry [m]: half its radius (sphere, capsule), a quarter of a box's
+    smallest side."""
+    from pydrake.geometry import Box, Capsule, Sphere
+
+    if isinstance(shape, (Sphere, Capsule)):
+        return 0.5 * float(shape.radius())
+    if isinstance(shape, Box):
+        return 0.25 * float(np.min(shape.size()))
+    return 0.01
+
+
+def compile_model(robot: RobotSpec, config) -> DrakeModel:
+    """Build ``robot`` into a Drake diagram with the backend options ``config`` (a DrakeConfig)."""
+    from pydrake.geometry import CollisionFilterDeclaration, HalfSpace, RoleAssign
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.multibody.tree import PdControllerGains
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()
+    plant_config = MultibodyPlantConfig(
+        time_step=config.timestep, penetration_allowance=config.penetration_allowance,
+        contact_model="point" if config.contact == "point" else "hydroelastic_with_fallback",
+        discrete_contact_approximation=config.approximation)
+    plant, scene_graph = AddMultibodyPlant(plant_config, builder)
+    (instance,) = Parser(plant).AddModelsFromString(urdf_xml(robot), "urdf")
+    inspector = scene_graph.model_inspector()
+    source = plant.get_source_id()
+
+    # friction: every robot geometry 1 x floor, feet foot_friction x floor (product rule), combined Drake's way
+    legs = [leg for leg in robot.legs if leg.present]
+    bodies = [plant.get_body(i) for i in plant.GetBodyIndices(instance)]
+    feet = [plant.GetBodyByName(f"{leg.name}_foot", instance) for leg in legs]
+    wanted = {b.index(): robot.floor_friction for b in bodies}
+    for leg, body in zip(legs, feet):
+        wanted[body.index()] = leg.foot_friction * robot.floor_friction
+    geometries = [(b, g) for b in bodies for g in plant.GetCollisionGeometriesForBody(b)]
+    floor_mu, mus = friction_pair([wanted[b.index()] for b, _ in geometries])
+    for (_, g), mu in zip(geometries, mus):
+        scene_graph.AssignRole(source, g, _proximity(config, mu, inspector.GetShape(g)), RoleAssign.kReplace)
+    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(), HalfSpace(), "floor",
+                                    _proximity(config, floor_mu, floor=True))
+    robot_geometries = plant.CollectRegisteredGeometries(bodies)
+    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(robot_geometries))
+
+    # servos: Drake's PD actuators with the servo gains and torque limits
+    joints, tau_index, n_act = [], [], 0
+    for leg in legs:
+        for kind, servo in zip(JOINT_KINDS, leg.servos):
+            joint = plant.GetJointByName(f"{leg.name}.{kind}", instance)
+            joints.append(joint)
+            if servo.passive:
+                tau_index.append(-1)
+                continue
+            actuator = plant.AddJointActuator(f"{leg.name}.{kind}", joint, float(servo.torque_limit))
+            actuator.set_controller_gains(PdControllerGains(p=float(servo.kp), d=float(servo.kv)))
+            tau_index.append(n_act)
+            n_act += 1
+    plant.Finalize()
+    diagram = builder.Build()
+
+    torso = plant.GetBodyByName("torso", instance)
+    z0 = robot.spawn_height()
+    initial = diagram.CreateDefaultContext()
+    pc0 = plant.GetMyMutableContextFromRoot(initial)
+    plant.SetFreeBodyPose(pc0, torso, RigidTransform([0.0, 0.0, z0]))
+    for joint, q in zip(joints, robot.initial_joint_angles()[robot.joint_present]):
+        joint.set_angle(pc0, float(q))
+    context = diagram.CreateDefaultContext()
+    context.SetTimeStateAndParametersFrom(initial)
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    slot = {}
+    for k, body in enumerate(feet):
+        for g in plant.GetCollisionGeometriesForBody(body):
+            slot[g] = k
+    return DrakeModel(robot=robot, diagram=diagram, plant=plant, instance=instance, context=context,
+                      plant_context=plant_context, initial=initial, simulator=Simulator(diagram, context),
+                      q_index=np.array([j.position_start() for j in joints], dtype=int),
+                      v_index=np.array([j.velocity_start() for j in joints], dtype=int),
+                      base_q=int(torso.floating_positions_start()), tau_index=np.array(tau_index, dtype=int),
+                      feet=feet, foot_slot=slot, torso=torso, z0=z0, n_actuators=n_act)

@@ -1,0 +1,55 @@
+"""Option parsing shared by the commands: ``K=V,...`` options and a saved config under the command line."""
+
+from __future__ import annotations
+
+from gaitlab.api.errors import ConfigError
+
+
+def _kv(ctx, param, value):
+    """click callback: ``"a=1,b=x"`` -> dict, merged over repeated options."""
+    from gaitlab.api.config import parse_kv
+
+    out: dict = {}
+    for item in value or ():
+        out.update(parse_kv(item, f"option {param.opts[0]}"))
+    return out
+
+
+#: RunConfig dict fields -> the 'run' options that fill them (CLI keys override the file's keys).
+_CONFIG_DICT_OPTIONS = {
+    "backend_config": ("backend_opt", "timestep"),
+    "optimizer_config": ("optimizer_opt", "pop_size", "init"),
+    "controller_config": ("controller_opt",),
+    "fitness_config": ("fitness_opt",),
+    "executor_config": ("executor_opt", "address"),
+}
+
+
+def _with_config_file(path, cfg, ctx):
+    """``cfg`` (built from the command line) laid over the RunConfig in the JSON file ``path``: a field
+    comes from the command line only if one of its options was given there."""
+    import dataclasses
+
+    from click.core import ParameterSource
+
+    from gaitlab.api.config import build_config, load_json_file
+
+    data = load_json_file(path, "config file")
+    if isinstance(data, dict) and isinstance(data.get("config"), dict) and "versions" in data:
+        data = data["config"]  # a run folder's config.json
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file {str(path)!r}: expected a JSON object, got {type(data).__name__}")
+    given = {k for k in ctx.params if ctx.get_parameter_source(k) not in (ParameterSource.DEFAULT, None)}
+    if "address" in given:
+        given.add("executor")
+    merged = dict(data)
+    cli_values = cfg.to_dict()
+    for f in dataclasses.fields(cfg):
+        opts = _CONFIG_DICT_OPTIONS.get(f.name)
+        if opts is None:
+            if f.name in given:
+                merged[f.name] = cli_values[f.name]
+        elif given & set(opts):
+            base = data.get(f.name, {})
+            merged[f.name] = {**base, **cli_values[f.name]} if isinstance(base, dict) else cli_values[f.name]
+    return build_config(type(cfg), merged, f"config file {str(path)!r}")

@@ -1,0 +1,5 @@
+"""Deprecated path: moved to gaitlab.engine.executors.workers."""
+
+from gaitlab.core._moved import forward
+
+__getattr__ = forward(__name__, ('gaitlab.engine.executors.workers',))

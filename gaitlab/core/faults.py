@@ -1,0 +1,5 @@
+"""Deprecated path: moved to gaitlab.api.faults."""
+
+from gaitlab.core._moved import forward
+
+__getattr__ = forward(__name__, ('gaitlab.api.faults',))

@@ -1,0 +1,1 @@
+"""Built-in fitnesses (registered in :mod:`gaitlab.plugins`): distance, slip, and the optional terms."""

@@ -1,0 +1,1 @@
+"""Built-in behaviour measures (registered in :mod:`gaitlab.plugins`)."""

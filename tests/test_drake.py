@@ -1,0 +1,393 @@
+"""The Drake backend: the same robot as on MuJoCo and PyBullet (mass, kinematics, standing height), the tripod
+walks, every defect of the catalogue acts on Drake, episodes are deterministic, and the backend contract holds."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pydrake")
+
+from gaitlab.api.interfaces import Controller  # noqa: E402
+from gaitlab.api.types import ParamSpace  # noqa: E402
+from gaitlab.controllers.sincos import SinCosController  # noqa: E402
+from gaitlab.engine.damage import build_defects, parse_defect  # noqa: E402
+from gaitlab.engine.evaluate import Evaluator  # noqa: E402
+from gaitlab.engine.registry import get_registry  # noqa: E402
+from gaitlab.fitnesses.distance import DistanceFitness  # noqa: E402
+
+CATALOGUE = "gaitlab.defects.catalogue"
+
+
+@pytest.fixture(scope="module")
+def drake_backend():
+    from gaitlab.backends.drake import DrakeBackend
+
+    with DrakeBackend() as be:
+        yield be
+
+
+@pytest.fixture(scope="module")
+def registry():
+    return get_registry()
+
+
+def damaged(robot, registry, *specs):
+    return build_defects([parse_defect(s) for s in specs], robot, registry)
+
+
+def play(backend, defects, duration=2.0, params=None):
+    """The tripod preset (or ``params``) on the damaged robot -> (scores, rollout)."""
+    robot = defects.robot
+    ctrl = SinCosController(robot)
+    p = ctrl.preset("tripod")[None] if params is None else params
+    res = Evaluator(backend, backend.build(robot), ctrl, DistanceFitness(), duration=duration, defects=defects)(p)
+    return res.scores, res.rollout
+
+
+# ------------------------------------------------------------------------------------- same robot
+def link_masses(backend, robot) -> dict[str, float]:
+    """Link name -> mass [kg] as the engine compiled ``robot``."""
+    model = backend.build(robot)
+    if backend.name == "drake":
+        plant = model.plant
+        return {plant.get_body(i).name(): plant.get_body(i).default_mass()
+                for i in plant.GetBodyIndices(model.instance)}
+    if backend.name == "mujoco":
+        m = model.model
+        return {m.body(i).name: float(m.body_mass[i]) for i in range(1, m.nbody)}
+    p, cid = backend._p, backend._client
+    out = {"torso": p.getDynamicsInfo(model.body, -1, physicsClientId=cid)[0]}
+    for j in range(p.getNumJoints(model.body, physicsClientId=cid)):
+        name = p.getJointInfo(model.body, j, physicsClientId=cid)[12].decode()
+        out[name] = p.getDynamicsInfo(model.body, j, physicsClientId=cid)[0]
+    return out
+
+
+def drake_feet(backend, robot, q) -> np.ndarray:
+    """(L', 3) foot positions of the present legs at joint angles q (J,), base at the spawn pose, Drake."""
+    model = backend.build(robot)
+    plant, pc = model.plant, model.plant_context
+    full = plant.GetPositions(pc)
+    full[model.q_index] = np.asarray(q)[robot.joint_present]
+    plant.SetPositions(pc, full)
+    return np.array([plant.EvalBodyPoseInWorld(pc, body).translation() for body in model.feet])
+
+
+def other_feet(backend, robot, q) -> np.ndarray:
+    """The same on MuJoCo (foot sites) or PyBullet (foot links)."""
+    model = backend.build(robot)
+    present = robot.joint_present
+    if backend.name == "mujoco":
+        import mujoco
+
+        physics = model.physics
+        for name, value in zip(np.array(robot.joint_names)[present], np.asarray(q)[present]):
+            physics.named.data.qpos[name] = value
+        mujoco.mj_kinematics(model.model, physics.data.ptr)
+        return np.array([physics.named.data.site_xpos[f"{leg.name}.foot"] for leg in robot.legs if leg.present])
+    p, cid = backend._p, backend._client
+    for j, value in zip(model.joints, np.asarray(q)[present]):
+        p.resetJointState(model.body, j, value, 0.0, physicsClientId=cid)
+    return np.array([p.getLinkState(model.body, f, computeForwardKinematics=1, physicsClientId=cid)[4]
+                     for f in model.feet])
+
+
+@pytest.fixture(scope="module")
+def variants(robot, registry):
+    """The intact robot and structurally damaged ones (a payload, a lost and a cut leg)."""
+    return {"intact": robot,
+            "payload": damaged(robot, registry, "payload:mass=0.5,x=0.05").robot,
+            "structural": damaged(robot, registry, "remove-leg:leg=1",
+                                  "shorten-leg:leg=0,fraction=0.4,segments=tibia+femur").robot}
+
+
+def test_total_and_link_masses_equal_mujoco_and_pybullet(variants, drake_backend, mujoco_backend, pybullet_backend):
+    for label, r in variants.items():
+        dk = link_masses(drake_backend, r)
+        assert drake_backend.model_mass(drake_backend.build(r)) == pytest.approx(r.total_mass, abs=1e-9), label
+        assert sum(dk.values()) == pytest.approx(r.total_mass, abs=1e-9), label
+        for other in (mujoco_backend, pybullet_backend):
+            ref = link_masses(other, r)
+            assert set(ref) == set(dk), (label, other.name, set(ref) ^ set(dk))
+            for name, mass in ref.items():
+                assert dk[name] == pytest.approx(mass, abs=1e-9), (label, other.name, name)
+
+
+def test_forward_kinematics_equal_at_random_angles(variants, drake_backend, mujoco_backend, pybullet_backend):
+    rng = np.random.default_rng(11)
+    for label in ("intact", "structural"):
+        r = variants[label]
+        lim = r.joint_limits
+        for _ in range(4):
+            q = rng.uniform(lim[:, 0], lim[:, 1])
+            dk = drake_feet(drake_backend, r, q)
+            ref = r.foot_positions(q, (0.0, 0.0, r.spawn_height()))[r.present]
+            assert np.max(np.abs(dk - ref)) < 1e-6, (label, "RobotSpec.foot_positions")
+            for other in (mujoco_backend, pybullet_backend):
+                assert np.max(np.abs(dk - other_feet(other, r, q))) < 1e-3, (label, other.name)
+        assert np.ptp(ref[:, 2]) > 0.01  # not the standing pose
+
+
+class HoldController(Controller):
+    """Every joint held at zero: the standing pose."""
+
+    name = "hold"
+
+    def __init__(self, robot):
+        super().__init__(robot)
+        self.space = ParamSpace(("unused",), np.zeros(1), np.ones(1), np.zeros(1), np.ones(1))
+
+    def _trajectory(self, params, t):
+        return np.zeros((params.shape[0], t.size, self.n_joints))
+
+
+@pytest.mark.slow
+def test_standing_height_equals_the_other_engines(robot, drake_backend, mujoco_backend, pybullet_backend):
+    heights = {}
+    for be in (drake_backend, mujoco_backend, pybullet_backend):
+        ro = Evaluator(be, be.build(robot), HoldController(robot), DistanceFitness(), duration=1.5)(np.zeros((1, 1))).rollout
+        z = ro.base_pos[0, -30:, 2]
+        assert np.ptp(z) < 1e-3 and not ro.flipped[0], f"{be.name}: robot has not settled"
+        heights[be.name] = float(z.mean())
+    print("standing height [m]:", {k: round(v, 5) for k, v in heights.items()})
+    for other in ("mujoco", "pybullet"):
+        assert abs(heights["drake"] - heights[other]) < 0.005, heights
+
+
+# ------------------------------------------------------------------------------------------ walking
+@pytest.mark.slow
+def test_tripod_walks_forward_on_all_three_engines(robot, drake_backend, mujoco_backend, pybullet_backend,
+                                                    record_property):
+    ctrl = SinCosController(robot)
+    dist = {}
+    for be in (drake_backend, mujoco_backend, pybullet_backend):
+        res = Evaluator(be, be.build(robot), ctrl, DistanceFitness(), duration=10.0)(ctrl.preset("tripod")[None])
+        dist[be.name] = float(res.scores[0])
+        if be is drake_backend:
+            ro = res.rollout
+            assert not ro.flipped[0] and not ro.unstable[0]
+            duty = ro.foot_contact[0].mean(axis=0)
+            assert np.all((duty > 0.2) & (duty < 0.9)), duty  # it walks: feet alternate between floor and air
+            tau_max = np.array([s.torque_limit for leg in robot.legs for s in leg.servos])
+            assert np.all(np.abs(ro.joint_torque) <= tau_max + 1e-6)
+    print("tripod distance in 10 s [m]:", {k: round(v, 3) for k, v in dist.items()})
+    record_property("tripod_distance", dist)
+    assert dist["drake"] >= 0.5
+    assert abs(dist["drake"] - dist["mujoco"]) / max(dist.values()) < 0.3, dist
+
+
+# ------------------------------------------------------------------------------------------ defects
+def _stance_slip(ro) -> float:
+    v = np.linalg.norm(ro.foot_vel[0, :, :, :2], axis=-1)
+    return float(v[ro.foot_contact[0]].mean())
+
+
+def _combined_friction(backend, robot) -> list[float]:
+    """The friction coefficient Drake combines for each present foot against the floor."""
+    from pydrake.multibody.plant import CalcContactFrictionFromSurfaceProperties
+
+    model = backend.build(robot)
+    sg = next(s for s in model.diagram.GetSystems() if s.get_name() == "scene_graph")
+    insp = sg.model_inspector()
+    floor = next(g for g in insp.GetAllGeometryIds() if insp.GetName(g).endswith("floor"))
+    mu_floor = insp.GetProximityProperties(floor).GetProperty("material", "coulomb_friction")
+    out = []
+    for body in model.feet:
+        g = model.plant.GetCollisionGeometriesForBody(body)[0]
+        mu = insp.GetProximityProperties(g).GetProperty("material", "coulomb_friction")
+        out.append(CalcContactFrictionFromSurfaceProperties(mu_floor, mu).dynamic_friction())
+    return out
+
+
+@pytest.fixture(scope="module")
+def intact_run(robot, registry, drake_backend):
+    return play(drake_backend, damaged(robot, registry))
+
+
+def check_shorten_leg(be, robot, registry, intact):
+    d = damaged(robot, registry, "shorten-leg:leg=0,fraction=0.5")
+    q = np.zeros(robot.n_joints)
+    assert drake_feet(be, d.robot, q)[0, 2] - drake_feet(be, robot, q)[0, 2] == pytest.approx(0.06, abs=1e-6)
+    assert be.model_mass(be.build(d.robot)) == pytest.approx(robot.total_mass - 0.025, abs=1e-9)
+
+
+def check_remove_leg(be, robot, registry, intact):
+    d = damaged(robot, registry, "remove-leg:leg=ML")
+    assert be.model_mass(be.build(robot)) - be.model_mass(be.build(d.robot)) == pytest.approx(robot.legs[4].mass,
+                                                                                             abs=1e-9)
+    _, ro = play(be, d, duration=1.0)
+    assert not ro.foot_contact[0, :, 4].any() and np.all(ro.joint_torque[0, :, 12:15] == 0)
+
+
+def check_lock_joint(be, robot, registry, intact):
+    _, ro = play(be, damaged(robot, registry, "lock-joint:leg=0,joint=femur,angle=0.3"))
+    assert np.max(np.abs(ro.joint_pos[0, :, 1] - 0.3)) < 0.01
+    assert np.ptp(intact[1].joint_pos[0, :, 1]) > 0.3  # the intact femur swings
+
+
+def check_free_joint(be, robot, registry, intact):
+    d = damaged(robot, registry, "free-joint:leg=1,joint=femur")
+    _, ro = play(be, d)
+    target = SinCosController(robot).trajectory(SinCosController(robot).preset("tripod"), 0.01 * np.arange(200))
+    assert np.all(ro.joint_torque[0, :, 4] == 0.0)
+    assert np.abs(ro.joint_pos[0, :, 4] - target[:, 4]).mean() > 0.1
+
+
+def check_weak_motor(be, robot, registry, intact):
+    _, ro = play(be, damaged(robot, registry, "weak-motor:leg=0,joint=all,factor=0.2"))
+    tau = np.abs(ro.joint_torque[0, :, 0:3])
+    assert 0.2 * 1.5 * 0.95 < tau.max() <= 0.2 * 1.5 + 1e-6  # the weakness binds
+    assert np.abs(ro.joint_torque[0, :, 3:]).max() > 0.5
+
+
+def check_friction(be, robot, registry, intact):
+    d = damaged(robot, registry, "friction:factor=0.1")
+    assert _combined_friction(be, d.robot) == pytest.approx([0.1] * 6, abs=1e-12)
+    one = damaged(robot, registry, "friction:factor=3,leg=2")  # a grippy foot: beyond Drake's 2 x floor
+    assert _combined_friction(be, one.robot) == pytest.approx([1, 1, 3, 1, 1, 1], abs=1e-12)
+    _, ro = play(be, d)
+    assert _stance_slip(ro) > 1.5 * _stance_slip(intact[1])
+
+
+def check_physics(be, robot, registry, intact):
+    d = damaged(robot, registry, "physics:torque=0.5,mass=1.5,friction=0.5")
+    assert be.model_mass(be.build(d.robot)) == pytest.approx(robot.total_mass + 0.6, abs=1e-9)
+    assert _combined_friction(be, d.robot) == pytest.approx([0.5] * 6, abs=1e-12)
+    _, ro = play(be, d, duration=1.0)
+    assert np.abs(ro.joint_torque).max() <= 0.75 + 1e-6
+
+
+def check_latency(be, robot, registry, intact):
+    _, ro1 = play(be, damaged(robot, registry, "latency:delay=0.1"))
+    a = intact[1].joint_pos[0, 50:150, 0]
+    err = [np.abs(ro1.joint_pos[0, 50 + k:150 + k, 0] - a).mean() for k in range(20)]
+    assert int(np.argmin(err)) == pytest.approx(10, abs=1)
+
+
+def check_noise(be, robot, registry, intact):
+    _, ro = play(be, damaged(robot, registry, "noise:std=0.05,seed=1"))
+    assert np.abs(ro.joint_pos - intact[1].joint_pos).mean() > 0.01
+
+
+def check_push(be, robot, registry, intact):
+    _, ro = play(be, damaged(robot, registry, "push:at=1.0,impulse=1.0,direction=90"))
+    dy = ro.base_pos[0, :, 1] - intact[1].base_pos[0, :, 1]
+    assert np.all(dy[:99] == 0.0) and dy[104] > 0.005  # nothing before the shove, ~0.4 m/s left after it
+
+
+def check_payload(be, robot, registry, intact):
+    d = damaged(robot, registry, "payload:mass=0.5,x=0.05,z=0.03")
+    model = be.build(d.robot)
+    assert be.model_mass(model) == pytest.approx(robot.total_mass + 0.5, abs=1e-9)
+    com = model.plant.CalcCenterOfMassPositionInWorld(model.plant_context)
+    from gaitlab.testing.defects import engine_mass_properties
+
+    ref = engine_mass_properties(d.robot, engines=("mujoco",))["mujoco"][1]
+    assert np.max(np.abs(com - ref)) < 1e-6
+    _, ro = play(be, d, duration=1.0)
+    assert ro.base_pos[0, -1, 2] < intact[1].base_pos[0, 99, 2]  # the load presses the body down
+
+
+def check_fault_at(be, robot, registry, intact):
+    d = damaged(robot, registry, "fault-at:at=1.0,defect=weak-motor,leg=0,factor=0.1",
+                "fault-at:at=1.0,defect=lock-joint,leg=3,joint=coxa,angle=0.2")
+    _, ro = play(be, d)
+    t = ro.t
+    tau = np.abs(ro.joint_torque[0, :, 0:3])
+    assert tau[t < 1.0].max() > 0.5 and tau[t > 1.05].max() <= 0.15 + 1e-6
+    q = ro.joint_pos[0, :, 9]
+    assert np.ptp(q[t < 1.0]) > 0.3 and np.max(np.abs(q[t > 1.3] - 0.2)) < 0.01
+    np.testing.assert_array_equal(ro.base_pos[0, :99], intact[1].base_pos[0, :99])
+
+
+DEFECT_CHECKS = {"shorten-leg": check_shorten_leg, "remove-leg": check_remove_leg, "lock-joint": check_lock_joint,
+                 "free-joint": check_free_joint, "weak-motor": check_weak_motor, "friction": check_friction,
+                 "physics": check_physics, "latency": check_latency, "noise": check_noise, "push": check_push,
+                 "payload": check_payload, "fault-at": check_fault_at}
+
+
+def test_every_catalogue_defect_is_checked(registry):
+    catalogue = {n for n in registry.names("defect")
+                 if str(registry.spec("defect", n).target).startswith(CATALOGUE + ":")}
+    assert catalogue and catalogue <= set(DEFECT_CHECKS), catalogue - set(DEFECT_CHECKS)
+
+
+@pytest.mark.parametrize("name", sorted(DEFECT_CHECKS))
+def test_defect_acts_on_drake(name, robot, registry, drake_backend, intact_run):
+    DEFECT_CHECKS[name](drake_backend, robot, registry, intact_run)
+
+
+# ------------------------------------------------------------------------------- contract, determinism
+def test_episodes_are_deterministic(robot, drake_backend):
+    ctrl = SinCosController(robot)
+    targets = ctrl.trajectory(ctrl.preset("tripod")[None], 0.01 * np.arange(100))
+    model = drake_backend.build(robot)
+    a = drake_backend.rollout(model, targets, 0.01)
+    b = drake_backend.rollout(drake_backend.build(robot), np.concatenate([targets, targets]), 0.01)
+    for f in ("base_pos", "base_quat", "joint_pos", "joint_vel", "joint_torque", "foot_pos", "foot_vel", "foot_contact"):
+        np.testing.assert_array_equal(getattr(a, f)[0], getattr(b, f)[0], err_msg=f)
+        np.testing.assert_array_equal(getattr(b, f)[0], getattr(b, f)[1], err_msg=f)
+
+
+def test_session_fault_matches_rollout(robot, registry, drake_backend):
+    d = damaged(robot, registry, "fault-at:at=0.5,defect=weak-motor,leg=0,factor=0.1")
+    ctrl = SinCosController(robot)
+    targets = ctrl.trajectory(ctrl.preset("tripod")[None], 0.01 * np.arange(100))
+    model = drake_backend.build(d.robot)
+    ro = drake_backend.rollout(model, targets, 0.01, fault=d.fault())
+    session = drake_backend.session(model)
+    for k in range(100):
+        if k == 50:
+            session.apply_fault(d.fault().robot)
+        obs = session.step(targets[0, k], 5)
+    np.testing.assert_array_equal(obs["base_pos"], ro.base_pos[0, -1])
+    np.testing.assert_array_equal(obs["joint_torque"], ro.joint_torque[0, -1])
+    assert np.allclose(session.reset()["base_pos"], ro.base_start[0])
+
+
+@pytest.mark.slow
+def test_backend_contract(drake_backend):
+    from gaitlab.testing.backends import check_backend
+
+    check_backend(drake_backend)
+
+
+def test_hydroelastic_contact_stands_and_walks(robot):
+    from gaitlab.backends.drake import DrakeBackend
+
+    be = DrakeBackend({"contact": "hydroelastic"})
+    ctrl = SinCosController(robot)
+    res = Evaluator(be, be.build(robot), ctrl, DistanceFitness(), duration=2.0)(ctrl.preset("tripod")[None])
+    assert not res.rollout.unstable[0] and res.rollout.foot_contact[0].any(axis=0).all() and res.scores[0] > 0.1
+
+
+def test_config_is_validated():
+    from gaitlab.backends.drake import DrakeBackend
+
+    with pytest.raises(Exception, match="contact"):
+        DrakeBackend({"contact": "soft"})
+    with pytest.raises(Exception, match="timestep"):
+        DrakeBackend({"timestep": 0.0})
+
+
+@pytest.mark.slow
+def test_cli_run_on_drake(tmp_path):
+    out = tmp_path / "run"
+    env = {**os.environ, "GAITLAB_NO_REPORT": "1"}
+    proc = subprocess.run([sys.executable, "-m", "gaitlab", "run", "--backend", "drake", "--generations", "2",
+                           "--pop-size", "4", "--duration", "0.5", "--quiet", "--out", str(out)],
+                          capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (out / "metrics.jsonl").is_file() or any(out.iterdir())
+
+
+def test_imported_robots_are_refused(drake_backend):
+    from gaitlab.api.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="parametric robots only"):
+        drake_backend.build(object())  # not a parametric RobotSpec (an imported model file)
