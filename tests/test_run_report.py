@@ -78,6 +78,7 @@ def test_the_page_embeds_every_figure_and_the_clip(run_dir):
     assert all(f"](report_files/{n})" in md for n in pngs) and "](report_files/best.mp4)" in md
 
 
+@pytest.mark.slow
 def test_chromium_loads_every_image_and_the_video(run_dir):
     from gaitlab.reports.browser import find_chromium, media_status
 

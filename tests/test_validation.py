@@ -72,6 +72,7 @@ def test_html_embeds_every_plot_and_has_no_external_references(report_dir):
     assert not re.search(r"(https?:)?//[a-z0-9.-]+\.[a-z]{2,}/", html, re.I)
 
 
+@pytest.mark.slow
 def test_chromium_renders_the_plots(report_dir, tmp_path):
     from gaitlab.reports.browser import find_chromium, screenshot
 

@@ -10,7 +10,7 @@ no engine and nothing else of gaitlab: the evaluation engine (:mod:`gaitlab.engi
 runs (:mod:`gaitlab.runs`), studies (:mod:`gaitlab.studies`) and the built-in plugins are built on it.
 """
 
-import importlib
+from gaitlab.api._lazy import lazy_names
 
 #: Public name -> the module that defines it.
 _HOMES = {
@@ -45,14 +45,4 @@ _HOMES = {
 
 __all__ = sorted(_HOMES)
 
-
-def __getattr__(name: str):
-    if name not in _HOMES:
-        raise AttributeError(f"module 'gaitlab.api' has no attribute {name!r}")
-    value = vars(importlib.import_module(_HOMES[name]))[name]
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_names(__name__, _HOMES, globals())

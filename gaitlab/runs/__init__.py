@@ -7,7 +7,7 @@ Studies and the command line use the public functions re-exported here::
     from gaitlab.runs import RunConfig, start_run
 """
 
-import importlib
+from gaitlab.api._lazy import lazy_names
 
 #: Public name -> the module that defines it (loaded on first use).
 _HOMES = {
@@ -28,14 +28,4 @@ _HOMES = {
 
 __all__ = sorted(_HOMES)
 
-
-def __getattr__(name: str):
-    if name not in _HOMES:
-        raise AttributeError(f"module 'gaitlab.runs' has no attribute {name!r}")
-    value = vars(importlib.import_module(_HOMES[name]))[name]
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_names(__name__, _HOMES, globals())

@@ -6,7 +6,7 @@
 
 from __future__ import annotations
 
-import importlib
+from gaitlab.api._lazy import lazy_names
 
 _CHECKS = {
     "check_backend": "gaitlab.testing.backends",
@@ -15,10 +15,6 @@ _CHECKS = {
     "check_defect": "gaitlab.testing.defects",
 }
 
-__all__ = list(_CHECKS)
+__all__ = sorted(_CHECKS)
 
-
-def __getattr__(name: str):
-    if name in _CHECKS:
-        return getattr(importlib.import_module(_CHECKS[name]), name)
-    raise AttributeError(f"module 'gaitlab.testing' has no attribute {name!r}")
+__getattr__, __dir__ = lazy_names(__name__, _CHECKS, globals())
