@@ -1,4 +1,4 @@
-"""The damage-recovery benchmark behind docs/benchmarks.md (issue 13), as one resumable script.
+"""The damage-recovery benchmark behind docs/benchmarks.md, as one resumable script.
 
     python benchmarks/adaptation.py                  # every experiment, 10 seeds (hours on 2 cores)
     python benchmarks/adaptation.py --only its       # one experiment (its, leg-losses, light, heavy)
@@ -27,6 +27,9 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
 * ``leg-losses``: IT&E on the 21 one- and two-leg losses, 20 trials.
 * ``leg-losses-pybullet``: the same with the trials on PyBullet (the MuJoCo map as the prior), with the
   one-line summary over the losses above the per-loss table.
+* ``leg-losses-priors`` / ``leg-losses-priors-pybullet``: the 21 losses with IT&E's damage-aware priors (the
+  shipped prior set of the honest map, trained on shortened legs: no leg loss informs its own prior), trials on
+  MuJoCo / PyBullet; run with ``--map hexapod-sincos-honest``.
 * ``ite-settings``: the same with IT&E's GP length scale, UCB kappa and observation noise each changed
   from Cully et al.'s values: how much the trials and the recovered speed depend on them.
 * ``light``: the study's light damage from the tripod, 32 evaluations, 10 s: GA (the study's, uniform and
@@ -61,6 +64,10 @@ EXPERIMENTS = {
     "leg-losses": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02),
     "leg-losses-pybullet": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02,
                                 backend="pybullet", table="settings+rows"),
+    "leg-losses-priors": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors=hexapod-sincos-honest"], budget=20,
+                              noise=0.02),
+    "leg-losses-priors-pybullet": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors=hexapod-sincos-honest"],
+                                       budget=20, noise=0.02, backend="pybullet"),
     "ite-settings": dict(scenarios=["all-leg-loss"], optimizers=["ite", "ite:length_scale=0.2", "ite:length_scale=0.8",
                                                                 "ite:kappa=0.3", "ite:noise=0.01"],
                          budget=20, noise=0.02, table="settings"),

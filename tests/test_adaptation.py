@@ -533,7 +533,7 @@ def test_bench_statistics_by_hand(tmp_path):
     assert curve.tolist() == [0.2, 0.5, 0.95, 0.95, 0.95, 0.95] and wall[-1] == 3.0  # stopped early: best kept
     assert first_reaching(curve, 0.9) == 3 and first_reaching(curve, 1.0) is None
     refs = {"intact_tripod": 1.0, "damaged_tripod": 0.4, "intact_map_best": 2.0, "damaged_map_best": 0.5}
-    row = _seed_row(curve, wall, refs, "ite", 0, played=3)
+    row = _seed_row(curve, wall, refs, True, 0, played=3)
     assert row["reference"] == "intact_map_best" and row["share"] == pytest.approx(0.475)
     assert row["played"] == 3 and row["evaluations"] == 6
     assert row["evals_to_90"] is None and row["evals_to_90_tripod"] == 3 and row["wall_to_90"] is None

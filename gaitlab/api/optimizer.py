@@ -41,6 +41,9 @@ class Optimizer(Component, abc.ABC):
     state_attrs: ClassVar[tuple[str, ...]] = ()
     #: The controller this optimizer's parameter vectors belong to ("" for any).
     controller_name: ClassVar[str] = ""
+    #: True for an optimizer that searches a behaviour-performance map (its ``map`` option): a recovery runs
+    #: it with the map's controller and episode and measures it against the map's best intact gait.
+    searches_map: ClassVar[bool] = False
 
     def __init__(self, space: ParamSpace, config: Any = None, rng: np.random.Generator | None = None,
                  initial: np.ndarray | None = None):
@@ -136,6 +139,13 @@ class Optimizer(Component, abc.ABC):
             if isinstance(value, int) and not isinstance(value, bool):
                 return value
         return None
+
+    @classmethod
+    def training_damages(cls, config: Any) -> tuple[tuple[dict, ...], ...]:
+        """The damages (each a tuple of defect specs) that this optimizer's prior was made under with ``config``
+        (a mapping or Config). A run whose damage contains one of them is refused: no test damage may
+        inform its own prior. Default: none."""
+        return ()
 
     @classmethod
     def longest_episode(cls, config: Any, base: float) -> float:

@@ -133,8 +133,10 @@ class MujocoBackend(Backend):
     #: ``reference`` by benchmarks/fidelity.py (docs/performance.md). ``fast``: the fastest setting that keeps
     #: Spearman >= 0.95 and top-10 overlap >= 8/10 on the intact and study-heavy robots (about 1.1x);
     #: ``draft``: twice the speed, below that bar (Spearman 0.89 intact, 0.74 study-heavy), for a search whose
-    #: top gaits are re-scored at reference.
-    fidelity_profiles = {"reference": {}, "fast": {"solver_iterations": 10}, "draft": {"timestep": 0.005}}
+    #: top gaits are re-scored at reference; ``fine``: a 1 ms step (half the reference's), slower, for checking
+    #: that a score does not depend on the step (``--backend mujoco,mujoco@fine,mujoco@draft``: the honest map).
+    fidelity_profiles = {"reference": {}, "fast": {"solver_iterations": 10}, "draft": {"timestep": 0.005},
+                         "fine": {"timestep": 0.001}}
 
     #: Physics steps per second on one core for the hexapod (docs/performance.md: ~10k since round two).
     nominal_steps_per_second = 10_000.0

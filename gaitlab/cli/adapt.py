@@ -155,3 +155,46 @@ def bench_transfer(scenarios, modes, seeds, generations, init, duration, out, as
         click.echo(json.dumps(summary))
     else:
         click.echo((Path(out) / "transfer.md").read_text())
+
+
+@click.group()
+def priors():
+    """Damage-aware priors for IT&E: a map's elites scored under training damages (``ite:priors=FILE``)."""
+
+
+@priors.command("build")
+@click.option("--map", "map_path", default="", help="Map file, run folder or shipped map's name (default: the shipped default).")
+@click.option("--train", "train", multiple=True, default=("prior-training",), show_default=True,
+              help="Training damages: scenarios or families (comma-separated, repeatable). Keep them disjoint "
+                   "from the damages you test: a run on one of them is refused.")
+@click.option("--top", type=click.IntRange(min=1), default=2000, show_default=True,
+              help="How many of the map's best elites to score (the candidates of IT&E with these priors).")
+@click.option("--backend", default="mujoco", show_default=True, help="Engine the damages are played on.")
+@click.option("--fidelity", default="draft", show_default=True, help="Its fidelity profile (draft: MuJoCo at 5 ms).")
+@click.option("--out", type=click.Path(dir_okay=False), required=True, help="The prior-set file to write (.npz).")
+def priors_build(map_path, train, top, backend, fidelity, out):
+    """Score the map's best elites under each training damage and write a prior set."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from gaitlab.optimizers.maps import load_map
+    from gaitlab.studies.priors import build_priors, describe, training_damages, write_priors_file
+
+    bmap = load_map(map_path or None)
+    damages = training_damages(_split(train))
+    console = Console(soft_wrap=True)
+    console.print(f"map {bmap.source}: {min(top, bmap.size)} of {bmap.size} elites x {len(damages)} training damages "
+                  f"on {backend} at {fidelity}", highlight=False)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  console=console, transient=True) as bar:
+        task = bar.add_task("episodes", total=min(top, bmap.size) * len(damages))
+
+        def progress(rec):
+            bar.update(task, completed=rec["done"], description=rec["damage"])
+
+        ps = build_priors(bmap, damages, top, backend, fidelity, progress)
+    path = write_priors_file(ps, out)
+    for label, row in describe(ps, bmap).items():
+        console.print(f"{label:<18} keeps a median {100 * row['median_share']:5.1f} % of the intact score, best "
+                      f"{row['best']:.3f} m, rank correlation with intact {row['spearman_intact']:+.2f}", highlight=False)
+    console.print(f"prior set: {path}", highlight=False)

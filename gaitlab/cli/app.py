@@ -42,7 +42,7 @@ def _add_commands() -> None:
     from gaitlab.cli import adapt, inspection, render, robot, run, tools, validate
 
     for command in (run.run, run.resume, run.runs, inspection.eval_cmd, inspection.plugins, inspection.scenarios,
-                    validate.validate, tools.gaits, tools.plot, tools.compare, adapt.adapt, adapt.bench,
+                    validate.validate, tools.gaits, tools.plot, tools.compare, adapt.adapt, adapt.bench, adapt.priors,
                     render.render, render.report, render.view, robot.robot_group, robot.inspect_cmd):
         cli.add_command(command)
 

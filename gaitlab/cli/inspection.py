@@ -22,7 +22,7 @@ from gaitlab.cli.progress import _console
               help="A defect added to the gait's (or the scenario's) damage, repeatable.")
 @click.option("--duration", type=float, default=None, help="Episode length [s] (default: the gait's, or 10).")
 @click.option("--timestep", type=float, default=None, help="Physics timestep [s].")
-@click.option("--fidelity", default="reference", show_default=True, metavar="{reference,fast,draft}",
+@click.option("--fidelity", default="reference", show_default=True, metavar="{reference,fast,draft,fine}",
               help="Backend fidelity profile (docs/performance.md); --timestep and --backend-opt go on top.")
 @click.option("--backend-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Backend options.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")

@@ -40,7 +40,7 @@ from gaitlab.cli.progress import _console, _with_progress
 @click.option("--duration", type=float, default=10.0, show_default=True, help="Episode length t_max [s].")
 @click.option("--control-dt", type=float, default=0.01, show_default=True, help="Control period [s].")
 @click.option("--timestep", type=float, default=None, help="Physics timestep [s] (backend default: 0.002).")
-@click.option("--fidelity", default="reference", show_default=True, metavar="{reference,fast,draft}",
+@click.option("--fidelity", default="reference", show_default=True, metavar="{reference,fast,draft,fine}",
               help="Backend fidelity profile of the search (docs/performance.md); a run at 'fast' or 'draft' "
                    "re-scores its top gaits at 'reference' when it ends. --timestep and --backend-opt go on top.")
 @click.option("--early-stop/--no-early-stop", default=False, show_default=True,

@@ -38,7 +38,21 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in [
     Scenario("weak-front", "FR's servos at 30 % torque", ({"name": "weak-motor", "leg": "FR", "factor": 0.3},)),
 ]}
 
+def _shortened(legs: tuple[int, ...], fraction: float = 0.3) -> Scenario:
+    names = tuple(LEG_NAMES[i] for i in legs)
+    return Scenario(f"shortened:{'+'.join(names)}", f"legs {', '.join(names)} cut to {fraction:.0%} (femur and tibia)",
+                    tuple({"name": "shorten-leg", "leg": n, "fraction": fraction, "segments": "tibia+femur"}
+                          for n in names))
+
+
+#: The training damages of the damage-aware priors (``gaitlab priors build``): legs shortened, never lost,
+#: so that none is a test damage of ``all-leg-loss``. Every single leg, and two pairs of each kind
+#: (opposite, one apart, adjacent).
+PRIOR_TRAINING = tuple(_shortened((i,)) for i in range(6)) + tuple(
+    _shortened(pair) for pair in ((0, 3), (1, 4), (0, 2), (1, 3), (0, 1), (2, 3)))
+
 #: Families of scenarios: name -> members.
 FAMILIES: dict[str, tuple[Scenario, ...]] = {
     "all-leg-loss": tuple(_leg_loss(c) for n in (1, 2) for c in itertools.combinations(range(6), n)),
+    "prior-training": PRIOR_TRAINING,
 }

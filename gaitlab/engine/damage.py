@@ -14,6 +14,7 @@ conflicts) and says which parts switch on mid-episode (``fault-at``). Engine-fre
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
@@ -181,3 +182,27 @@ def build_defects(specs: list[Any], robot: RobotSpec, registry) -> DefectSet:
         with plugin_code(cls, "defect"):
             defects.append(cls(options, registry=registry) if cls.wraps else cls(options))
     return DefectSet(defects, robot)
+
+
+def canonical_spec(spec: dict) -> str:
+    """A defect spec as canonical JSON (keys sorted), for comparing damages."""
+    return json.dumps(spec, sort_keys=True, default=str)
+
+
+def check_not_trained_on(run_defects, training: tuple[tuple[dict, ...], ...], where: str) -> None:
+    """Refuse a run whose damage contains a training damage of its prior (a damage informing its own prior).
+
+    Args:
+        run_defects: the run's defect specs (the scenario's and the extra ones: dicts or ``NAME:k=v``).
+        training: the prior's training damages, each a tuple of specs.
+        where: the prior set's name, for the message.
+
+    Raises:
+        ConfigError: every spec of some training damage is among the run's.
+    """
+    have = {canonical_spec(parse_defect(s) if isinstance(s, str) else dict(s)) for s in run_defects}
+    for damage in training:
+        specs = {canonical_spec(dict(s)) for s in damage}
+        if specs and specs <= have:
+            raise ConfigError(f"{where}: the run's damage includes {', '.join(sorted(specs))}, a damage its prior was "
+                              "trained on: no test damage may inform its own prior (use priors trained on others)")

@@ -56,6 +56,8 @@ class Variant:
         defects: defect specs added after the scenario's (a drawn ``physics`` and ``latency``).
         draw: the physics draw's index (None without ``--randomize``).
         physics: the drawn values by range name (empty without ``--randomize``).
+        fidelity: the engine's fidelity profile for this variant (``mujoco@draft`` in ``--backend``: MuJoCo
+            at its ``draft`` profile, a 5 ms step); ``reference`` unless the entry names one.
     """
 
     key: str
@@ -64,17 +66,42 @@ class Variant:
     defects: tuple = ()
     draw: int | None = None
     physics: dict = field(default_factory=dict)
+    fidelity: str = REFERENCE
 
 
 # ---------------------------------------------------------------------------------- options
-def parse_backends(text: str) -> tuple[str, ...]:
-    """``"mujoco,pybullet"`` -> ``("mujoco", "pybullet")``; ConfigError for an empty or repeated name."""
-    names = tuple(s.strip() for s in str(text).split(","))
-    if not names or any(not n for n in names):
+def parse_engine_entries(text: str) -> tuple[tuple[str, str], ...]:
+    """``"mujoco,mujoco@draft,pybullet"`` -> ``(("mujoco", "reference"), ("mujoco", "draft"), ("pybullet",
+    "reference"))``: each entry an engine, optionally at one of its fidelity profiles (``NAME@PROFILE``).
+
+    Raises:
+        ConfigError: an empty entry, an empty profile or an entry given twice.
+    """
+    entries = tuple(s.strip() for s in str(text).split(","))
+    if not entries or any(not e for e in entries):
         raise ConfigError(f"backend: expected a name or a comma-separated list of names, got {text!r}")
-    if len(set(names)) != len(names):
+    if len(set(entries)) != len(entries):
         raise ConfigError(f"backend: {text!r} names an engine twice")
-    return names
+    out = []
+    for e in entries:
+        name, sep, profile = e.partition("@")
+        name, profile = name.strip(), profile.strip()
+        if not name or (sep and not profile):
+            raise ConfigError(f"backend: expected NAME or NAME@PROFILE, got {e!r} in {text!r}")
+        out.append((name, profile or REFERENCE))
+    if len(set(out)) != len(out):
+        raise ConfigError(f"backend: {text!r} names an engine twice")
+    return tuple(out)
+
+
+def parse_backends(text: str) -> tuple[str, ...]:
+    """``"mujoco,pybullet"`` -> ``("mujoco", "pybullet")``: the engines a ``--backend`` list names, each once,
+    in order (``"mujoco,mujoco@draft"`` -> ``("mujoco",)``); ConfigError for an empty or repeated entry."""
+    names: list[str] = []
+    for name, _profile in parse_engine_entries(text):
+        if name not in names:
+            names.append(name)
+    return tuple(names)
 
 
 def parse_aggregate(text: str) -> tuple[str, float | None]:
@@ -194,29 +221,32 @@ def draw_variant_parts(physics: Mapping[str, float]) -> tuple[dict, tuple]:
 
 
 def run_variants(cfg) -> list[Variant]:
-    """The variants a RunConfig scores each gait on: every engine of ``cfg.backend`` x every physics draw
-    (one variant per engine without ``cfg.randomize``). A plain run has one variant (its backend)."""
-    backends = parse_backends(cfg.backend)
+    """The variants a RunConfig scores each gait on: every entry of ``cfg.backend`` (an engine, or an engine
+    at a fidelity profile: ``mujoco@draft``) x every physics draw (one variant per entry without
+    ``cfg.randomize``). A plain run has one variant (its backend)."""
+    entries = parse_engine_entries(cfg.backend)
     ranges = cfg.randomize or {}
     draws = int(cfg.draws or 1)
     physics = draw_physics(ranges, draws, cfg.seed, cfg.control_dt) if ranges else []
-    if (len(backends) > 1 or physics) and cfg.fidelity != REFERENCE:
+    if (len(entries) > 1 or physics) and cfg.fidelity != REFERENCE:
         raise ConfigError("--fidelity other than reference cannot be combined with several backends or "
                           "--randomize yet")
     out = []
-    for b in backends:
+    for b, profile in entries:
+        key = score_key(b, profile)
         if not physics:
-            out.append(Variant(key=b, backend=b))
+            out.append(Variant(key=key, backend=b, fidelity=profile))
             continue
         for k, d in enumerate(physics):
             be, defects = draw_variant_parts(d)
-            out.append(Variant(key=f"{b}#{k}", backend=b, backend_config=be, defects=defects, draw=k, physics=d))
+            out.append(Variant(key=f"{key}#{k}", backend=b, backend_config=be, defects=defects, draw=k, physics=d,
+                               fidelity=profile))
     return out
 
 
 def is_multi(cfg) -> bool:
     """True when ``cfg`` scores each gait on more than one engine or on randomised physics."""
-    return len(parse_backends(cfg.backend)) > 1 or bool(cfg.randomize)
+    return len(parse_engine_entries(cfg.backend)) > 1 or bool(cfg.randomize)
 
 
 def search_key(cfg) -> str:
@@ -225,7 +255,7 @@ def search_key(cfg) -> str:
     ``mujoco+pybullet:min`` or ``mujoco~4:mean``."""
     if not is_multi(cfg):
         return score_key(cfg.backend, cfg.fidelity)
-    engines = "+".join(parse_backends(cfg.backend))
+    engines = "+".join(score_key(b, p) for b, p in parse_engine_entries(cfg.backend))
     draws = f"~{int(cfg.draws or 1)}" if cfg.randomize else ""
     return f"{engines}{draws}:{cfg.aggregate}"
 
@@ -233,7 +263,7 @@ def search_key(cfg) -> str:
 def describe_search(cfg) -> str:
     """What a run's gaits were scored on, in words: ``"mujoco"``, ``"mujoco and pybullet (min of the
     scores)"``, ``"mujoco under randomised physics (4 draws of friction 0.7-1.3, ...; mean)"``."""
-    engines = " and ".join(parse_backends(cfg.backend))
+    engines = " and ".join(b if p == REFERENCE else f"{b} at {p}" for b, p in parse_engine_entries(cfg.backend))
     ranges = check_randomize(cfg.randomize or {})
     if ranges:
         what = ", ".join(f"{k} {lo:g}-{hi:g}" for k, (lo, hi) in ranges.items())

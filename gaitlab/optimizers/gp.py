@@ -50,15 +50,33 @@ class MapPriorGP:
         self.observed.append(int(i))
         self.values.append(float(value))
 
-    def predict(self) -> tuple[np.ndarray, np.ndarray]:
-        """(N,) posterior mean and (N,) standard deviation at every candidate."""
-        if not self.observed:
-            return self.prior.copy(), np.full(len(self.prior), np.sqrt(self.variance))
+    def _factor(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(n, n) Cholesky factor of K + s_n^2 I at the n observations, (n,) residuals y - m(X) and (n,)
+        alpha = (K + s_n^2 I)^-1 (y - m(X))."""
         xo = self.x[self.observed]
         kxx = matern52(xo, xo, self.length_scale, self.variance) + self.noise * np.eye(len(xo))
         chol = np.linalg.cholesky(kxx + 1e-12 * np.eye(len(xo)))
         resid = np.asarray(self.values) - self.prior[self.observed]
         alpha = np.linalg.solve(chol.T, np.linalg.solve(chol, resid))
+        return chol, resid, alpha
+
+    def log_likelihood(self) -> float:
+        """log p(y | X, prior): the GP's log marginal likelihood of the observations under this prior mean,
+        ``-r^T (K + s_n^2 I)^-1 r / 2 - log|K + s_n^2 I| / 2 - n log(2 pi) / 2`` with r = y - m(X); 0 with no
+        observation. Of several priors over the same observations, the likeliest explains them best
+        (Pautrat et al. 2018)."""
+        if not self.observed:
+            return 0.0
+        chol, resid, alpha = self._factor()
+        n = len(self.observed)
+        return float(-0.5 * resid @ alpha - np.log(np.diag(chol)).sum() - 0.5 * n * np.log(2 * np.pi))
+
+    def predict(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) posterior mean and (N,) standard deviation at every candidate."""
+        if not self.observed:
+            return self.prior.copy(), np.full(len(self.prior), np.sqrt(self.variance))
+        xo = self.x[self.observed]
+        chol, _resid, alpha = self._factor()
         kx = matern52(self.x, xo, self.length_scale, self.variance)  # (N, n)
         mean = self.prior + kx @ alpha
         v = np.linalg.solve(chol, kx.T)  # (n, N)

@@ -13,6 +13,12 @@ hyperparameters, Matern 5/2 with length scale 0.4, noise variance 0.001, kappa 0
 defaults): the map's distances are divided by its episode length, a trial's score by the trial's, so trials
 may be longer than the map's episodes (the study's 10 s against a 5 s map). Predictions are reported in the
 trial's score units (speed x trial length).
+
+With ``priors=FILE`` (a prior set: :mod:`gaitlab.optimizers.priors`), the GP's prior mean is not the intact
+map alone: the candidates are the prior set's elites, scored under training damages, and after each trial
+IT&E uses the prior repertoire (the intact map, the mean over intact and damages, or one damage) under which
+the trials so far are likeliest (Pautrat et al. 2018), starting from the intact map (the first trial is plain
+IT&E's). A run on a damage the priors were trained on is refused.
 """
 
 from __future__ import annotations
@@ -42,6 +48,8 @@ class IteConfig:
         floor: trial scores [m] below it enter the GP as ``floor`` (a flipped robot scores -10 by the
             fitness's convention, but it walked nowhere: as a performance it is 0 m, and a -10 outlier
             would drag down the prediction of every cell around it).
+        priors: path of a prior set made for this map (``gaitlab priors build``); empty: the map's own
+            intact scores are the one prior.
     """
 
     map: str = ""
@@ -51,6 +59,7 @@ class IteConfig:
     variance: float = 1.0
     noise: float = 1e-3
     floor: float = 0.0
+    priors: str = ""
 
     def __post_init__(self):
         if not 0 < self.alpha <= 1:
@@ -64,6 +73,16 @@ class IntelligentTrialAndError(Optimizer):
 
     name = "ite"
     Config = IteConfig
+    searches_map = True
+
+    @classmethod
+    def training_damages(cls, config) -> tuple[tuple[dict, ...], ...]:
+        """The damages of the prior set given as ``priors`` (none without one)."""
+        from gaitlab.api.config import build_config
+        from gaitlab.optimizers.priors import load_priors
+
+        conf = build_config(cls.Config, config, f"optimizer {cls.name!r}")
+        return load_priors(conf.priors).damages if conf.priors else ()
 
     def __init__(self, space, config: Any = None, rng: np.random.Generator | None = None,
                  initial: np.ndarray | None = None):
@@ -76,37 +95,74 @@ class IntelligentTrialAndError(Optimizer):
                               f"parameters ({self.map.controller} {self.map.controller_config}), the run's controller "
                               f"has {space.size}: run with the map's controller and options")
         self.trial_duration = self.map.duration  # [s], set by episode_duration before each trial is scored
+        self._rows, self._priors, self.prior_labels = self._prior_repertoires()
+        self._position = {int(r): k for k, r in enumerate(self._rows)}
+        self.prior_choice = 0  # the repertoire in use (index into prior_labels)
         self.tested: list[int] = []
         self.measured: list[float] = []
         self.durations: list[float] = []
         self._last: dict = {}
 
     # ------------------------------------------------------------------------------ the GP
-    def _gp(self) -> MapPriorGP:
+    def _prior_repertoires(self) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+        """(C,) map rows of the candidates (every elite), (R, C) the R prior repertoires' speeds there [m/s]
+        and R labels: the intact map alone without ``priors``; with them, the intact map, the mean over intact
+        and the K training damages, and each damage. An elite the prior set did not score keeps, under a
+        damage, its intact speed times the median share the scored elites keep under it."""
+        speed = self.map.objectives / self.map.duration
+        rows = np.arange(self.map.size)
+        if not self.config.priors:
+            return rows, speed[None], ("intact",)
+        from gaitlab.optimizers.priors import load_priors
+
+        ps = load_priors(self.config.priors)
+        if ps.map_digest != self.map.digest():
+            raise ConfigError(f"optimizer 'ite': the prior set {ps.source!r} was made for another map than "
+                              f"{self.map.source!r} (rebuild it with 'gaitlab priors build')")
+        if ps.rows.size == 0 or ps.rows.min() < 0 or ps.rows.max() >= self.map.size:
+            raise ConfigError(f"optimizer 'ite': the prior set {ps.source!r} names rows outside the map")
+        scored = np.maximum(ps.objectives, self.config.floor) / self.map.duration  # (K, M), flips at the floor
+        base = np.maximum(speed[ps.rows], 1e-9)
+        shares = np.median(scored / base, axis=1)  # (K,)
+        damaged = speed[None] * shares[:, None]  # (K, N)
+        damaged[:, ps.rows] = scored
+        stack = np.vstack([speed[None], damaged])
+        return rows, np.vstack([speed[None], stack.mean(axis=0)[None], damaged]), ("intact", "mean", *ps.labels)
+
+    def _gp(self, prior: int | None = None) -> MapPriorGP:
         c = self.config
-        gp = MapPriorGP(self.map.measures, self.map.objectives / self.map.duration, c.length_scale, c.variance,
-                        c.noise)
+        k = self.prior_choice if prior is None else prior
+        gp = MapPriorGP(self.map.measures[self._rows], self._priors[k], c.length_scale, c.variance, c.noise)
         for i, v, d in zip(self.tested, self.measured, self.durations):
-            gp.observe(i, max(v, self.config.floor) / d)
+            gp.observe(self._position[i], max(v, self.config.floor) / d)
         return gp
 
+    def _choose_prior(self) -> int:
+        """The repertoire whose GP gives the trials so far the highest marginal likelihood (the first on ties)."""
+        if len(self._priors) == 1 or not self.tested:
+            return 0
+        return int(np.argmax([self._gp(k).log_likelihood() for k in range(len(self._priors))]))
+
     def predict(self) -> tuple[np.ndarray, np.ndarray]:
-        """(N,) predicted performance on the damaged robot of every map cell, in trial score units [m over the
-        trial], and (N,) its standard deviation in the same units."""
+        """(C,) predicted performance on the damaged robot of every candidate (every map cell without
+        ``priors``), in trial score units [m over the trial], and (C,) its standard deviation in the same units."""
         mean, std = self._gp().predict()
         return mean * self.trial_duration, std * self.trial_duration
 
     def _ask(self) -> np.ndarray:
         mean, std = self.predict()
-        i = int(np.argmax(mean + self.config.kappa * std))
-        self._last = {"cell": int(self.map.index[i]), "row": i, "predicted": float(mean[i]),
+        j = int(np.argmax(mean + self.config.kappa * std))
+        i = int(self._rows[j])
+        self._last = {"cell": int(self.map.index[i]), "row": i, "predicted": float(mean[j]),
                       "descriptor": [round(float(v), 4) for v in self.map.measures[i]]}
+        if len(self._priors) > 1:
+            self._last["prior"] = self.prior_labels[self.prior_choice]
         return self.map.solutions[i][None].copy()
 
     def episode_duration(self, base: float) -> float:
         if float(base) != self.trial_duration:  # the choice is the same in any units; the reported prediction not
             self.trial_duration = float(base)
-            self._last["predicted"] = float(self.predict()[0][self._last["row"]])
+            self._last["predicted"] = float(self.predict()[0][self._position[self._last["row"]]])
         return base
 
     def _tell(self, params: np.ndarray, scores: np.ndarray, measures: np.ndarray, info: dict) -> None:
@@ -115,8 +171,11 @@ class IntelligentTrialAndError(Optimizer):
         self.measured.append(float(scores[0]))
         self.durations.append(float(info.get("duration", self.trial_duration)))
         self._last["measured"] = float(scores[0])
-        mean, _ = self.predict()
-        self._last["max_predicted"] = float(mean.max())
+        self.prior_choice = self._choose_prior()
+        # the stop's bar: the best performance any repertoire's GP still predicts (one repertoire: IT&E's own),
+        # so that a pessimistic repertoire does not stop the search at a weak gait
+        self._last["max_predicted"] = max(float(self._gp(k).predict()[0].max()) for k in range(len(self._priors))) \
+            * self.trial_duration
 
     def generation_metrics(self) -> dict:
         return {k: v for k, v in self._last.items() if k != "row"}
@@ -134,7 +193,7 @@ class IntelligentTrialAndError(Optimizer):
         state = super().state_dict()
         state["own"] = {"tested": list(self.tested), "measured": list(self.measured),
                         "durations": list(self.durations), "trial_duration": self.trial_duration,
-                        "last": dict(self._last), "map_digest": self.map.digest()}
+                        "last": dict(self._last), "map_digest": self.map.digest(), "prior_choice": self.prior_choice}
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -147,3 +206,6 @@ class IntelligentTrialAndError(Optimizer):
         self.durations = [float(v) for v in own["durations"]]
         self.trial_duration = float(own["trial_duration"])
         self._last = dict(own["last"])
+        self.prior_choice = int(own.get("prior_choice", 0))
+        if not 0 <= self.prior_choice < len(self._priors):
+            raise ValueError("the checkpoint was made with another prior set")

@@ -79,6 +79,7 @@ class MapSeededGA(GeneticAlgorithm):
     """``screen`` spread elites of a map, then the GA from the best ``pop_size`` of them."""
 
     name = "map-ga"
+    searches_map = True
     Config = MapGAConfig
     state_attrs = ("population", "scores", "screened", "screened_scores", "map_digest")
 

@@ -42,6 +42,9 @@ class BehaviourMap:
         source: where it came from (a path).
         pruned: for a map written by :func:`prune_map_file`, the pruning (``min_objective`` [m], ``kept``,
             ``of``: elites before, ``source_digest``); empty otherwise. The curves are the unpruned build's.
+        versions: the versions of gaitlab and the engines the elites were scored with (by package name;
+            empty for a map that does not record them).
+        aggregate: how an elite's scores on several engines combined (``min``: its worst), "" for one engine.
     """
 
     solutions: np.ndarray
@@ -62,6 +65,13 @@ class BehaviourMap:
     curves: dict = field(default_factory=dict)
     source: str = ""
     pruned: dict = field(default_factory=dict)
+    versions: dict = field(default_factory=dict)
+    aggregate: str = ""
+
+    @property
+    def engines(self) -> tuple[str, ...]:
+        """The engine entries each elite was scored on (``("mujoco", "mujoco@fine", "pybullet")``)."""
+        return tuple(e.strip() for e in self.backend.split(","))
 
     @property
     def size(self) -> int:
@@ -155,7 +165,9 @@ def load_map(path: str | Path | None = None) -> BehaviourMap:
             duration=float(run.get("duration", 5.0)), control_dt=float(run.get("control_dt", 0.01)),
             backend=str(run.get("backend", "mujoco")), fitness=str(run.get("fitness", "distance")),
             fitness_config=dict(run.get("fitness_config") or {}), curves=curves, source=str(p),
-            pruned=dict(d.get("pruned") or {}))
+            pruned=dict(d.get("pruned") or {}),
+            versions=dict(d.get("versions") or (_run_versions(p.parent) if p.name == "map.npz" else {})),
+            aggregate=str(run.get("aggregate", "")) if "," in str(run.get("backend", "")) else "")
     except (KeyError, ValueError, TypeError) as exc:
         raise ConfigError(f"{str(p)!r} is not a gaitlab map ({type(exc).__name__}: {exc})") from None
 
@@ -183,8 +195,20 @@ def prune_map_file(src: str | Path, dst: str | Path, min_objective: float) -> tu
     out = {k: (np.asarray(v)[keep] if k in _PER_ELITE else v) for k, v in raw.items()}
     out["pruned"] = {"min_objective": float(min_objective), "kept": int(keep.sum()), "of": source.size,
                      "source_digest": source.digest()}
+    if not out.get("versions") and Path(src).is_dir():  # a run folder records them in its config.json
+        out["versions"] = _run_versions(Path(src))
     Path(dst).write_bytes(dump_npz(out, compress=True))
     return int(keep.sum()), source.size
+
+
+def _run_versions(folder: Path) -> dict:
+    """The engine versions a run folder's ``config.json`` records (empty if none)."""
+    import json
+
+    try:
+        return dict(json.loads((folder / "config.json").read_text(encoding="utf-8")).get("versions") or {})
+    except (OSError, ValueError, AttributeError):
+        return {}
 
 
 #: What two maps must share to be merged: the episode their elites were scored in, and the grid.

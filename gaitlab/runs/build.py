@@ -129,10 +129,10 @@ def check_budget(cfg: RunConfig, registry) -> BatchPlan:
 
 
 def variant_config(cfg: RunConfig, variant, n_variants: int = 1) -> RunConfig:
-    """The one-engine RunConfig of one variant of a multi-variant run: its backend, the drawn backend
-    options on top of the run's, the drawn defects after the run's, and a 1 / ``n_variants`` share of the
-    memory budget."""
-    return dataclasses.replace(cfg, backend=variant.backend, backend_config={**cfg.backend_config, **variant.backend_config},
+    """The one-engine RunConfig of one variant of a multi-variant run: its backend at its fidelity profile,
+    the drawn backend options on top of the run's, the drawn defects after the run's, and a 1 /
+    ``n_variants`` share of the memory budget."""
+    return dataclasses.replace(cfg, backend=variant.backend, fidelity=variant.fidelity, backend_config={**cfg.backend_config, **variant.backend_config},
                                defects=tuple(cfg.defects) + tuple(variant.defects), randomize={}, draws=1,
                                max_memory=cfg.max_memory / max(1, n_variants))
 
@@ -201,7 +201,12 @@ def _build_multi(cfg: RunConfig, registry) -> Components:
 
 def make_optimizer(cfg: RunConfig, registry, controller):
     """The run's optimizer, seeded from the master seed, starting from the controller's tripod preset."""
+    from gaitlab.engine.damage import check_not_trained_on
+
     cls = registry.get("optimizer", cfg.optimizer)
+    with plugin_code(cls, "optimizer"):
+        training = cls.training_damages(cfg.optimizer_config)
+    check_not_trained_on(cfg.defect_specs(), training, f"optimizer {cfg.optimizer!r}")
     rng = np.random.default_rng(np.random.SeedSequence(cfg.seed).spawn(1)[0])
     with plugin_code(controller):
         presets = controller.presets()

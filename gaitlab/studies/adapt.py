@@ -31,8 +31,17 @@ from gaitlab.runs.config import RunConfig
 from gaitlab.runs.lifecycle import resume_run, start_run
 from gaitlab.runs.store import RunStore
 
-#: Optimizers that search a behaviour-performance map (their reference is the map's best gait).
-MAP_OPTIMIZERS = ("ite", "map-ga")  # optimizers that search a map: they run with its controller
+#: Published recoveries over the 21 one- and two-leg losses of the hexapod, by group (S1: one leg, S2: two
+#: opposite legs, S3: two legs one apart, S4: two adjacent legs): median trials, median share of the best
+#: intact gait, of the intact tripod, and the share of runs ending at >= 90 % of the tripod.
+PUBLISHED = {
+    "Mailer et al. 2021, 20k map": {"trials": (2, 3, 8, 24), "share_best": (0.97, 0.97, 0.89, 0.59),
+                                    "share_tripod": "104-172 %", "runs_at_90_tripod": 0.91},
+    "Mailer et al. 2021, 40k map": {"trials": (2, 3, 7, 18), "share_best": (0.97, 0.97, 0.89, 0.67),
+                                    "share_tripod": "104-172 %", "runs_at_90_tripod": 0.91},
+    "Cully et al. 2015": {"trials": (2, 3, 8, 20), "share_best": None, "share_tripod": None, "runs_at_90_tripod": None},
+}
+GROUPS = ("S1", "S2", "S3", "S4")
 #: Evaluation counts at which the best score is reported.
 CHECKPOINTS = (1, 2, 3, 5, 8, 10, 16, 20, 32, 64, 128, 160, 320, 640)
 STUDY_DURATION = 10.0
@@ -53,9 +62,12 @@ def map_run_config(bmap, scenario: str, trials: int, seed: int = 0, backend: str
                    duration: float | None = None, defects: tuple = (), optimizer_config: dict | None = None,
                    name: str = "", optimizer: str = "ite") -> RunConfig:
     """The RunConfig of a recovery that searches ``bmap`` (``ite``: ``trials`` generations of one trial; others:
-    ``trials`` generations): the map's controller and episode, the damaged robot."""
+    ``trials`` generations): the map's controller and episode, the damaged robot; the trials on ``backend``
+    (default: the first engine the map was scored on)."""
+    from gaitlab.engine.multi import parse_backends
+
     opt = {"map": bmap.source, **(optimizer_config or {})}
-    return RunConfig(backend=backend or bmap.backend, controller=bmap.controller,
+    return RunConfig(backend=backend or parse_backends(bmap.backend)[0], controller=bmap.controller,
                      controller_config=dict(bmap.controller_config), optimizer=optimizer, optimizer_config=opt,
                      fitness=bmap.fitness, fitness_config=dict(bmap.fitness_config),
                      robot=bmap.robot, scenario=scenario, defects=tuple(defects), generations=int(trials), seed=seed,
@@ -209,6 +221,15 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     specs = [OptimizerSpec.parse(o) for o in optimizers]
+    from gaitlab.engine.robots import build_robot
+    from gaitlab.runs.store import versions
+
+    robot = build_robot(bmap.robot, registry)
+
+    def context(rows):  # what the summary records besides its rows: where the map and the trials were scored
+        return {"backend": backend, "map": bmap.source, "map_backend": bmap.backend, "map_versions": bmap.versions,
+                "noise": noise, "versions": versions(), "groups": group_summary(rows, robot, budget)}
+
     cache: dict = {}
     rows = []
     total = len(scenarios) * len(specs) * len(seeds)
@@ -222,7 +243,8 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
                 extra = ({"name": "noise", "std": float(noise), "seed": int(seed)},) if noise > 0 else ()
                 path = out / "runs" / scen.replace(":", "_") / f"{spec.safe}-s{seed}"
                 gens = max(1, math.ceil(budget / batch_size(registry, spec)))
-                if spec.name in MAP_OPTIMIZERS:
+                searches_map = registry.get("optimizer", spec.name).searches_map
+                if searches_map:
                     cfg = map_run_config(bmap, scen, gens, seed, backend, dur, extra, dict(spec.options),
                                          optimizer=spec.name)
                 else:
@@ -234,15 +256,15 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
                 curve, wall = best_curve(store, dur)
                 played = min(len(curve), budget)
                 curve, wall = _to_budget(curve[:budget], wall[:budget], budget)
-                per_seed.append(_seed_row(curve, wall, refs, spec.name, seed, played))
+                per_seed.append(_seed_row(curve, wall, refs, searches_map, seed, played))
                 per_seed[-1]["stop_reason"] = result.stop_reason
                 done += 1
                 if progress is not None:
                     progress({"scenario": scen, "optimizer": spec.label, "seed": seed, "done": done, "total": total,
                               **per_seed[-1]})
             rows.append(_summarise(scen, spec, dur, refs, per_seed, budget))
-            _write(out, rows, budget)
-    return {"budget": budget, "backend": backend, "map": bmap.source, "noise": noise, "rows": rows}
+            _write(out, rows, budget, context(rows))
+    return {"budget": budget, **context(rows), "rows": rows}
 
 
 def _to_budget(curve: np.ndarray, wall: np.ndarray, budget: int) -> tuple[np.ndarray, np.ndarray]:
@@ -254,10 +276,11 @@ def _to_budget(curve: np.ndarray, wall: np.ndarray, budget: int) -> tuple[np.nda
     return curve, wall
 
 
-def _seed_row(curve, wall, refs, name, seed, played: int | None = None) -> dict:
+def _seed_row(curve, wall, refs, searches_map: bool, seed, played: int | None = None) -> dict:
     """One seed's statistics from its best-so-far ``curve`` [m] over the budget and ``wall`` [s]; ``played``: the
-    evaluations the run played before its optimizer stopped (IT&E's trials to recover; default: all)."""
-    ref_key = "intact_map_best" if name in MAP_OPTIMIZERS else "intact_tripod"
+    evaluations the run played before its optimizer stopped (IT&E's trials to recover; default: all). A map
+    searcher's own reference is the map's best intact gait, the others' the intact tripod."""
+    ref_key = "intact_map_best" if searches_map else "intact_tripod"
     ref = refs[ref_key]
     tri = refs["intact_tripod"]
     row = {"seed": seed, "evaluations": int(len(curve)), "played": int(len(curve) if played is None else played),
@@ -344,11 +367,97 @@ def markdown_table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _write(out: Path, rows: list[dict], budget: int) -> None:
+# ------------------------------------------------------------------------------------------ groups
+def loss_group(scenario: str, robot) -> str | None:
+    """Cully et al.'s group of a leg-loss scenario on a six-legged robot: ``S1`` (one leg lost), ``S2`` (two
+    opposite legs: three apart around the body), ``S3`` (two legs one apart), ``S4`` (two adjacent legs);
+    None for any other damage or robot. Legs are ordered around the body by the angle of their mounts."""
+    from gaitlab.engine.scenarios import get_scenario
+
+    legs = list(robot.legs)
+    specs = [dict(d) for d in get_scenario(scenario).defects]
+    if len(legs) != 6 or not specs or any(d.get("name") != "remove-leg" for d in specs) or len(specs) > 2:
+        return None
+    ring = sorted(range(6), key=lambda i: math.atan2(legs[i].mount[1], legs[i].mount[0]))
+    where = {legs[i].name: ring.index(i) for i in range(6)} | {i: ring.index(i) for i in range(6)}
+    try:
+        pos = [where[d["leg"]] for d in specs]
+    except KeyError:
+        return None
+    if len(pos) == 1:
+        return "S1"
+    gap = abs(pos[0] - pos[1])
+    return {3: "S2", 2: "S3", 1: "S4"}.get(min(gap, 6 - gap))
+
+
+def group_summary(rows: list[dict], robot, budget: int) -> list[dict]:
+    """Per optimizer and group S1-S4 (:func:`loss_group`), over all its scenarios x seeds: the median trials
+    played (IT&E: to its stop), the median share of the own reference (the map's best intact gait for a map
+    searcher) and of the intact tripod, the share of runs ending at >= 90 % of the tripod, and the runs that
+    hit the trial cap (played the whole budget without the optimizer's own stop)."""
+    out = []
+    for opt in dict.fromkeys(r["optimizer"] for r in rows):
+        for group in GROUPS:
+            runs = [seed for r in rows if r["optimizer"] == opt and loss_group(r["scenario"], robot) == group
+                    for seed in r["per_seed"]]
+            if not runs:
+                continue
+            at90 = [r["share_tripod"] >= 0.9 for r in runs if np.isfinite(r["share_tripod"])]
+            out.append({"optimizer": opt, "group": group, "runs": len(runs),
+                        "median_trials": _median([r.get("played", r["evaluations"]) for r in runs]),
+                        "median_share": _median([r["share"] for r in runs]),
+                        "median_share_tripod": _median([r["share_tripod"] for r in runs]),
+                        "runs_at_90_tripod": int(sum(at90)),
+                        "at_cap": int(sum(r.get("played", 0) >= budget and r.get("stop_reason") != "ite_target"
+                                          for r in runs))})
+    return out
+
+
+def group_markdown(groups: list[dict], budget: int) -> str:
+    """The group table (:func:`group_summary`), with the published numbers (:data:`PUBLISHED`) below it."""
+    def pct(v):
+        return "-" if v is None or not np.isfinite(v) else f"{100 * v:.0f} %"
+
+    lines = ["| optimizer | group | runs | median trials | median share of own reference | median share of intact "
+             f"tripod | runs >= 90 % of tripod | runs at the cap ({budget}) |", "|---|---|---|---|---|---|---|---|"]
+    for g in groups:
+        trials = "-" if g["median_trials"] is None else f"{g['median_trials']:g}"
+        lines.append(f"| {g['optimizer']} | {g['group']} | {g['runs']} | {trials} | {pct(g['median_share'])} | "
+                     f"{pct(g['median_share_tripod'])} | {g['runs_at_90_tripod']}/{g['runs']} "
+                     f"({100 * g['runs_at_90_tripod'] / g['runs']:.0f} %) | {g['at_cap']} |")
+    for opt in dict.fromkeys(g["optimizer"] for g in groups):
+        mine = [g for g in groups if g["optimizer"] == opt]
+        n = sum(g["runs"] for g in mine)
+        if len(mine) == len(GROUPS):
+            hit = sum(g["runs_at_90_tripod"] for g in mine)
+            lines.append(f"| {opt} | all | {n} | | | | {hit}/{n} ({100 * hit / n:.0f} %) | {sum(g['at_cap'] for g in mine)} |")
+    lines.append("")
+    lines.append("| published | median trials S1 / S2 / S3 / S4 | share of best intact S1 / S2 / S3 / S4 | share of "
+                 "tripod | runs >= 90 % of tripod |")
+    lines.append("|---|---|---|---|---|")
+    for name, p in PUBLISHED.items():
+        best = " / ".join(f"{100 * v:.0f} %" for v in p["share_best"]) if p["share_best"] else "-"
+        runs = f"{100 * p['runs_at_90_tripod']:.0f} %" if p["runs_at_90_tripod"] else "-"
+        lines.append(f"| {name} | {' / '.join(map(str, p['trials']))} | {best} | {p['share_tripod'] or '-'} | {runs} |")
+    return "\n".join(lines) + "\n"
+
+
+def _write(out: Path, rows: list[dict], budget: int, context: dict | None = None) -> None:
     from gaitlab.formats.gait import write_json_atomic
 
-    write_json_atomic(out / "summary.json", {"schema": "gaitlab.bench_adapt/1", "budget": budget, "rows": rows})
-    (out / "summary.md").write_text(markdown_table(rows), encoding="utf-8")
+    context = dict(context or {})
+    groups = context.pop("groups", [])
+    write_json_atomic(out / "summary.json", {"schema": "gaitlab.bench_adapt/1", "budget": budget, **context,
+                                             "groups": groups, "rows": rows})
+    text = ""
+    if "map_backend" in context:  # the reality gap: where the map's scores and the trials come from
+        text = (f"Map {context['map']} scored on {context['map_backend']}; trials on {context['backend']}"
+                f"{' (another engine: the reality-gap protocol)' if context['backend'] not in context['map_backend'].split(',') else ''}"
+                f"; servo noise {context['noise']:g} rad.\n\n")
+    text += markdown_table(rows)
+    if groups:
+        text += "\n" + group_markdown(groups, budget)
+    (out / "summary.md").write_text(text, encoding="utf-8")
 
 
 #: Panels per row of :func:`plot_bench`'s figure.

@@ -1,0 +1,105 @@
+"""Damage-aware priors for IT&E: a map's elites re-scored under a set of *training* damages.
+
+A prior set (``gaitlab priors build``, :func:`gaitlab.studies.priors.build_priors`) holds, for M elites of one
+map (its best M by intact score), their scores under K training damages (legs shortened, joints locked,
+motors weakened: damages other than the ones a benchmark tests). ``ite:priors=FILE`` then keeps K + 2 prior
+repertoires over those elites: the mean over the intact map and the K damages (a gait that walks under many
+damages), the intact map itself, and each damage. After each trial it uses the prior under which the GP
+explains the trials so far best (the highest marginal likelihood; Pautrat, Chatzilygeroudis & Mouret 2018,
+"Bayesian optimization with automatic prior selection for data-efficient direct policy search"); before the
+first trial, the first (the mean).
+
+**No test damage may inform its own prior**: the file records its training damages (defect specs), and a run
+whose damage contains one of them is refused (:func:`gaitlab.engine.damage.check_not_trained_on`).
+
+The file is an ``.npz`` of plain arrays (``gaitlab.formats.artifacts``; read without pickle):
+
+* ``rows`` (M,) int: rows of the map's elites; ``objectives`` (K, M) float: their scores under each damage
+  [fitness units, m for ``distance``, over the map's episode length];
+* ``damages``: K labels and K lists of defect specs; ``map_digest``: :meth:`BehaviourMap.digest` of the map;
+  ``backend``, ``versions``: the engine they were scored on and its version.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from gaitlab.api.errors import ConfigError
+
+SCHEMA = "gaitlab.priors/1"
+
+
+@dataclass(frozen=True, eq=False)
+class PriorSet:
+    """A map's elites scored under training damages.
+
+    Attributes:
+        rows: (M,) map rows of the elites. objectives: (K, M) their scores under each damage [m].
+        labels: K damage labels. damages: K tuples of defect specs (dicts).
+        map_digest: the map's digest. backend: the engine. versions: engine versions by package.
+        source: the file it was read from.
+    """
+
+    rows: np.ndarray
+    objectives: np.ndarray
+    labels: tuple[str, ...]
+    damages: tuple[tuple[dict, ...], ...]
+    map_digest: str
+    backend: str = "mujoco"
+    versions: dict = field(default_factory=dict)
+    source: str = ""
+
+    def __post_init__(self):
+        k, m = self.objectives.shape if self.objectives.ndim == 2 else (-1, -1)
+        if self.rows.shape != (m,) or len(self.labels) != k or len(self.damages) != k or k < 1:
+            raise ValueError(f"inconsistent prior set: rows {self.rows.shape}, objectives {self.objectives.shape}, "
+                             f"{len(self.labels)} labels, {len(self.damages)} damages")
+
+
+def write_priors(path: str | Path, priors: PriorSet) -> Path:
+    """Write ``priors`` to ``path`` (an ``.npz`` of plain arrays); returns the path."""
+    from gaitlab.formats.artifacts import dump_npz
+
+    data = {"schema": SCHEMA, "rows": np.asarray(priors.rows, dtype=np.int64),
+            "objectives": np.asarray(priors.objectives, dtype=float), "labels": list(priors.labels),
+            "damages": [list(d) for d in priors.damages], "map_digest": priors.map_digest,
+            "backend": priors.backend, "versions": dict(priors.versions)}
+    path = Path(path)
+    path.write_bytes(dump_npz(data, compress=True))
+    return path
+
+
+def shipped_priors() -> dict[str, Path]:
+    """The prior sets shipped with gaitlab (package data in ``gaitlab/data/priors``): name -> path. A shipped
+    prior set is named after the shipped map it was made for."""
+    from importlib import resources
+
+    folder = Path(str(resources.files("gaitlab") / "data" / "priors"))
+    return {p.stem: p for p in sorted(folder.glob("*.npz"))} if folder.is_dir() else {}
+
+
+def load_priors(path: str | Path) -> PriorSet:
+    """Read a prior set (a file, or the name of a shipped one); ConfigError (one line) for a missing or
+    malformed file."""
+    from gaitlab.formats.artifacts import load_npz
+
+    p = Path(path)
+    if not p.exists() and p.parent == Path(".") and p.stem in shipped_priors():
+        p = shipped_priors()[p.stem]
+    if not p.is_file():
+        raise ConfigError(f"prior set {str(p)!r} does not exist (make one with 'gaitlab priors build'; shipped: "
+                          f"{', '.join(shipped_priors()) or 'none'})")
+    d = load_npz(p)
+    try:
+        if d.get("schema") != SCHEMA:
+            raise KeyError("schema")
+        return PriorSet(rows=np.asarray(d["rows"], dtype=np.int64), objectives=np.asarray(d["objectives"], dtype=float),
+                        labels=tuple(str(x) for x in d["labels"]),
+                        damages=tuple(tuple(dict(s) for s in dmg) for dmg in d["damages"]),
+                        map_digest=str(d["map_digest"]), backend=str(d.get("backend", "mujoco")),
+                        versions=dict(d.get("versions") or {}), source=str(p))
+    except (KeyError, ValueError, TypeError) as exc:
+        raise ConfigError(f"{str(p)!r} is not a gaitlab prior set ({type(exc).__name__}: {exc})") from None

@@ -1,0 +1,219 @@
+"""Honest maps: every elite scored on several engines and step sizes, keeping the worst (real engines).
+
+A map built with ``--backend mujoco,pybullet --aggregate min`` (or with ``mujoco@fine`` / ``mujoco@draft``
+entries: MuJoCo at a 1 ms / 5 ms step) holds elites whose score is their worst over those variants, and
+records how its scores were made. Small budgets: 1 s episodes, a few hundred evaluations.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitlab.api.errors import ConfigError
+from gaitlab.engine.multi import parse_backends, parse_engine_entries, run_variants, search_key
+from gaitlab.engine.registry import get_registry
+from gaitlab.optimizers.maps import load_map
+from gaitlab.runs.build import run_backend_config, variant_config
+from gaitlab.runs.config import RunConfig
+
+BUILD = ("run", "--optimizer", "map-elites", "--optimizer-opt", "bins=3", "--optimizer-opt", "batch_size=64",
+         "--controller-opt", "shared_frequency=true", "--duration", "1", "--generations", "4", "--seed", "5",
+         "--backend", "mujoco,pybullet", "--aggregate", "min", "--quiet")
+
+
+def gaitlab(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "gaitlab", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_engine_entries_name_fidelity_profiles():
+    assert parse_engine_entries("mujoco,mujoco@fine,pybullet") == (
+        ("mujoco", "reference"), ("mujoco", "fine"), ("pybullet", "reference"))
+    assert parse_backends("mujoco,mujoco@draft,pybullet") == ("mujoco", "pybullet")
+    for bad in ("mujoco,mujoco", "mujoco@", "@fine", "mujoco,,pybullet", "mujoco@draft,mujoco@draft"):
+        with pytest.raises(ConfigError):
+            parse_engine_entries(bad)
+    cfg = RunConfig(backend="mujoco,mujoco@fine,mujoco@draft", aggregate="min")
+    variants = run_variants(cfg)
+    assert [v.key for v in variants] == ["mujoco", "mujoco@fine", "mujoco@draft"]
+    assert search_key(cfg) == "mujoco+mujoco@fine+mujoco@draft:min"
+    steps = [run_backend_config(variant_config(cfg, v, 3), get_registry()).get("timestep") for v in variants]
+    assert steps == [None, 0.001, 0.005]  # the reference keeps MuJoCo's own 2 ms default
+
+
+def test_an_unknown_profile_in_an_entry_is_one_line(tmp_path):
+    proc = gaitlab("run", "--backend", "mujoco,pybullet@fine", "--generations", 1, "--pop-size", 4, "--duration",
+                   0.2, "--quiet", "--out", tmp_path / "r")
+    assert proc.returncode == 2 and "no fidelity profile 'fine'" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.fixture(scope="module")
+def honest(tmp_path_factory):
+    out = tmp_path_factory.mktemp("honest") / "map"
+    proc = gaitlab(*BUILD, "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def _variant_scores(run: Path) -> dict[bytes, dict]:
+    rows = [json.loads(line) for line in (run / "evaluations.jsonl").read_text().splitlines()]
+    return {np.asarray(r["params"], dtype=float).tobytes(): r for r in rows}
+
+
+def test_every_elite_scores_its_worst_engine(honest):
+    bmap = load_map(honest)
+    assert bmap.engines == ("mujoco", "pybullet") and bmap.aggregate == "min"
+    assert bmap.versions["mujoco"] and bmap.versions["pybullet"]
+    rows = _variant_scores(honest)
+    assert len(rows) == 256 and bmap.size > 10
+    gaps = []
+    for sol, obj in zip(bmap.solutions, bmap.objectives):
+        r = rows[sol.tobytes()]
+        assert obj == min(r["scores"]["mujoco"], r["scores"]["pybullet"])
+        gaps.append(abs(r["scores"]["mujoco"] - r["scores"]["pybullet"]))
+    assert max(gaps) > 0  # the engines disagree somewhere: the minimum is not a copy of one of them
+
+
+def test_the_honest_map_feeds_ite_on_one_engine(honest, tmp_path):
+    out = tmp_path / "adapt"
+    proc = gaitlab("adapt", "--map", honest, "--scenario", "S1", "--trials", 2, "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    config = json.loads((out / "config.json").read_text())["config"]
+    assert config["backend"] == "mujoco"  # the trials run on the map's first engine, not on all of them
+
+
+def _start(cmd, log):
+    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+@pytest.mark.slow
+def test_an_honest_build_on_a_real_dask_scheduler_is_bit_identical(honest, tmp_path):
+    """``dask scheduler`` and two ``dask worker`` processes (as on a cluster): the same map, byte for byte."""
+    pytest.importorskip("distributed")
+    dask = shutil.which("dask", path=os.path.dirname(sys.executable)) or shutil.which("dask")
+    if dask is None:
+        pytest.skip("the dask command is not installed")
+    sched_file = tmp_path / "scheduler.json"
+    log = open(tmp_path / "dask.log", "w")
+    procs = [_start([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(sched_file)], log)]
+    try:
+        deadline = time.time() + 60
+        while not sched_file.exists() and time.time() < deadline:
+            time.sleep(0.2)
+        assert sched_file.exists(), (tmp_path / "dask.log").read_text()
+        address = json.loads(sched_file.read_text())["address"]
+        for _ in range(2):
+            procs.append(_start([dask, "worker", "--scheduler-file", str(sched_file), "--nthreads", "1",
+                                 "--no-dashboard"], log))
+        import distributed
+
+        with distributed.Client(address, timeout=60) as client:  # a cluster whose workers are up
+            client.wait_for_workers(2, timeout=120)
+        out = tmp_path / "cluster"
+        proc = gaitlab(*BUILD, "--address", address, "--out", out, timeout=240)
+        assert proc.returncode == 0, proc.stderr
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        log.close()
+    local, cluster = load_map(honest), load_map(out)
+    for a, b in ((local.solutions, cluster.solutions), (local.objectives, cluster.objectives),
+                 (local.measures, cluster.measures), (local.index, cluster.index)):
+        assert a.tobytes() == b.tobytes()
+    assert local.digest() == cluster.digest()
+
+
+# ------------------------------------------------------------------------------ bench groups
+def test_leg_losses_fall_into_cullys_four_groups():
+    from gaitlab.engine.robots import build_robot
+    from gaitlab.engine.scenarios import expand
+    from gaitlab.studies.adapt import loss_group
+
+    robot = build_robot("hexapod")
+    groups = [loss_group(s.name, robot) for s in expand("all-leg-loss")]
+    assert [groups.count(g) for g in ("S1", "S2", "S3", "S4")] == [6, 3, 6, 6]
+    # the named scenarios of the study are what their descriptions say
+    assert [loss_group(n, robot) for n in ("S1", "S2", "S3", "S4")] == ["S1", "S2", "S3", "S4"]
+    assert loss_group("leg-loss:FR+FL", robot) == "S4"  # the two front legs touch across the front
+    assert loss_group("study-heavy", robot) is None and loss_group("intact", robot) is None
+
+
+def test_group_summary_counts_runs_at_the_tripod_bar_and_at_the_cap():
+    from gaitlab.engine.robots import build_robot
+    from gaitlab.studies.adapt import group_markdown, group_summary
+
+    def seed(share_tripod, played, stop):
+        return {"share": share_tripod / 2, "share_tripod": share_tripod, "played": played, "evaluations": 20,
+                "stop_reason": stop}
+
+    rows = [{"optimizer": "ite", "scenario": "leg-loss:FR", "per_seed": [seed(1.2, 2, "ite_target"),
+                                                                          seed(0.5, 20, "generations")]},
+            {"optimizer": "ite", "scenario": "leg-loss:MR", "per_seed": [seed(0.95, 4, "ite_target")]},
+            {"optimizer": "ite", "scenario": "leg-loss:FR+MR", "per_seed": [seed(0.1, 20, "generations")]}]
+    groups = group_summary(rows, build_robot("hexapod"), budget=20)
+    assert [(g["group"], g["runs"], g["median_trials"], g["runs_at_90_tripod"], g["at_cap"]) for g in groups] == [
+        ("S1", 3, 4.0, 2, 1), ("S4", 1, 20.0, 0, 1)]
+    assert groups[0]["median_share_tripod"] == 0.95
+    text = group_markdown(groups, 20)
+    assert "| ite | S1 | 3 | 4 | 48 % | 95 % | 2/3 (67 %) | 1 |" in text
+    assert "Mailer et al. 2021, 40k map | 2 / 3 / 7 / 18" in text
+
+
+# ------------------------------------------------------------------------------ damage-aware priors
+@pytest.fixture(scope="module")
+def small_priors(tmp_path_factory):
+    """The shipped map's best 150 elites scored with the FR and ML legs shortened (MuJoCo at 5 ms)."""
+    from gaitlab.studies.priors import build_priors, training_damages, write_priors_file
+
+    bmap = load_map(None)
+    ps = build_priors(bmap, training_damages(["shortened:FR", "shortened:ML"]), top=150)
+    assert ps.objectives.shape == (2, 150) and ps.map_digest == bmap.digest()
+    return write_priors_file(ps, tmp_path_factory.mktemp("priors") / "priors.npz")
+
+
+def _recover(tmp_path, scenario, trials, **ite):
+    from gaitlab.runs.lifecycle import start_run
+    from gaitlab.runs.store import RunStore
+    from gaitlab.studies.adapt import map_run_config
+
+    bmap = load_map(None)
+    cfg = map_run_config(bmap, scenario, trials, seed=0, optimizer_config=ite)
+    result = start_run(cfg, out=tmp_path / f"{scenario}-{'priors' if ite else 'plain'}".replace(":", "_"))
+    return result.best_score, RunStore(result.path).read_metrics()
+
+
+def test_damage_aware_priors_beat_plain_ite_on_a_damage_they_were_not_trained_on(small_priors, tmp_path):
+    plain, _ = _recover(tmp_path, "leg-loss:FR", 6)
+    aware, metrics = _recover(tmp_path, "leg-loss:FR", 6, priors=str(small_priors))
+    assert aware > plain + 0.2, (aware, plain)
+    assert metrics[0]["prior"] == "intact"  # the first trial is plain IT&E's
+    assert {m["prior"] for m in metrics} - {"intact"}  # then a damage repertoire explains the trials better
+
+
+def test_a_run_on_a_training_damage_is_refused_in_one_line(small_priors, tmp_path):
+    proc = gaitlab("adapt", "--scenario", "shortened:FR", "--trials", 2, "--ite-opt", f"priors={small_priors}",
+                   "--defect", "noise:std=0.02", "--out", tmp_path / "r")
+    assert proc.returncode == 2, proc.stderr
+    assert "no test damage may inform its own prior" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists()
+
+
+def test_priors_made_for_another_map_are_refused(small_priors, tmp_path):
+    proc = gaitlab("adapt", "--scenario", "S1", "--trials", 1, "--map", "hexapod-sincos-safe", "--ite-opt",
+                   f"priors={small_priors}", "--out", tmp_path / "r")
+    assert proc.returncode == 2 and "made for another map" in proc.stderr, proc.stderr
