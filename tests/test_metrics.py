@@ -213,15 +213,25 @@ def test_slip_fitness_is_registered():
 
 
 def test_top_gaits_keep_the_k_best_distinct(tmp_path):
+    from gaitlab.formats.gait import Gait
     from gaitlab.runs.store import RunStore
 
     store = RunStore(tmp_path)
-    cfg = SimpleNamespace(backend="mujoco", controller="sincos", controller_config={}, robot="hexapod",
-                          duration=2.0, control_dt=0.01, optimizer="ga", seed=0, randomize={}, draws=1,
-                          fidelity="reference", aggregate="min")
+    made = []
+
+    def gait_of(params, scores, generation, duration=2.0):
+        def make(i):
+            made.append((generation, i))
+            return Gait(controller="sincos", params=params[i], duration=duration, scores={"mujoco": float(scores[i])},
+                        source={"generation": generation}).to_json()
+        return make
+
     p = np.arange(12, dtype=float).reshape(4, 3)
-    store.update_top_gaits(p, [0.1, 0.4, np.nan, 0.2], cfg, [], 0, k=3)
-    store.update_top_gaits(p[:2], [0.1, 0.5], cfg, [], 1, duration=3.0, k=3)  # the elite again, with a better score
+    store.update_top_gaits(p, [0.1, 0.4, np.nan, 0.2], "mujoco", gait_of(p, [0.1, 0.4, np.nan, 0.2], 0), k=3)
+    (tmp_path / "top_gaits.json").unlink()  # the store keeps the list: it does not read the file back each generation
+    # the elite again, with a better score
+    store.update_top_gaits(p[:2], [0.1, 0.5], "mujoco", gait_of(p[:2], [0.1, 0.5], 1, 3.0), k=3)
+    assert made == [(0, 0), (0, 1), (0, 3), (1, 1)]  # a gait file only for the rows that enter the list
     gaits = store.read_top_gaits()
     assert [g["scores"]["mujoco"] for g in gaits] == [0.5, 0.2, 0.1]
     assert gaits[0]["params"] == [3.0, 4.0, 5.0] and gaits[0]["source"]["generation"] == 1

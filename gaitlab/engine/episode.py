@@ -92,7 +92,7 @@ def make_backend(registry, name: str, config: dict | None = None):
             raise PluginError(f"backend {name!r} cannot start: {exc}") from exc
 
 
-def build_episode(spec: EpisodeSpec, registry=None, *, backend=None, executor=None) -> Episode:
+def build_episode(spec: EpisodeSpec, registry=None, *, backend=None, executor=None, intact=None) -> Episode:
     """Build the robot, damage, controller, fitness, measures, backend, model and Evaluator of ``spec``.
 
     Args:
@@ -100,6 +100,8 @@ def build_episode(spec: EpisodeSpec, registry=None, *, backend=None, executor=No
         registry: the plugin registry (default: a fresh one).
         backend: an open backend to reuse (it stays open on ``Episode.close``); default: a new one.
         executor: an executor for the Evaluator (a remote one must already be bound to this spec).
+        intact: the robot ``spec.robot`` names, already built (a run builds it once for all its episodes);
+            default: built here. Defects damage a copy of it.
     """
     from gaitlab.api.faults import plugin_code
     from gaitlab.engine.damage import build_defects
@@ -109,7 +111,7 @@ def build_episode(spec: EpisodeSpec, registry=None, *, backend=None, executor=No
     from gaitlab.engine.robots import build_robot
 
     registry = registry if registry is not None else get_registry()
-    intact = build_robot(spec.robot, registry)
+    intact = build_robot(spec.robot, registry) if intact is None else intact
     defects = build_defects(list(spec.defects), intact, registry)
     robot = defects.robot
     controller_cls = registry.get("controller", spec.controller)

@@ -14,7 +14,7 @@ from gaitlab.api.types import Rollout, concat_rollouts
 from gaitlab.engine.budget import DEFAULT_MAX_MEMORY, BatchPlan, plan_batch
 from gaitlab.engine.checks import check_rollout, check_scores
 from gaitlab.engine.measuring import compute_measures
-from gaitlab.engine.metrics import failure_reasons
+from gaitlab.engine.metrics import failure_flags, failure_reasons
 
 
 @dataclass
@@ -45,9 +45,7 @@ class EvalResult:
         """What an optimizer's ``tell`` gets besides scores and measures: per-episode flags (B,) and the
         episode length [s]."""
         failures = list(self.failures)
-        return {"failures": failures, "duration": float(duration),
-                "flipped": np.array([f == "flipped" for f in failures], dtype=bool),
-                "unstable": np.array([f == "unstable" for f in failures], dtype=bool)}
+        return {"failures": failures, "duration": float(duration), **failure_flags(failures)}
 
 
 #: Longest episode in control steps (10^4 s at 10 ms), so that a typo cannot ask for terabytes.

@@ -47,12 +47,23 @@ def score_distance(rollout: Rollout, flipped_score: float = -10.0, unstable_scor
     return score
 
 
+#: The failures an episode may have, as :func:`failure_reasons` names them.
+FAILURES = ("flipped", "unstable")
+
+
 def failure_reasons(rollout: Rollout) -> list[str | None]:
-    """Per episode ``"unstable"``, ``"flipped"`` or None."""
+    """Per episode ``"unstable"``, ``"flipped"`` or None (unstable wins: a diverged episode's pose means nothing)."""
     out: list[str | None] = []
     for unstable, flipped in zip(rollout.unstable, rollout.flipped):
         out.append("unstable" if unstable else "flipped" if flipped else None)
     return out
+
+
+def failure_flags(failures) -> dict[str, np.ndarray]:
+    """(B,) failure strings of :func:`failure_reasons` -> ``{"flipped": (B,) bool, "unstable": (B,) bool}``: the
+    one place flags are read back from them (an optimizer's ``info``, a run's per-generation counts)."""
+    failures = list(failures)
+    return {reason: np.array([f == reason for f in failures], dtype=bool) for reason in FAILURES}
 
 
 def sample_weights(t: np.ndarray) -> np.ndarray:

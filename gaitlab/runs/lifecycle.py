@@ -21,6 +21,7 @@ from gaitlab.runs.build import (
     check_budget,
     episode_spec,
     make_optimizer,
+    plan_run,
     run_backend_config,
 )
 from gaitlab.runs.config import BatchProgressFn, ProgressFn, RunConfig, RunResult
@@ -48,9 +49,7 @@ def start_run(cfg: RunConfig, out: str | Path | None = None, runs_dir: str | Pat
     too large to evaluate at once.
     """
     pm, registry = get_plugin_manager()
-    check_budget(cfg, registry)
-    # Build everything before creating the folder, so a bad option leaves nothing behind.
-    comps = build_components(cfg, registry)
+    comps = _build_checked(cfg, registry)  # everything before the folder, so a bad option leaves nothing behind
     store = None
     try:
         optimizer = make_optimizer(cfg, registry, comps.controller)
@@ -65,6 +64,18 @@ def start_run(cfg: RunConfig, out: str | Path | None = None, runs_dir: str | Pat
         comps.close()
         if store is not None:
             store.close()
+
+
+def _build_checked(cfg: RunConfig, registry) -> Components:
+    """The run's parts, built once (:func:`plan_run`: robot, variants, executors), checked against the budgets
+    (:func:`check_budget`) before any simulator is built, then the simulators (:func:`build_components`)."""
+    plan = plan_run(cfg, registry)
+    try:
+        check_budget(cfg, registry, plan)
+    except BaseException:
+        plan.close()
+        raise
+    return build_components(cfg, registry, plan)  # owns the plan's executors from here on
 
 
 def _run_to_end(cfg, store: RunStore, comps, optimizer, pm, progress, best_duration=None,
@@ -96,8 +107,8 @@ def rescore_at_reference(cfg: RunConfig, store: RunStore, comps: Components) -> 
         what ``status.json`` keeps: the fidelity, ``best`` (search and reference score of the best gait,
         or None) and ``top`` (one ``[search, reference]`` pair per top gait, in the search's order).
     """
-    from gaitlab.formats.gait import load_gait, write_json_atomic
-    from gaitlab.runs.store import BEST_GAIT, TOP_GAITS, TOP_K
+    from gaitlab.formats.gait import load_gait
+    from gaitlab.runs.store import BEST_GAIT
 
     _, registry = get_plugin_manager()
     key = score_key(cfg.backend, cfg.fidelity)
@@ -107,7 +118,7 @@ def rescore_at_reference(cfg: RunConfig, store: RunStore, comps: Components) -> 
     top = store.read_top_gaits()
     best_file = store.path / BEST_GAIT
     best = load_gait(best_file) if best_file.is_file() else None
-    ep = build_episode(spec, registry)
+    ep = build_episode(spec, registry, intact=comps.intact)
     try:
         def score(gaits: list) -> list[float]:  # (params, duration) pairs, grouped by episode length
             out = [0.0] * len(gaits)
@@ -127,7 +138,7 @@ def rescore_at_reference(cfg: RunConfig, store: RunStore, comps: Components) -> 
     for g, s in zip(top, scores):
         g["scores"][cfg.backend] = s
     if top:
-        write_json_atomic(store.path / TOP_GAITS, {"schema": "gaitlab.top_gaits/1", "k": TOP_K, "gaits": top})
+        store.write_top_gaits(top)
     out = {"fidelity": cfg.fidelity, "best": None, "top": [[g["scores"].get(key), g["scores"][cfg.backend]] for g in top]}
     if best is not None:
         best.scores[cfg.backend] = scores[-1]
@@ -172,8 +183,7 @@ def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None,
     done = state.get("generation") if state is not None else 0
     if isinstance(done, int) and not isinstance(done, bool) and done >= 0:
         store.check_records(done, search_key(cfg))  # the search's scores
-    check_budget(cfg, registry)
-    comps = build_components(cfg, registry)
+    comps = _build_checked(cfg, registry)
     try:
         optimizer = make_optimizer(cfg, registry, comps.controller)
         _watch_batches(comps, optimizer, batch_progress)

@@ -11,6 +11,7 @@ from gaitlab.api.episodic import EpisodicLearner
 from gaitlab.api.errors import ConfigError, short_repr
 from gaitlab.api.faults import bad_value, plugin_code
 from gaitlab.engine.executors import WorkerError
+from gaitlab.engine.metrics import failure_flags
 from gaitlab.engine.multi import search_key
 from gaitlab.engine.registry import call_lifecycle
 from gaitlab.engine.score_cache import ScoreCache
@@ -32,7 +33,7 @@ log = logging.getLogger("gaitlab")
 
 def _episodic_generation(cfg: RunConfig, comps: Components, optimizer):
     """One generation of an episodic learner: learn on the step interface, then score its greedy gait."""
-    env = comps.__dict__.get("_env")
+    env = comps.env
     if env is None:
         if comps.evaluator.fault is not None:
             raise ConfigError(f"optimizer {cfg.optimizer!r} does not support mid-episode faults (fault-at)")
@@ -40,7 +41,7 @@ def _episodic_generation(cfg: RunConfig, comps: Components, optimizer):
         with plugin_code(optimizer):
             env = optimizer.make_env(session, comps.controller, cfg.control_dt, comps.backend.substeps(cfg.control_dt),
                                      cfg.duration, defects=comps.defects)
-        comps.__dict__["_env"] = env
+        comps.env = env
     with plugin_code(optimizer):
         optimizer.learn(env)
         gait = optimizer.gait()
@@ -62,11 +63,22 @@ def _best_row(params: np.ndarray, best_params) -> int | None:
     return int(hits[0]) if hits.size else None
 
 
+def _gait(cfg: RunConfig, store: RunStore, defects: list, params, scores: dict, duration: float,
+          generation: int) -> Gait:
+    """The gait file of (P,) ``params`` found by this run in ``generation``, scored ``scores`` (by key) on
+    episodes of ``duration`` [s]: the one place the run's best gait and its top gaits are made."""
+    return Gait(controller=cfg.controller, params=params, controller_config=cfg.controller_config, robot=cfg.robot,
+                defects=list(defects), duration=float(duration), control_dt=cfg.control_dt, scores=scores,
+                source={"run": str(store.path), "optimizer": cfg.optimizer, "seed": cfg.seed,
+                        "generation": int(generation)})
+
+
 def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, progress,
           best_duration: float | None = None, best_variants: dict | None = None) -> RunResult:
     ctx = RunContext(store.path, cfg, store)
     best_duration = cfg.duration if best_duration is None else best_duration
-    key = search_key(cfg)
+    key = search_key(cfg)  # the search's score key, in every gait file and record of the run
+    defect_specs = comps.defects.specs()
     best_variants = dict(best_variants or {})  # the best gait's score on each variant (multi-variant runs)
     for err in call_lifecycle(pm, "gaitlab_run_started", run=ctx):
         log.warning("%s", err)
@@ -97,6 +109,7 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
                 best_variants = ({} if row is None else  # a best that is not one of these rows: no stale scores
                                  {k: float(v[row]) for k, v in result.variant_scores.items()})
         scores = result.scores
+        flags = failure_flags(result.failures)
         record = {
             "generation": optimizer.generation - 1,
             "best_score": float(np.max(scores)),
@@ -104,8 +117,8 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
             "min_score": float(np.min(scores)),
             "best_so_far": float(optimizer.best_score),
             "evaluations": int(optimizer.evaluations),
-            "flipped": int(sum(f == "flipped" for f in result.failures)),
-            "unstable": int(sum(f == "unstable" for f in result.failures)),
+            "flipped": int(flags["flipped"].sum()),
+            "unstable": int(flags["unstable"].sum()),
             "duration_s": duration,
             "wall_s": round(time.perf_counter() - t0, 4),
         }
@@ -118,19 +131,20 @@ def _loop(cfg: RunConfig, store: RunStore, comps: Components, optimizer, pm, pro
         store.append_evaluations(record["generation"], params, scores, result.measures, result.failures, duration,
                                  comps.evaluator.measure_labels, variant_scores=result.variant_scores)
         for name, arrays in _artifacts(optimizer).items():  # with what the arrays are about
-            store.save_artifact(name, {**arrays, "run": cfg.to_dict(), "defect_specs": comps.defects.specs()})
+            store.save_artifact(name, {**arrays, "run": cfg.to_dict(), "defect_specs": defect_specs})
         store.append_metrics(record)
         best_params, best_score = optimizer.best
+        generation = record["generation"]
         if best_params is not None:
-            store.save_best(Gait(
-                controller=cfg.controller, params=best_params, controller_config=cfg.controller_config,
-                robot=cfg.robot, defects=comps.defects.specs(), duration=best_duration, control_dt=cfg.control_dt,
-                scores={key: best_score, **best_variants},
-                source={"run": str(store.path), "optimizer": cfg.optimizer, "seed": cfg.seed,
-                        "generation": record["generation"]},
-            ))
-        store.update_top_gaits(params, scores, cfg, comps.defects.specs(), record["generation"], duration,
-                               variant_scores=result.variant_scores)
+            store.save_best(_gait(cfg, store, defect_specs, best_params, {key: best_score, **best_variants},
+                                  best_duration, generation))
+
+        def top_gait(i: int, params=params, scores=scores, duration=duration, variants=result.variant_scores,
+                     generation=generation) -> dict:
+            row_scores = {key: float(scores[i]), **{k: float(v[i]) for k, v in (variants or {}).items()}}
+            return _gait(cfg, store, defect_specs, params[i], row_scores, duration, generation).to_json()
+
+        store.update_top_gaits(params, scores, key, top_gait)
         checkpoint = {"optimizer": _state_dict(optimizer), "generation": optimizer.generation,
                       "best_duration": best_duration}
         if best_variants:

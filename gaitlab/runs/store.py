@@ -31,6 +31,7 @@ import platform
 import re
 import shutil
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +52,8 @@ LOCK = "run.lock"
 #: Longest label kept in a default run folder name [characters] (file systems allow 255 bytes).
 MAX_LABEL = 80
 TOP_K = 10
+#: The ``schema`` of ``top_gaits.json``.
+TOP_GAITS_SCHEMA = "gaitlab.top_gaits/1"
 
 
 def versions() -> dict[str, str]:
@@ -122,6 +125,8 @@ class RunStore:
         self.path = Path(path)
         self._lock_fd: int | None = None
         self._created = False  # this store made the folder (remove() may delete it)
+        self._top: dict[tuple, dict] | None = None  # top_gaits.json's gaits by params, once read
+        self._top_key: str | None = None
 
     # ------------------------------------------------------------------------------ creation
     @classmethod
@@ -440,39 +445,40 @@ class RunStore:
             raise ConfigError(f"{str(self.path / TOP_GAITS)!r} is damaged") from None
         return seen
 
-    def update_top_gaits(self, params, scores, cfg, defects: list, generation: int, duration: float | None = None,
-                         k: int = TOP_K, variant_scores: dict | None = None) -> None:
-        """Merge a generation's (B, P) ``params`` and (B,) ``scores`` into the k best distinct gaits.
+    def update_top_gaits(self, params, scores, key: str, gait_of: Callable[[int], dict[str, Any]],
+                         k: int = TOP_K) -> None:
+        """Merge a generation's (B, P) ``params`` and (B,) ``scores`` into the k best distinct gaits and write
+        ``top_gaits.json``.
 
-        ``cfg`` is the run's RunConfig (controller, robot, backend, ...); ``defects`` the defect specs;
-        ``duration`` the episode length the scores were measured on (default ``cfg.duration``; it
-        varies when the optimizer jitters t_max), kept as each gait's ``duration``.
+        ``key`` is the search's score key (``mujoco``, ``mujoco@fast``, ``mujoco+pybullet:min``): the gaits
+        are ranked by ``scores[key]``. ``gait_of(i)`` gives the gait-file dict of row ``i`` (its
+        ``scores[key]`` is ``scores[i]``); it is called only for the rows that enter the list.
         Non-finite scores are skipped; a parameter vector already kept (a resumed generation, an elite
-        carried over) keeps its best score, so the list holds k different gaits. ``variant_scores`` (a
-        multi-variant run's (B,) scores per engine / draw) are kept next to the search's score.
+        carried over) keeps its best score, so the list holds k different gaits. The kept gaits are read
+        from the file once (the first call of this store) and kept in memory after that.
         """
         import numpy as np
 
-        from gaitlab.engine.multi import search_key
-        from gaitlab.formats.gait import Gait
-
-        key_of = search_key(cfg)  # the search's scores
-        seen = self._top_gaits(key_of)
+        if self._top is None or self._top_key != key:
+            self._top, self._top_key = self._top_gaits(key), key
+        seen = self._top
         for i, (p, s) in enumerate(zip(np.asarray(params, dtype=float), np.asarray(scores, dtype=float))):
             if not np.isfinite(s):
                 continue
-            key = tuple(float(x) for x in p)
-            if key in seen and seen[key]["scores"].get(key_of, -np.inf) >= s:
+            row = tuple(float(x) for x in p)
+            if row in seen and seen[row]["scores"].get(key, -np.inf) >= s:
                 continue
-            gait = Gait(controller=cfg.controller, params=p, controller_config=cfg.controller_config,
-                        robot=cfg.robot, defects=list(defects),
-                        duration=float(cfg.duration if duration is None else duration), control_dt=cfg.control_dt,
-                        scores={key_of: float(s), **{kv: float(v[i]) for kv, v in (variant_scores or {}).items()}},
-                        source={"run": str(self.path), "optimizer": cfg.optimizer, "seed": cfg.seed,
-                                "generation": int(generation)}).to_json()
-            seen[key] = gait
-        best = sorted(seen.values(), key=lambda g: -g["scores"][key_of])[:k]
-        write_json_atomic(self.path / TOP_GAITS, {"schema": "gaitlab.top_gaits/1", "k": k, "gaits": best})
+            seen[row] = gait_of(i)
+        best = sorted(seen.values(), key=lambda g: -g["scores"][key])[:k]
+        self._top = {tuple(float(x) for x in g["params"]): g for g in best}
+        self.write_top_gaits(best, k)
+
+    def write_top_gaits(self, gaits: list[dict[str, Any]], k: int = TOP_K) -> None:
+        """Write ``top_gaits.json``: ``gaits`` (gait-file dicts, best first) under :data:`TOP_GAITS_SCHEMA`. The one
+        writer of the file (the loop's :meth:`update_top_gaits`, the re-scoring at reference fidelity)."""
+        write_json_atomic(self.path / TOP_GAITS, {"schema": TOP_GAITS_SCHEMA, "k": k, "gaits": list(gaits)})
+        if self._top is not None:  # what is kept in memory follows the file
+            self._top = {tuple(float(x) for x in g["params"]): g for g in gaits}
 
 
 def run_summary(path: str | os.PathLike) -> dict[str, Any]:
