@@ -1,5 +1,6 @@
 """Guards of the architecture (docs/architecture.md): no import cycle, a kernel that imports no plugin, no
-probing of components, one episode builder and one gait-to-episode function.
+probing of components, no decision by a plugin's name in the kernel and runs, one episode builder and one
+gait-to-episode function.
 
 Each check is a function of a source tree that returns its violations; each is run on the real tree (none
 allowed) and on a copy with one planted violation (which it must find), so that no check passes vacuously.
@@ -36,6 +37,16 @@ NOT_COMPONENTS = {
     "engine/registry.py": {"dist"},  # importlib.metadata.EntryPoint.dist (None for some installers)
     "optimizers/cmaes.py": {"sm", "randn"},  # pycma's internal sampler, whose layout differs by version
 }
+
+#: Where nothing is decided by a plugin's name: the kernel and the runs (behaviour comes from declared
+#: attributes; a default value may still name a built-in).
+NO_NAME_DECISIONS = ("api", "engine", "runs")
+#: Plugin kinds whose registered names are looked for. Defect, measure, scenario and executor names double as
+#: keys of other things (the randomised range 'latency', a defect's claim 'friction', the backend option
+#: 'threads'), so they are not.
+NAMED_KINDS = ("backend", "controller", "optimizer", "robot", "fitness")
+#: Built-in names that are not plugins: the built-in controllers' starting preset.
+BUILTIN_PRESETS = {"tripod"}
 
 
 def _modules(root: Path) -> dict[str, Path]:
@@ -143,6 +154,52 @@ def probes(root: Path) -> list[str]:
     return hits
 
 
+def builtin_names() -> set[str]:
+    """The registered names of the plugin kinds of :data:`NAMED_KINDS`, and the built-in presets."""
+    from gaitlab.engine.registry import get_registry
+
+    registry = get_registry()
+    return {n for kind in NAMED_KINDS for n in registry.names(kind)} | BUILTIN_PRESETS
+
+
+def _strings(node: ast.AST, constants: dict[str, set[str]]) -> set[str]:
+    """The string constants ``node`` stands for: a literal, a tuple / list / set of them, or a module-level
+    name bound to one (``MAP_OPTIMIZERS = ("ite", "map-ga")``)."""
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        return {node.value}
+    if isinstance(node, (ast.Tuple, ast.List, ast.Set)):
+        return set().union(*(_strings(e, constants) for e in node.elts)) if node.elts else set()
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in ("set", "frozenset", "tuple") \
+            and node.args:
+        return _strings(node.args[0], constants)
+    if isinstance(node, ast.Name):
+        return constants.get(node.id, set())
+    return set()
+
+
+def name_decisions(root: Path, names: set[str]) -> list[str]:
+    """Comparisons (``==``, ``!=``, ``in``, ``match`` cases) with one of ``names`` in the modules of
+    :data:`NO_NAME_DECISIONS`: a decision by a plugin's name where a declared attribute should decide."""
+    hits = []
+    for sub in NO_NAME_DECISIONS:
+        for path in sorted((root / "gaitlab" / sub).rglob("*.py")):
+            tree = ast.parse(path.read_text())
+            constants = {}
+            for node in tree.body:
+                if isinstance(node, (ast.Assign, ast.AnnAssign)) and node.value is not None:
+                    targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+                    for t in targets:
+                        if isinstance(t, ast.Name):
+                            constants[t.id] = _strings(node.value, {})
+            rel = path.relative_to(root / "gaitlab")
+            for node in ast.walk(tree):
+                operands = ([node.left, *node.comparators] if isinstance(node, ast.Compare)
+                            else [node.value] if isinstance(node, ast.MatchValue) else [])
+                found = set().union(*(_strings(o, constants) for o in operands)) & names if operands else set()
+                hits.extend(f"{rel}:{node.lineno}: {name!r}" for name in sorted(found))
+    return hits
+
+
 def evaluator_builders(root: Path) -> set[str]:
     pkg = root / "gaitlab"
     return {str(p.relative_to(pkg)) for p in pkg.rglob("*.py") if re.search(r"\bEvaluator\(", p.read_text())}
@@ -170,6 +227,12 @@ def test_the_kernel_imports_no_plugin_module_and_no_engine():
 
 def test_no_component_is_probed():
     assert probes(ROOT) == []
+
+
+def test_the_kernel_and_runs_decide_nothing_by_a_plugin_name():
+    names = builtin_names()
+    assert {"mujoco", "pybullet", "ga", "ite", "map-ga", "sincos", "hexapod", "tripod"} <= names
+    assert name_decisions(ROOT, names) == []
 
 
 def test_the_chain_is_assembled_in_one_place():
@@ -230,6 +293,22 @@ def test_a_planted_probe_is_found(planted_tree):
     finally:
         path.write_text(original)
     assert len(hits) == 1 and hits[0].startswith("runs/loop.py:") and "'legs'" in hits[0], hits
+
+
+def test_a_planted_decision_by_a_plugin_name_is_found(planted_tree):
+    path = planted_tree / "gaitlab/runs/loop.py"
+    original = _plant(path, "\n\ndef _late(cfg):\n    return cfg.optimizer in ('ite', 'map-ga')\n")
+    planted = planted_tree / "gaitlab/engine/evaluate.py"
+    original2 = _plant(planted, "\n\nTHREADED = frozenset({'mujoco'})\n\n\ndef _late2(backend):\n"
+                                "    return backend.name not in THREADED or backend.name == 'no-such-plugin'\n")
+    try:
+        hits = name_decisions(planted_tree, builtin_names())
+    finally:
+        path.write_text(original)
+        planted.write_text(original2)
+    assert len(hits) == 3, hits
+    assert hits[0].startswith("engine/evaluate.py:") and hits[0].endswith("'mujoco'"), hits
+    assert [h.split(": ")[1] for h in hits[1:]] == ["'ite'", "'map-ga'"] and hits[1].startswith("runs/loop.py:"), hits
 
 
 def test_a_planted_second_builder_is_found(planted_tree):

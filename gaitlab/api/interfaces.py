@@ -225,6 +225,9 @@ class Controller(Component, abc.ABC):
 
     #: Played on the step interface (:class:`ClosedLoopController`), not as an open-loop trajectory.
     closed_loop: ClassVar[bool] = False
+    #: The preset (a key of :meth:`presets`) a run's optimizer is given as its starting gait (a GA's
+    #: ``init=tripod``) and a study's hand-made reference gait; a controller without it starts from none.
+    start_preset: ClassVar[str] = "tripod"
 
     kind = "controller"
 

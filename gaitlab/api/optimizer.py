@@ -41,6 +41,9 @@ class Optimizer(Component, abc.ABC):
     state_attrs: ClassVar[tuple[str, ...]] = ()
     #: The controller this optimizer's parameter vectors belong to ("" for any).
     controller_name: ClassVar[str] = ""
+    #: Searches a behaviour-performance map given as its ``map`` option (IT&E, a map-seeded GA): a study runs
+    #: it with the map's controller and episode, and measures it against the map's best gait.
+    searches_map: ClassVar[bool] = False
 
     def __init__(self, space: ParamSpace, config: Any = None, rng: np.random.Generator | None = None,
                  initial: np.ndarray | None = None):
