@@ -27,6 +27,9 @@ ENGINES = ("mujoco", "dm_control", "pybullet", "pydrake")
 EVALUATOR_BUILDERS = {"engine/episode.py", "reports/validation/simulate.py"}
 #: The one function that turns a gait file (plus options) into an episode.
 GAIT_EPISODE = "engine/gait_episode.py"
+#: The one Markdown table writer, and the modules still writing their own (to move to it).
+TABLE_WRITER = "reports/tables.py"
+OWN_TABLES = {"studies/adapt.py", "studies/transfer.py"}
 #: Probes of objects that are not gaitlab components (the thread-local caches of a backend, an installed
 #: library's version-dependent fields, an entry point's optional distribution): path -> the attribute names.
 NOT_COMPONENTS = {
@@ -200,6 +203,12 @@ def name_decisions(root: Path, names: set[str]) -> list[str]:
     return hits
 
 
+def table_writers(root: Path) -> set[str]:
+    """Modules that write a Markdown table's separator row (``|---|``) themselves."""
+    pkg = root / "gaitlab"
+    return {str(p.relative_to(pkg)) for p in pkg.rglob("*.py") if re.search(r"\|-{3}", p.read_text())}
+
+
 def evaluator_builders(root: Path) -> set[str]:
     pkg = root / "gaitlab"
     return {str(p.relative_to(pkg)) for p in pkg.rglob("*.py") if re.search(r"\bEvaluator\(", p.read_text())}
@@ -243,6 +252,13 @@ def test_the_chain_is_assembled_in_one_place():
 def test_one_function_turns_a_gait_file_into_an_episode():
     assert (PKG / GAIT_EPISODE).exists()
     assert gait_episode_builders(ROOT) == set()
+
+
+def test_markdown_tables_have_one_writer():
+    from gaitlab.reports.tables import markdown_table
+
+    assert markdown_table(["a", "b|c"], [[1, "x|y"]]) == "| a | b\\|c |\n|---|---|\n| 1 | x\\|y |\n"
+    assert table_writers(ROOT) - OWN_TABLES == {TABLE_WRITER}
 
 
 def test_no_module_is_over_600_lines():
@@ -309,6 +325,16 @@ def test_a_planted_decision_by_a_plugin_name_is_found(planted_tree):
     assert len(hits) == 3, hits
     assert hits[0].startswith("engine/evaluate.py:") and hits[0].endswith("'mujoco'"), hits
     assert [h.split(": ")[1] for h in hits[1:]] == ["'ite'", "'map-ga'"] and hits[1].startswith("runs/loop.py:"), hits
+
+
+def test_a_planted_table_writer_is_found(planted_tree):
+    path = planted_tree / "gaitlab/reports/plots.py"
+    original = _plant(path, "\n\ndef _late(rows):\n    return '| a |\\n|---|\\n' + rows\n")
+    try:
+        found = table_writers(planted_tree)
+    finally:
+        path.write_text(original)
+    assert "reports/plots.py" in found
 
 
 def test_a_planted_second_builder_is_found(planted_tree):

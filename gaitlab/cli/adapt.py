@@ -95,6 +95,7 @@ def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duratio
     """
     from pathlib import Path
 
+    from gaitlab.cli.progress import study_progress
     from gaitlab.engine.scenarios import expand
     from gaitlab.optimizers.maps import load_map
     from gaitlab.studies.adapt import plot_bench, run_bench
@@ -103,12 +104,13 @@ def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duratio
     opts = [o.replace(";", ",") for o in _split(optimizers)]
     bmap = load_map(map_path or None)
 
-    def progress(rec):
-        click.echo(f"[{rec['done']}/{rec['total']}] {rec['scenario']} {rec['optimizer']} seed {rec['seed']}: "
-                   f"final {rec['final']:.3f} ({100 * rec['share']:.0f} % of {rec['reference']}), "
-                   f"evals to 90 % {rec['evals_to_90']}", err=as_json)
+    with study_progress(len(names) * len(opts) * seeds, err=as_json) as note:
+        def progress(rec):
+            note(f"[{rec['done']}/{rec['total']}] {rec['scenario']} {rec['optimizer']} seed {rec['seed']}: "
+                 f"final {rec['final']:.3f} ({100 * rec['share']:.0f} % of {rec['reference']}), "
+                 f"evals to 90 % {rec['evals_to_90']}")
 
-    summary = run_bench(names, opts, list(range(seeds)), budget, out, bmap, backend, duration, noise, progress)
+        summary = run_bench(names, opts, list(range(seeds)), budget, out, bmap, backend, duration, noise, progress)
     try:
         plot_bench(summary["rows"], Path(out) / "curves.png")
     except ImportError:
@@ -139,18 +141,20 @@ def bench_transfer(scenarios, modes, seeds, generations, init, duration, out, as
     """
     from pathlib import Path
 
+    from gaitlab.cli.progress import study_progress
     from gaitlab.engine.scenarios import expand
     from gaitlab.studies.transfer import run_transfer
 
     names = [s.name for item in _split(scenarios) for s in expand(item)]
 
-    def progress(row):
-        p = row["played"]
-        ratio = "-" if row["transfer_ratio"] is None else f"{100 * row['transfer_ratio']:.0f} %"
-        click.echo(f"{row['scenario']} {row['mode']} seed {row['seed']}: MuJoCo {p['mujoco']['score']:.3f} m, "
-                   f"PyBullet {p['pybullet']['score']:.3f} m, transfer {ratio} ({row['wall_s']:.0f} s)", err=as_json)
+    with study_progress(len(names) * len(_split(modes)) * seeds, err=as_json) as note:
+        def progress(row):
+            p = row["played"]
+            ratio = "-" if row["transfer_ratio"] is None else f"{100 * row['transfer_ratio']:.0f} %"
+            note(f"{row['scenario']} {row['mode']} seed {row['seed']}: MuJoCo {p['mujoco']['score']:.3f} m, "
+                 f"PyBullet {p['pybullet']['score']:.3f} m, transfer {ratio} ({row['wall_s']:.0f} s)")
 
-    summary = run_transfer(names, _split(modes), list(range(seeds)), generations, out, init, duration, progress)
+        summary = run_transfer(names, _split(modes), list(range(seeds)), generations, out, init, duration, progress)
     if as_json:
         click.echo(json.dumps(summary))
     else:

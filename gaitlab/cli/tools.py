@@ -137,6 +137,7 @@ def compare(variants, optimizers, seeds, generations, backend, controller, contr
     from rich.table import Table
 
     from gaitlab.api.errors import ConfigError
+    from gaitlab.cli.progress import study_progress
     from gaitlab.engine.registry import get_registry
     from gaitlab.reports.gaitplot import curves_figure
     from gaitlab.runs.config import RunConfig
@@ -157,11 +158,11 @@ def compare(variants, optimizers, seeds, generations, backend, controller, contr
     base = RunConfig(backend=backend, controller=controller, controller_config=ctrl_cfg, scenario=scenario,
                      generations=generations, duration=duration)
     console = Console(highlight=False)
+    with study_progress(len(parsed) * seeds) as note:
+        def progress(label, seed, metrics):
+            note(f"{label} seed {seed}: best {metrics[-1]['best_so_far']:.3f} after {len(metrics)} generations")
 
-    def progress(label, seed, metrics):
-        console.print(f"{label} seed {seed}: best {metrics[-1]['best_so_far']:.3f} after {len(metrics)} generations")
-
-    summary = run_comparison(base, parsed, list(range(seeds)), out, get_registry(), progress=progress)
+        summary = run_comparison(base, parsed, list(range(seeds)), out, get_registry(), progress=progress)
     curves_figure(summary["runs"], title=f"{backend}, {scenario}: best so far over {seeds} seeds").savefig(
         f"{out}/curves.png", dpi=100)
     table = Table(title=f"final best score over {seeds} seeds [m]")

@@ -239,16 +239,14 @@ def render_html(data: dict, figures: list[tuple[str, str, bytes]]) -> str:
 
 # ----------------------------------------------------------------------------- Markdown
 def _md_table(head, rows, flags=None) -> str:
-    def cell(c):
-        return str(c).replace("|", "\\|")
+    """:func:`gaitlab.reports.tables.markdown_table`, the last cell of each row flagged ``warn`` in bold."""
+    from gaitlab.reports.tables import markdown_table
 
-    lines = ["| " + " | ".join(cell(h) for h in head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    rows = [list(cells) for cells in rows]
     for k, cells in enumerate(rows):
-        cells = list(cells)
         if flags is not None and flags[k] == "warn":
             cells[-1] = "**warn**"
-        lines.append("| " + " | ".join(cell(c) for c in cells) + " |")
-    return "\n".join(lines) + "\n"
+    return markdown_table(head, rows)
 
 
 def render_markdown(data: dict, figures: list[tuple[str, str, bytes]]) -> str:

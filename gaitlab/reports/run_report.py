@@ -356,18 +356,18 @@ def write_run_report(run_dir: str | Path, out: str | Path | None = None, options
 
 
 def _markdown(ctx: dict, figures: list, has_clip: bool) -> str:
-    from gaitlab.reports.html import _md_table
+    from gaitlab.reports.tables import markdown_table
 
     lines = [f"# {ctx['title']}\n", f"created {ctx['created']}; {ctx['versions']}\n"]
     if ctx["command"]:
         lines.append(f"command: `{ctx['command']}`\n")
-    lines += ["## Summary\n", _md_table(["", ""], ctx["summary"])]
+    lines += ["## Summary\n", markdown_table(["", ""], ctx["summary"])]
     lines.append("## The best gait\n")
     lines.append(f"[clip of the best gait]({FILES}/best.mp4) ({ctx['clip_note']})\n" if has_clip
                  else f"{ctx['clip_note']}\n")
     lines.append("## Figures\n")
     lines += [f"![{caption}]({FILES}/{name})\n" for name, caption, _ in figures]
-    lines += ["## Generations\n", _md_table(*ctx["generations"])]
+    lines += ["## Generations\n", markdown_table(*ctx["generations"])]
     if ctx["validation"]:
         lines.append(f"Cross-engine validation of this run: [{ctx['validation']}]({ctx['validation']})\n")
     lines += ["## Config\n", "```json", ctx["config_json"], "```", ""]
