@@ -41,8 +41,8 @@ class Optimizer(Component, abc.ABC):
     state_attrs: ClassVar[tuple[str, ...]] = ()
     #: The controller this optimizer's parameter vectors belong to ("" for any).
     controller_name: ClassVar[str] = ""
-    #: True for an optimizer that searches a behaviour-performance map (its ``map`` option): a recovery runs
-    #: it with the map's controller and episode and measures it against the map's best intact gait.
+    #: Searches a behaviour-performance map given as its ``map`` option (IT&E, a map-seeded GA): a study runs
+    #: it with the map's controller and episode, and measures it against the map's best gait.
     searches_map: ClassVar[bool] = False
 
     def __init__(self, space: ParamSpace, config: Any = None, rng: np.random.Generator | None = None,
