@@ -57,12 +57,14 @@ def test_cli_malformed_value_exits_2_with_one_line(option):
 
 
 def test_cli_validate_and_compare_reject_malformed_values(tmp_path):
-    for args in (("validate", "--preset", "tripod", "--backend-opt", "timestep={0.002"),
-                 ("compare", "--optimizers", "ga", "--controller-opt", "shared_frequency=[true", "--out", tmp_path)):
+    for args, why in ((("validate", "--preset", "tripod", "--backend-opt", "timestep={0.002"),
+                       "timestep={0.002 is not valid JSON (Expecting property name"),
+                      (("compare", "--optimizers", "ga", "--controller-opt", "shared_frequency=[true", "--out",
+                        tmp_path), "unclosed '['")):
         proc = gaitlab(*args)
         assert proc.returncode == 2, proc.stderr
         lines = proc.stderr.strip().splitlines()
-        assert len(lines) == 1 and "unclosed" in lines[0], lines
+        assert len(lines) == 1 and why in lines[0], lines
 
 
 @pytest.mark.slow

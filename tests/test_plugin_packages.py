@@ -173,8 +173,8 @@ def test_broken_or_lying_plugins_fail_with_one_line_naming_them(plugin_env, tmp_
     assert "unknown optimizer 'warp-es'" in proc.stderr and "failed to load: broken-pkg" in proc.stderr
     proc = gaitlab("run", "--fitness", "nan-fitness", "--generations", 1, "--duration", 0.5, "--out", tmp_path / "b",
                    env=plugin_env)
-    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert "fitness 'nan-fitness' returned non-finite scores" in proc.stderr and "Traceback" not in proc.stderr
+    assert proc.returncode == 4 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "fitness 'nan-fitness' (package " in proc.stderr and ") returned non-finite scores" in proc.stderr and "Traceback" not in proc.stderr
 
 
 # ------------------------------------------------------------------- contract checks in process
@@ -235,17 +235,17 @@ def test_backend_and_fitness_outputs_are_checked_at_the_boundary():
     assert ev(params).failures == [None] * 3
 
     for make, match in [
-        (lambda t: "a rollout", "backend 'fake' returned str"),
-        (lambda t: rollout_for(t, base_pos=np.zeros((2, t.shape[1], 3))), r"backend 'fake' returned Rollout.base_pos"),
+        (lambda t: "a rollout", r"backend 'fake' \(package [^)]*\) returned str"),
+        (lambda t: rollout_for(t, base_pos=np.zeros((2, t.shape[1], 3))), r"backend 'fake' \(package [^)]*\) returned Rollout.base_pos"),
         (lambda t: rollout_for(t, joint_vel=np.zeros(t.shape[:2])), r"Rollout.joint_vel of shape"),
     ]:
         with pytest.raises(PluginError, match=match):
             evaluator(make)[0](params)
 
     for fn, match in [
-        (lambda r: np.zeros(2), r"fitness 'scripted' returned shape \(2,\), expected \(3,\)"),
-        (lambda r: ["a", "b", "c"], "fitness 'scripted' returned list"),
-        (lambda r: np.array([0.0, np.nan, 1.0]), "fitness 'scripted' returned non-finite scores"),
+        (lambda r: np.zeros(2), r"fitness 'scripted' \(package [^)]*\) returned shape \(2,\), expected \(3,\)"),
+        (lambda r: ["a", "b", "c"], r"fitness 'scripted' \(package [^)]*\) returned list"),
+        (lambda r: np.array([0.0, np.nan, 1.0]), r"fitness 'scripted' \(package [^)]*\) returned non-finite scores"),
     ]:
         ev, params = evaluator(fitness=fn)
         with pytest.raises(PluginError, match=match):
@@ -276,7 +276,7 @@ def test_optimizer_and_controller_outputs_are_checked():
 
     registry = get_registry()
     controller = registry.get("controller", "sincos")(hexapod())
-    with pytest.raises(PluginError, match="optimizer 'nan-opt' asked non-finite"):
+    with pytest.raises(PluginError, match=r"optimizer 'nan-opt' \(package [^)]*\) returned non-finite parameters from ask"):
         NanOptimizer(controller.space).ask()
 
     class WrongShape(type(controller)):
@@ -286,5 +286,5 @@ def test_optimizer_and_controller_outputs_are_checked():
             return np.zeros((params.shape[0], t.size, 3))
 
     ev = Evaluator(FakeBackend(rollout_for), hexapod(), WrongShape(hexapod()), ScriptedFitness(lambda r: r), 0.1)
-    with pytest.raises(PluginError, match="controller 'wrong-shape' returned shape"):
+    with pytest.raises(PluginError, match=r"controller 'wrong-shape' \(package [^)]*\) returned shape"):
         ev(np.stack([controller.preset("tripod")]))

@@ -8,6 +8,7 @@ Every component (backend, controller, optimizer, fitness) declares a ``Config`` 
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import types
 import typing
@@ -135,11 +136,12 @@ def _cut(text: str, limit: int = 60) -> str:
 
 def split_kv_items(text: str, where: str) -> list[str]:
     """``'a=1,b=[1,2],c={"x":1,"y":2}'`` -> ``["a=1", "b=[1,2]", 'c={"x":1,"y":2}']``: split at commas,
-    except inside a value that starts like JSON (``[``, ``{`` or ``"``), which runs to its matching
-    closing bracket, brace or quote. A comma inside a plain word still separates items.
+    except inside a value that starts like JSON (``[``, ``{`` or ``"``), which runs to the end of the JSON
+    value that starts there (:meth:`json.JSONDecoder.raw_decode`). A comma inside a plain word still
+    separates items.
 
     Raises:
-        ConfigError: a JSON-like value whose brackets do not balance or whose string is not closed.
+        ConfigError: a JSON-like value that is not closed, or not valid JSON.
     """
     items: list[str] = []
     i, n = 0, len(text)
@@ -158,7 +160,7 @@ def split_kv_items(text: str, where: str) -> list[str]:
         while j < n and text[j].isspace():
             j += 1
         if j < n and text[j] in _JSON_OPENERS:
-            j = _json_end(text, j, where)
+            j = _json_end(text, j, where, text[start:eq].strip())
             while j < n and text[j] != ",":
                 j += 1  # trailing characters: json.loads reports them
         else:
@@ -170,34 +172,43 @@ def split_kv_items(text: str, where: str) -> list[str]:
         i = j + 1
 
 
-def _json_end(text: str, i: int, where: str) -> int:
+_DECODER = json.JSONDecoder()
+
+
+def _json_end(text: str, i: int, where: str, key: str = "") -> int:
     """Index just after the JSON list / object / string that starts at ``text[i]``."""
-    closing = {"[": "]", "{": "}"}
-    stack: list[str] = []
-    in_str = escaped = False
-    for k in range(i, len(text)):
-        ch = text[k]
-        if in_str:
-            if escaped:
-                escaped = False
-            elif ch == "\\":
-                escaped = True
-            elif ch == '"':
-                in_str = False
-                if not stack:
-                    return k + 1
-        elif ch == '"':
-            in_str = True
-        elif ch in closing:
-            stack.append(closing[ch])
-        elif ch in "]}":
-            if not stack or stack[-1] != ch:
-                raise ConfigError(f"{where}: unbalanced {ch!r} in {short_repr(text[i:])}")
-            stack.pop()
-            if not stack:
-                return k + 1
-    what = "string" if in_str else repr(text[i])
-    raise ConfigError(f"{where}: unclosed {what} in {short_repr(text[i:])}")
+    try:
+        _, end = _DECODER.raw_decode(text, i)
+    except json.JSONDecodeError as exc:
+        if exc.msg.startswith("Unterminated string"):
+            raise ConfigError(f"{where}: unclosed string in {short_repr(text[i:])}") from None
+        if exc.pos >= len(text):  # ran off the end: a bracket or brace never closed
+            raise ConfigError(f"{where}: unclosed {text[i]!r} in {short_repr(text[i:])}") from None
+        raise ConfigError(f"{where}: {key}={_cut(text[i:])} is not valid JSON "
+                          f"({exc.msg} at character {exc.pos - i + 1})") from None
+    except (ValueError, RecursionError):  # too deep, or too many digits
+        raise ConfigError(f"{where}: {key}={_cut(text[i:])} is not usable JSON "
+                          "(nested too deeply or a number too long)") from None
+    return end
+
+
+def _non_finite(value: Any) -> bool:
+    """True when a number anywhere in a parsed JSON value is NaN or infinite."""
+    if isinstance(value, float):
+        return not math.isfinite(value)
+    if isinstance(value, dict):
+        return any(_non_finite(v) for v in value.values())
+    if isinstance(value, list):
+        return any(_non_finite(v) for v in value)
+    return False
+
+
+def _non_finite_word(raw: str) -> bool:
+    """``nan``, ``inf``, ``-Infinity``, ...: a plain word that reads as a number that is not finite."""
+    try:
+        return not math.isfinite(float(raw))
+    except ValueError:
+        return False
 
 
 def parse_kv(text: str, where: str) -> dict[str, Any]:
@@ -207,14 +218,13 @@ def parse_kv(text: str, where: str) -> dict[str, Any]:
     lists and objects may contain commas: ``"initial_phases=[0,1.57,3.14],x={"a":1,"b":2}"`` gives
     ``{"initial_phases": [0, 1.57, 3.14], "x": {"a": 1, "b": 2}}``. Numbers, ``true`` / ``false`` and
     ``null`` are JSON; any other plain word stays a string. A value that starts like JSON (``[``,
-    ``{`` or ``"``) must be valid JSON.
+    ``{`` or ``"``) must be valid JSON. Numbers must be finite: ``nan``, ``inf``, ``NaN``, ``Infinity``
+    or ``1e999``, alone or inside a list or object, are refused.
 
     Raises:
         ConfigError: one line naming ``where`` and the key: an item without ``=``, an empty key,
-            unbalanced brackets or a malformed JSON value.
+            unbalanced brackets, a malformed JSON value or a number that is not finite.
     """
-    import json
-
     out: dict[str, Any] = {}
     text = text.strip()
     if not text:
@@ -237,6 +247,9 @@ def parse_kv(text: str, where: str) -> dict[str, Any]:
                 raise ConfigError(f"{where}: {key}={_cut(raw)} is not usable JSON "
                                   "(nested too deeply or a number too long)") from None
             out[key] = raw
+        if _non_finite(out[key]) or (isinstance(out[key], str) and not raw.startswith('"')
+                                      and _non_finite_word(out[key])):
+            raise ConfigError(f"{where}: {key}={_cut(raw)} is not a finite number")
     return out
 
 

@@ -254,12 +254,17 @@ class Controller(Component, abc.ABC):
         if p2.ndim != 2 or p2.shape[1] != self.space.size:
             raise ValueError(f"controller {self.name!r}: params must be (B, {self.space.size}), got {params.shape}")
         t = np.asarray(t, dtype=float)
-        out = np.asarray(self._trajectory(p2, t), dtype=float)
-        expected = (p2.shape[0], t.size, self.limits.shape[0])
-        if out.shape != expected:
-            from gaitlab.api.errors import PluginError
+        from gaitlab.api.faults import bad_value
 
-            raise PluginError(f"controller {self.name!r} returned shape {out.shape}, expected {expected}")
+        raw = self._trajectory(p2, t)
+        expected = (p2.shape[0], t.size, self.limits.shape[0])
+        try:
+            out = np.asarray(raw, dtype=float)
+        except (TypeError, ValueError):
+            raise bad_value(self, f"{type(raw).__name__} from trajectory, expected a {expected} array of "
+                                  f"numbers") from None
+        if out.shape != expected:
+            raise bad_value(self, f"shape {out.shape} from trajectory, expected {expected}")
         out = np.clip(out, self.limits[:, 0], self.limits[:, 1])
         return out[0] if single else out
 

@@ -60,19 +60,20 @@ class Optimizer(Component, abc.ABC):
         """(B, P) candidates inside the space's bounds. Call ``tell`` with their scores next."""
         if self._pending is not None:
             raise OrderError(f"optimizer {self.name!r}: ask() called twice without tell()")
-        from gaitlab.api.errors import PluginError
-        from gaitlab.api.faults import plugin_code
+        from gaitlab.api.errors import short_repr
+        from gaitlab.api.faults import bad_value, plugin_code
 
         with plugin_code(self):
             raw = self._ask()
         try:
             params = np.asarray(raw, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise PluginError(f"optimizer {self.name!r} asked something that is not numbers: {exc}") from None
+        except (TypeError, ValueError):
+            raise bad_value(self, f"{short_repr(raw)} from ask, expected a (B, {self.space.size}) array of "
+                                  f"numbers") from None
         if params.ndim != 2 or params.shape[0] < 1 or params.shape[1] != self.space.size:
-            raise PluginError(f"optimizer {self.name!r} asked shape {params.shape}, expected (B, {self.space.size})")
+            raise bad_value(self, f"shape {params.shape} from ask, expected (B, {self.space.size})")
         if not np.all(np.isfinite(params)):
-            raise PluginError(f"optimizer {self.name!r} asked non-finite parameters")
+            raise bad_value(self, "non-finite parameters from ask")
         params = self.space.clip(params)
         self._pending = params
         self._comparable = True  # episode_duration() may say this generation's scores are not

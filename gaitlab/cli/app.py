@@ -41,9 +41,12 @@ def cli(debug: bool) -> None:
 def _add_commands() -> None:
     from gaitlab.cli import adapt, inspection, render, robot, run, tools, validate
 
+    from gaitlab.cli.options import finite_float_options
+
     for command in (run.run, run.resume, run.runs, inspection.eval_cmd, inspection.plugins, inspection.scenarios,
                     validate.validate, tools.gaits, tools.plot, tools.compare, adapt.adapt, adapt.bench,
                     render.render, render.report, render.view, robot.robot_group, robot.inspect_cmd):
+        finite_float_options(command)
         cli.add_command(command)
 
 

@@ -2,7 +2,41 @@
 
 from __future__ import annotations
 
+import math
+
+import click
+
 from gaitlab.api.errors import ConfigError
+
+
+class _Finite(click.types.FloatParamType):
+    """Mixed into a float option's type (click's ``float`` or a ``FloatRange``): the number must be finite, so
+    ``--duration inf`` or ``--fps nan`` is refused as a usage error naming the option (exit 2)."""
+
+    def convert(self, value, param, ctx):
+        number = super().convert(value, param, ctx)
+        if number is not None and not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return number
+
+
+_FINITE_TYPES: dict[type, type] = {}
+
+
+def finite_float_options(command: click.Command) -> None:
+    """Make every float option of ``command`` (and of its subcommands) refuse NaN and infinities: no command
+    of gaitlab has a float option where they mean something. The option's type keeps its class (a
+    ``FloatRange`` still shows its range in ``--help``), with :class:`_Finite` mixed in."""
+    import copy
+
+    for param in command.params:
+        cls = type(param.type)
+        if isinstance(param.type, click.types.FloatParamType) and not isinstance(param.type, _Finite):
+            finite = _FINITE_TYPES.setdefault(cls, type(f"Finite{cls.__name__}", (_Finite, cls), {}))
+            param.type = copy.copy(param.type)
+            param.type.__class__ = finite
+    for sub in (command.commands.values() if isinstance(command, click.Group) else ()):
+        finite_float_options(sub)
 
 
 def _kv(ctx, param, value):

@@ -15,6 +15,7 @@ import dataclasses
 import numpy as np
 
 from gaitlab.api.errors import PluginError
+from gaitlab.api.faults import bad_value
 from gaitlab.api.types import Rollout
 
 #: |x| or |y| of the base beyond this [m]: the robot was thrown away.
@@ -55,20 +56,27 @@ def unstable_episodes(rollout: Rollout) -> np.ndarray:
     return bad
 
 
-def check_rollout(rollout, backend: str, batch: int, steps: int, n_joints: int, n_legs: int) -> Rollout:
+def _wrong(component, kind: str, what: str) -> PluginError:
+    """The error for a plugin that returned ``what``: a :class:`~gaitlab.api.faults.PluginFault` naming its
+    package when ``component`` is the plugin itself, else a PluginError naming ``kind`` ``component`` (a name)."""
+    if isinstance(component, str):
+        return PluginError(f"{kind} {component!r} returned {what}")
+    return bad_value(component, what)
+
+
+def check_rollout(rollout, backend, batch: int, steps: int, n_joints: int, n_legs: int) -> Rollout:
     """The Rollout a backend returned, checked against the request and with diverged episodes flagged.
 
     Args:
         rollout: what ``backend.rollout`` returned.
-        backend: its name, for the message.
+        backend: the backend (a fault names it and its package), or its name.
         batch, steps, n_joints, n_legs: B, T, J and L of the request.
 
     Raises:
         PluginError: not a Rollout, or a field of the wrong shape.
     """
-    where = f"backend {backend!r}"
     if not isinstance(rollout, Rollout):
-        raise PluginError(f"{where} returned {type(rollout).__name__} from rollout(), expected a Rollout")
+        raise _wrong(backend, "backend", f"{type(rollout).__name__} from rollout(), expected a Rollout")
     b, t, j, n = batch, steps, n_joints, n_legs
     expected = {"t": (t,), "base_pos": (b, t, 3), "base_quat": (b, t, 4), "base_start": (b, 3),
                 "joint_pos": (b, t, j), "joint_vel": (b, t, j), "joint_torque": (b, t, j),
@@ -76,18 +84,18 @@ def check_rollout(rollout, backend: str, batch: int, steps: int, n_joints: int, 
     for name, shape in expected.items():
         got = np.shape(getattr(rollout, name))
         if got != shape:
-            raise PluginError(f"{where} returned Rollout.{name} of shape {got}, expected {shape}")
+            raise _wrong(backend, "backend", f"Rollout.{name} of shape {got}, expected {shape}")
     try:
         flagged = np.asarray(rollout.unstable, dtype=bool)
     except (TypeError, ValueError):
-        raise PluginError(f"{where} returned a Rollout.unstable that is not boolean") from None
+        raise _wrong(backend, "backend", "a Rollout.unstable that is not boolean") from None
     unstable = flagged | unstable_episodes(rollout)
     if np.array_equal(unstable, rollout.unstable):
         return rollout
     return dataclasses.replace(rollout, unstable=unstable)
 
 
-def check_scores(scores, fitness: str, rollout: Rollout) -> np.ndarray:
+def check_scores(scores, fitness, rollout: Rollout) -> np.ndarray:
     """(B,) finite float scores from what the fitness ``fitness`` returned for ``rollout``.
 
     A non-finite score of an unstable episode becomes :data:`UNSTABLE_NONFINITE_SCORE` (the episode is a
@@ -96,20 +104,19 @@ def check_scores(scores, fitness: str, rollout: Rollout) -> np.ndarray:
     Raises:
         PluginError: not numbers, the wrong shape, or a non-finite score for a stable episode.
     """
-    where = f"fitness {fitness!r}"
     b = rollout.batch_size
     try:
         arr = np.asarray(scores, dtype=float)
     except (TypeError, ValueError):
-        raise PluginError(f"{where} returned {type(scores).__name__}, expected (B,) numbers") from None
+        raise _wrong(fitness, "fitness", f"{type(scores).__name__}, expected (B,) numbers") from None
     if arr.shape != (b,):
-        raise PluginError(f"{where} returned shape {arr.shape}, expected ({b},)")
+        raise _wrong(fitness, "fitness", f"shape {arr.shape}, expected ({b},)")
     bad = ~np.isfinite(arr)
     if np.any(bad):
         stable_bad = np.flatnonzero(bad & ~np.asarray(rollout.unstable, dtype=bool))
         if stable_bad.size:
-            raise PluginError(f"{where} returned non-finite scores ({arr[stable_bad[0]]}) for "
-                              f"{stable_bad.size} stable episode{'s' if stable_bad.size > 1 else ''} "
-                              f"(first: {int(stable_bad[0])})")
+            raise _wrong(fitness, "fitness", f"non-finite scores ({arr[stable_bad[0]]}) for "
+                                             f"{stable_bad.size} stable episode{'s' if stable_bad.size > 1 else ''} "
+                                             f"(first: {int(stable_bad[0])})")
         arr = np.where(bad, UNSTABLE_NONFINITE_SCORE, arr)
     return arr

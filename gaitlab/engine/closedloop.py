@@ -33,8 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gaitlab.api.errors import ConfigError, PluginError
-from gaitlab.api.faults import plugin_code
+from gaitlab.api.errors import ConfigError, PluginError, short_repr
+from gaitlab.api.faults import bad_value, plugin_code
 from gaitlab.api.types import Rollout
 from gaitlab.engine.checks import MAX_DISTANCE, MAX_HEIGHT
 
@@ -155,14 +155,14 @@ def _play_group(backend, model, controller, params, t, control_dt, defects, faul
         with plugin_code(controller):
             out = controller.act(obs, k, state)
         if not (isinstance(out, tuple) and len(out) == 2):
-            raise PluginError(f"controller {controller.name!r}: act must return (targets, state)")
+            raise bad_value(controller, f"{short_repr(out)} from act, expected (targets, state)")
         targets, state = out
         targets = np.array(targets, dtype=float)
         if targets.shape == (b, n_j):
             targets[~active] = 0.0  # stopped episodes: whatever their stale observation gave
         if targets.shape != (b, n_j) or not np.all(np.isfinite(targets)):
-            raise PluginError(f"controller {controller.name!r} returned joint targets of shape {targets.shape} "
-                              f"(expected {(b, n_j)}) or non-finite ones")
+            raise bad_value(controller, f"joint targets of shape {targets.shape} (expected {(b, n_j)}) or non-finite "
+                                        f"ones from act")
         targets = np.clip(targets, limits[:, 0], limits[:, 1])
         if history is not None:  # causal run-time defects: row k of the edited history so far
             history[:, k] = targets

@@ -150,9 +150,9 @@ class Evaluator:
             raise bad_value(self.controller, f"{type(targets).__name__} from trajectory, expected an ndarray")
         expected = (params.shape[0], t.size, self.controller.robot.n_joints)
         if targets.shape != expected:
-            raise PluginError(f"controller {self.controller.name!r} returned shape {targets.shape}, expected {expected}")
+            raise bad_value(self.controller, f"shape {targets.shape} from trajectory, expected {expected}")
         if not np.all(np.isfinite(targets)):
-            raise PluginError(f"controller {self.controller.name!r} returned non-finite joint targets")
+            raise bad_value(self.controller, "non-finite joint targets from trajectory")
         if self.defects:
             targets = np.asarray(self.defects.modify_targets(targets, t), dtype=float)
             if targets.shape != expected or not np.all(np.isfinite(targets)):
@@ -211,7 +211,7 @@ class Evaluator:
         with plugin_code(self.backend):
             rollout = self.backend.rollout(self.model, targets, self.control_dt, fault=self.fault, **extra)
         # plugin boundary: shapes checked, diverged episodes flagged unstable for every engine
-        rollout = check_rollout(rollout, self.backend.name, *targets.shape, self.controller.robot.n_legs)
+        rollout = check_rollout(rollout, self.backend, *targets.shape, self.controller.robot.n_legs)
         return self._score(rollout, with_rollout)
 
     def _closed_loop_rollout(self, params: np.ndarray, duration: float | None, played: list | None = None) -> Rollout:
@@ -223,13 +223,13 @@ class Evaluator:
                                       defects=self.defects, fault=self.fault, early_stop=self.early_stop,
                                       played=played)
         robot = self.controller.robot
-        return check_rollout(rollout, self.backend.name, params.shape[0], t.size, robot.n_joints, robot.n_legs)
+        return check_rollout(rollout, self.backend, params.shape[0], t.size, robot.n_joints, robot.n_legs)
 
     def _score(self, rollout: Rollout, with_rollout: bool) -> EvalResult:
         """Fitness, measures and failure flags of a checked Rollout."""
         with plugin_code(self.fitness):
             raw = self.fitness(rollout)
-        scores = check_scores(raw, self.fitness.name, rollout)
+        scores = check_scores(raw, self.fitness, rollout)
         measures = compute_measures(self.measures, rollout)
         if self.early_stop:  # a stopped episode's tail was not played: no behaviour to measure
             measures[np.asarray(rollout.flipped, dtype=bool)] = np.nan

@@ -37,8 +37,7 @@ def compute_measures(measures: list[Measure], rollout: Rollout) -> np.ndarray:
     Raises PluginError naming the measure when one returns the wrong shape or non-finite values for a
     stable episode (diverged episodes get NaN rows, as their Rollouts are unreliable).
     """
-    from gaitlab.api.errors import PluginError
-    from gaitlab.api.faults import plugin_code
+    from gaitlab.api.faults import bad_value, plugin_code
 
     b = rollout.batch_size
     cols = []
@@ -46,9 +45,9 @@ def compute_measures(measures: list[Measure], rollout: Rollout) -> np.ndarray:
         with plugin_code(m):  # an exception in a measure is reported as that plugin's fault
             vals = np.asarray(m(rollout), dtype=float)
         if vals.shape != (b, m.size):
-            raise PluginError(f"measure {m.name!r} returned shape {vals.shape}, expected {(b, m.size)}")
+            raise bad_value(m, f"shape {vals.shape}, expected {(b, m.size)}")
         vals = np.where(rollout.unstable[:, None], np.nan, vals)
         if not np.all(np.isfinite(vals[~rollout.unstable])):
-            raise PluginError(f"measure {m.name!r} returned non-finite values for a stable episode")
+            raise bad_value(m, "non-finite values for a stable episode")
         cols.append(vals)
     return np.concatenate(cols, axis=1) if cols else np.zeros((b, 0))

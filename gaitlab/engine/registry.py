@@ -126,10 +126,19 @@ class Registry:
         except KeyError:
             known = ", ".join(self.names(kind)) or "none"
             hint = ""
-            broken = [f.plugin for f in self.failures]
+            broken = self.broken_plugins()
             if broken:
-                hint = f" (plugins that failed to load: {', '.join(broken)})"
+                hint = f" (plugins that failed to load: {', '.join(broken)}; 'gaitlab plugins' says why)"
             raise PluginError(f"unknown {kind} {name!r}; available: {known}{hint}") from None
+
+    def broken_plugins(self) -> list[str]:
+        """Each plugin that failed to import or to register, once (``"NAME (package DIST)"``), in the order of
+        its first failure: a plugin whose import failed fails no later stage, but one whose registration
+        hooks failed may fail several."""
+        out: dict[str, None] = {}
+        for f in self.failures:
+            out.setdefault(f"{f.plugin} (package {f.package})" if f.package else f.plugin, None)
+        return list(out)
 
     def get(self, kind: str, name: str) -> Any:
         """The loaded class (or object) registered as ``name`` of ``kind``."""

@@ -129,10 +129,10 @@ class RunConfig:
             raise ConfigError(f"max_batch_time must be a positive number of seconds, got {self.max_batch_time}")
         if self.seed < 0:
             raise ConfigError(f"seed must be >= 0, got {self.seed}")
-        if not self.duration > 0:
-            raise ConfigError(f"duration must be > 0 s, got {self.duration}")
-        if not self.control_dt > 0:
-            raise ConfigError(f"control_dt must be > 0 s, got {self.control_dt}")
+        if not (self.duration > 0 and np.isfinite(self.duration)):
+            raise ConfigError(f"duration must be a finite number > 0 s, got {self.duration}")
+        if not (self.control_dt > 0 and np.isfinite(self.control_dt)):
+            raise ConfigError(f"control_dt must be a finite number > 0 s, got {self.control_dt}")
         if not 0 <= self.workers <= MAX_WORKERS:
             raise ConfigError(f"workers must be in [0, {MAX_WORKERS}] (0: every core), got {self.workers}")
         for name in ("backend_config", "controller_config", "optimizer_config", "fitness_config", "executor_config"):

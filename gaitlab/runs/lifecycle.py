@@ -141,7 +141,9 @@ def resume_run(path: str | Path, progress: ProgressFn | None = None, batch_progr
     """Continue a run from its last checkpoint; ends as if it had never stopped.
 
     ``generations``: a new total (a run extended from 20 to 40 generations ends as a 40-generation run
-    would); written to config.json. ``overrides``: RunConfig fields that do not change a score
+    would); written to config.json once everything is built and the checkpoint has loaded, right before the
+    first new generation (a resume that fails before that, e.g. because the plugin that made the run is not
+    installed, leaves config.json as it was). ``overrides``: RunConfig fields that do not change a score
     (``max_memory``, ``max_batch_time``) set for this process only (config.json keeps the run's own)."""
     store = RunStore(path)
     cfg = RunConfig.from_dict(store.read_config())
@@ -152,11 +154,12 @@ def resume_run(path: str | Path, progress: ProgressFn | None = None, batch_progr
     store.check_no_pickle()  # before any plugin code runs
     store.lock()  # one process per run folder
     try:
+        extended = None
         if generations is not None and generations != cfg.generations:
-            cfg = dataclasses.replace(cfg, generations=generations)  # validated by RunConfig
-            store.rewrite_config(cfg.to_dict())
+            extended = dataclasses.replace(cfg, generations=generations)  # validated by RunConfig
+            cfg = extended
         cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
-        return _resume_locked(store, cfg, progress, batch_progress)
+        return _resume_locked(store, cfg, progress, batch_progress, extended)
     finally:
         store.close()
 
@@ -166,7 +169,9 @@ RESUME_OVERRIDES = frozenset({"max_memory", "max_batch_time"})
 
 
 def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None,
-                   batch_progress: BatchProgressFn | None = None) -> RunResult:
+                   batch_progress: BatchProgressFn | None = None, extended: RunConfig | None = None) -> RunResult:
+    """The resume of a locked folder; ``extended``: the run's own config with a new total of generations, written
+    to config.json just before the first new generation runs."""
     pm, registry = get_plugin_manager()
     state = store.load_checkpoint()  # a damaged checkpoint or record is refused before anything is built
     done = state.get("generation") if state is not None else 0
@@ -202,6 +207,8 @@ def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None,
                 reason = ", ".join(sorted(stopped)) if stopped else "generations"
                 return RunResult(store.path, best_score, best_params, optimizer.generation, optimizer.evaluations,
                                  reason, already_complete=True)
+        if extended is not None:
+            store.rewrite_config(extended.to_dict())
         store.truncate_metrics(optimizer.generation)
         store.truncate_evaluations(optimizer.generation)
         store.clear_status()
