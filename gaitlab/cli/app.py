@@ -5,7 +5,8 @@ instead. Exit status:
 
 * 0: done;
 * 1: internal error (a bug in gaitlab itself);
-* 2: user error: a bad option, file, run folder or plugin name, a missing engine, a budget exceeded;
+* 2: user error: a bad option, file, run folder or plugin name, a missing engine, a budget exceeded, a file
+  that cannot be written (a full disk: the file and ``ENOSPC`` / ``EFBIG`` named), a run folder in use;
 * 3: worker processes died twice on the same batch (the run folder can be resumed);
 * 4: a plugin raised, or returned a value of the wrong kind: ``<kind> '<name>' (package <dist>) raised
   <Type>: <message>`` (:mod:`gaitlab.api.faults`);
@@ -91,6 +92,16 @@ def _setup_warnings() -> None:
     warnings.showwarning = _show_warning
 
 
+def _os_error(exc: OSError) -> str:
+    """One line for an OSError: the file, the cause and its errno name (``ENOSPC``, ``EFBIG``, ...)."""
+    import errno
+
+    name = errno.errorcode.get(exc.errno or 0, "")
+    where = f"{exc.filename!r}: " if exc.filename else ""
+    cause = exc.strerror or str(exc) or type(exc).__name__
+    return f"{where}{cause}{f' ({name})' if name else ''}"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script: one-line errors, exit status 2 for user errors."""
     args = list(sys.argv[1:] if argv is None else argv)
@@ -115,6 +126,11 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         print(f"gaitlab: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:  # a file that cannot be written or read (a full disk, ...): the user's to fix
+        if debug:
+            traceback.print_exc()
+        print(f"gaitlab: error: {_os_error(exc)}", file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:
         print("gaitlab: interrupted; the run folder holds the last finished generation "
               "('gaitlab resume RUN_DIR' continues it)", file=sys.stderr)

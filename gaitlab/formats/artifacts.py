@@ -20,6 +20,26 @@ from gaitlab.api.errors import ConfigError
 META = "__meta__"
 
 
+#: The date of every member of the .npz files gaitlab writes: the same arrays give the same bytes, whenever written.
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+def npz_bytes(arrays: dict[str, np.ndarray], compress: bool = False) -> bytes:
+    """The bytes of an ``.npz`` of ``arrays`` (what :func:`numpy.savez` writes, without pickles), reproducible:
+    every member is dated :data:`_ZIP_DATE`, so equal arrays give equal files (a map resumed after a kill is
+    byte for byte the map of an uninterrupted build)."""
+    method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=method, allowZip64=True) as zf:
+        for key, value in arrays.items():
+            info = zipfile.ZipInfo(f"{key}.npy", date_time=_ZIP_DATE)
+            info.compress_type = method
+            info.external_attr = 0o644 << 16
+            with zf.open(info, "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=False)
+    return buf.getvalue()
+
+
 def dump_npz(arrays: dict[str, Any], compress: bool = False) -> bytes:
     """The bytes of an ``.npz`` holding the numpy arrays of ``arrays``; other values (numbers, strings,
     lists, dicts) go, JSON-encoded, into the ``__meta__`` entry."""
@@ -32,9 +52,7 @@ def dump_npz(arrays: dict[str, Any], compress: bool = False) -> bytes:
         else:
             meta[key] = value
     data[META] = np.frombuffer(json.dumps(meta, allow_nan=True).encode(), dtype=np.uint8)
-    buf = io.BytesIO()
-    (np.savez_compressed if compress else np.savez)(buf, **data)
-    return buf.getvalue()
+    return npz_bytes(data, compress)
 
 
 def load_npz(path: str | Path) -> dict[str, Any]:

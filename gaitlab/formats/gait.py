@@ -143,12 +143,8 @@ def check_params(gait: Gait, controller, where: str = "gait") -> np.ndarray:
 
 
 def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
-    """Write JSON to a temp file in the same folder, fsync, then rename over ``path``."""
-    p = Path(path)
-    tmp = p.with_name(f".{p.name}.tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(data, f, indent=2)
-        f.write("\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, p)
+    """Write JSON to a temp file in the same folder, fsync, rename over ``path``, fsync the folder
+    (:func:`gaitlab.formats.atomic.write_json_atomic`); StorageError when it cannot be written."""
+    from gaitlab.formats.atomic import write_json_atomic as write
+
+    write(path, data)

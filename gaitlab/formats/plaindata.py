@@ -18,7 +18,7 @@ Files of ``save_plain(stem, obj)``::
                              "arrays_sha256": ..., "data_sha256": ..., "data": <the encoded object>}
     <stem>.<digest>.npz     the arrays (only when there are some)
 
-Both are written atomically (temp file, fsync, rename, fsync of the folder), the ``.npz`` first
+Both are written atomically (temp file, fsync, rename, fsync of the folder: :mod:`gaitlab.formats.atomic`), the ``.npz`` first
 under a name holding its digest, then the JSON that names it; older ``.npz`` files of the stem are
 deleted last. A process killed at any moment therefore leaves the previous complete pair or the new
 one, never a JSON naming missing or other arrays. ``data_sha256`` (the SHA-256 of the data's canonical
@@ -43,6 +43,8 @@ from typing import Any
 import numpy as np
 
 from gaitlab.api.errors import ConfigError
+from gaitlab.formats import atomic
+from gaitlab.formats.artifacts import npz_bytes
 
 FORMAT = "gaitlab.plain/1"
 _TAGS = ("__array__", "__tuple__", "__float__", "__items__")
@@ -147,9 +149,7 @@ def _no_constants(name: str):
 
 
 def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    return buf.getvalue()
+    return npz_bytes(arrays)
 
 
 def _load_npz(data: bytes) -> dict[str, np.ndarray]:
@@ -173,28 +173,13 @@ def roundtrip(obj: Any) -> Any:
 
 # ------------------------------------------------------------------------------------ files
 def write_bytes_atomic(path: Path, data: bytes, before_rename=None) -> None:
-    """Temp file in the same folder, fsync, rename, fsync the folder: a reader sees the old or the new
-    file, never half of one, and the new one survives a power cut once this returns.
+    """Temp file in the same folder, fsync, rename, fsync the folder (:func:`gaitlab.formats.atomic.write_bytes_atomic`,
+    the one atomic writer): a reader sees the old or the new file, never half of one. StorageError (one line
+    naming the file and the cause) when it cannot be written, the old file then unchanged.
 
     ``before_rename(path)``, if given, is called after the temp file is synced and before the rename
     (a seam for crash tests)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    if before_rename is not None:
-        before_rename(path)
-    os.replace(tmp, path)
-    try:  # make the rename durable
-        fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-    except OSError:
-        pass
+    atomic.write_bytes_atomic(path, data, before_rename)
 
 
 def _array_file_pattern(stem: Path) -> re.Pattern:

@@ -277,8 +277,20 @@ def _generation_rows(data: RunData, scores: dict, div: dict, limit: int = 40) ->
 def write_run_report(run_dir: str | Path, out: str | Path | None = None, options: ReportOptions | None = None,
                      registry=None) -> dict[str, Path]:
     """Write ``report.html`` (self-contained), ``report.md`` and ``report_files/`` (the figures and the clip)
-    for the run folder ``run_dir`` into ``out`` (default: the run folder). Returns the written files."""
+    for the run folder ``run_dir`` into ``out`` (default: the run folder). Returns the written files.
+
+    The run folder is read under its shared lock (:meth:`~gaitlab.runs.store.RunStore.reading`: refused in one
+    line while a run or resume holds it), and every file is written atomically, so two reports at once never
+    tear a page."""
+    from gaitlab.runs.store import RunStore
+
+    with RunStore(run_dir).reading("write its report"):
+        return _write_run_report(run_dir, out, options, registry)
+
+
+def _write_run_report(run_dir, out, options, registry) -> dict[str, Path]:
     from gaitlab.engine.registry import get_registry
+    from gaitlab.formats.atomic import write_bytes_atomic
     from gaitlab.reports import html
     from gaitlab.reports.gaitplot import gait_figure
     from gaitlab.runs.store import versions
@@ -327,11 +339,11 @@ def write_run_report(run_dir: str | Path, out: str | Path | None = None, options
     files_dir.mkdir(parents=True, exist_ok=True)
     written = {}
     for name, _, png in figures:
-        (files_dir / name).write_bytes(png)
+        write_bytes_atomic(files_dir / name, png)
         written[name] = files_dir / name
     clip = best["clip"] if best else None
     if clip is not None:
-        (files_dir / "best.mp4").write_bytes(clip)
+        write_bytes_atomic(files_dir / "best.mp4", clip)
         written["best.mp4"] = files_dir / "best.mp4"
     validation = data.path / "report" / "report.html"
     context = {
@@ -348,9 +360,9 @@ def write_run_report(run_dir: str | Path, out: str | Path | None = None, options
         "validation": "report/report.html" if validation.is_file() else None,
     }
     page = html.environment().get_template(TEMPLATE).render(context)
-    (out / "report.html").write_text(page, encoding="utf-8")
+    write_bytes_atomic(out / "report.html", page.encode("utf-8"))
     written["report.html"] = out / "report.html"
-    (out / "report.md").write_text(_markdown(context, figures, clip is not None), encoding="utf-8")
+    write_bytes_atomic(out / "report.md", _markdown(context, figures, clip is not None).encode("utf-8"))
     written["report.md"] = out / "report.md"
     return written
 

@@ -75,10 +75,13 @@ def _run_to_end(cfg, store: RunStore, comps, optimizer, pm, progress, best_durat
         result = _loop(cfg, store, comps, optimizer, pm, progress, best_duration, best_variants)
         rescore = rescore_at_reference(cfg, store, comps) if cfg.fidelity != "reference" else None
     except Exception as exc:
-        if new and not store.read_metrics():
-            store.remove()
-        else:
-            store.write_status("failed", error=f"{type(exc).__name__}: {exc}")
+        try:
+            if new and not store.read_metrics():
+                store.remove()
+            else:
+                store.write_status("failed", error=f"{type(exc).__name__}: {exc}")
+        except OSError as also:  # a full disk: the first error is the one to tell
+            log.warning("the run's status was not recorded: %s", also)
         raise
     extra = {} if rescore is None else {"reference_rescore": rescore}
     store.write_status("complete", stop_reason=result.stop_reason, generations=result.generations, **extra)

@@ -22,6 +22,7 @@ lock on ``run.lock`` (released by the kernel when the process ends, even when ki
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import fcntl
 import importlib.metadata
@@ -36,6 +37,7 @@ from typing import Any
 
 from gaitlab.api.errors import ConfigError
 from gaitlab.formats import plaindata
+from gaitlab.formats.atomic import append_durable
 from gaitlab.formats.gait import write_json_atomic
 
 CONFIG = "config.json"
@@ -195,13 +197,50 @@ class RunStore:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
+            try:  # only readers (a report) hold it shared?
+                fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+                readers = True
+            except OSError:
+                readers = False
             pid = os.read(fd, 32).decode(errors="replace").strip() or "?"
             os.close(fd)
+            if readers:
+                raise ConfigError(f"run folder {str(self.path)!r} is being read by another gaitlab process (a "
+                                  f"report); wait for it to end") from None
             raise ConfigError(f"run folder {str(self.path)!r} is in use by another gaitlab process (pid {pid}); "
                               f"wait for it to end") from None
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         self._lock_fd = fd
+        for stale in self.path.glob(".*.tmp"):  # temp files of a writer that was killed (none can be writing now)
+            stale.unlink(missing_ok=True)
+
+    @contextlib.contextmanager
+    def reading(self, what: str = "read it"):
+        """Hold the folder's lock shared while a command reads it (``gaitlab report``): several readers at once,
+        but none while a run or resume holds it (ConfigError naming the holder's pid), and no resume while one
+        reads. A folder whose lock file cannot be made (missing, read-only) is read without it."""
+        if self._lock_fd is not None:  # this process runs the folder
+            yield self
+            return
+        fd = None
+        if (self.path / CONFIG).is_file():
+            try:
+                fd = os.open(self.path / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError:
+                pass
+        try:
+            if fd is not None:
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+                except OSError:
+                    pid = os.read(fd, 32).decode(errors="replace").strip() or "?"
+                    raise ConfigError(f"run folder {str(self.path)!r} is in use by a running gaitlab process (pid "
+                                      f"{pid}); {what} once it ends") from None
+            yield self
+        finally:
+            if fd is not None:
+                os.close(fd)
 
     def close(self) -> None:
         """Release the lock (idempotent)."""
@@ -257,7 +296,7 @@ class RunStore:
             raise ConfigError(f"run folder {str(self.path)!r} does not exist")
         if not f.is_file():
             hint = (" (it was stopped before its first generation started; delete it and start the run again)"
-                    if (self.path / f".{CONFIG}.tmp").exists() else "")
+                    if any(self.path.glob(f".{CONFIG}.*tmp")) else "")
             raise ConfigError(f"{str(self.path)!r} is not a run folder (no {CONFIG}){hint}")
         try:
             meta = json.loads(f.read_text(encoding="utf-8"))
@@ -279,11 +318,8 @@ class RunStore:
 
     # ------------------------------------------------------------------------------ metrics
     def append_metrics(self, record: dict[str, Any]) -> None:
-        line = json.dumps(record) + "\n"
-        with open(self.path / METRICS, "a", encoding="utf-8") as f:
-            f.write(line)
-            f.flush()
-            os.fsync(f.fileno())
+        """Append one generation's line, fsynced; StorageError (one line) when the disk is full."""
+        append_durable(self.path / METRICS, json.dumps(record) + "\n")
 
     def read_metrics(self) -> list[dict[str, Any]]:
         """Every complete line of metrics.jsonl (a torn last line from a crash is ignored)."""
@@ -321,10 +357,7 @@ class RunStore:
             if variant_scores:
                 row["scores"] = {k: float(v[i]) for k, v in variant_scores.items()}
             lines.append(json.dumps(row, allow_nan=False))
-        with open(self.path / EVALUATIONS, "a", encoding="utf-8") as f:
-            f.write("\n".join(lines) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
+        append_durable(self.path / EVALUATIONS, "\n".join(lines) + "\n")
 
     def read_evaluations(self) -> list[dict[str, Any]]:
         """Every complete line of evaluations.jsonl, in order."""
