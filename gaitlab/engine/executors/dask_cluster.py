@@ -20,22 +20,28 @@ class DaskConfig:
             single-threaded worker processes here.
         chunks_per_worker: a batch is cut into ``workers x chunks_per_worker`` contiguous chunks.
         timeout: seconds to wait for the scheduler.
+        worker_timeout: seconds a batch waits with no worker connected to the scheduler (all of them killed, or
+            their machines lost) before the run stops with :class:`WorkerError` (exit 3, resumable); a worker
+            that joins in time takes the batch over.
     """
 
     address: str = ""
     chunks_per_worker: int = 4
     timeout: float = 30.0
+    worker_timeout: float = 60.0
 
     def __post_init__(self):
-        if self.chunks_per_worker < 1 or not self.timeout > 0:
-            raise ValueError("chunks_per_worker must be >= 1 and timeout > 0")
+        if self.chunks_per_worker < 1 or not 0 < self.timeout < 1e6 or not 0 < self.worker_timeout < 1e6:
+            raise ValueError("chunks_per_worker must be >= 1, timeout and worker_timeout in (0, 1e6) s")
 
 
 class DaskExecutor(Executor):
     """Dask distributed: chunks of each batch run as tasks; workers cache their simulator per recipe.
 
-    Dask reschedules the tasks of a worker that dies; a task that keeps killing workers ends in
-    :class:`WorkerError`.
+    A worker that dies (killed, its machine lost) takes nothing with it: the scheduler gives its chunks to the
+    workers that are left, and each chunk's result is gathered once, so no episode is counted twice and the
+    scores are those of a local run. With no worker left for ``worker_timeout`` seconds, or a chunk that keeps
+    killing workers (Dask's ``allowed-failures``), the batch ends in :class:`WorkerError`.
     """
 
     name = "dask"
@@ -85,9 +91,41 @@ class DaskExecutor(Executor):
         self.start()
         futures = self._client.map(fn, list(items), pure=False)
         try:
+            self._wait_for(futures)
             return self._client.gather(futures)
         except KilledWorker as exc:
             raise WorkerError(f"dask workers kept dying on the same chunk: {exc}") from exc
+        except WorkerError:
+            self._client.cancel(futures)
+            raise
+
+    def _wait_for(self, futures: list) -> None:
+        """Until every future is finished (done or failed), checking that some worker is left to run them."""
+        import time
+
+        from distributed import wait
+
+        alone_since = None
+        while True:
+            try:
+                wait(futures, timeout=0.5)
+                return
+            except TimeoutError:
+                pass
+            try:
+                workers = len(self._client.nthreads())
+            except OSError as exc:  # the scheduler itself is gone
+                raise WorkerError(f"lost the dask scheduler at {self._where()} ({exc})") from None
+            if workers:
+                alone_since = None
+            elif alone_since is None:
+                alone_since = time.monotonic()
+            elif time.monotonic() - alone_since > self.config.worker_timeout:
+                raise WorkerError(f"no dask worker is left at {self._where()} (none for "
+                                  f"{self.config.worker_timeout:g} s)")
+
+    def _where(self) -> str:
+        return repr(self.config.address) if self.config.address else "the LocalCluster"
 
     def close(self) -> None:
         if self._client is not None:
