@@ -60,7 +60,7 @@ def assert_disk_full_line(proc, folder: Path) -> str:
     return line
 
 
-@pytest.mark.parametrize("limit", [7_000, 12_000])  # top_gaits.json at generation 0 / 1 (sizes of this tiny run)
+@pytest.mark.parametrize("limit", [7_000, pytest.param(12_000, marks=pytest.mark.slow)])  # hit at generation 0 / 1
 def test_a_full_disk_stops_the_run_in_one_line_and_resume_continues(reference, tmp_path, limit):
     out = tmp_path / "run"
     proc = gaitlab(*RUN, "--out", out, limit=limit)
@@ -98,6 +98,7 @@ def test_a_full_disk_while_a_map_artifact_is_written(tmp_path):
                                                                                       str(out).encode())
 
 
+@pytest.mark.slow  # three processes, one of them a report (plots and a replay)
 def test_a_full_disk_while_a_report_is_written(reference, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(reference, run)

@@ -61,6 +61,7 @@ def one_line(proc) -> str:
     return lines[0]
 
 
+@pytest.mark.slow  # the folder's lock itself is checked by the two tests below and tests/test_runs.py
 def test_two_resumes_at_once_one_runs_and_nothing_is_torn(runs, tmp_path):
     import shutil
 
