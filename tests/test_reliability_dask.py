@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from reliability_plugins import env_with, gaitlab_cmd
 
 distributed = pytest.importorskip("distributed")

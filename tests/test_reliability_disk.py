@@ -14,9 +14,9 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from reliability_plugins import env_with, gaitlab_cmd
 
 from gaitlab.formats import plaindata
-from reliability_plugins import env_with, gaitlab_cmd
 
 RUN = ("run", "--generations", 4, "--pop-size", 4, "--duration", 0.3, "--executor", "serial", "--quiet", "--seed", 3)
 WALL_CLOCK = {"wall_s"}

@@ -9,7 +9,6 @@ import json
 import subprocess
 
 import pytest
-
 from reliability_plugins import BAD_RETURNS, BROKEN_TWICE, env_with, gaitlab_cmd, install
 
 PACKAGE = "gaitlab-badreturn"

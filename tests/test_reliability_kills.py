@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from reliability_plugins import env_with, gaitlab_cmd
 
 BUILD = ("run", "--optimizer", "map-elites", "--optimizer-opt", "batch_size=4,random_generations=1",

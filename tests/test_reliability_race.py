@@ -12,7 +12,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from reliability_plugins import env_with, gaitlab_cmd
 
 RUN = ("run", "--pop-size", 4, "--duration", 0.3, "--executor", "serial", "--seed", 6, "--quiet")

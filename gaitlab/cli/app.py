@@ -41,7 +41,6 @@ def cli(debug: bool) -> None:
 # command), so 'gaitlab --help' stays fast.
 def _add_commands() -> None:
     from gaitlab.cli import adapt, inspection, render, robot, run, tools, validate
-
     from gaitlab.cli.options import finite_float_options
 
     for command in (run.run, run.resume, run.runs, inspection.eval_cmd, inspection.plugins, inspection.scenarios,

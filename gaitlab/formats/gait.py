@@ -17,7 +17,6 @@ Format (JSON, ``schema`` = ``"gaitlab.gait/1"``)::
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass, field
