@@ -139,3 +139,73 @@ def test_spearman_and_compare():
     assert rows["lateral_m"]["flag"] == "warn"   # more than 0.1 m
     assert rows["flipped"]["flag"] == "warn"
     assert rows["cot"]["flag"] is None           # undefined on both
+
+
+# ------------------------------------------------------------------------------- three engines (engine-free)
+THREE = {"mujoco": {"distance_m": 2.0, "slip_distance_ratio": 0.12, "flipped": False, "lateral_m": 0.0},
+         "pybullet": {"distance_m": 1.0, "slip_distance_ratio": 0.55, "flipped": True, "lateral_m": 0.05},
+         "drake": {"distance_m": 1.9, "slip_distance_ratio": 0.15, "flipped": False, "lateral_m": 0.3}}
+
+
+def test_three_engines_pairwise_agreement_and_the_outlier():
+    from gaitlab.reports.validation import outlier_sentence
+
+    rows = {r["metric"]: r for r in compare(THREE)}
+    slip = rows["slip_distance_ratio"]
+    assert slip["pairs"] == {"mujoco|pybullet": False, "mujoco|drake": True, "pybullet|drake": False}
+    assert slip["outlier"] == "pybullet" and slip["flag"] == "warn"
+    assert outlier_sentence(slip, list(THREE)) == ("PyBullet slides: 55 % slip where MuJoCo and Drake give 12 % and "
+                                                   "15 % (tolerance 0.1).")
+    assert rows["distance_m"]["outlier"] == "pybullet"
+    assert outlier_sentence(rows["distance_m"], list(THREE)).startswith("PyBullet walks less far: 1 m where")
+    assert rows["flipped"]["outlier"] == "pybullet"
+    assert outlier_sentence(rows["flipped"], list(THREE)) == "PyBullet flips where MuJoCo and Drake do not."
+    # lateral: mujoco ~ pybullet, pybullet ~ drake? no (0.25 > 0.1); mujoco ~ drake? no: drake is the outlier
+    assert rows["lateral_m"]["outlier"] == "drake"
+    assert rows["cot"]["outlier"] is None and rows["cot"]["flag"] is None  # undefined everywhere
+
+
+def test_no_outlier_without_a_majority_or_with_two_engines():
+    from gaitlab.reports.validation import find_outlier
+
+    chain = {"a": {"distance_m": 1.0}, "b": {"distance_m": 1.12}, "c": {"distance_m": 1.3}}  # a~b, b~c, not a~c
+    row = {r["metric"]: r for r in compare(chain)}["distance_m"]
+    assert row["pairs"] == {"a|b": True, "a|c": False, "b|c": True}
+    assert row["flag"] == "warn" and row["outlier"] is None
+    two = {e: THREE[e] for e in ("mujoco", "pybullet")}
+    assert all(r["outlier"] is None for r in compare(two))
+    assert find_outlier(["a", "b", "c"], {"a|b": False, "a|c": False, "b|c": None}) is None  # c undefined
+
+
+def test_three_engine_verdict_names_the_outlier_and_counts_them():
+    from gaitlab.reports.validation.verdict import agreement_lines
+
+    report = {"backends": list(THREE), "metrics": THREE}
+    rows = [r for r in compare(THREE) if not r.get("info")]
+    lines = agreement_lines(report, rows)
+    assert lines[0].startswith("0 of 4 compared metrics agree between all 3 engines (mujoco, pybullet, drake)")
+    assert "PyBullet slides: 55 % slip where MuJoCo and Drake give 12 % and 15 % (tolerance 0.1)." in lines
+    assert any(line.startswith("The gait walks the same distance on MuJoCo and Drake but not on PyBullet")
+               for line in lines)
+    assert lines[-1] == ("Where two engines agree and one does not, the odd one out is PyBullet on 3 metrics "
+                         "(forward distance, foot slip / distance, flipped); Drake on 1 metric (lateral drift).")
+
+
+def test_default_engines_are_the_installed_ones():
+    import importlib.util
+
+    from gaitlab.engine.registry import PluginSpec, Registry, get_registry
+    from gaitlab.reports.validation import installed_backends
+
+    def registry(drake_requires):
+        reg = Registry()
+        for name, req in (("drake", drake_requires), ("pybullet", ("numpy",)), ("mujoco", ("numpy",)),
+                          ("other", ())):
+            reg.specs["backend"][name] = PluginSpec("backend", name, "gaitlab:__name__", req)
+        return reg
+
+    assert installed_backends(registry(("gaitlab_not_a_module",))) == ("mujoco", "pybullet", "other")
+    assert installed_backends(registry(("numpy",))) == ("mujoco", "pybullet", "drake", "other")
+    real = installed_backends(get_registry())
+    assert real[:2] == ("mujoco", "pybullet")
+    assert ("drake" in real) == (importlib.util.find_spec("pydrake") is not None)

@@ -30,8 +30,9 @@ def _floats(text: str, what: str) -> tuple[float, ...]:
 @click.argument("targets", nargs=-1, type=click.Path(exists=True))
 @click.option("--preset", default=None, help="Validate a controller preset (e.g. tripod) instead of a gait file.")
 @click.option("--controller", default="sincos", show_default=True, help="Controller of --preset.")
-@click.option("--backends", default="mujoco,pybullet", show_default=True,
-              help="Comma-separated engines; the first is the reference of the differences.")
+@click.option("--backends", default=None,
+              help="Comma-separated engines; the first is the reference of the differences "
+                   "[default: every installed engine: mujoco, pybullet, drake].")
 @click.option("--robot", default=None, help="Robot of --preset (default hexapod).")
 @click.option("--scenario", default=None, help="Damage scenario (default: the defects the gait was found for).")
 @click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...", help="An extra defect, repeatable.")
@@ -56,10 +57,7 @@ def validate(targets, preset, controller, backends, robot, scenario, defects, se
     TARGETS is one gait file (GAIT.json), or one or more run folders: their top-k gaits are scored on
     every engine (rank correlation; a transfer matrix when the runs were evolved on different engines).
     """
-    from gaitlab.api.errors import ConfigError
-    from gaitlab.engine.damage import damage_specs
     from gaitlab.engine.registry import get_registry
-    from gaitlab.formats.gait import Gait, load_gait
     from gaitlab.reports import validation as v
 
     t0 = time.perf_counter()
@@ -75,10 +73,14 @@ def validate(targets, preset, controller, backends, robot, scenario, defects, se
     if dirs and (scenario or defects or robot):
         raise click.UsageError("--scenario, --defect and --robot apply to a gait file or --preset; "
                                "a run's gaits keep the damage they were evolved for")
-    options = v.Options(backends=tuple(b.strip() for b in backends.split(",") if b.strip()), seeds=seeds,
+    registry = get_registry()
+    if backends is None:
+        engines = v.installed_backends(registry)
+    else:
+        engines = tuple(b.strip() for b in backends.split(",") if b.strip())
+    options = v.Options(backends=engines, seeds=seeds,
                         noise_std=noise_std, sweeps=not no_sweeps, frictions=_floats(frictions, "--frictions"),
                         timesteps=_floats(timesteps, "--timesteps"), backend_config=dict(backend_opt), top_k=top_k)
-    registry = get_registry()
     for b in options.backends:
         registry.spec("backend", b)  # unknown name -> one-line error before any work
 
@@ -86,9 +88,76 @@ def validate(targets, preset, controller, backends, robot, scenario, defects, se
         if not quiet:
             click.echo(f"validate: {msg}", err=True)
 
+    with _Progress(quiet) as progress:
+        report, runs, subject, default = _validate(v, registry, options, targets, dirs, preset, controller, robot,
+                                                   scenario, defects, duration, progress)
+    out_dir = Path(out) if out is not None else default
+    say("writing the report")
+    title = f"gaitlab validation: {subject.label}" + (" and run folders" if runs else "")
+    files = v.write_report(out_dir, gait=report, runs=runs, title=title, command=["gaitlab", *sys.argv[1:]])
+    if not quiet:
+        _summary(report.data, runs)
+    click.echo(f"report: {files['report.html']} ({time.perf_counter() - t0:.1f} s)")
+
+
+class _Progress:
+    """The steps of a validation on the terminal: a rich bar (step, done / total, elapsed, time left) on
+    stderr when it is a terminal, a plain line per step otherwise, nothing with ``--quiet``. A context
+    manager; calling it is the ``progress(what, done, total)`` callback of the validation functions."""
+
+    def __init__(self, quiet: bool):
+        from rich.console import Console
+
+        self.quiet = quiet
+        self.console = Console(stderr=True, highlight=False)
+        self.bar = self.task = None
+        self.part = ""
+
+    def __enter__(self):
+        if not self.quiet and self.console.is_terminal:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self.bar = Progress(TextColumn("validate"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                                TextColumn("left"), TimeRemainingColumn(), TextColumn("{task.description}"),
+                                console=self.console, transient=True)
+            self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+
+    def __call__(self, what: str, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        if self.bar is None:
+            if what != "done":
+                click.echo(f"validate: [{done + 1}/{total}] {self.part}{what}", err=True)
+            return
+        if self.task is None:
+            self.task = self.bar.add_task(what, total=total)
+        # each part (the run folders, then the gait) counts its own steps
+        self.bar.update(self.task, total=total, completed=done, description=f"{self.part}{what}")
+
+
+def _validate(v, registry, options, targets, dirs, preset, controller, robot, scenario, defects, duration, progress):
+    """The validations of the command: (gait report, runs data or None, subject, default out folder)."""
+    from gaitlab.api.errors import ConfigError
+    from gaitlab.engine.damage import damage_specs
+    from gaitlab.formats.gait import Gait, load_gait
+
     runs = None
     if dirs:
-        runs = v.validate_runs(dirs, options, duration=duration, registry=registry, progress=say)
+        progress.part = "run folders: "
+        runs = v.validate_runs(dirs, options, duration=duration, registry=registry, progress=progress)
+        progress.part = "best gait: "
         entry = v.load_run(dirs[0], 1)
         subject = v.run_subject(entry, duration)
         subject.label = f"{entry.path.name} best gait"
@@ -122,14 +191,8 @@ def validate(targets, preset, controller, backends, robot, scenario, defects, se
         default = v.default_out(label)
     if subject.duration <= 0:
         raise ConfigError(f"duration must be > 0 s, got {subject.duration}")
-    report = v.validate_gait(subject, options, registry=registry, progress=say)
-    out_dir = Path(out) if out is not None else default
-    say("writing the report")
-    title = f"gaitlab validation: {subject.label}" + (" and run folders" if runs else "")
-    files = v.write_report(out_dir, gait=report, runs=runs, title=title, command=["gaitlab", *sys.argv[1:]])
-    if not quiet:
-        _summary(report.data, runs)
-    click.echo(f"report: {files['report.html']} ({time.perf_counter() - t0:.1f} s)")
+    report = v.validate_gait(subject, options, registry=registry, progress=progress)
+    return report, runs, subject, default
 
 
 def _summary(gait: dict, runs: dict | None) -> None:

@@ -61,18 +61,50 @@ def comparison_rows(gait: dict) -> tuple[list[str], list[list[str]], list[str | 
     ref = engines[0]
     head = ["metric", "unit", *engines]
     head += [f"{e} − {ref}" for e in engines[1:]]
+    three = len(engines) > 2
+    if three:
+        head += ["outlier"]
     if len(engines) > 1:
         head += ["tolerance", "flag"]
     rows, flags, info = [], [], []
     for r in gait["comparison"]:
         cells = [r["label"], r["unit"], *[_value(r["metric"], e, gait) for e in engines]]
         cells += [fmt(r["diff"].get(e)) for e in engines[1:]]
+        if three:
+            cells += [r.get("outlier") or ""]
         if len(engines) > 1:
             cells += [r["tolerance"] or "info", r["flag"] or ("" if r.get("info") else "—")]
         rows.append(cells)
         flags.append(r["flag"])
         info.append(bool(r.get("info")))
     return head, rows, flags, info
+
+
+def pair_rows(gait: dict) -> tuple[list[str], list[list[str]], list[str | None]]:
+    """Header, cells and flag per row of the pairwise agreement table (three engines or more): for every
+    compared metric, whether each pair of engines agrees (``agree`` / ``differ``) and the outlier, the one
+    engine that disagrees with the others while they agree."""
+    from gaitlab.reports.validation.stats import engine_pairs, pair_key
+
+    pairs = engine_pairs(gait["backends"])
+    head = ["metric", *[f"{a} – {b}" for a, b in pairs], "outlier"]
+    rows, flags = [], []
+    for r in gait["comparison"]:
+        if r.get("info"):
+            continue
+        ok = [(r.get("pairs") or {}).get(pair_key(a, b)) for a, b in pairs]
+        rows.append([r["label"], *["—" if x is None else "agree" if x else "differ" for x in ok],
+                     r.get("outlier") or ""])
+        flags.append("warn" if r.get("outlier") else None)
+    return head, rows, flags
+
+
+def outlier_lines(gait: dict) -> list[str]:
+    """The verdict's sentences that name an outlier engine (three engines or more), in table order."""
+    from gaitlab.reports.validation.verdict import outlier_sentence
+
+    return [outlier_sentence(r, gait["backends"]) for r in gait["comparison"]
+            if not r.get("info") and r.get("flag") == "warn" and r.get("outlier")]
 
 
 def per_leg_rows(gait: dict) -> tuple[list[str], list[list[str]]]:
@@ -224,6 +256,8 @@ def html_context(data: dict, figures: list[tuple[str, str, bytes]]) -> dict:
         ctx["failures"] = failure_rows(gait)
         ctx["subject"] = [[k, v] for k, v in subject_lines(gait)]
         ctx["comparison"] = comparison_rows(gait)
+        ctx["outliers"] = outlier_lines(gait)
+        ctx["pairs"] = pair_rows(gait) if len(gait["backends"]) > 2 else None
         ctx["per_leg"] = per_leg_rows(gait)
         if gait.get("sweeps"):
             ctx["sweep_friction"] = sweep_rows(gait, "friction")
@@ -278,6 +312,11 @@ def render_markdown(data: dict, figures: list[tuple[str, str, bytes]]) -> str:
         for name in RUN_FIGURES:
             figure(name)
     if gait is not None:
+        lines = outlier_lines(gait)
+        if lines:
+            out.append("## Outliers\n")
+            out += [f"- **{v}**" for v in lines]
+            out.append("")
         out.append("## Verdict\n")
         out += [f"- {v}" for v in gait["verdict"]]
         fhead, frows = failure_rows(gait)
@@ -289,6 +328,12 @@ def render_markdown(data: dict, figures: list[tuple[str, str, bytes]]) -> str:
         out.append("## Metrics per engine\n")
         head, rows, flags, _ = comparison_rows(gait)
         out.append(_md_table(head, rows, flags))
+        if len(gait["backends"]) > 2:
+            out.append("### Pairwise agreement\n")
+            out.append("The outlier of a metric is the one engine that differs from each of the others while "
+                       "they agree with one another.\n")
+            ph, prow, _ = pair_rows(gait)
+            out.append(_md_table(ph, prow))
         out.append("### Per leg\n")
         out.append(_md_table(*per_leg_rows(gait)))
         out.append("## Plots\n")

@@ -4,7 +4,8 @@ The flow of ``gaitlab validate``::
 
     Subject (controller, params, robot, defects, duration)
       --simulate on each backend--> Rollouts --basic_metrics--> per-engine metrics
-      --compare against TOLERANCES--> a table with differences and pass/warn flags
+      --compare against TOLERANCES--> a table with differences, pairwise agreement, the outlier engine
+                                     (three engines or more) and pass/warn flags
       --sweeps (friction factor, timestep) on each engine--> sensitivity curves
       --verdict--> plain-words conclusions
 
@@ -33,32 +34,43 @@ from gaitlab.reports.validation.stats import (
     TOLERANCES,
     Tolerance,
     aggregate,
+    agree,
     compare,
+    engine_pairs,
+    find_outlier,
+    pair_key,
     spearman,
 )
 from gaitlab.reports.validation.subject import (
     DEFAULT_FRICTIONS,
     DEFAULT_NOISE_STD,
     DEFAULT_TIMESTEPS,
+    ENGINE_ORDER,
     Options,
     RunEntry,
     Subject,
     check_timesteps,
+    installed_backends,
     load_run,
     replace_duration,
     run_subject,
 )
 from gaitlab.reports.validation.verdict import (
+    ENGINE_LABELS,
     SLIP_NOTICEABLE,
     SLIP_RELIES,
     TIMESTEP_SENSITIVE,
     TRANSIENT_S,
+    engine_label,
+    outlier_sentence,
     run_verdict,
     verdict,
 )
 
 __all__ = [
-    "DEFAULT_FRICTIONS", "DEFAULT_NOISE_STD", "DEFAULT_TIMESTEPS", "INFO_METRICS", "PER_LEG", "SCHEMA",
+    "DEFAULT_FRICTIONS", "DEFAULT_NOISE_STD", "DEFAULT_TIMESTEPS", "ENGINE_LABELS", "ENGINE_ORDER", "INFO_METRICS",
+    "PER_LEG", "SCHEMA", "agree", "engine_label", "engine_pairs", "find_outlier", "installed_backends",
+    "outlier_sentence", "pair_key",
     "SLIP_NOTICEABLE", "SLIP_RELIES", "TIMESTEP_SENSITIVE", "TOLERANCES", "TRANSIENT_S", "Engines",
     "EpisodeDefects", "GaitReport", "Options", "RunEntry", "SimResult", "Subject", "Tolerance", "aggregate",
     "check_timesteps", "compare", "default_out", "json_ready", "load_run", "replace_duration", "run_subject",

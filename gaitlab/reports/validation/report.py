@@ -22,6 +22,24 @@ from gaitlab.reports.validation.verdict import run_verdict, verdict
 SCHEMA = "gaitlab.validation/1"
 
 
+class _Steps:
+    """Reports each step of a validation as ``progress(what, done, total)``: ``what`` is starting and
+    ``done`` steps of ``total`` are finished (a final call with ``done == total`` and ``what == "done"``)."""
+
+    def __init__(self, progress, total: int):
+        self.progress, self.total, self.done = progress, int(total), -1
+
+    def __call__(self, what: str) -> None:
+        self.done += 1
+        if self.progress is not None:
+            self.progress(what, min(self.done, self.total), self.total)
+
+    def finish(self) -> None:
+        self.done = self.total
+        if self.progress is not None:
+            self.progress("done", self.total, self.total)
+
+
 @dataclass
 class GaitReport:
     """A gait's validation: the JSON-ready ``data`` and the nominal rollouts (per engine) for plots."""
@@ -62,13 +80,15 @@ def model_summary(backend, robot, control_dt: float = 0.01) -> dict:
 def validate_gait(subject: Subject, options: Options, registry=None, progress=None) -> GaitReport:
     """Run ``subject`` on every engine (with seeds and sweeps) and compare; see :mod:`gaitlab.reports.validation`.
 
+    ``progress(what, done, total)``, if given, is called before each batch of episodes (``done`` of
+    ``total`` batches finished) and once at the end.
+
     ``data["failures"][engine]`` lists each episode's failure (``"unstable"``, ``"flipped"`` or None) as
     a run would record it; sweep points carry theirs as ``"failure"``.
     """
     from gaitlab.engine.registry import get_registry
 
     registry = registry or get_registry()
-    say = progress or (lambda msg: None)
     if options.sweeps:
         check_timesteps(options.timesteps, subject.control_dt)
     seeds = (None,) + tuple(range(1, options.seeds))
@@ -77,6 +97,10 @@ def validate_gait(subject: Subject, options: Options, registry=None, progress=No
     metrics, spread, per_episode, nominal, failures = {}, {}, {}, {}, {}
     sweeps: dict[str, dict] = {"friction": {}, "timestep": {}}
     with Engines(registry, options.backend_config) as engines:
+        plan = {e: 2 + (sum(f != 1.0 for f in options.frictions)
+                        + sum(not math.isclose(ts, engines.get(e).timestep) for ts in options.timesteps)
+                        if options.sweeps else 0) for e in options.backends}
+        say = _Steps(progress, sum(plan.values()))
         for e in options.backends:
             t1 = time.perf_counter()
             say(f"{e}: {len(seeds)} episode(s) of {subject.duration:g} s")
@@ -92,6 +116,7 @@ def validate_gait(subject: Subject, options: Options, registry=None, progress=No
                     if f == 1.0:
                         s = sim
                     else:
+                        say(f"{e}: friction x{f:g}")
                         s = simulate(subject, engines, e, registry, extra_defects=({"name": "friction", "factor": f},))
                     pts.append({"factor": f, **_sweep_point(s.metrics(0), s.failures[0])})
                 sweeps["friction"][e] = pts
@@ -101,12 +126,17 @@ def validate_gait(subject: Subject, options: Options, registry=None, progress=No
                     if math.isclose(ts, default_ts):
                         s = sim
                     else:
+                        say(f"{e}: timestep {ts * 1000:g} ms")
                         s = simulate(subject, engines, e, registry, backend_config={"timestep": ts})
                     pts.append({"timestep": ts, **_sweep_point(s.metrics(0), s.failures[0])})
                 sweeps["timestep"][e] = pts
             timing[e] = round(time.perf_counter() - t1, 3)
         robot = next(iter(nominal.values())).robot
-        models = {e: model_summary(engines.get(e), nominal[e].robot, subject.control_dt) for e in options.backends}
+        models = {}
+        for e in options.backends:
+            say(f"{e}: standing height")
+            models[e] = model_summary(engines.get(e), nominal[e].robot, subject.control_dt)
+        say.finish()
     data = {
         "schema": SCHEMA,
         "kind": "gait",
@@ -135,11 +165,12 @@ def validate_gait(subject: Subject, options: Options, registry=None, progress=No
 def validate_runs(paths: list, options: Options, duration: float | None = None, registry=None,
                   progress=None) -> dict:
     """Score the top-k gaits of each run on every engine with the run's own fitness: rank correlation
-    per run, transfer matrix, and each gait's failure (``failures[engine]``) as a run records it."""
+    per run, transfer matrix, and each gait's failure (``failures[engine]``) as a run records it.
+    ``progress(what, done, total)`` as in :func:`validate_gait` (one step per run and engine)."""
     from gaitlab.engine.registry import get_registry
 
     registry = registry or get_registry()
-    say = progress or (lambda msg: None)
+    say = _Steps(progress, len(paths) * len(options.backends))
     runs = []
     with Engines(registry, options.backend_config) as engines:
         for path in paths:
@@ -171,6 +202,7 @@ def validate_runs(paths: list, options: Options, duration: float | None = None, 
                 "distance_m": distances, "slip_distance_ratio": slip, "failures": failures,
                 "spearman": rank, "reference": ref,
             })
+    say.finish()
     matrix = {r["name"]: {e: r["scores"][e][0] for e in options.backends} for r in runs}
     origins = sorted({r["origin"] for r in runs})
     by_origin = {o: {e: float(np.mean([r["scores"][e][0] for r in runs if r["origin"] == o]))

@@ -1,8 +1,10 @@
 """Statistics of a validation: tolerances, per-engine aggregation over seeds, the comparison table and
-rank correlation (``scipy.stats``). Engine-free."""
+rank correlation (``scipy.stats``); with three engines or more, the pairwise agreement and the outlier of each
+metric. Engine-free."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 from dataclasses import dataclass
@@ -110,34 +112,72 @@ def aggregate(episodes: list[dict]) -> tuple[dict, dict]:
     return mean, std
 
 
+def agree(tol: Tolerance, a, b) -> bool | None:
+    """Whether two engines' values of one metric agree within ``tol``; None when either is undefined."""
+    if tol.boolean:
+        return None if a is None or b is None else bool(a) == bool(b)
+    a, b = num(a), num(b)
+    if a is None or b is None:
+        return None
+    return abs(b - a) <= tol.limit(a, b) + 1e-12
+
+
+def pair_key(a: str, b: str) -> str:
+    """The JSON key of the engine pair (a, b), in the order the engines were listed: ``"mujoco|drake"``."""
+    return f"{a}|{b}"
+
+
+def engine_pairs(engines) -> list[tuple[str, str]]:
+    """Every pair of engines, in the order they were listed."""
+    return list(itertools.combinations(list(engines), 2))
+
+
+def find_outlier(engines, pairs: dict) -> str | None:
+    """The engine that disagrees with each of the others while those all agree with one another, or None.
+
+    Needs at least three engines with a value: with two, a disagreement does not say which one is off.
+    ``pairs`` maps :func:`pair_key` to the pair's agreement (True, False or None = undefined)."""
+    def ok(a, b):
+        return pairs.get(pair_key(a, b), pairs.get(pair_key(b, a)))
+
+    engines = list(engines)
+    defined = [e for e in engines if any(ok(e, o) is not None for o in engines if o != e)]
+    if len(defined) < 3:
+        return None
+    for e in defined:
+        others = [o for o in defined if o != e]
+        if all(ok(e, o) is False for o in others) and all(ok(a, b) is True for a, b in engine_pairs(others)):
+            return e
+    return None
+
+
 def compare(metrics: dict[str, dict], spread: dict[str, dict] | None = None) -> list[dict]:
-    """Rows of the comparison table: every compared metric's values per engine, the difference of
-    each engine to the first (reference) one, the tolerance and a ``pass`` / ``warn`` flag
-    (``None`` when undefined on an engine or when only one engine ran); then the information rows."""
+    """Rows of the comparison table: every compared metric's values per engine, the difference of each
+    engine to the first (reference) one, the agreement of every pair of engines (``pairs``, keyed by
+    :func:`pair_key`), the ``outlier`` (:func:`find_outlier`: the one engine that disagrees with all the
+    others while they agree; three engines or more), the tolerance and a ``pass`` (every pair agrees) /
+    ``warn`` flag (``None`` when undefined on an engine or when only one engine ran); then the
+    information rows."""
     engines = list(metrics)
     ref = engines[0]
     rows = []
     for key, tol in TOLERANCES.items():
         values = {e: metrics[e].get(key) for e in engines}
         row = {"metric": key, "label": tol.label, "unit": tol.unit, "tolerance": tol.describe(),
-               "values": values, "diff": {}, "flag": None, "spread": None}
-        flags = []
+               "values": values, "diff": {}, "pairs": {}, "outlier": None, "flag": None, "spread": None}
         for e in engines[1:]:
-            a, b = values[ref], values[e]
             if tol.boolean:
-                if a is None or b is None:
-                    continue
-                row["diff"][e] = None
-                flags.append(bool(a) == bool(b))
-            else:
-                a, b = num(a), num(b)
-                if a is None or b is None:
+                if values[ref] is not None and values[e] is not None:
                     row["diff"][e] = None
-                    continue
-                row["diff"][e] = b - a
-                flags.append(abs(b - a) <= tol.limit(a, b) + 1e-12)
+            else:
+                a, b = num(values[ref]), num(values[e])
+                row["diff"][e] = None if a is None or b is None else b - a
+        for a, b in engine_pairs(engines):
+            row["pairs"][pair_key(a, b)] = agree(tol, values[a], values[b])
+        flags = [x for x in row["pairs"].values() if x is not None]
         if flags:
             row["flag"] = "pass" if all(flags) else "warn"
+        row["outlier"] = find_outlier(engines, row["pairs"])
         if spread is not None and not tol.boolean:
             s = [num(spread[e].get(key)) for e in engines]
             s = [x for x in s if x is not None]
@@ -150,7 +190,7 @@ def compare(metrics: dict[str, dict], spread: dict[str, dict] | None = None) -> 
             a, b = num(values[ref]), num(values[e])
             diff[e] = None if a is None or b is None else b - a
         rows.append({"metric": key, "label": label, "unit": unit, "tolerance": "", "values": values, "diff": diff,
-                     "flag": None, "spread": None, "info": True})
+                     "pairs": {}, "outlier": None, "flag": None, "spread": None, "info": True})
     return rows
 
 

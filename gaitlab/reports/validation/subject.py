@@ -51,6 +51,18 @@ def replace_duration(subject: Subject, duration: float | None) -> Subject:
     return subject if duration is None else replace(subject, duration=float(duration))
 
 
+#: The order of the built-in engines in a report (the first is the reference of the differences); other
+#: installed engines follow in alphabetical order.
+ENGINE_ORDER = ("mujoco", "pybullet", "drake")
+
+
+def installed_backends(registry) -> tuple[str, ...]:
+    """Every registered backend whose modules are installed (checked without importing them), built-ins
+    first in :data:`ENGINE_ORDER`: the engines ``gaitlab validate`` plays a gait on by default."""
+    names = [n for n in registry.names("backend") if registry.spec("backend", n).status()[0]]
+    return tuple(sorted(names, key=lambda n: (ENGINE_ORDER.index(n) if n in ENGINE_ORDER else len(ENGINE_ORDER), n)))
+
+
 @dataclass
 class Options:
     """Options of a validation.

@@ -27,6 +27,140 @@ def _fmt(v, unit: str = "") -> str:
     return f"{s} {unit}".strip()
 
 
+#: How the engines are named in sentences (a default for the built-ins; any other engine by its name).
+ENGINE_LABELS = {"mujoco": "MuJoCo", "pybullet": "PyBullet", "drake": "Drake"}
+#: Metrics given in per cent in sentences (ratios in [0, 1]).
+PERCENT = ("slip_distance_ratio", "slip_share_mean", "duty_factor_mean")
+#: How an outlier engine's sentence starts, per metric: (when its value is the larger, the smaller).
+OUTLIER_PHRASES = {
+    "distance_m": ("walks further", "walks less far"),
+    "speed_mps": ("walks faster", "walks slower"),
+    "slip_distance_ratio": ("slides", "grips"),
+    "slip_share_mean": ("slips through more of the stance", "slips through less of the stance"),
+    "slip_speed_mean_mps": ("slides faster in stance", "slides slower in stance"),
+    "cot": ("costs more energy per metre", "costs less energy per metre"),
+    "energy_j": ("spends more energy", "spends less energy"),
+    "duty_factor_mean": ("keeps its feet down longer", "keeps its feet down less"),
+    "height_mean_m": ("carries the body higher", "carries the body lower"),
+    "flipped": ("flips", "stays upright"),
+    "fell": ("falls", "stays up"),
+}
+#: The unit word after a per-cent value in an outlier sentence.
+PERCENT_WORDS = {"slip_distance_ratio": " slip", "slip_share_mean": " of stance slipping",
+                 "duty_factor_mean": " duty factor"}
+
+
+def engine_label(engine: str) -> str:
+    """How ``engine`` is named in a sentence (:data:`ENGINE_LABELS`, else its name)."""
+    return ENGINE_LABELS.get(engine, engine)
+
+
+def _and(items: list[str]) -> str:
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def _value(row: dict, engine: str) -> str:
+    v = row["values"][engine]
+    if isinstance(v, bool) or v is None:
+        return _fmt(v)
+    v = num(v)
+    if v is not None and row["metric"] in PERCENT:
+        return f"{v * 100:.0f} %"
+    return _fmt(v, row["unit"])
+
+
+def outlier_sentence(row: dict, engines: list[str]) -> str:
+    """"PyBullet slides: 55 % slip where MuJoCo and Drake give 12 % and 15 %." for a row with an outlier."""
+    e = row["outlier"]
+    others = [o for o in engines if o != e and row["values"].get(o) is not None]
+    labels = [engine_label(o) for o in others]
+    mine = row["values"][e]
+    if isinstance(mine, bool):
+        up, down = OUTLIER_PHRASES.get(row["metric"], (f"is {row['label']}", f"is not {row['label']}"))
+        if mine:
+            return f"{engine_label(e)} {up} where {_and(labels)} do not."
+        plural = {"flipped": "flip", "fell": "fall"}.get(row["metric"], f"are {row['label']}")
+        return f"{engine_label(e)} {down} where {_and(labels)} {plural}."
+    up, down = OUTLIER_PHRASES.get(row["metric"], (None, None))
+    larger = num(mine) > max(num(row["values"][o]) for o in others)
+    word = PERCENT_WORDS.get(row["metric"], "")
+    if up is None:
+        head = f"{engine_label(e)} is the outlier on {row['label']}: {_value(row, e)}"
+    else:
+        head = f"{engine_label(e)} {up if larger else down}: {_value(row, e)}{word}"
+    return (f"{head} where {_and(labels)} give {_and([_value(row, o) for o in others])} "
+            f"(tolerance {row['tolerance']}).")
+
+
+def agreement_lines(report: dict, rows: list[dict]) -> list[str]:
+    """The verdict's lines on the engines against one another: how many metrics every pair of engines
+    agrees on, each disagreement (with three engines or more: the outlier, where two agree and one does
+    not), whether the gait transfers, and which engine is the odd one out most often."""
+    out: list[str] = []
+    engines = report["backends"]
+    metrics = report["metrics"]
+    ref = engines[0]
+    agree = [r for r in rows if r["flag"] == "pass"]
+    differ = [r for r in rows if r["flag"] == "warn"]
+    who = " and ".join(engines) if len(engines) == 2 else f"all {len(engines)} engines ({', '.join(engines)})"
+    out.append(f"{len(agree)} of {len(agree) + len(differ)} compared metrics agree between {who} within their "
+               "tolerances" + (f": {', '.join(r['label'] for r in agree)}." if agree else "."))
+    for r in differ:
+        note = ""
+        diffs = [abs(d) for d in r["diff"].values() if d is not None]
+        if r.get("spread") and diffs and max(diffs) <= 2 * r["spread"]:
+            note = " — but within twice the run-to-run spread over seeds, so not a clear engine difference"
+        if r["metric"] in ("roll_max_deg", "pitch_max_deg"):
+            worst = max(engines, key=lambda e: num(metrics[e].get(r["metric"])) or 0.0)
+            when = num(metrics[worst].get(r["metric"].replace("_deg", "_t_s")))
+            if when is not None and when <= TRANSIENT_S:
+                note += (f" — {worst}'s maximum comes at t = {when:.2f} s, in the landing transient after "
+                         "the robot is placed")
+        if r.get("outlier"):
+            sentence = outlier_sentence(r, engines)
+            out.append(sentence[:-1] + note + "." if note else sentence)
+            continue
+        vals = ", ".join(f"{e} {_value(r, e)}" for e in engines)
+        pairs = ""
+        if len(engines) > 2:
+            ok = [k.replace("|", "–") for k, v in (r.get("pairs") or {}).items() if v]
+            pairs = (f"; only {_and(ok)} agree" if len(ok) > 1 else f"; only {ok[0].replace('–', ' and ')} agree"
+                     if ok else "; no two engines agree")
+        out.append(f"They differ on {r['label']} ({vals}; tolerance {r['tolerance']}{pairs}){note}.")
+    key = {r["metric"]: r for r in rows}
+
+    def flag(k):
+        return key[k]["flag"] if k in key else None
+
+    if all(flag(k) == "pass" for k in ("distance_m", "lateral_m", "heading_error_deg", "flipped")):
+        out.append(f"The gait transfers: it walks the same distance in the same direction on every engine "
+                   f"(reference {ref}).")
+    elif flag("distance_m") == "warn":
+        d = ", ".join(f"{e} {_fmt(metrics[e]['distance_m'], 'm')}" for e in engines)
+        odd = key["distance_m"].get("outlier")
+        if odd:
+            rest = [engine_label(e) for e in engines if e != odd]
+            out.append(f"The gait walks the same distance on {_and(rest)} but not on {engine_label(odd)} ({d}): "
+                       f"by the majority of engines, the distance is a property of the gait and "
+                       f"{engine_label(odd)}'s is the engine's.")
+        else:
+            out.append(f"The gait does not transfer as is: the forward distance differs ({d}).")
+    if len(engines) > 2:
+        odd: dict[str, list[str]] = {}
+        for r in differ:
+            if r.get("outlier"):
+                odd.setdefault(r["outlier"], []).append(r["label"])
+        if odd:
+            ranked = sorted(odd.items(), key=lambda kv: -len(kv[1]))
+            out.append("Where two engines agree and one does not, the odd one out is "
+                       + "; ".join(f"{engine_label(e)} on {len(ls)} metric{'s' if len(ls) > 1 else ''} "
+                                   f"({', '.join(ls)})" for e, ls in ranked) + ".")
+        elif differ:
+            out.append("No engine is the odd one out on any metric: where the engines differ, none of them "
+                       "stands alone against the others agreeing.")
+    return out
+
+
 def verdict(report: dict) -> list[str]:
     """Plain-words conclusions of a gait report (a list of sentences): agreement between the engines,
     diverged / flipped / fallen episodes, foot slip, and the friction and timestep sweeps."""
@@ -35,33 +169,7 @@ def verdict(report: dict) -> list[str]:
     metrics = report["metrics"]
     rows = [r for r in report["comparison"] if not r.get("info")]
     if len(engines) > 1:
-        agree = [r for r in rows if r["flag"] == "pass"]
-        differ = [r for r in rows if r["flag"] == "warn"]
-        ref = engines[0]
-        out.append(f"{len(agree)} of {len(agree) + len(differ)} compared metrics agree between "
-                   f"{' and '.join(engines)} within their tolerances"
-                   + (f": {', '.join(r['label'] for r in agree)}." if agree else "."))
-        for r in differ:
-            vals = ", ".join(f"{e} {_fmt(num(r['values'][e]) if not isinstance(r['values'][e], bool) else r['values'][e], r['unit'])}"
-                             for e in engines)
-            note = ""
-            diffs = [abs(d) for d in r["diff"].values() if d is not None]
-            if r.get("spread") and diffs and max(diffs) <= 2 * r["spread"]:
-                note = " — but within twice the run-to-run spread over seeds, so not a clear engine difference"
-            if r["metric"] in ("roll_max_deg", "pitch_max_deg"):
-                worst = max(engines, key=lambda e: num(metrics[e].get(r["metric"])) or 0.0)
-                when = num(metrics[worst].get(r["metric"].replace("_deg", "_t_s")))
-                if when is not None and when <= TRANSIENT_S:
-                    note += (f" — {worst}'s maximum comes at t = {when:.2f} s, in the landing transient after "
-                             "the robot is placed")
-            out.append(f"They differ on {r['label']} ({vals}; tolerance {r['tolerance']}){note}.")
-        key = {r["metric"]: r["flag"] for r in rows}
-        if all(key.get(k) == "pass" for k in ("distance_m", "lateral_m", "heading_error_deg", "flipped")):
-            out.append(f"The gait transfers: it walks the same distance in the same direction on every engine "
-                       f"(reference {ref}).")
-        elif key.get("distance_m") == "warn":
-            d = ", ".join(f"{e} {_fmt(metrics[e]['distance_m'], 'm')}" for e in engines)
-            out.append(f"The gait does not transfer as is: the forward distance differs ({d}).")
+        out += agreement_lines(report, rows)
     for e in engines:
         m = metrics[e]
         ratio = num(m.get("slip_distance_ratio"))
