@@ -122,8 +122,10 @@ def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duratio
 @bench.command("transfer")
 @click.option("--scenarios", multiple=True, default=("study-heavy",), show_default=True,
               help="Scenarios (comma-separated; a family such as all-leg-loss expands).")
-@click.option("--modes", multiple=True, default=("mujoco,pybullet,both,randomized",), show_default=True,
-              help="Training modes: mujoco, pybullet, both (min over the two engines), randomized (MuJoCo).")
+@click.option("--modes", multiple=True, default=None,
+              help="Training modes: mujoco, pybullet, drake (one engine), both (min over MuJoCo and PyBullet), "
+                   "all (min over the three), randomized (MuJoCo) [default: mujoco, pybullet, drake where "
+                   "installed, both, randomized].")
 @click.option("--seeds", type=click.IntRange(min=1), default=10, show_default=True, help="Seeds 0..N-1.")
 @click.option("--generations", type=click.IntRange(min=1), default=40, show_default=True,
               help="GA generations of 8 gaits (40: 320 gaits per engine).")
@@ -132,25 +134,27 @@ def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duratio
 @click.option("--out", type=click.Path(file_okay=False), default="bench-transfer", show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def bench_transfer(scenarios, modes, seeds, generations, init, duration, out, as_json):
-    """Transfer benchmark: gaits evolved on MuJoCo, PyBullet, both at once, or under randomised physics,
-    each played on both engines (every run a resumable run folder).
+    """Transfer benchmark: gaits evolved on MuJoCo, PyBullet, Drake, several engines at once, or under
+    randomised physics, each played on every installed engine (every run a resumable run folder).
 
-    Writes OUT/summary.json, OUT/transfer.md and OUT/transfer.png (own-engine against other-engine score).
+    Writes OUT/summary.json, OUT/transfer.md (with the evolved-on x played-on matrix) and OUT/transfer.png
+    (own-engine against other-engine score).
     """
     from pathlib import Path
 
     from gaitlab.engine.scenarios import expand
-    from gaitlab.studies.transfer import run_transfer
+    from gaitlab.studies.transfer import default_modes, run_transfer
 
     names = [s.name for item in _split(scenarios) for s in expand(item)]
 
     def progress(row):
-        p = row["played"]
+        scores = ", ".join(f"{e} {p['score']:.3f} m" for e, p in row["played"].items())
         ratio = "-" if row["transfer_ratio"] is None else f"{100 * row['transfer_ratio']:.0f} %"
-        click.echo(f"{row['scenario']} {row['mode']} seed {row['seed']}: MuJoCo {p['mujoco']['score']:.3f} m, "
-                   f"PyBullet {p['pybullet']['score']:.3f} m, transfer {ratio} ({row['wall_s']:.0f} s)", err=as_json)
+        click.echo(f"{row['scenario']} {row['mode']} seed {row['seed']}: {scores}, transfer {ratio} "
+                   f"({row['wall_s']:.0f} s)", err=as_json)
 
-    summary = run_transfer(names, _split(modes), list(range(seeds)), generations, out, init, duration, progress)
+    chosen = _split(modes) if modes else default_modes()
+    summary = run_transfer(names, chosen, list(range(seeds)), generations, out, init, duration, progress)
     if as_json:
         click.echo(json.dumps(summary))
     else:

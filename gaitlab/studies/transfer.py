@@ -1,19 +1,24 @@
-"""The transfer benchmark: do gaits evolved on one engine keep their score on the other?
+"""The transfer benchmark: do gaits evolved on one engine keep their score on the others?
 
 For each scenario x training mode x seed it runs the GA (an ordinary, resumable run folder), then plays
-the run's best gait on every engine at the reference settings, over the full episode, and records its
-score, its foot slip / distance and the run's cost. Training modes (:data:`MODES`):
+the run's best gait on every installed engine (:func:`played_engines`: MuJoCo, PyBullet and, where pydrake
+is installed, Drake) at the reference settings, over the full episode, and records its score, its foot
+slip / distance and the run's cost. Training modes (:data:`MODES`):
 
-* ``mujoco``, ``pybullet``: evolved on that engine alone;
-* ``both``: scored on both engines, the optimizer sees the minimum (``--backend mujoco,pybullet
-  --aggregate min``), the same number of gaits, so the same evaluation budget per engine;
+* ``mujoco``, ``pybullet``, ``drake``: evolved on that engine alone (the rows of the evolved-on x
+  played-on matrix, :func:`matrix_table`);
+* ``both``: scored on MuJoCo and PyBullet, the optimizer sees the minimum (``--backend mujoco,pybullet
+  --aggregate min``), the same number of gaits, so the same evaluation budget per engine; ``all``: the
+  same on the three engines;
 * ``randomized``: evolved on MuJoCo under randomised physics (:data:`RANDOMIZED`, K draws, mean).
 
-The *transfer ratio* of a gait evolved on one engine is its score on the other engine over its score on
-its own; for one evolved on both it is its score on the worse engine over the better (what it keeps on
-each engine). That last number, *worse / better engine*, is also given for every mode, so that the modes
-compare on one scale. A ratio is only defined where the denominator is positive; a gait that goes nowhere, backwards
-or flips (-10) on the other engine keeps 0 %. Engine-free until a run starts.
+The *transfer ratio* of a gait evolved on one engine is its score on the worst other engine over its
+score on its own (:func:`kept` gives it per other engine); for one evolved on several engines it is its
+score on the worse of them over the better (what it keeps on each). The *balance*, worse / better over
+every engine it is played on, is given for every mode, so that the modes compare on one scale. A ratio is
+only defined where the denominator is positive; a gait that goes nowhere, backwards or flips (-10) on the
+other engine keeps 0 %. What a mode evolves on comes from its run configuration (its ``backend`` field),
+never from its name. Engine-free until a run starts.
 """
 
 from __future__ import annotations
@@ -28,8 +33,8 @@ import numpy as np
 from gaitlab.api.errors import ConfigError
 from gaitlab.runs.config import RunConfig
 
-#: The engines every gait is played on.
-ENGINES = ("mujoco", "pybullet")
+#: The engines a gait may be played on, in the order of the tables (those installed are, :func:`played_engines`).
+ENGINES = ("mujoco", "pybullet", "drake")
 #: Physics ranges of the ``randomized`` mode: +-30 % floor friction, +-20 % servo gains, 70-100 % torque
 #: limits, +-10 % body mass, 0-20 ms latency, timestep 1-2 ms.
 RANDOMIZED = {"friction": [0.7, 1.3], "gain": [0.8, 1.2], "torque": [0.7, 1.0], "mass": [0.9, 1.1],
@@ -38,16 +43,38 @@ RANDOMIZED = {"friction": [0.7, 1.3], "gain": [0.8, 1.2], "torque": [0.7, 1.0], 
 MODES: dict[str, dict[str, Any]] = {
     "mujoco": {"backend": "mujoco"},
     "pybullet": {"backend": "pybullet"},
+    "drake": {"backend": "drake"},
     "both": {"backend": "mujoco,pybullet", "aggregate": "min"},
+    "all": {"backend": "mujoco,pybullet,drake", "aggregate": "min"},
     "randomized": {"backend": "mujoco", "randomize": RANDOMIZED, "draws": 4, "aggregate": "mean"},
 }
+#: The modes ``gaitlab bench transfer`` runs by default (those whose engines are all installed).
+DEFAULT_MODES = ("mujoco", "pybullet", "drake", "both", "randomized")
 
 
 def mode_engines(mode: str) -> tuple[str, ...]:
-    """The engines a mode evolves on."""
+    """The engines a mode evolves on (from its ``backend`` field)."""
     from gaitlab.engine.multi import parse_backends
 
     return parse_backends(MODES[mode]["backend"])
+
+
+def installed(engine: str, registry=None) -> bool:
+    """Whether the backend ``engine`` is registered and its modules are installed (without importing them)."""
+    from gaitlab.engine.registry import get_registry
+
+    specs = (registry or get_registry()).specs["backend"]
+    return engine in specs and specs[engine].status()[0]
+
+
+def played_engines(registry=None) -> tuple[str, ...]:
+    """The engines of :data:`ENGINES` that are installed: every best gait is played on each."""
+    return tuple(e for e in ENGINES if installed(e, registry))
+
+
+def default_modes(registry=None) -> list[str]:
+    """:data:`DEFAULT_MODES` less those needing an engine that is not installed (Drake without pydrake)."""
+    return [m for m in DEFAULT_MODES if all(installed(e, registry) for e in mode_engines(m))]
 
 
 def run_config(scenario: str, mode: str, seed: int, generations: int, init: str = "random",
@@ -59,9 +86,11 @@ def run_config(scenario: str, mode: str, seed: int, generations: int, init: str 
                      generations=generations, duration=duration, early_stop=early_stop, **MODES[mode])
 
 
-def play_on_engines(cfg: RunConfig, params: np.ndarray, duration: float) -> dict[str, dict]:
-    """The gait (P,) ``params`` of run ``cfg`` on every engine at reference settings (no randomisation, no
-    early stop) for ``duration`` [s]: per engine ``score``, ``distance_m``, ``slip_distance_ratio``, ``failure``."""
+def play_on_engines(cfg: RunConfig, params: np.ndarray, duration: float,
+                    engines: tuple[str, ...] | None = None) -> dict[str, dict]:
+    """The gait (P,) ``params`` of run ``cfg`` on every engine of ``engines`` (default :func:`played_engines`)
+    at reference settings (no randomisation, no early stop) for ``duration`` [s]: per engine ``score``,
+    ``distance_m``, ``slip_distance_ratio``, ``failure``."""
     import dataclasses
 
     from gaitlab.engine.metrics import basic_metrics
@@ -69,7 +98,7 @@ def play_on_engines(cfg: RunConfig, params: np.ndarray, duration: float) -> dict
     from gaitlab.runs.build import build_components
 
     out = {}
-    for engine in ENGINES:
+    for engine in engines or played_engines():
         plain = dataclasses.replace(cfg, backend=engine, randomize={}, draws=1, executor="serial", workers=1,
                                     early_stop=False, backend_config={})
         comps = build_components(plain, get_registry())
@@ -83,24 +112,39 @@ def play_on_engines(cfg: RunConfig, params: np.ndarray, duration: float) -> dict
     return out
 
 
-def transfer_ratio(mode: str, played: dict[str, dict]) -> float | None:
-    """Other engine / own engine for a one-engine mode; worse / better engine for ``both``; a negative
-    numerator (backwards, flipped) counts as 0; None when the denominator is not positive."""
-    scores = {e: played[e]["score"] for e in ENGINES}
-    own = mode_engines(mode)
-    if len(own) == 1:
-        num, den = scores[next(e for e in ENGINES if e != own[0])], scores[own[0]]
-    else:
-        num, den = min(scores.values()), max(scores.values())
+def _ratio(num: float, den: float) -> float | None:
     return float(max(num, 0.0) / den) if den > 0 else None
 
 
+def kept(mode: str, played: dict[str, dict]) -> dict[str, float | None]:
+    """For a mode evolved on one engine: per other engine it was played on, its score there over its score on
+    its own (negative counts as 0; None when the own score is not positive). Empty for a multi-engine mode."""
+    own = mode_engines(mode)
+    if len(own) != 1 or own[0] not in played:
+        return {}
+    den = played[own[0]]["score"]
+    return {e: _ratio(p["score"], den) for e, p in played.items() if e != own[0]}
+
+
+def transfer_ratio(mode: str, played: dict[str, dict]) -> float | None:
+    """Worst other engine / own engine for a one-engine mode; worse / better of its own engines for a mode
+    evolved on several; a negative numerator (backwards, flipped) counts as 0; None when the denominator is
+    not positive."""
+    own = mode_engines(mode)
+    if len(own) == 1:
+        ratios = kept(mode, played)
+        if not ratios or any(r is None for r in ratios.values()):
+            return None
+        return min(ratios.values())
+    scores = [played[e]["score"] for e in own if e in played]
+    return _ratio(min(scores), max(scores)) if len(scores) > 1 else None
+
+
 def balance(played: dict[str, dict]) -> float | None:
-    """Score on the worse engine over the score on the better (negative counts as 0; None when the better
+    """Score on the worst engine over the score on the best (negative counts as 0; None when the best
     is not positive): what a gait keeps on each engine, whatever it was evolved on."""
-    scores = [played[e]["score"] for e in ENGINES]
-    hi = max(scores)
-    return float(max(min(scores), 0.0) / hi) if hi > 0 else None
+    scores = [p["score"] for p in played.values()]
+    return _ratio(min(scores), max(scores))
 
 
 def _cost(store) -> dict:
@@ -112,7 +156,8 @@ def _cost(store) -> dict:
 def one(scenario: str, mode: str, seed: int, generations: int, out: Path, init: str = "random",
         duration: float = 10.0) -> dict:
     """Run (or continue) one (scenario, mode, seed) into ``out/<scenario>/<mode>/seed<k>`` and play its best
-    gait on both engines; the result is cached in the run folder's ``transfer.json``."""
+    gait on every installed engine; the result is cached in the run folder's ``transfer.json`` (played again
+    when an engine was installed since)."""
     from gaitlab.engine.multi import run_variants
     from gaitlab.formats.gait import load_gait, write_json_atomic
     from gaitlab.runs.store import RunStore
@@ -123,7 +168,7 @@ def one(scenario: str, mode: str, seed: int, generations: int, out: Path, init: 
     cached = path / "transfer.json"
     if cached.is_file():
         data = json.loads(cached.read_text(encoding="utf-8"))
-        if data.get("generations") == generations:
+        if data.get("generations") == generations and set(played_engines()) <= set(data.get("played", {})):
             return data
     path.parent.mkdir(parents=True, exist_ok=True)
     _run_one(cfg, path)
@@ -132,7 +177,7 @@ def one(scenario: str, mode: str, seed: int, generations: int, out: Path, init: 
     played = play_on_engines(cfg, np.asarray(best.params, float), duration)
     cost = _cost(store)
     row = {"scenario": scenario, "mode": mode, "seed": seed, "generations": generations, "played": played,
-           "transfer_ratio": transfer_ratio(mode, played), "gaits": cost["gaits"],
+           "transfer_ratio": transfer_ratio(mode, played), "kept": kept(mode, played), "gaits": cost["gaits"],
            "episodes": cost["gaits"] * len(run_variants(cfg)), "wall_s": cost["wall_s"],
            "search_score": best.scores}
     write_json_atomic(cached, row)
@@ -149,26 +194,39 @@ def _iqr(values) -> list[float] | None:
     return [float(np.percentile(v, 25)), float(np.percentile(v, 75))] if v else None
 
 
+def row_engines(rows: list[dict]) -> list[str]:
+    """The engines every row was played on, in the order of :data:`ENGINES` (others after, by name)."""
+    common = set.intersection(*(set(r["played"]) for r in rows)) if rows else set()
+    return sorted(common, key=lambda e: (ENGINES.index(e) if e in ENGINES else len(ENGINES), e))
+
+
 def summarise(rows: list[dict]) -> list[dict]:
     """Per (scenario, mode): medians over seeds of each engine's score and slip, the transfer ratio, cost."""
     out = []
-    keys = sorted({(r["scenario"], r["mode"]) for r in rows}, key=lambda k: (k[0], list(MODES).index(k[1])))
+    order = list(MODES)
+    keys = sorted({(r["scenario"], r["mode"]) for r in rows},
+                  key=lambda k: (k[0], order.index(k[1]) if k[1] in order else len(order), k[1]))
+    engines = row_engines(rows)
     for scen, mode in keys:
         rs = [r for r in rows if r["scenario"] == scen and r["mode"] == mode]
-        ratios = [transfer_ratio(mode, r["played"]) for r in rs]  # from the scores (a cached row may predate)
-        balances = [balance(r["played"]) for r in rs]
-        s = {"scenario": scen, "mode": mode, "seeds": len(rs),
+        played = [{e: r["played"][e] for e in engines} for r in rs]
+        ratios = [transfer_ratio(mode, p) for p in played]  # from the scores (a cached row may predate)
+        balances = [balance(p) for p in played]
+        s = {"scenario": scen, "mode": mode, "seeds": len(rs), "engines": engines,
+             "evolved_on": list(mode_engines(mode)) if mode in MODES else [],
              "transfer_ratio": _median(ratios), "transfer_ratio_iqr": _iqr(ratios),
              "balance": _median(balances), "balance_iqr": _iqr(balances),
              "balance_at_90": sum(b is not None and b >= 0.9 for b in balances),
              "ratio_defined": sum(x is not None for x in ratios),
              "gaits": _median([r["gaits"] for r in rs]), "episodes": _median([r["episodes"] for r in rs]),
              "wall_s": _median([r["wall_s"] for r in rs])}
-        for e in ENGINES:
-            s[f"{e}_score"] = _median([r["played"][e]["score"] for r in rs])
-            s[f"{e}_score_iqr"] = _iqr([r["played"][e]["score"] for r in rs])
-            s[f"{e}_slip"] = _median([r["played"][e]["slip_distance_ratio"] for r in rs])
-            s[f"{e}_flipped"] = sum(r["played"][e]["failure"] == "flipped" for r in rs)
+        for e in engines:
+            s[f"{e}_score"] = _median([p[e]["score"] for p in played])
+            s[f"{e}_score_iqr"] = _iqr([p[e]["score"] for p in played])
+            s[f"{e}_slip"] = _median([p[e]["slip_distance_ratio"] for p in played])
+            s[f"{e}_flipped"] = sum(p[e]["failure"] == "flipped" for p in played)
+            if mode in MODES and len(mode_engines(mode)) == 1:
+                s[f"{e}_kept"] = _median([kept(mode, p).get(e) for p in played])
         out.append(s)
     return out
 
@@ -179,12 +237,23 @@ def _fmt(x, pct: bool = False) -> str:
     return f"{100 * x:.0f} %" if pct else f"{x:.3f}"
 
 
+#: How the engines are named in the tables' headers (a default for the built-ins; others by their name).
+LABELS = {"mujoco": "MuJoCo", "pybullet": "PyBullet", "drake": "Drake"}
+
+
+def _label(engine: str) -> str:
+    return LABELS.get(engine, engine)
+
+
 def markdown_table(summary: list[dict]) -> str:
-    """The summary as a Markdown table."""
-    head = ("| scenario | evolved on | seeds | MuJoCo score [m] | PyBullet score [m] | transfer ratio (IQR) | "
-            "worse / better engine (IQR), seeds >= 90 % | "
-            "foot slip / distance, MuJoCo / PyBullet | flipped M / P | gaits | episodes | wall [s] |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|---|\n")
+    """The summary as a Markdown table: one column per engine played on."""
+    engines = summary[0]["engines"] if summary else []
+    names = [_label(e) for e in engines]
+    initials = " / ".join(n[0] for n in names)
+    head = ("| scenario | evolved on | seeds | " + " | ".join(f"{n} score [m]" for n in names)
+            + " | transfer ratio (IQR) | worse / better engine (IQR), seeds >= 90 % | "
+            f"foot slip / distance, {' / '.join(names)} | flipped {initials} | gaits | episodes | wall [s] |\n"
+            + "|" + "---|" * (10 + len(engines)) + "\n")
     lines = []
     for s in summary:
         iqr = s["transfer_ratio_iqr"]
@@ -194,47 +263,69 @@ def markdown_table(summary: list[dict]) -> str:
         b_iqr = s["balance_iqr"]
         bal = (_fmt(s["balance"], True) + (f" ({100 * b_iqr[0]:.0f}-{100 * b_iqr[1]:.0f} %)" if b_iqr else "")
                + f", {s['balance_at_90']}/{s['seeds']}")
-        lines.append(f"| {s['scenario']} | {s['mode']} | {s['seeds']} | {_fmt(s['mujoco_score'])} | "
-                     f"{_fmt(s['pybullet_score'])} | {ratio} | {bal} | {_fmt(s['mujoco_slip'])} / {_fmt(s['pybullet_slip'])} | "
-                     f"{s['mujoco_flipped']} / {s['pybullet_flipped']} | {s['gaits']:.0f} | {s['episodes']:.0f} | "
-                     f"{s['wall_s']:.0f} |")
+        scores = " | ".join(_fmt(s[f"{e}_score"]) for e in engines)
+        slips = " / ".join(_fmt(s[f"{e}_slip"]) for e in engines)
+        flips = " / ".join(str(s[f"{e}_flipped"]) for e in engines)
+        lines.append(f"| {s['scenario']} | {s['mode']} | {s['seeds']} | {scores} | {ratio} | {bal} | {slips} | "
+                     f"{flips} | {s['gaits']:.0f} | {s['episodes']:.0f} | {s['wall_s']:.0f} |")
     return head + "\n".join(lines) + "\n"
 
 
+def matrix_table(summary: list[dict]) -> str:
+    """Per scenario, the evolved-on x played-on matrix of the one-engine modes: median score [m] over the
+    seeds, and off the diagonal the median share kept of the own-engine score. Empty without such modes."""
+    out = []
+    for scen in sorted({s["scenario"] for s in summary}):
+        rows = [s for s in summary if s["scenario"] == scen and len(s["evolved_on"]) == 1]
+        if not rows:
+            continue
+        engines = rows[0]["engines"]
+        out.append(f"{scen}: median score [m] over {rows[0]['seeds']} seed(s) (share of the own-engine score kept)\n")
+        out.append("| evolved on \\ played on | " + " | ".join(_label(e) for e in engines) + " |")
+        out.append("|---|" + "---|" * len(engines))
+        for s in rows:
+            own = s["evolved_on"][0]
+            cells = [_fmt(s[f"{e}_score"]) + ("" if e == own else f" ({_fmt(s.get(f'{e}_kept'), True)})")
+                     for e in engines]
+            out.append(f"| {_label(own)} ({s['mode']}) | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
 def plot_transfer(rows: list[dict], path: str | Path) -> None:
-    """Own-engine against other-engine score per gait, one panel per scenario (own: MuJoCo for the
-    MuJoCo-evolved and randomised, PyBullet for the PyBullet-evolved; for gaits evolved on both, MuJoCo
-    against PyBullet); the lines y = x and y = 0.9 x. Scores below -0.3 m (a flip scores -10) are drawn as
-    crosses on that floor, so that they do not squash the scale."""
+    """Own-engine against other-engine score per gait, one panel per scenario: x the score on the (first)
+    engine the mode evolved on, y the score on each other engine played on (one marker per other engine);
+    the lines y = x and y = 0.9 x. Scores below -0.3 m (a flip scores -10) are drawn on that floor, so that
+    they do not squash the scale."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    engines = row_engines(rows)
     scenarios = sorted({r["scenario"] for r in rows})
     ncols = min(4, len(scenarios))
     nrows = -(-len(scenarios) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 4.4 * nrows), squeeze=False)
     for ax in axes.flat[len(scenarios):]:
         ax.set_visible(False)
-    colors = {"mujoco": "tab:blue", "pybullet": "tab:orange", "both": "tab:green", "randomized": "tab:purple"}
-    floor = -0.3  # a flip (-10) or a backwards walk is drawn at this floor, as a cross
+    modes = [m for m in MODES if any(r["mode"] == m for r in rows)]
+    colors = {m: f"C{i}" for i, m in enumerate(modes)}
+    markers = dict(zip(engines, "os^Dv<>"))
+    floor = -0.3  # a flip (-10) or a backwards walk is drawn at this floor
     for ax, scen in zip(axes.flat, scenarios):
         hi = 0.5
-        for mode in MODES:
+        for mode in modes:
             rs = [r for r in rows if r["scenario"] == scen and r["mode"] == mode]
-            if not rs:
+            own = mode_engines(mode)[0]
+            if not rs or own not in engines:
                 continue
-            own = "pybullet" if mode == "pybullet" else "mujoco"
-            other = "mujoco" if own == "pybullet" else "pybullet"
             x = np.array([r["played"][own]["score"] for r in rs])
-            y = np.array([r["played"][other]["score"] for r in rs])
-            low = (x < floor) | (y < floor)
-            xc, yc = np.maximum(x, floor), np.maximum(y, floor)
-            ax.scatter(xc[~low], yc[~low], s=22, color=colors[mode], label=f"{mode} ({own} vs {other})", alpha=0.85)
-            if low.any():
-                ax.scatter(xc[low], yc[low], s=40, color=colors[mode], marker="x")
-            hi = max(hi, float(np.max(x)), float(np.max(y)))
+            for other in (e for e in engines if e != own):
+                y = np.array([r["played"][other]["score"] for r in rs])
+                ax.scatter(np.maximum(x, floor), np.maximum(y, floor), s=24, color=colors[mode],
+                           marker=markers[other], label=f"{mode} ({own} vs {other})", alpha=0.85)
+                hi = max(hi, float(np.max(x)), float(np.max(y)))
         grid = np.linspace(0, hi, 2)
         ax.plot(grid, grid, "k-", lw=0.8, label="y = x")
         ax.plot(grid, 0.9 * grid, "k--", lw=0.8, label="y = 0.9 x")
@@ -243,14 +334,14 @@ def plot_transfer(rows: list[dict], path: str | Path) -> None:
         ax.set_xlim(floor - 0.05, hi * 1.05)
         ax.set_ylim(floor - 0.05, hi * 1.05)
         ax.set_xlabel("score on the engine it was evolved on [m]")
-        ax.set_ylabel("score on the other engine [m]")
-        ax.set_title(f"{scen} (x: below {floor} m, e.g. flipped)", fontsize=10)
+        ax.set_ylabel("score on another engine [m]")
+        ax.set_title(f"{scen} (at {floor} m: below, e.g. flipped)", fontsize=10)
         ax.grid(alpha=0.3)
     handles = {}
     for ax in axes.flat:  # one legend for every panel's modes
         for h, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, h)
-    fig.legend(list(handles.values()), list(handles), fontsize=8, loc="lower right")
+    fig.legend(list(handles.values()), list(handles), fontsize=7, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -260,12 +351,16 @@ def run_transfer(scenarios: list[str], modes: list[str], seeds: list[int], gener
                  init: str = "random", duration: float = 10.0,
                  progress: Callable[[dict], None] | None = None) -> dict:
     """Every (scenario, mode, seed) in turn (resumable: finished ones are read back), then ``summary.json``,
-    ``transfer.md`` and ``transfer.png`` in ``out``. Seeds go innermost-last, so an interrupted benchmark has
+    ``transfer.md`` (the summary and the evolved-on x played-on matrix) and ``transfer.png`` in ``out``. Seeds go innermost-last, so an interrupted benchmark has
     every mode at the same number of seeds."""
 
     for m in modes:
         if m not in MODES:
             raise ConfigError(f"unknown training mode {m!r}; modes: {', '.join(MODES)}")
+        missing = [e for e in mode_engines(m) if not installed(e)]
+        if missing:
+            raise ConfigError(f"training mode {m!r} needs the {', '.join(missing)} backend, which is not installed "
+                              f"(pip install 'gaitlab[{missing[0]}]')")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -287,7 +382,8 @@ def _write(out: Path, rows: list[dict], generations: int, init: str, duration: f
     data = {"schema": "gaitlab.bench_transfer/1", "generations": generations, "init": init, "duration": duration,
             "randomized": RANDOMIZED, "summary": summary, "rows": rows}
     write_json_atomic(out / "summary.json", data)
-    (out / "transfer.md").write_text(markdown_table(summary), encoding="utf-8")
+    matrix = matrix_table(summary)
+    (out / "transfer.md").write_text(markdown_table(summary) + ("\n" + matrix if matrix else ""), encoding="utf-8")
     try:
         plot_transfer(rows, out / "transfer.png")
     except ImportError:  # matplotlib is the plots extra
