@@ -19,6 +19,9 @@ per-repeat ratios.
   targets are precomputed, nothing is recorded, no Rollout is built, no fitness. It runs in the same
   number of processes as gaitlab's ``processes`` executor, on the same chunks of the population. The
   share of its time spent inside ``stepSimulation`` is reported too (the engine alone).
+* **Drake limit** ("bare"): the same compiled plant and the same precomputed controls in as many spawned
+  processes as gaitlab's ``processes`` workers, on the same chunks: per control step the desired angles into
+  the PD actuators' input port and ``Simulator.AdvanceTo``, nothing recorded (skipped without pydrake).
 * Peak memory: the peak resident set (VmHWM) of a fresh process (MuJoCo: the evaluating process;
   PyBullet: the largest worker) that evaluates the population, measured in a subprocess so the limits'
   buffers do not count.
@@ -342,6 +345,133 @@ def bench_pybullet(pop: int, duration: float, repeats: int, workers: tuple[int, 
     return out
 
 
+# ------------------------------------------------------------------------------------ Drake
+_DRAKE: dict = {}
+
+
+def _drake_init(backend_config: dict) -> None:
+    from gaitlab.backends.drake import DrakeBackend
+    from gaitlab.robots import hexapod
+
+    be = DrakeBackend(backend_config)
+    model = be.build(hexapod())
+    if not np.array_equal(model.tau_index, np.arange(model.n_actuators)):
+        raise RuntimeError("the bare Drake loop needs every joint actuated, in RobotSpec order")
+    _DRAKE["backend"], _DRAKE["model"] = be, model
+
+
+def _drake_bare_chunk(task) -> tuple[int, float, list]:
+    """The bare Drake loop over one chunk of precomputed targets (b, T, J) -> (physics steps, seconds, final
+    base positions (b, 3)): per episode the initial state, then per control step the desired angles into the
+    PD actuators' input port and ``Simulator.AdvanceTo``; nothing recorded, no Rollout, no fitness."""
+    targets, n_sub = task
+    be, m = _DRAKE["backend"], _DRAKE["model"]
+    h = be.config.timestep
+    plant, pc, sim, context, initial = m.plant, m.plant_context, m.simulator, m.context, m.initial
+    port = plant.get_desired_state_input_port(m.instance)
+    nu = m.n_actuators
+    xd = np.zeros(2 * nu)  # desired angles, then desired speeds (zero)
+    final = []
+    t0 = time.perf_counter()
+    for ep in targets:
+        context.SetTimeStateAndParametersFrom(initial)
+        port.FixValue(pc, xd)
+        sim.Initialize()
+        for k, q in enumerate(ep):
+            xd[:nu] = q
+            port.FixValue(pc, xd)
+            sim.AdvanceTo((k + 1) * n_sub * h)
+        final.append(plant.GetPositions(pc)[m.base_q + 4:m.base_q + 7].tolist())
+    return targets.shape[0] * targets.shape[1] * n_sub, time.perf_counter() - t0, final
+
+
+def bench_drake(pop: int, duration: float, repeats: int, workers: int) -> dict | None:
+    """A gaitlab Drake generation (``processes`` executor, ``workers`` workers) against the bare Drake loop
+    of the same plant and the same precomputed controls in as many processes, on the same chunks,
+    interleaved. None when pydrake is not installed."""
+    import importlib.metadata
+    import importlib.util
+    import multiprocessing
+
+    if importlib.util.find_spec("pydrake") is None:
+        return None
+    from gaitlab.backends.drake import DrakeBackend
+    from gaitlab.controllers.sincos import SinCosController
+    from gaitlab.engine.evaluate import Evaluator
+    from gaitlab.engine.executors import ProcessExecutor
+    from gaitlab.fitnesses.distance import DistanceFitness
+    from gaitlab.robots import hexapod
+
+    robot = hexapod()
+    ctrl = SinCosController(robot)
+    params = population(ctrl, pop)
+    backend_config = {}  # defaults: point contact, SAP, 2 ms (the same for the bare loop and gaitlab)
+    with DrakeBackend(backend_config) as be:
+        ev = Evaluator(be, be.build(robot), ctrl, DistanceFitness(), duration)
+        targets = ev.targets(params)[:, :, robot.joint_present]
+        n_sub = be.substeps(ev.control_dt)
+    ctx = multiprocessing.get_context("spawn")
+    bare_pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_drake_init, initargs=(backend_config,))
+    list(bare_pool.map(_ping, range(4 * workers)))  # every worker started and built
+    executor = ProcessExecutor(workers=workers).bind(episode_recipe("drake", backend_config, robot, duration))
+    chunks = [(np.ascontiguousarray(targets[c]), n_sub) for c in executor.chunks(pop)]  # gaitlab's chunks
+    startup = timed(lambda: executor.evaluate(params[: 2 * workers], 0.1))  # spawn + build the workers
+
+    # the same episodes: gaitlab's final base positions are the bare loop's
+    res = executor.evaluate(params)
+    bare_final = np.array([f for r in bare_pool.map(_drake_bare_chunk, chunks) for f in r[2]])
+    if not np.array_equal(res.rollout.base_pos[:, -1], bare_final):
+        raise SystemExit(f"Drake sanity check failed: gaitlab's final base positions {res.rollout.base_pos[:2, -1]} "
+                         f"differ from the bare loop's {bare_final[:2]}")
+
+    def bare():
+        list(bare_pool.map(_drake_bare_chunk, chunks))
+
+    def gaitlab():
+        generation_record(executor.evaluate(params))
+
+    t: dict[str, list[float]] = {"bare": [], "gaitlab": []}
+    cpu: dict[str, list[float]] = {"bare": [], "gaitlab": []}
+    pids = {"bare": pool_pids(bare_pool), "gaitlab": pool_pids(executor._pool)}
+    loads = [load()]
+    for r in range(repeats):
+        order = [("bare", bare), ("gaitlab", gaitlab)]
+        for name, fn in order if r % 2 == 0 else order[::-1]:
+            wall, c = timed_cpu(fn, pids[name])
+            t[name].append(wall)
+            cpu[name].append(c)
+        loads.append(load())
+    executor.close()
+    bare_pool.shutdown()
+    return {"pop": pop, "duration": duration, "workers": workers, "repeats": repeats,
+            "physics_steps": int(targets.shape[0] * targets.shape[1] * n_sub), "drake": importlib.metadata.version("drake"),
+            "bare_s": med(t["bare"]), "gaitlab_s": med(t["gaitlab"]),
+            "ratio": med([a / g for a, g in zip(t["bare"], t["gaitlab"])]),
+            "cpu_ratio": med([a / g for a, g in zip(cpu["bare"], cpu["gaitlab"])]),
+            "startup_s": startup, "times": t, "cpu": cpu, "load": loads}
+
+
+def drake_rows(dk: dict) -> list[tuple[str, str, str, str, str]]:
+    """The Drake rows of the results table (same columns as :func:`report`'s)."""
+    steps, n = dk["physics_steps"], dk["workers"]
+    ok = "met" if dk["ratio"] >= 0.85 else "**missed**"
+    return [
+        (f"Drake bare loop (PD actuator input, `Simulator.AdvanceTo`), {n} processes", f"{dk['bare_s']:.2f} s",
+         f"{steps / dk['bare_s'] / 1e3:.1f}k steps/s, {dk['pop'] / dk['bare_s']:.2f} evals/s", "", ""),
+        (f"Drake gaitlab, `processes` executor, {n} workers", f"{dk['gaitlab_s']:.2f} s",
+         f"{steps / dk['gaitlab_s'] / 1e3:.1f}k steps/s, {dk['pop'] / dk['gaitlab_s']:.2f} evals/s",
+         f"**{100 * dk['ratio']:.0f} %** / {100 * dk['cpu_ratio']:.0f} %", f">= 85 %: {ok}"),
+    ]
+
+
+def drake_line(dk: dict | None) -> str:
+    if dk is None:
+        return "drake: skipped (pydrake is not installed: pip install 'gaitlab[drake]')"
+    return (f"drake {dk['drake']}: a gaitlab generation (pop {dk['pop']}, {dk['duration']:g} s episodes, "
+            f"{dk['workers']} workers) at {100 * dk['ratio']:.0f} % of the bare Drake loop's speed (wall time; "
+            f"{100 * dk['cpu_ratio']:.0f} % in CPU time): gaitlab {dk['gaitlab_s']:.2f} s, bare {dk['bare_s']:.2f} s")
+
+
 # ------------------------------------------------------------------------------------ memory
 def peak_rss_mb(pid: int | str = "self") -> float:
     """Peak resident memory of a process [MB] (VmHWM). Not ``ru_maxrss``: Linux carries that over from the
@@ -408,7 +538,8 @@ def bench_ga(generations: int, pop: int, duration: float) -> dict:
 
 
 # ------------------------------------------------------------------------------------ report
-def report(info: dict, mj: dict, pb: dict, mem: dict, ga: dict, load_start: float, load_end: float) -> str:
+def report(info: dict, mj: dict, pb: dict, mem: dict, ga: dict, load_start: float, load_end: float,
+           dk: dict | None = None) -> str:
     n = mj["cores"]
     pbw = max(k for k in pb if isinstance(k, int))
     pb1 = min(k for k in pb if isinstance(k, int))
@@ -462,6 +593,8 @@ def report(info: dict, mj: dict, pb: dict, mem: dict, ga: dict, load_start: floa
          f"{ga['wall_s']:.1f} s", f"{ga['evals_per_s']:.1f} evals/s = **{ga['study_ratio']:.0f}x** the study's "
          f"~1 eval/s", "", f"< 120 s: {ok(ga['wall_s'] < 120)}"),
     ]
+    if dk is not None:
+        rows += drake_rows(dk)
     lines = [
         "# Performance",
         "",
@@ -516,6 +649,12 @@ def report(info: dict, mj: dict, pb: dict, mem: dict, ga: dict, load_start: floa
         "* **Peak memory**: the peak resident set (VmHWM in /proc) of a fresh process evaluating the "
         "population once (MuJoCo: the process itself, which holds the batch's Rollout; PyBullet: the "
         "largest worker). Not `ru_maxrss`, which Linux carries from parent to child through fork and exec.",
+        "* **Drake bare loop** (the limit): the same compiled plant (gaitlab's Drake model: the URDF, the PD "
+        "actuators, the floor) in the same number of spawned processes, on the same chunks: per episode the "
+        "initial state, then per control step the desired angles into the actuators' desired-state port and "
+        "`Simulator.AdvanceTo`; nothing recorded. **Drake gaitlab**: the `processes` executor as for PyBullet "
+        "(targets, the episode loop recording base pose, joints, torques, feet and contacts every control "
+        "step, fitness, failures). Measured where pydrake is installed.",
         "* **GA run**: `start_run` of the default GA (pop 8, truncation, uniform crossover, 5 % mutation, "
         "t_max jitter on odd generations) on MuJoCo with the default executor, run folder written every "
         "generation, wall time from start to end including model building.",
@@ -550,14 +689,15 @@ def main(argv=None) -> int:
     ap.add_argument("--ga-generations", type=int, default=100)
     ap.add_argument("--out", default=str(ROOT / "docs" / "performance.md"), help="'-': stdout only")
     ap.add_argument("--json", default=None, help="also write the raw numbers here")
-    ap.add_argument("--skip", default="", help="comma list of sections to skip: mujoco,pybullet,memory,ga")
+    ap.add_argument("--dk-repeats", type=int, default=3, help="repeats of the Drake measurements")
+    ap.add_argument("--skip", default="", help="comma list of sections to skip: mujoco,pybullet,drake,memory,ga")
     ap.add_argument("--from-json", default=None, help="only write the report from a --json file")
     ap.add_argument("--memory-child", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.from_json:
         d = json.loads(Path(args.from_json).read_text())
         pb = {int(k) if k.isdigit() else k: v for k, v in d["pybullet"].items()}
-        text = report(d["machine"], d["mujoco"], pb, d["memory"], d["ga"], *d["load"])
+        text = report(d["machine"], d["mujoco"], pb, d["memory"], d["ga"], *d["load"], dk=d.get("drake"))
         print(text) if args.out == "-" else Path(args.out).write_text(text)
         return 0
     if args.memory_child:
@@ -565,6 +705,7 @@ def main(argv=None) -> int:
         return 0
     if args.quick:
         args.pop, args.duration, args.repeats, args.pb_repeats, args.ga_generations = 8, 1.0, 2, 1, 3
+        args.dk_repeats = 1
     skip = set(args.skip.split(","))
     info = machine()
     load_start = load()
@@ -574,6 +715,8 @@ def main(argv=None) -> int:
     pb = (bench_pybullet(args.pop, args.duration, args.pb_repeats, (1, cores())) if "pybullet" not in skip
           else None)
     print("pybullet", json.dumps(pb, default=float), flush=True)
+    dk = bench_drake(args.pop, args.duration, args.dk_repeats, cores()) if "drake" not in skip else None
+    print(drake_line(dk) if "drake" not in skip else "drake: skipped (--skip)", flush=True)
     mem = {}
     if "memory" not in skip:
         for engine in ("mujoco", "pybullet"):
@@ -583,11 +726,12 @@ def main(argv=None) -> int:
     print("ga", json.dumps(ga), flush=True)
     load_end = load()
     if args.json:
-        Path(args.json).write_text(json.dumps({"machine": info, "mujoco": mj, "pybullet": pb, "memory": mem,
-                                               "ga": ga, "load": [load_start, load_end]}, indent=1, default=float))
+        Path(args.json).write_text(json.dumps({"machine": info, "mujoco": mj, "pybullet": pb, "drake": dk,
+                                               "memory": mem, "ga": ga, "load": [load_start, load_end]}, indent=1,
+                                              default=float))
     if mj is None or pb is None or not mem or ga is None:
         return 0
-    text = report(info, mj, pb, mem, ga, load_start, load_end)
+    text = report(info, mj, pb, mem, ga, load_start, load_end, dk=dk)
     if args.out == "-":
         print(text)
     else:
