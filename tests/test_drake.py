@@ -391,3 +391,25 @@ def test_imported_robots_are_refused(drake_backend):
 
     with pytest.raises(ConfigError, match="parametric robots only"):
         drake_backend.build(object())  # not a parametric RobotSpec (an imported model file)
+
+
+@pytest.mark.slow
+def test_cli_run_scored_on_three_engines_with_the_min(tmp_path):
+    """``--backend mujoco,pybullet,drake --aggregate min``: every gait scored on the three engines, the
+    optimizer sees the worst, each engine's score kept in evaluations.jsonl."""
+    import json
+
+    out = tmp_path / "run"
+    env = {**os.environ, "GAITLAB_NO_REPORT": "1"}
+    proc = subprocess.run([sys.executable, "-m", "gaitlab", "run", "--backend", "mujoco,pybullet,drake", "--aggregate",
+                           "min", "--generations", "1", "--pop-size", "4", "--duration", "0.5", "--quiet",
+                           "--out", str(out)], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    evals = [json.loads(line) for line in (out / "evaluations.jsonl").read_text().splitlines()]
+    assert len(evals) == 4
+    for e in evals:
+        assert set(e["scores"]) == {"mujoco", "pybullet", "drake"}
+        assert e["score"] == pytest.approx(min(e["scores"].values()), abs=1e-12)
+    assert len({round(e["scores"]["drake"] - e["scores"]["mujoco"], 9) for e in evals}) > 1  # different engines
+    best = json.loads((out / "best_gait.json").read_text())
+    assert "mujoco+pybullet+drake:min" in best["scores"]
