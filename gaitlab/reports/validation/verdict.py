@@ -13,6 +13,8 @@ SLIP_RELIES = 0.5
 SLIP_NOTICEABLE = 0.25
 #: relative change of distance across the timestep sweep above which a gait depends on the integrator
 TIMESTEP_SENSITIVE = 0.15
+#: every friction factor of the sweep other than 1 gives less than this share of the nominal distance: a peak
+PEAK_SHARE = 0.85
 #: a roll / pitch maximum reached before this time [s] is called a landing transient in the verdict
 TRANSIENT_S = 0.5
 
@@ -221,6 +223,11 @@ def verdict(report: dict) -> list[str]:
         else:
             out.append(f"On {e} the distance holds up from friction x{lo['factor']:g} to x{hi['factor']:g} "
                        f"({_fmt(dlo, 'm')} to {_fmt(dhi, 'm')}).")
+        others = [num(p["distance_m"]) for p in points if p["factor"] != 1.0]
+        if nominal > 0.05 and others and all(d is not None and d < PEAK_SHARE * nominal for d in others):
+            out.append(f"On {e} the nominal distance is a peak: every other friction factor gives less "
+                       f"({_fmt(min(others), 'm')} to {_fmt(max(others), 'm')} against {_fmt(nominal, 'm')}), "
+                       "so the gait is tuned to this very floor.")
         if any(p.get("flipped") for p in points):
             bad = ", ".join(f"x{p['factor']:g}" for p in points if p.get("flipped"))
             out.append(f"On {e} the robot flips at friction {bad}.")
