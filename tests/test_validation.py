@@ -25,8 +25,8 @@ def gaitlab(*args):
 @pytest.fixture(scope="module")
 def report_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("validate") / "report"
-    proc = gaitlab("validate", "--preset", "tripod", "--duration", 2, "--seeds", 2, "--frictions", "0.5,1",
-                   "--timesteps", "0.002,0.005", "--out", out)
+    proc = gaitlab("validate", "--preset", "tripod", "--backends", "mujoco,pybullet", "--duration", 2, "--seeds", 2,
+                   "--frictions", "0.5,1", "--timesteps", "0.002,0.005", "--out", out)
     assert proc.returncode == 0, proc.stderr
     assert "report:" in proc.stdout
     return out
@@ -94,6 +94,9 @@ def test_chromium_renders_the_plots(report_dir, tmp_path):
 
 @pytest.mark.slow
 def test_validate_run_folder_ranks_its_top_gaits(tmp_path):
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.reports.validation import installed_backends
+
     run = tmp_path / "run"
     proc = gaitlab("run", "--generations", 2, "--pop-size", 4, "--seed", 2, "--init", "random", "--duration", 2,
                    "--out", run, "--quiet")
@@ -109,8 +112,9 @@ def test_validate_run_folder_ranks_its_top_gaits(tmp_path):
     same = [k for k in range(3) if r["recorded_duration_s"][k] == 2.0]  # not a t_max-jittered generation
     assert same and np.allclose([r["scores"]["mujoco"][k] for k in same], [r["recorded"][k] for k in same],
                                 atol=1e-9)  # deterministic re-evaluation
-    assert "pybullet" in r["spearman"]
-    assert set(data["runs"]["transfer"][run.name]) == {"mujoco", "pybullet"}
+    engines = installed_backends(get_registry())  # the default: every installed engine (Drake too, if it is)
+    assert set(r["spearman"]) == set(engines) - {"mujoco"}
+    assert set(data["runs"]["transfer"][run.name]) == set(engines)
     html = (run / "report" / "report.html").read_text()
     assert "Transfer matrix" in html and html.count("data:image/png;base64,") == len(data["figures"])
 
