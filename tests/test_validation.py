@@ -213,3 +213,25 @@ def test_default_engines_are_the_installed_ones():
     real = installed_backends(get_registry())
     assert real[:2] == ("mujoco", "pybullet")
     assert ("drake" in real) == (importlib.util.find_spec("pydrake") is not None)
+
+
+def test_progress_bar_on_a_terminal():
+    import io
+
+    from rich.console import Console
+
+    from gaitlab.cli.validate import _Progress
+
+    progress = _Progress(quiet=False)
+    progress.console = Console(file=io.StringIO(), force_terminal=True, width=120)
+    with progress:
+        assert progress.bar is not None  # a rich bar, not plain lines
+        for k, what in enumerate(("mujoco: 1 episode(s) of 2 s", "drake: friction x0.5", "drake: standing height")):
+            progress(what, k, 3)
+            assert progress.bar.tasks[0].completed == k and progress.bar.tasks[0].description == what
+        progress("done", 3, 3)
+        assert progress.bar.tasks[0].finished
+    quiet = _Progress(quiet=True)
+    with quiet:
+        quiet("mujoco: 1 episode(s) of 2 s", 0, 3)
+        assert quiet.bar is None
