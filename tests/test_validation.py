@@ -25,8 +25,8 @@ def gaitlab(*args):
 @pytest.fixture(scope="module")
 def report_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("validate") / "report"
-    proc = gaitlab("validate", "--preset", "tripod", "--duration", 2, "--seeds", 2, "--frictions", "0.5,1",
-                   "--timesteps", "0.002,0.005", "--out", out)
+    proc = gaitlab("validate", "--preset", "tripod", "--backends", "mujoco,pybullet", "--duration", 2, "--seeds", 2,
+                   "--frictions", "0.5,1", "--timesteps", "0.002,0.005", "--out", out)
     assert proc.returncode == 0, proc.stderr
     assert "report:" in proc.stdout
     return out
@@ -94,6 +94,9 @@ def test_chromium_renders_the_plots(report_dir, tmp_path):
 
 @pytest.mark.slow
 def test_validate_run_folder_ranks_its_top_gaits(tmp_path):
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.reports.validation import installed_backends
+
     run = tmp_path / "run"
     proc = gaitlab("run", "--generations", 2, "--pop-size", 4, "--seed", 2, "--init", "random", "--duration", 2,
                    "--out", run, "--quiet")
@@ -109,8 +112,9 @@ def test_validate_run_folder_ranks_its_top_gaits(tmp_path):
     same = [k for k in range(3) if r["recorded_duration_s"][k] == 2.0]  # not a t_max-jittered generation
     assert same and np.allclose([r["scores"]["mujoco"][k] for k in same], [r["recorded"][k] for k in same],
                                 atol=1e-9)  # deterministic re-evaluation
-    assert "pybullet" in r["spearman"]
-    assert set(data["runs"]["transfer"][run.name]) == {"mujoco", "pybullet"}
+    engines = installed_backends(get_registry())  # the default: every installed engine (Drake too, if it is)
+    assert set(r["spearman"]) == set(engines) - {"mujoco"}
+    assert set(data["runs"]["transfer"][run.name]) == set(engines)
     html = (run / "report" / "report.html").read_text()
     assert "Transfer matrix" in html and html.count("data:image/png;base64,") == len(data["figures"])
 
@@ -139,3 +143,95 @@ def test_spearman_and_compare():
     assert rows["lateral_m"]["flag"] == "warn"   # more than 0.1 m
     assert rows["flipped"]["flag"] == "warn"
     assert rows["cot"]["flag"] is None           # undefined on both
+
+
+# ------------------------------------------------------------------------------- three engines (engine-free)
+THREE = {"mujoco": {"distance_m": 2.0, "slip_distance_ratio": 0.12, "flipped": False, "lateral_m": 0.0},
+         "pybullet": {"distance_m": 1.0, "slip_distance_ratio": 0.55, "flipped": True, "lateral_m": 0.05},
+         "drake": {"distance_m": 1.9, "slip_distance_ratio": 0.15, "flipped": False, "lateral_m": 0.3}}
+
+
+def test_three_engines_pairwise_agreement_and_the_outlier():
+    from gaitlab.reports.validation import outlier_sentence
+
+    rows = {r["metric"]: r for r in compare(THREE)}
+    slip = rows["slip_distance_ratio"]
+    assert slip["pairs"] == {"mujoco|pybullet": False, "mujoco|drake": True, "pybullet|drake": False}
+    assert slip["outlier"] == "pybullet" and slip["flag"] == "warn"
+    assert outlier_sentence(slip, list(THREE)) == ("PyBullet slides: 55 % slip where MuJoCo and Drake give 12 % and "
+                                                   "15 % (tolerance 0.1).")
+    assert rows["distance_m"]["outlier"] == "pybullet"
+    assert outlier_sentence(rows["distance_m"], list(THREE)).startswith("PyBullet walks less far: 1 m where")
+    assert rows["flipped"]["outlier"] == "pybullet"
+    assert outlier_sentence(rows["flipped"], list(THREE)) == "PyBullet flips where MuJoCo and Drake do not."
+    # lateral: mujoco ~ pybullet, pybullet ~ drake? no (0.25 > 0.1); mujoco ~ drake? no: drake is the outlier
+    assert rows["lateral_m"]["outlier"] == "drake"
+    assert rows["cot"]["outlier"] is None and rows["cot"]["flag"] is None  # undefined everywhere
+
+
+def test_no_outlier_without_a_majority_or_with_two_engines():
+    from gaitlab.reports.validation import find_outlier
+
+    chain = {"a": {"distance_m": 1.0}, "b": {"distance_m": 1.12}, "c": {"distance_m": 1.3}}  # a~b, b~c, not a~c
+    row = {r["metric"]: r for r in compare(chain)}["distance_m"]
+    assert row["pairs"] == {"a|b": True, "a|c": False, "b|c": True}
+    assert row["flag"] == "warn" and row["outlier"] is None
+    two = {e: THREE[e] for e in ("mujoco", "pybullet")}
+    assert all(r["outlier"] is None for r in compare(two))
+    assert find_outlier(["a", "b", "c"], {"a|b": False, "a|c": False, "b|c": None}) is None  # c undefined
+
+
+def test_three_engine_verdict_names_the_outlier_and_counts_them():
+    from gaitlab.reports.validation.verdict import agreement_lines
+
+    report = {"backends": list(THREE), "metrics": THREE}
+    rows = [r for r in compare(THREE) if not r.get("info")]
+    lines = agreement_lines(report, rows)
+    assert lines[0].startswith("0 of 4 compared metrics agree between all 3 engines (mujoco, pybullet, drake)")
+    assert "PyBullet slides: 55 % slip where MuJoCo and Drake give 12 % and 15 % (tolerance 0.1)." in lines
+    assert any(line.startswith("The gait walks the same distance on MuJoCo and Drake but not on PyBullet")
+               for line in lines)
+    assert lines[-1] == ("Where two engines agree and one does not, the odd one out is PyBullet on 3 metrics "
+                         "(forward distance, foot slip / distance, flipped); Drake on 1 metric (lateral drift).")
+
+
+def test_default_engines_are_the_installed_ones():
+    import importlib.util
+
+    from gaitlab.engine.registry import PluginSpec, Registry, get_registry
+    from gaitlab.reports.validation import installed_backends
+
+    def registry(drake_requires):
+        reg = Registry()
+        for name, req in (("drake", drake_requires), ("pybullet", ("numpy",)), ("mujoco", ("numpy",)),
+                          ("other", ())):
+            reg.specs["backend"][name] = PluginSpec("backend", name, "gaitlab:__name__", req)
+        return reg
+
+    assert installed_backends(registry(("gaitlab_not_a_module",))) == ("mujoco", "pybullet", "other")
+    assert installed_backends(registry(("numpy",))) == ("mujoco", "pybullet", "drake", "other")
+    real = installed_backends(get_registry())
+    assert real[:2] == ("mujoco", "pybullet")
+    assert ("drake" in real) == (importlib.util.find_spec("pydrake") is not None)
+
+
+def test_progress_bar_on_a_terminal():
+    import io
+
+    from rich.console import Console
+
+    from gaitlab.cli.validate import _Progress
+
+    progress = _Progress(quiet=False)
+    progress.console = Console(file=io.StringIO(), force_terminal=True, width=120)
+    with progress:
+        assert progress.bar is not None  # a rich bar, not plain lines
+        for k, what in enumerate(("mujoco: 1 episode(s) of 2 s", "drake: friction x0.5", "drake: standing height")):
+            progress(what, k, 3)
+            assert progress.bar.tasks[0].completed == k and progress.bar.tasks[0].description == what
+        progress("done", 3, 3)
+        assert progress.bar.tasks[0].finished
+    quiet = _Progress(quiet=True)
+    with quiet:
+        quiet("mujoco: 1 episode(s) of 2 s", 0, 3)
+        assert quiet.bar is None
