@@ -172,6 +172,12 @@ class Backend(Component, abc.ABC):
         where the engine does not report it."""
         return None
 
+    def model_approximations(self, model: Any) -> tuple[str, ...]:
+        """Where ``model`` departs from its robot's description by an approximation of the engine's, each in
+        words (e.g. ``"armature approximated on PyBullet (...)"``); validation reports print them. () where
+        the model is what the robot describes."""
+        return ()
+
     def close(self) -> None:
         """Release engine resources (idempotent)."""
 

@@ -182,6 +182,10 @@ class PybulletBackend(Backend):
 
         return model_mass(self, model)
 
+    def model_approximations(self, model: PybulletModel) -> tuple[str, ...]:
+        """What PyBullet approximates in ``model`` (an imported robot's joint armature), in words."""
+        return tuple(model.approximations)
+
     def urdf(self, robot: RobotSpec) -> str:
         """The URDF text this backend loads for ``robot``."""
         return urdf_xml(robot)

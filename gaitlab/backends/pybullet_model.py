@@ -28,6 +28,8 @@ class PybulletModel:
     #: frame (PyBullet reports the inertial frame; a Rollout gives the link frame). None: they coincide.
     base_inertial: tuple | None = None
     foot_points: np.ndarray | None = None  # (L', 3) an imported robot's foot points in the foot link frames [m]
+    #: where this model departs from the robot's description by an approximation, in words (validation reports)
+    approximations: tuple[str, ...] = ()
 
     def servo_list(self) -> list[tuple[float, float, float]]:
         """(kp, kv, tau_max) of each present joint, as floats, for the servo loop."""

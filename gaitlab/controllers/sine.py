@@ -10,6 +10,11 @@ controller's A, B, C (B drawn from the study's discrete frequencies {0, 2, 4, 6}
 Without an offset term every joint oscillates about its zero angle (femur horizontal, tibia vertical),
 and a femur lift that leads the coxa swing by a quarter cycle is written as a phase shift:
 ``-lift cos(x) = lift sin(x + 3 pi / 2)``.
+
+Presets ``tripod``, ``ripple`` and ``wave`` exist for every robot: the coxa-femur-tibia law of :meth:`SineController.gait`
+on the parametric robots, and :meth:`SineController.generic_gait` (the same leg phases, the first joint of a
+leg swinging, the others a quarter cycle ahead) on legs of any other joints, an imported robot's, so that a
+run's default start (the GA's ``init = tripod``) works on any legged robot.
 """
 
 from __future__ import annotations
@@ -81,9 +86,40 @@ class SineController(Controller):
 
     # ------------------------------------------------------------------------------ presets
     def presets(self) -> dict[str, np.ndarray]:
-        if not three_joint_legs(self.robot):  # the gait law below moves a coxa, a femur and a tibia
-            return {}
+        if not three_joint_legs(self.robot):  # any other legs (an imported robot): the generic law
+            return {g: self.generic_gait(gait_phases(self.robot, g)) for g in ("tripod", "ripple", "wave")}
         return {"tripod": self.tripod(), "ripple": self.ripple(), "wave": self.wave()}
+
+    def generic_gait(self, phases: np.ndarray, omega: float = 6.0, amplitude: float = 0.1) -> np.ndarray:
+        """A phase-pattern gait for legs of any number of joints (an imported robot's), about the neutral pose.
+
+        Leg i's first joint (base outwards) swings as ``a sin(omega t + phi_i)``; its other joints move a
+        quarter cycle ahead (``a sin(omega t + phi_i + 3 pi / 2)``), as the femur and tibia of :meth:`gait`.
+        Each amplitude ``a`` is ``amplitude``, cut to 0.4 of the joint's range (a joint that stands at a
+        limit, as a neutral angle moved into the range may, moves to one side of it, clipped the other half
+        cycle). Which way a joint's positive
+        angle turns is the model file's: the pattern is a start for the search, not a tuned gait.
+
+        Args:
+            phases: (L,) leg phases phi_i [rad] (:func:`gaitlab.controllers.gaits.gait_phases`).
+            omega: stride frequency [rad/s]; amplitude: the largest joint amplitude [rad].
+
+        Returns:
+            (P,) parameters, joint-major ``[A, B, C]``.
+        """
+        phases = np.asarray(phases, dtype=float)
+        if phases.shape != (self.robot.n_legs,):
+            raise ValueError(f"phases must have shape ({self.robot.n_legs},), got {phases.shape}")
+        two_pi = 2 * math.pi
+        limits = np.asarray(self.robot.joint_limits, dtype=float)
+        a_lo, a_hi = BOUNDS["A"]
+        amp = np.clip(np.minimum(amplitude, 0.4 * (limits[:, 1] - limits[:, 0])), a_lo, a_hi)
+        p = np.zeros((self.n_joints, 3))
+        for leg, phi in enumerate(phases):
+            for k, j in enumerate(self.robot.leg_joints[leg]):
+                c = phi if k == 0 else phi + 1.5 * math.pi
+                p[j] = [amp[j], omega, c % two_pi]
+        return p.reshape(-1)
 
     def gait(self, phases: np.ndarray, omega: float = 6.0, coxa_amp: float = 0.35,
              lift: float = 0.35) -> np.ndarray:

@@ -27,25 +27,32 @@ def contact_intervals(contact: np.ndarray, t: np.ndarray) -> list[tuple[float, f
 
 
 def gait_figure(t: np.ndarray, targets: np.ndarray, joint_pos: np.ndarray, contact: np.ndarray,
-                leg_names: tuple[str, ...], title: str = "", window: float | None = 4.0):
+                leg_names: tuple[str, ...], title: str = "", window: float | None = 4.0,
+                leg_joints: tuple[tuple[int, ...], ...] | None = None):
     """Joint targets and angles per joint kind, above the gait diagram (stance bars per leg).
 
     Args:
         t: (T,) sample times [s]; targets, joint_pos: (T, J) [rad]; contact: (T, L) foot on the floor.
         leg_names: (L,) names; window: seconds shown from the end of the episode (None: all).
+        leg_joints: (L,) per leg its joint indices (an imported robot's legs of any joints): the rows are
+            then the first, second and third joint of each leg, base outwards; default 3 per leg.
     """
     plt = _plt()
     n_l = len(leg_names)
     fig, axes = plt.subplots(4, 1, figsize=(8, 8.5), sharex=True, gridspec_kw={"height_ratios": [1, 1, 1, 1.3]})
     sel = slice(None) if window is None else t >= t[-1] - window
     cmap = plt.get_cmap("tab10")
+    generic = leg_joints is not None and any(len(idx) != 3 for idx in leg_joints)
     for k, kind in enumerate(JOINT_KINDS):
         ax = axes[k]
         for leg in range(n_l):
-            j = 3 * leg + k
+            idx = leg_joints[leg] if leg_joints is not None else range(3 * leg, 3 * leg + 3)
+            if k >= len(idx):
+                continue
+            j = idx[k]
             ax.plot(t[sel], joint_pos[sel, j], color=cmap(leg), lw=1.4, label=leg_names[leg])
             ax.plot(t[sel], targets[sel, j], color=cmap(leg), lw=0.8, ls="--")
-        ax.set_ylabel(f"{kind} [rad]")
+        ax.set_ylabel(f"joint {k + 1} [rad]" if generic else f"{kind} [rad]")
         ax.grid(alpha=0.3)
     axes[0].legend(ncol=n_l, fontsize=7, loc="upper right", title="solid: angle, dashed: target", title_fontsize=7)
     ax = axes[3]

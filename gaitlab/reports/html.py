@@ -174,6 +174,9 @@ def subject_lines(gait: dict) -> list[tuple[str, str]]:
         lines.append(("models", "; ".join(
             f"{e}: {m['mass_kg']:.3f} kg, {m['legs']} legs, {m['joints']} joints, stands at "
             f"{m['standing_height_m']:.3f} m" for e, m in gait["models"].items())))
+        approx = [f"{e}: {a}" for e, m in gait["models"].items() for a in m.get("approximations") or ()]
+        if approx:
+            lines.append(("approximations", "; ".join(approx)))
     if gait["seeds"] > 1:
         lines.append(("seeds", f"{gait['seeds']} episodes per engine: the nominal one and {gait['seeds'] - 1} with "
                                f"servo-command noise (std {gait['noise_std']:g} rad); values are mean ± std"))

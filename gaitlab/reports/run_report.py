@@ -316,7 +316,7 @@ def write_run_report(run_dir: str | Path, out: str | Path | None = None, options
                                             "the floor (stance bars)",
                         _png(gait_figure(ro.t, best["targets"], ro.joint_pos[0], ro.foot_contact[0],
                                          best["robot"].leg_names, title=f"best gait on {spec_backend(data.config)}, "
-                                         f"{best['defects']}"))))
+                                         f"{best['defects']}", leg_joints=best["robot"].leg_joints))))
         try:
             figures.append(("damage.png", f"The damage: {best['defects']} (red square: locked joint, open circle: "
                                           "freed joint, orange: weak servo, blue: slippery foot, dashed: removed leg)",

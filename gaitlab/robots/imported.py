@@ -29,7 +29,8 @@ the right, rear to front on the left), and ordered around the body that way, as 
 
 The engines build their models from the file itself (``gaitlab.backends``): MuJoCo compiles MJCF and
 URDF; PyBullet loads URDF, and MJCF through ``loadMJCF`` only where that is faithful (same mass, same
-joints, no joint armature), else it refuses in one line.
+joints), else it refuses in one line; a joint's armature, which PyBullet does not model, it approximates
+(the reflected rotor inertia added to the child link about the joint axis, flagged in validation reports).
 
 Units: metres, kilograms, radians, newton-metres, seconds.
 """
@@ -357,7 +358,9 @@ def import_robot(path: str | None = None, legs: str | None = None, kp: float | N
                 tau = float(torque_limit) if torque_limit is not None else tau
             q0 = pose_of.get(j, min(max(0.0, float(lo)), float(hi)))
             joints_out.append(ImportedJoint(f"{leg_name}.{model.joint(j).name}", model.joint(j).name,
-                                            (float(lo), float(hi)), float(k), float(d), float(tau), source, q0))
+                                            (float(lo), float(hi)), float(k), float(d), float(tau), source, q0,
+                                            armature=float(model.dof_armature[model.jnt_dofadr[j]]),
+                                            damping=float(model.dof_damping[model.jnt_dofadr[j]])))
         # the foot point: the lowest end of the foot body's collision geoms (a capsule's or cylinder's ends)
         cands = []
         for g in geoms_of[foot] or []:

@@ -31,6 +31,11 @@ class ImportedJoint:
         initial: the angle the robot starts in [rad].
         servo_source: where the servo comes from (``file position actuator``, ``file motor``, ``URDF
             effort``, ``derived``, ``option``).
+        armature: the file's armature of the joint (reflected rotor inertia) [kg m^2]; MuJoCo adds it to
+            the joint's diagonal of the mass matrix, PyBullet approximates it
+            (:func:`gaitlab.backends.pybullet_import.add_armature`).
+        damping: the file's passive joint damping [N m s/rad] (MuJoCo applies it; PyBullet's servo adds it
+            to ``kv`` where its loader dropped it).
     """
 
     name: str
@@ -41,6 +46,8 @@ class ImportedJoint:
     torque_limit: float
     servo_source: str
     initial: float = 0.0
+    armature: float = 0.0
+    damping: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -81,7 +88,7 @@ class ImportedRobot:
         legs: (L,) the legs, around the body; joints: (J,) the actuated hinges, leg-major.
         mass: total mass [kg]; spawn_height: base height at which the robot is placed [m].
         base_com: (3,) the base's centre of mass in its frame [m] (base_pos of a Rollout is the frame's origin).
-        armature: the largest armature (rotor inertia) of a leg joint [kg m^2] (PyBullet has none).
+        armature: the largest armature (rotor inertia) of a leg joint [kg m^2] (each joint's: ``joints[k].armature``).
         rigid: file joints made rigid (off the leg chains, or not hinges), with the reason.
         notes: what the import could not map, for ``inspect``.
     """

@@ -44,8 +44,8 @@ STAND_DURATION = 1.0
 
 def model_summary(backend, robot, control_dt: float = 0.01) -> dict:
     """What ``backend`` loads for ``robot``: total mass [kg] (the engine's own sum where the backend tells
-    it), actuated joints, and the standing height [m] (base height after holding the initial pose for
-    ``STAND_DURATION``)."""
+    it), actuated joints, the standing height [m] (base height after holding the initial pose for
+    ``STAND_DURATION``) and the engine's approximations of the model (:meth:`Backend.model_approximations`)."""
     import numpy as np
 
     model = backend.build(robot)
@@ -56,7 +56,8 @@ def model_summary(backend, robot, control_dt: float = 0.01) -> dict:
     tail = max(1, int(round(0.2 / control_dt)))
     return {"mass_kg": float(mass) if mass is not None else float(robot.total_mass),
             "joints": int(np.sum(robot.joint_present)), "legs": int(np.sum(robot.present)),
-            "standing_height_m": float(np.mean(ro.base_pos[0, -tail:, 2]))}
+            "standing_height_m": float(np.mean(ro.base_pos[0, -tail:, 2])),
+            "approximations": list(backend.model_approximations(model))}
 
 
 def validate_gait(subject: Subject, options: Options, registry=None, progress=None) -> GaitReport:
