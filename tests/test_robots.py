@@ -163,7 +163,7 @@ def test_a1_on_both_engines_same_model_and_a_short_evolution(tmp_path):
 
 
 @needs_ant
-def test_ant_mjcf_on_mujoco_and_refused_by_pybullet(tmp_path):
+def test_ant_mjcf_on_mujoco_and_approximated_on_pybullet(tmp_path):
     from gaitlab.engine.episode import make_backend
     from gaitlab.engine.registry import get_registry
     from gaitlab.runs.config import RunConfig
@@ -174,8 +174,8 @@ def test_ant_mjcf_on_mujoco_and_refused_by_pybullet(tmp_path):
     hips = [j for j in ant.joints if "hip" in j.file_name]
     assert all(np.allclose(j.limits, np.radians([-30, 30])) for j in hips)  # degrees in the file
     assert all(j.servo_source == "file motor" and j.torque_limit == 150.0 for j in ant.joints)  # gear 150
-    with make_backend(get_registry(), "pybullet") as be, pytest.raises(ConfigError, match="armature"):
-        be.build(ant)
+    with make_backend(get_registry(), "pybullet") as be:  # loaded, its armature approximated
+        assert any("armature approximated" in n for n in be.model_approximations(be.build(ant)))
     res = start_run(RunConfig(robot=str(ANT), controller="sine", generations=2, duration=0.5,
                               optimizer_config={"init": "random", "pop_size": 4}), out=tmp_path / "r")
     assert np.isfinite(res.best_score)
