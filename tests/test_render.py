@@ -150,7 +150,7 @@ def test_view_without_a_display_says_so(capsys, monkeypatch):
     assert rc == 2 and "needs a display" in err and "gaitlab render" in err and err.count("\n") == 1
 
 
-def test_an_imported_model_renders_on_mujoco_and_pybullet_says_why_not(tmp_path, capsys, can_render_mujoco):
+def test_an_imported_model_renders_on_mujoco_and_pybullet(tmp_path, capsys, can_render_mujoco):
     from pathlib import Path
 
     gym = pytest.importorskip("gymnasium")
@@ -167,5 +167,12 @@ def test_an_imported_model_renders_on_mujoco_and_pybullet_says_why_not(tmp_path,
     assert rc == 0, err
     frames = iio.imread(tmp_path / "ant.gif", index=None)
     assert frames.shape == (5, 60, 80, 3) and frames.std() > 10
-    rc, out, err = _main(["render", gait, "--backend", "pybullet", "--out", tmp_path / "ant-pb.gif"], capsys)
-    assert rc == 2 and len(err.strip().splitlines()) == 1 and "mujoco" in err, err  # why not, and where to go
+    rc, out, err = _main(["render", gait, "--backend", "pybullet", "--out", tmp_path / "ant-pb.gif", "--duration",
+                          0.5, "--width", 80, "--height", 60, "--fps", 10], capsys)
+    assert rc == 0, err
+    pb = iio.imread(tmp_path / "ant-pb.gif", index=None)
+    assert pb.shape == (5, 60, 80, 3) and pb.std() > 10
+    # the robot is drawn where the camera follows it, at the centre: the centre differs from the floor around it
+    centre = pb[:, 20:40, 30:50].astype(float).mean(axis=(1, 2))
+    rim = np.concatenate([pb[:, :8], pb[:, -8:]], axis=1).astype(float).mean(axis=(1, 2))
+    assert np.all(np.abs(centre - rim).max(axis=-1) > 20)

@@ -378,13 +378,11 @@ class PybulletBackend(Backend):
 
     def render(self, model: PybulletModel, states, camera, options) -> np.ndarray:
         """(F, H, W, 3) uint8 frames of poses of ``model``'s robot, drawn by TinyRenderer in a client of their
-        own (:mod:`gaitlab.backends.render_pybullet`)."""
+        own (:mod:`gaitlab.backends.render_pybullet`); an imported robot from its model file."""
         from gaitlab.backends.render_pybullet import render_frames
-        from gaitlab.engine.render import RenderUnavailable
 
-        if not isinstance(model.robot, RobotSpec):
-            raise RenderUnavailable(f"PyBullet renders gaitlab's own robot descriptions only, not the imported "
-                                    f"model {model.robot.name!r}: render it with --backend mujoco")
+        if not isinstance(model.robot, RobotSpec):  # an imported robot: drawn from its own model file
+            return render_frames(self._p, None, model, states, camera, options)
         return render_frames(self._p, self.urdf(model.robot), model, states, camera, options)
 
     def close(self) -> None:

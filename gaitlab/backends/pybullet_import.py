@@ -165,6 +165,30 @@ def _mujoco_masses(p, cid: int, body: int, info: list, robot) -> bool:
     return True
 
 
+def load_body(p, cid: int, robot, z0: float = 1.0) -> int:
+    """Load ``robot``'s model file into PyBullet client ``cid`` as it is (its URDF with the rigid joints
+    fixed, or its MJCF through ``loadMJCF``, the other bodies of the file removed) -> the body id."""
+    with tempfile.TemporaryDirectory() as tmp:
+        if robot.format == "urdf":
+            try:
+                return p.loadURDF(_urdf_copy(robot, tmp), [0, 0, z0], [0, 0, 0, 1],
+                                  flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+            except p.error as exc:
+                raise ConfigError(f"pybullet cannot load {robot.path}: {exc}") from exc
+    try:
+        bodies = p.loadMJCF(robot.path, physicsClientId=cid)
+    except p.error as exc:
+        raise ConfigError(f"pybullet cannot load {robot.path}: {exc}") from exc
+    named = [b for b in bodies if p.getBodyInfo(b, physicsClientId=cid)[0].decode() == robot.base]
+    if not named:
+        raise ConfigError(f"pybullet cannot load {os.path.basename(robot.path)} faithfully: no body "
+                          f"{robot.base!r} among the {len(bodies)} it loaded")
+    for other in bodies:
+        if other != named[0]:
+            p.removeBody(other, physicsClientId=cid)
+    return named[0]
+
+
 def build_imported(backend, robot):
     """Load an imported robot into ``backend`` (a PybulletBackend) -> PybulletModel."""
     from gaitlab.backends.pybullet_model import PybulletModel
@@ -175,26 +199,7 @@ def build_imported(backend, robot):
     cid = backend._connect()
     plane = p.createMultiBody(0, p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid), physicsClientId=cid)
     z0 = robot.spawn_height
-    with tempfile.TemporaryDirectory() as tmp:
-        if robot.format == "urdf":
-            try:
-                body = p.loadURDF(_urdf_copy(robot, tmp), [0, 0, z0], [0, 0, 0, 1],
-                                  flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
-            except p.error as exc:
-                raise ConfigError(f"pybullet cannot load {robot.path}: {exc}") from exc
-        else:
-            try:
-                bodies = p.loadMJCF(robot.path, physicsClientId=cid)
-            except p.error as exc:
-                raise ConfigError(f"pybullet cannot load {robot.path}: {exc}") from exc
-            named = [b for b in bodies if p.getBodyInfo(b, physicsClientId=cid)[0].decode() == robot.base]
-            if not named:
-                raise ConfigError(f"pybullet cannot load {os.path.basename(robot.path)} faithfully: no body "
-                                  f"{robot.base!r} among the {len(bodies)} it loaded")
-            body = named[0]
-            for other in bodies:
-                if other != body:
-                    p.removeBody(other, physicsClientId=cid)
+    body = load_body(p, cid, robot, z0)
     n = p.getNumJoints(body, physicsClientId=cid)
     info = [p.getJointInfo(body, j, physicsClientId=cid) for j in range(n)]
     joint_index = {i[1].decode(): i[0] for i in info}

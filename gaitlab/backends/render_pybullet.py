@@ -70,21 +70,29 @@ def _link_indices(p, cid: int, body: int) -> dict[str, int]:
 class _Scene:
     """A private DIRECT client holding the floor, the robot and the stump markers."""
 
-    def __init__(self, p, urdf_text: str, robot):
+    def __init__(self, p, urdf_text: str | None, robot, base_inertial: tuple | None = None):
         import pybullet_data
 
         self.p = p
         self.cid = cid = p.connect(p.DIRECT)
+        #: an imported robot's base centre of mass (3,) and inertial frame (x, y, z, w) in its link frame:
+        #: PyBullet places a base by its inertial frame, a FrameState gives the link frame
+        self.base_inertial = base_inertial
         try:
             plane = p.loadURDF(os.path.join(pybullet_data.getDataPath(), "plane.urdf"), physicsClientId=cid)
             with tempfile.TemporaryDirectory() as tmp:
                 _floor_texture(p, cid, plane, tmp)
-                path = os.path.join(tmp, f"{robot.name}.urdf")
-                with open(path, "w") as f:
-                    f.write(urdf_text)
-                self.body = p.loadURDF(path, [0, 0, 1], [0, 0, 0, 1], physicsClientId=cid)
+                if urdf_text is None:  # an imported robot: its own model file, as the backend loads it
+                    from gaitlab.backends.pybullet_import import load_body
+
+                    self.body = load_body(p, cid, robot)
+                else:
+                    path = os.path.join(tmp, f"{robot.name}.urdf")
+                    with open(path, "w") as f:
+                        f.write(urdf_text)
+                    self.body = p.loadURDF(path, [0, 0, 1], [0, 0, 0, 1], physicsClientId=cid)
             self.links = _link_indices(p, cid, self.body)
-            names = np.array(robot.joint_names)[robot.joint_present]
+            names = np.array(robot.file_joint_names if urdf_text is None else robot.joint_names)[robot.joint_present]
             self.joints = [self.links[n] for n in names]
             self.stumps: list[int] = []
         except BaseException:
@@ -113,7 +121,12 @@ class _Scene:
     def pose(self, base_pos, base_quat, q, stumps: np.ndarray) -> None:
         p, cid = self.p, self.cid
         w, x, y, z = (float(v) for v in base_quat)
-        p.resetBasePositionAndOrientation(self.body, base_pos.tolist(), [x, y, z, w], physicsClientId=cid)
+        if self.base_inertial is None:
+            p.resetBasePositionAndOrientation(self.body, base_pos.tolist(), [x, y, z, w], physicsClientId=cid)
+        else:  # the inertial frame of the base whose link frame is at (base_pos, base_quat)
+            com, orn = self.base_inertial
+            pos, quat = p.multiplyTransforms(base_pos.tolist(), [x, y, z, w], list(com), list(orn))
+            p.resetBasePositionAndOrientation(self.body, pos, quat, physicsClientId=cid)
         for j, angle in zip(self.joints, q.tolist()):
             p.resetJointState(self.body, j, angle, 0.0, physicsClientId=cid)
         if len(stumps):
@@ -126,11 +139,13 @@ class _Scene:
         self.p.disconnect(physicsClientId=self.cid)
 
 
-def render_frames(p, urdf_text: str, model, states: FrameStates, camera: CameraPath,
+def render_frames(p, urdf_text: str | None, model, states: FrameStates, camera: CameraPath,
                   options: RenderOptions) -> np.ndarray:
-    """(F, H, W, 3) uint8 frames of ``states`` for ``model`` (a PybulletModel) loaded from ``urdf_text``."""
+    """(F, H, W, 3) uint8 frames of ``states`` for ``model`` (a PybulletModel) loaded from ``urdf_text``, or,
+    with None, from the imported robot's own model file (its meshes and colours; the torso and feet painted
+    for the damage where the links carry gaitlab's names, as on the parametric robots)."""
     w, h = options.width, options.height
-    scene = _Scene(p, urdf_text, model.robot)
+    scene = _Scene(p, urdf_text, model.robot, base_inertial=None if urdf_text is not None else model.base_inertial)
     try:
         proj = p.computeProjectionMatrixFOV(fov=camera.fovy, aspect=w / h, nearVal=NEAR, farVal=FAR)
         eyes = camera.eye()
