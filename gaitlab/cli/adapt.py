@@ -7,6 +7,32 @@ import json
 import click
 
 
+def _warn_map_versions(map_path: str) -> None:
+    """One line on stderr where the installed engines differ from those the map records it was made with
+    (its ``__meta__`` ``versions``); a map that records none is not compared."""
+    from gaitlab.engine.versions import version_warning
+    from gaitlab.formats.artifacts import load_npz
+    from gaitlab.optimizers.maps import resolve_map_path
+
+    path = resolve_map_path(map_path or None)
+    line = version_warning(load_npz(path).get("versions"), f"map {path.name}")
+    if line:
+        click.echo(line, err=True)
+
+
+def _record_versions(out) -> dict:
+    """Add the installed engine versions to a bench folder's ``summary.json`` (``versions``)."""
+    from pathlib import Path
+
+    from gaitlab.engine.versions import engine_versions
+
+    f = Path(out) / "summary.json"
+    data = json.loads(f.read_text())
+    data.setdefault("versions", engine_versions())
+    f.write_text(json.dumps(data, indent=1) + "\n")
+    return data["versions"]
+
+
 def _split(values) -> list[str]:
     return [v.strip() for item in values for v in item.split(",") if v.strip()]
 
@@ -42,6 +68,7 @@ def adapt(scenario, defects, map_path, trials, backend, duration, seed, ite_opt,
     from gaitlab.studies.adapt import map_run_config
 
     bmap = load_map(map_path or None)
+    _warn_map_versions(map_path)
     opts = {}
     for item in ite_opt:
         opts.update(parse_kv(item, "--ite-opt"))
@@ -102,6 +129,7 @@ def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duratio
     names = [s.name for item in _split(scenarios) for s in expand(item)]
     opts = [o.replace(";", ",") for o in _split(optimizers)]
     bmap = load_map(map_path or None)
+    _warn_map_versions(map_path)
 
     def progress(rec):
         click.echo(f"[{rec['done']}/{rec['total']}] {rec['scenario']} {rec['optimizer']} seed {rec['seed']}: "
@@ -109,6 +137,7 @@ def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duratio
                    f"evals to 90 % {rec['evals_to_90']}", err=as_json)
 
     summary = run_bench(names, opts, list(range(seeds)), budget, out, bmap, backend, duration, noise, progress)
+    summary = {**summary, "versions": _record_versions(out)}
     try:
         plot_bench(summary["rows"], Path(out) / "curves.png")
     except ImportError:
@@ -151,6 +180,7 @@ def bench_transfer(scenarios, modes, seeds, generations, init, duration, out, as
                    f"PyBullet {p['pybullet']['score']:.3f} m, transfer {ratio} ({row['wall_s']:.0f} s)", err=as_json)
 
     summary = run_transfer(names, _split(modes), list(range(seeds)), generations, out, init, duration, progress)
+    summary = {**summary, "versions": _record_versions(out)}
     if as_json:
         click.echo(json.dumps(summary))
     else:
