@@ -19,7 +19,6 @@ import re
 import shlex
 import subprocess
 import sys
-import tomllib
 import types
 from pathlib import Path
 
@@ -154,7 +153,9 @@ def test_the_command_check_catches_a_wrong_option_and_command():
 
 
 # ------------------------------------------------------------------------------------ the plugin guide
+@pytest.mark.slow
 def test_the_plugin_guides_optimizer_package_runs_end_to_end(tmp_path):
+    tomllib = pytest.importorskip("tomllib", reason="Python 3.11's tomllib reads the guide's pyproject.toml")
     files = {b["file"]: b["code"] for b in blocks(ROOT / "docs" / "plugins.md") if b["file"]}
     assert {"pyproject.toml", "my_hill/plugin.py", "my_hill/hill.py"} <= set(files)
     pkg = tmp_path / "my-hill"

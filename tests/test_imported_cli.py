@@ -21,7 +21,7 @@ pytest.importorskip("pybullet")
 
 
 @pytest.mark.parametrize("model", [pytest.param(A1, id="urdf-a1"), pytest.param(ANT, id="mjcf-ant")])
-@pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
+@pytest.mark.parametrize("engine", ["mujoco", pytest.param("pybullet", marks=pytest.mark.slow)])
 def test_run_an_imported_robot_from_the_default_start(tmp_path, model, engine):
     if not model.is_file():
         pytest.skip(f"{model.name} is not installed")
