@@ -28,6 +28,14 @@ class EpisodicLearner(Component, abc.ABC):
     kind = "optimizer"
     #: The controller this learner's gaits belong to ("" for any).
     controller_name: ClassVar[str] = ""
+    #: Learners do not search a behaviour-performance map (see :attr:`gaitlab.api.optimizer.Optimizer.searches_map`).
+    searches_map: ClassVar[bool] = False
+
+    @classmethod
+    def training_damages(cls, config: Any) -> tuple[tuple[dict, ...], ...]:
+        """The damages this learner's prior was made under (see :meth:`gaitlab.api.optimizer.Optimizer.training_damages`).
+        Default: none."""
+        return ()
 
     def __init__(self, space, config: Any = None, rng: np.random.Generator | None = None, controller=None):
         self._init_config(config)

@@ -18,7 +18,8 @@ With ``priors=FILE`` (a prior set: :mod:`gaitlab.optimizers.priors`), the GP's p
 map alone: the candidates are the prior set's elites, scored under training damages, and after each trial
 IT&E uses the prior repertoire (the intact map, the mean over intact and damages, or one damage) under which
 the trials so far are likeliest (Pautrat et al. 2018), starting from the intact map (the first trial is plain
-IT&E's). A run on a damage the priors were trained on is refused.
+IT&E's); it stops as plain IT&E does, by the intact map's GP. A run on a damage the priors were trained on is
+refused.
 """
 
 from __future__ import annotations
@@ -172,10 +173,9 @@ class IntelligentTrialAndError(Optimizer):
         self.durations.append(float(info.get("duration", self.trial_duration)))
         self._last["measured"] = float(scores[0])
         self.prior_choice = self._choose_prior()
-        # the stop's bar: the best performance any repertoire's GP still predicts (one repertoire: IT&E's own),
-        # so that a pessimistic repertoire does not stop the search at a weak gait
-        self._last["max_predicted"] = max(float(self._gp(k).predict()[0].max()) for k in range(len(self._priors))) \
-            * self.trial_duration
+        # the stop's bar is plain IT&E's: the best performance the intact map's GP still predicts (the priors
+        # steer which gaits are tried, not when the search ends; a pessimistic repertoire would stop it early)
+        self._last["max_predicted"] = float(self._gp(0).predict()[0].max()) * self.trial_duration
 
     def generation_metrics(self) -> dict:
         return {k: v for k, v in self._last.items() if k != "row"}

@@ -186,6 +186,7 @@ def prune_map_file(src: str | Path, dst: str | Path, min_objective: float) -> tu
     ``src``). Raises ConfigError when ``src`` is not a map or no elite would be kept.
     """
     from gaitlab.formats.artifacts import dump_npz, load_npz
+    from gaitlab.formats.atomic import write_bytes_atomic
 
     source = load_map(src)  # validates the file
     raw = load_npz(source.source)
@@ -197,7 +198,7 @@ def prune_map_file(src: str | Path, dst: str | Path, min_objective: float) -> tu
                      "source_digest": source.digest()}
     if not out.get("versions") and Path(src).is_dir():  # a run folder records them in its config.json
         out["versions"] = _run_versions(Path(src))
-    Path(dst).write_bytes(dump_npz(out, compress=True))
+    write_bytes_atomic(dst, dump_npz(out, compress=True))
     return int(keep.sum()), source.size
 
 
@@ -228,6 +229,7 @@ def merge_map_files(sources: list[str | Path], dst: str | Path) -> int:
     Returns the number of elites written. Raises ConfigError for fewer than two sources or a mismatch.
     """
     from gaitlab.formats.artifacts import dump_npz, load_npz
+    from gaitlab.formats.atomic import write_bytes_atomic
 
     if len(sources) < 2:
         raise ConfigError("merging maps needs at least two maps")
@@ -246,5 +248,5 @@ def merge_map_files(sources: list[str | Path], dst: str | Path) -> int:
         out[k] = np.concatenate([np.asarray(r[k]) for r in raws])
     out["merged"] = {"sources": [m.source for m in maps], "digests": [m.digest() for m in maps],
                      "sizes": [m.size for m in maps]}
-    Path(dst).write_bytes(dump_npz(out, compress=True))
+    write_bytes_atomic(dst, dump_npz(out, compress=True))
     return int(sum(m.size for m in maps))

@@ -60,15 +60,16 @@ class PriorSet:
 
 
 def write_priors(path: str | Path, priors: PriorSet) -> Path:
-    """Write ``priors`` to ``path`` (an ``.npz`` of plain arrays); returns the path."""
+    """Write ``priors`` to ``path`` (an ``.npz`` of plain arrays, atomically); returns the path."""
     from gaitlab.formats.artifacts import dump_npz
+    from gaitlab.formats.atomic import write_bytes_atomic
 
     data = {"schema": SCHEMA, "rows": np.asarray(priors.rows, dtype=np.int64),
             "objectives": np.asarray(priors.objectives, dtype=float), "labels": list(priors.labels),
             "damages": [list(d) for d in priors.damages], "map_digest": priors.map_digest,
             "backend": priors.backend, "versions": dict(priors.versions)}
     path = Path(path)
-    path.write_bytes(dump_npz(data, compress=True))
+    write_bytes_atomic(path, dump_npz(data, compress=True))
     return path
 
 
