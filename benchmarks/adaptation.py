@@ -27,6 +27,8 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
 * ``leg-losses``: IT&E on the 21 one- and two-leg losses, 20 trials.
 * ``leg-losses-pybullet``: the same with the trials on PyBullet (the MuJoCo map as the prior), with the
   one-line summary over the losses above the per-loss table.
+* ``leg-losses-drake``: the same with the trials on Drake, an engine no shipped map was scored on (the
+  reality-gap protocol for a map scored on MuJoCo and PyBullet); about two hours on 2 cores.
 * ``leg-losses-priors`` / ``leg-losses-priors-pybullet``: the 21 losses with IT&E's damage-aware priors (the
   shipped prior set of the honest map, trained on shortened legs: no leg loss informs its own prior), trials on
   MuJoCo / PyBullet; run with ``--map hexapod-sincos-honest``.
@@ -64,6 +66,7 @@ EXPERIMENTS = {
     "leg-losses": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02),
     "leg-losses-pybullet": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02,
                                 backend="pybullet", table="settings+rows"),
+    "leg-losses-drake": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02, backend="drake"),
     "leg-losses-priors": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors=hexapod-sincos-honest"], budget=20,
                               noise=0.02),
     "leg-losses-priors-pybullet": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors=hexapod-sincos-honest"],

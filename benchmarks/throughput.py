@@ -120,6 +120,23 @@ def timed_cpu(fn, pids=()) -> tuple[float, float]:
     return wall, time.process_time() + sum(proc_cpu(p) for p in pids) - c0
 
 
+
+def paired_timings(bare, gaitlab, pids: dict, repeats: int) -> tuple[dict, dict, list]:
+    """Wall and CPU seconds [s] of ``repeats`` paired calls of ``bare()`` and ``gaitlab()`` (their order swapped
+    every other repeat), each CPU time summed over its pool's ``pids``, and the load average before and after
+    each repeat: ({"bare": [...], "gaitlab": [...]}, the same for CPU, loads)."""
+    t: dict[str, list[float]] = {"bare": [], "gaitlab": []}
+    cpu: dict[str, list[float]] = {"bare": [], "gaitlab": []}
+    loads = [load()]
+    for r in range(repeats):
+        order = [("bare", bare), ("gaitlab", gaitlab)]
+        for name, fn in order if r % 2 == 0 else order[::-1]:
+            wall, c = timed_cpu(fn, pids[name])
+            t[name].append(wall)
+            cpu[name].append(c)
+        loads.append(load())
+    return t, cpu, loads
+
 def pool_pids(pool) -> list[int]:
     """Worker pids of a concurrent.futures ProcessPoolExecutor (benchmark only: a private attribute)."""
     return list(pool._processes or {})
@@ -295,18 +312,9 @@ def _bench_pybullet_workers(n, ctx, backend_config, recipe, params, targets, n_s
     def gaitlab():
         generation_record(executor.evaluate(params))
 
-    t: dict[str, list[float]] = {"bare": [], "gaitlab": []}
-    cpu: dict[str, list[float]] = {"bare": [], "gaitlab": []}
     pids = {"bare": pool_pids(bare_pool), "gaitlab": pool_pids(executor._pool)}
     assert len(pids["bare"]) == len(pids["gaitlab"]) == n, pids
-    loads = [load()]
-    for r in range(repeats):
-        order = [("bare", bare), ("gaitlab", gaitlab)]
-        for name, fn in order if r % 2 == 0 else order[::-1]:
-            wall, c = timed_cpu(fn, pids[name])
-            t[name].append(wall)
-            cpu[name].append(c)
-        loads.append(load())
+    t, cpu, loads = paired_timings(bare, gaitlab, pids, repeats)
     executor.close()
     bare_pool.shutdown()
     return {"bare_s": med(t["bare"]), "gaitlab_s": med(t["gaitlab"]),
@@ -430,17 +438,8 @@ def bench_drake(pop: int, duration: float, repeats: int, workers: int) -> dict |
     def gaitlab():
         generation_record(executor.evaluate(params))
 
-    t: dict[str, list[float]] = {"bare": [], "gaitlab": []}
-    cpu: dict[str, list[float]] = {"bare": [], "gaitlab": []}
     pids = {"bare": pool_pids(bare_pool), "gaitlab": pool_pids(executor._pool)}
-    loads = [load()]
-    for r in range(repeats):
-        order = [("bare", bare), ("gaitlab", gaitlab)]
-        for name, fn in order if r % 2 == 0 else order[::-1]:
-            wall, c = timed_cpu(fn, pids[name])
-            t[name].append(wall)
-            cpu[name].append(c)
-        loads.append(load())
+    t, cpu, loads = paired_timings(bare, gaitlab, pids, repeats)
     executor.close()
     bare_pool.shutdown()
     return {"pop": pop, "duration": duration, "workers": workers, "repeats": repeats,

@@ -35,11 +35,11 @@ from gaitlab.runs.store import RunStore
 #: opposite legs, S3: two legs one apart, S4: two adjacent legs): median trials, median share of the best
 #: intact gait, of the intact tripod, and the share of runs ending at >= 90 % of the tripod.
 PUBLISHED = {
-    "Mailer et al. 2021, 20k map": {"trials": (2, 3, 8, 24), "share_best": (0.97, 0.97, 0.89, 0.59),
+    "Mailer et al. 2021, 20k map": {"engine": "PyBullet", "trials": (2, 3, 8, 24), "share_best": (0.97, 0.97, 0.89, 0.59),
                                     "share_tripod": "104-172 %", "runs_at_90_tripod": 0.91},
-    "Mailer et al. 2021, 40k map": {"trials": (2, 3, 7, 18), "share_best": (0.97, 0.97, 0.89, 0.67),
+    "Mailer et al. 2021, 40k map": {"engine": "PyBullet", "trials": (2, 3, 7, 18), "share_best": (0.97, 0.97, 0.89, 0.67),
                                     "share_tripod": "104-172 %", "runs_at_90_tripod": 0.91},
-    "Cully et al. 2015": {"trials": (2, 3, 8, 20), "share_best": None, "share_tripod": None, "runs_at_90_tripod": None},
+    "Cully et al. 2015": {"engine": "their own simulator (ODE)", "trials": (2, 3, 8, 20), "share_best": None, "share_tripod": None, "runs_at_90_tripod": None},
 }
 GROUPS = ("S1", "S2", "S3", "S4")
 #: Evaluation counts at which the best score is reported.

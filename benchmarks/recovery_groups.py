@@ -1,0 +1,105 @@
+"""The 21 leg losses by Cully et al.'s groups (S1-S4), several benchmark summaries side by side.
+
+    python benchmarks/recovery_groups.py docs/bench/leg-losses.json docs/bench/leg-losses-honest.json ...
+    python benchmarks/recovery_groups.py --quick      # the published MuJoCo summaries (CI)
+
+Each argument is a ``summary.json`` of ``gaitlab bench adapt`` over ``all-leg-loss`` (a ``LABEL=PATH`` names
+its rows); the table gives, per summary and group, the median trials (IT&E: to its stop), the median share
+of the map's best intact gait and of the intact tripod, the runs ending at or above 90 % of the tripod and
+the runs that hit the trial cap, with the published numbers below.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+QUICK = ["default map, MuJoCo trials=docs/bench/leg-losses.json", "honest map, MuJoCo trials=docs/bench/leg-losses-honest.json",
+         "honest map + priors, MuJoCo trials=docs/bench/leg-losses-priors.json",
+         "default map, PyBullet trials=docs/bench/leg-losses-pybullet.json",
+         "honest map, PyBullet trials=docs/bench/leg-losses-pybullet-honest.json"]
+
+
+def table(items: list[tuple[str, dict]]) -> str:
+    from gaitlab.engine.robots import build_robot
+    from gaitlab.studies.adapt import PUBLISHED, group_summary
+
+    robot = build_robot("hexapod")
+
+    def pct(v):
+        return "-" if v is None else f"{100 * v:.0f} %"
+
+    lines = ["| summary | trials on | S1 / S2 / S3 / S4: median trials | share of own reference | share of intact tripod "
+             "| runs >= 90 % of tripod | runs at the cap |", "|---|---|---|---|---|---|---|"]
+    for label, summary in items:
+        groups = group_summary(summary["rows"], robot, int(summary["budget"]))
+        for opt in dict.fromkeys(g["optimizer"] for g in groups):
+            mine = [g for g in groups if g["optimizer"] == opt]
+            n = sum(g["runs"] for g in mine)
+            hit = sum(g["runs_at_90_tripod"] for g in mine)
+            lines.append(
+                f"| {label} (`{opt}`) | {summary.get('backend', '(not recorded)')} | "
+                + " / ".join("-" if g["median_trials"] is None else f"{g['median_trials']:g}" for g in mine) + " | "
+                + " / ".join(pct(g["median_share"]) for g in mine) + " | "
+                + " / ".join(pct(g["median_share_tripod"]) for g in mine) + " | "
+                + f"{hit}/{n} ({100 * hit / n:.0f} %) | {sum(g['at_cap'] for g in mine)}/{n} |")
+    for name, p in PUBLISHED.items():
+        best = " / ".join(f"{100 * v:.0f} %" for v in p["share_best"]) if p["share_best"] else "-"
+        runs = f"{100 * p['runs_at_90_tripod']:.0f} %" if p["runs_at_90_tripod"] else "-"
+        lines.append(f"| {name} | {p['engine']} | {' / '.join(map(str, p['trials']))} | {best} | "
+                     f"{p['share_tripod'] or '-'} | {runs} | - |")
+    return "\n".join(lines) + "\n"
+
+
+def at_trials(items: list[tuple[str, dict]], ks=(1, 3, 5, 10, 20)) -> str:
+    """Per summary, after k trials (a run that stopped keeps its best): the median share of the intact tripod
+    per group and the share of the runs at or above 90 % of it: searches compared at equal trial counts."""
+    import numpy as np
+
+    from gaitlab.engine.robots import build_robot
+    from gaitlab.studies.adapt import GROUPS, loss_group
+
+    robot = build_robot("hexapod")
+    lines = ["| summary | after k trials | median share of intact tripod S1 / S2 / S3 / S4 | runs >= 90 % of tripod |",
+             "|---|---|---|---|"]
+    for label, summary in items:
+        for k in ks:
+            per: dict[str, list[float]] = {g: [] for g in GROUPS}
+            for row in summary["rows"]:
+                group = loss_group(row["scenario"], robot)
+                if group is None or row["intact_tripod"] <= 0:
+                    continue
+                for seed in row["per_seed"]:
+                    curve = seed["curve"]
+                    per[group].append(curve[min(k, len(curve)) - 1] / row["intact_tripod"])
+            every = np.concatenate([per[g] for g in GROUPS])
+            lines.append(f"| {label} | {k} | " + " / ".join(f"{100 * np.median(per[g]):.0f} %" for g in GROUPS)
+                         + f" | {100 * np.mean(every >= 0.9):.0f} % |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("summaries", nargs="*", help="LABEL=PATH or PATH of summary.json files")
+    ap.add_argument("--quick", action="store_true", help="the published MuJoCo summaries")
+    args = ap.parse_args(argv)
+    specs = QUICK if args.quick or not args.summaries else args.summaries
+    items = []
+    for spec in specs:
+        label, sep, path = spec.partition("=")
+        path = path if sep else label
+        p = Path(path) if Path(path).is_absolute() else ROOT / path
+        if not p.is_file():
+            if args.quick:
+                continue
+            raise SystemExit(f"{path}: no such summary")
+        items.append((label if sep else p.stem, json.loads(p.read_text())))
+    sys.stdout.write(table(items) + "\n" + at_trials(items))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
