@@ -4,6 +4,8 @@ with the expected frame count and size. MuJoCo's tests skip only where no headle
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -176,3 +178,21 @@ def test_an_imported_model_renders_on_mujoco_and_pybullet(tmp_path, capsys, can_
     centre = pb[:, 20:40, 30:50].astype(float).mean(axis=(1, 2))
     rim = np.concatenate([pb[:, :8], pb[:, -8:]], axis=1).astype(float).mean(axis=(1, 2))
     assert np.all(np.abs(centre - rim).max(axis=-1) > 20)
+
+
+def test_mujoco_renders_after_dm_control_was_imported():
+    """dm_control is imported without its renderer (MUJOCO_GL=disable): MuJoCo's own renderer must still work
+    in that process (it chose its OpenGL platform before the switch). Each in a fresh process."""
+    import subprocess
+    import sys
+
+    render = ("import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\"1\"/>"
+              "</worldbody></mujoco>'); r = mujoco.Renderer(m, 32, 32); r.update_scene(mujoco.MjData(m)); "
+              "print(r.render().shape)")
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    alone = subprocess.run([sys.executable, "-c", render], capture_output=True, text=True, timeout=120, env=env)
+    if alone.returncode != 0:
+        pytest.skip("MuJoCo cannot render offscreen here (no EGL)")
+    after = subprocess.run([sys.executable, "-c", "from gaitlab.robots.mjcf import import_dm_control; "
+                            "import_dm_control(); " + render], capture_output=True, text=True, timeout=120, env=env)
+    assert after.returncode == 0 and "(32, 32, 3)" in after.stdout, after.stderr[-500:]

@@ -45,6 +45,8 @@ def import_dm_control() -> None:
     if "dm_control.mujoco" in sys.modules:
         return
     os.environ.setdefault("MUJOCO_GL", "egl")  # MuJoCo's renderer: headless, never an X display
+    import mujoco  # noqa: F401  (first, so that its renderer picks MUJOCO_GL's platform; it opens no display)
+
     saved = os.environ["MUJOCO_GL"]
     os.environ["MUJOCO_GL"] = "disable"
     try:
