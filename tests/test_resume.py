@@ -106,7 +106,7 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path, reference, mom
     done = len(store.read_metrics())
     assert done < 12
     if moment == "in-first-checkpoint-write":
-        assert not (out / "checkpoint.json").exists() and (out / ".checkpoint.json.tmp").exists()
+        assert not (out / "checkpoint.json").exists() and list(out.glob(".checkpoint.json.*.tmp"))  # killed mid-write
     if moment == "torn-metrics-line-4":
         assert not (out / "metrics.jsonl").read_text().endswith("\n")
 
