@@ -70,6 +70,7 @@ def _variant_scores(run: Path) -> dict[bytes, dict]:
     return {np.asarray(r["params"], dtype=float).tobytes(): r for r in rows}
 
 
+@pytest.mark.slow  # the honest build: 256 evaluations on both engines
 def test_every_elite_scores_its_worst_engine(honest):
     bmap = load_map(honest)
     assert bmap.engines == ("mujoco", "pybullet") and bmap.aggregate == "min"
@@ -84,6 +85,7 @@ def test_every_elite_scores_its_worst_engine(honest):
     assert max(gaps) > 0  # the engines disagree somewhere: the minimum is not a copy of one of them
 
 
+@pytest.mark.slow
 def test_the_honest_map_feeds_ite_on_one_engine(honest, tmp_path):
     out = tmp_path / "adapt"
     proc = gaitlab("adapt", "--map", honest, "--scenario", "S1", "--trials", 2, "--out", out)
