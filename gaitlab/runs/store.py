@@ -25,7 +25,6 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import fcntl
-import importlib.metadata
 import json
 import os
 import platform
@@ -60,13 +59,10 @@ TOP_GAITS_SCHEMA = "gaitlab.top_gaits/1"
 
 def versions() -> dict[str, str]:
     """Versions of gaitlab, Python and the engines that are installed (read without importing them)."""
-    out = {"python": platform.python_version()}
-    for dist in ("gaitlab", "numpy", "mujoco", "dm-control", "pybullet", "drake", "pluggy"):
-        try:
-            out[dist] = importlib.metadata.version(dist)
-        except importlib.metadata.PackageNotFoundError:
-            pass
-    return out
+    from gaitlab.engine.versions import engine_versions
+
+    return {"python": platform.python_version(),
+            **engine_versions(("gaitlab", "numpy", "mujoco", "dm-control", "pybullet", "drake", "pluggy"))}
 
 
 def config_digest(config: dict[str, Any]) -> str:
