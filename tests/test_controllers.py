@@ -18,6 +18,7 @@ CONTROLLERS = REGISTRY.names("controller")
 ENGINES = ("mujoco", "pybullet")
 MIN_DISTANCE = 0.5  # [m] in 10 s
 DURATION = 10.0  # [s]
+TRIPOD_DURATION = 5.0  # [s]: the contact pattern after the first second holds several gait cycles
 
 
 def make(name: str, robot, config=None):
@@ -97,18 +98,35 @@ def test_presets_walk_forward(rollouts, engine, name):
             f"expected >= {MIN_DISTANCE} m")
 
 
+@pytest.fixture(scope="module")
+def tripods(request, robot):
+    """{engine: (controller names, EvalResult)}: the tripod preset of every controller that has one (not
+    ``square``, whose steps are impacts that bounce the feet: tests/test_square.py checks its own tripod),
+    one batched call per engine and controller."""
+    out = {}
+    for engine in ENGINES:
+        pytest.importorskip(engine)
+        backend = request.getfixturevalue(f"{engine}_backend")
+        model = backend.build(robot)
+        for name in CONTROLLERS:
+            ctrl = make(name, robot)
+            if name == "square" or "tripod" not in ctrl.presets():
+                continue
+            ev = Evaluator(backend, model, ctrl, DistanceFitness(), duration=TRIPOD_DURATION)
+            out[engine, name] = ev(ctrl.presets()["tripod"][None])
+    return out
+
+
 @pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("name", CONTROLLERS)
-def test_tripod_alternates(rollouts, engine, name):
-    """In steady state the two tripods {0, 2, 4} and {1, 3, 5} take turns on the floor (not ``square``,
-    whose steps are impacts that bounce the feet: tests/test_square.py checks its own tripod)."""
-    if (engine, name) not in rollouts or "tripod" not in rollouts[engine, name][0]:
-        pytest.skip(f"{name} has no tripod preset")
+def test_tripod_alternates(tripods, engine, name):
+    """In steady state the two tripods {0, 2, 4} and {1, 3, 5} take turns on the floor."""
     if name == "square":
         pytest.skip("square's tripod lands its steps as impacts (tests/test_square.py)")
-    names, result = rollouts[engine, name]
-    contact = result.rollout.foot_contact[names.index("tripod")].astype(float)  # (T, L)
-    steady = contact[contact.shape[0] // 5:]  # skip the first 2 s
+    if (engine, name) not in tripods:
+        pytest.skip(f"{name} has no tripod preset")
+    contact = tripods[engine, name].rollout.foot_contact[0].astype(float)  # (T, L)
+    steady = contact[contact.shape[0] // 5:]  # skip the first fifth
     share_a = steady[:, [0, 2, 4]].mean(axis=1)
     share_b = steady[:, [1, 3, 5]].mean(axis=1)
     corr = np.corrcoef(share_a, share_b)[0, 1]

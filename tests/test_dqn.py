@@ -73,6 +73,7 @@ def test_dqn_runs_and_resumes_from_the_command_line(tmp_path):
     assert records(tmp_path / "cut") == whole
 
 
+@pytest.mark.slow  # a fresh process that renders, then trains
 def test_dqn_learns_after_mujoco_rendered_offscreen():
     """In a fresh process: draw a MuJoCo frame offscreen first (EGL loads Mesa's LLVM), then learn a DQN
     generation. With torch's CUDA build, Triton's LLVM used to crash that process (exit 139); the learner

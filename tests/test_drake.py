@@ -317,7 +317,12 @@ def test_every_catalogue_defect_is_checked(registry):
     assert catalogue and catalogue <= set(DEFECT_CHECKS), catalogue - set(DEFECT_CHECKS)
 
 
-@pytest.mark.parametrize("name", sorted(DEFECT_CHECKS))
+#: the defects the fast subset checks on Drake (one model edit, one contact change, one servo change)
+FAST_DEFECTS = ("remove-leg", "friction", "lock-joint")
+
+
+@pytest.mark.parametrize("name", [n if n in FAST_DEFECTS else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in sorted(DEFECT_CHECKS)])
 def test_defect_acts_on_drake(name, robot, registry, drake_backend, intact_run):
     DEFECT_CHECKS[name](drake_backend, robot, registry, intact_run)
 

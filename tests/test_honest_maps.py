@@ -199,6 +199,7 @@ def _recover(tmp_path, scenario, trials, **ite):
     return result.best_score, RunStore(result.path).read_metrics()
 
 
+@pytest.mark.slow  # two IT&E runs of 8 trials each
 def test_damage_aware_priors_beat_plain_ite_on_a_damage_they_were_not_trained_on(small_priors, tmp_path):
     plain, _ = _recover(tmp_path, "leg-loss:FR", 6)
     aware, metrics = _recover(tmp_path, "leg-loss:FR", 6, priors=str(small_priors))

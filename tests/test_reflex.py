@@ -125,7 +125,7 @@ def test_layout_bounds_and_neighbours():
     np.testing.assert_allclose(targets[:, 1], (p["femur_stance"] - p["femur_lift"])[:, 0])
 
 
-@pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
+@pytest.mark.parametrize("engine", ["mujoco", pytest.param("pybullet", marks=pytest.mark.slow)])
 def test_reflex_walks_forward_and_is_deterministic(engine):
     spec = EpisodeSpec(controller="reflex", backend=engine, duration=2.0, defects=({"name": "remove-leg", "leg": 1},))
     ep = build_episode(spec)
@@ -154,6 +154,7 @@ def test_processes_executor_gives_the_same_scores_with_1_and_2_workers():
             assert ex.evaluate(params).scores.tobytes() == ref.tobytes(), workers
 
 
+@pytest.mark.slow
 def test_a_short_ga_run_improves(tmp_path):
     from gaitlab.runs.config import RunConfig
     from gaitlab.runs.lifecycle import start_run

@@ -107,6 +107,7 @@ def assert_same_as_local(out: Path, local: Path) -> None:
     assert len(set(keys)) == len(keys) == 5 * 8
 
 
+@pytest.mark.slow  # a real scheduler and two workers, one killed mid-run
 def test_a_killed_dask_worker_leaves_the_run_to_the_others(cluster, local_run, tmp_path):
     for name in ("a", "b"):
         cluster.add_worker(name)

@@ -60,7 +60,8 @@ def assert_disk_full_line(proc, folder: Path) -> str:
     return line
 
 
-@pytest.mark.parametrize("limit", [7_000, pytest.param(12_000, marks=pytest.mark.slow)])  # hit at generation 0 / 1
+@pytest.mark.slow  # a run, a resume and a reference run; test_a_real_full_disk_enospc stays in the fast subset
+@pytest.mark.parametrize("limit", [7_000, 12_000])  # hit at generation 0 / 1
 def test_a_full_disk_stops_the_run_in_one_line_and_resume_continues(reference, tmp_path, limit):
     out = tmp_path / "run"
     proc = gaitlab(*RUN, "--out", out, limit=limit)

@@ -100,6 +100,7 @@ def test_a_report_is_refused_while_a_run_holds_the_folder(runs, tmp_path):
         holder.release()
 
 
+@pytest.mark.slow  # the lock itself: test_a_report_is_refused_while_a_run_holds_the_folder
 def test_a_resume_is_refused_while_a_report_reads_the_folder(runs, tmp_path):
     import shutil
 

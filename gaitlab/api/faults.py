@@ -21,7 +21,9 @@ that was not loaded through the registry (built directly in a test) is named by 
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib.metadata
+import sys
 import weakref
 from typing import Any
 
@@ -78,10 +80,17 @@ def _lookup(obj: Any) -> tuple[str, str, str] | None:
 def _distribution(module: str) -> str:
     top = (module or "").split(".")[0]
     try:
-        dists = importlib.metadata.packages_distributions().get(top)
+        dists = _packages_distributions(tuple(sys.path)).get(top)
     except Exception:  # noqa: BLE001 - best effort
         dists = None
     return dists[0] if dists else ""
+
+
+@functools.lru_cache(maxsize=4)
+def _packages_distributions(path: tuple[str, ...]) -> dict[str, list[str]]:
+    """importlib.metadata.packages_distributions() for one ``sys.path``: it reads every installed
+    distribution's file list (about 1 s with torch installed), so it is read once per search path."""
+    return importlib.metadata.packages_distributions()
 
 
 def origin(component: Any, kind: str | None = None) -> tuple[str, str, str]:
