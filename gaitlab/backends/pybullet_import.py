@@ -1,7 +1,8 @@
 """PyBullet models of robots imported from a model file (:mod:`gaitlab.robots.imported`).
 
 A URDF is loaded as it is (its meshes found next to it; joints gaitlab keeps rigid turned into fixed joints
-in a copy); an MJCF through ``loadMJCF`` only where PyBullet's loader is faithful to it: the same total mass
+in a copy); an MJCF through ``loadMJCF`` (of a copy with its defaults written out,
+:mod:`gaitlab.backends.mjcf_flat`) only where PyBullet's loader is faithful to it: the same total mass
 (within 1 %) and every leg joint as a revolute joint. Otherwise the build raises a ConfigError that says
 why. Servos are gaitlab's PD law with the gains of the import, as for the parametric robots.
 
@@ -175,10 +176,13 @@ def load_body(p, cid: int, robot, z0: float = 1.0) -> int:
                                   flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
             except p.error as exc:
                 raise ConfigError(f"pybullet cannot load {robot.path}: {exc}") from exc
-    try:
-        bodies = p.loadMJCF(robot.path, physicsClientId=cid)
-    except p.error as exc:
-        raise ConfigError(f"pybullet cannot load {robot.path}: {exc}") from exc
+        from gaitlab.backends.mjcf_flat import flatten_mjcf
+
+        try:  # PyBullet's loader does not apply MJCF defaults: a copy with them written out
+            flat = flatten_mjcf(robot.path, os.path.join(tmp, os.path.basename(robot.path)))
+            bodies = p.loadMJCF(flat, physicsClientId=cid)
+        except (p.error, ET.ParseError) as exc:
+            raise ConfigError(f"pybullet cannot load {robot.path}: {exc}") from exc
     named = [b for b in bodies if p.getBodyInfo(b, physicsClientId=cid)[0].decode() == robot.base]
     if not named:
         raise ConfigError(f"pybullet cannot load {os.path.basename(robot.path)} faithfully: no body "

@@ -23,7 +23,9 @@ from gaitlab.cli.progress import _console, _with_progress
 @click.option("--draws", type=click.IntRange(min=1), default=None,
               help="Physics draws per backend with --randomize (default 4).")
 @click.option("--optimizer", default="ga", show_default=True, help="Optimizer.")
-@click.option("--controller", default=None, help="Gait controller (default: sincos; poses for qlearning).")
+@click.option("--controller", default=None,
+              help="Gait controller (default: the optimizer's own, e.g. poses for qlearning; else sincos on the "
+                   "parametric robots, sine on any other robot).")
 @click.option("--fitness", default="distance", show_default=True, help="Fitness function.")
 @click.option("--robot", default="hexapod", show_default=True,
               help="Robot: hexapod, quadruped, octopod (sizes as NAME:tibia=0.1,...), or a model file (.xml, .urdf).")
@@ -87,9 +89,7 @@ def run(backend, aggregate, randomize, draws, optimizer, controller, fitness, ro
     from gaitlab.runs.lifecycle import start_run
 
     if controller is None:
-        from gaitlab.engine.registry import get_registry
-
-        controller = get_registry().get("optimizer", optimizer).controller_name or "sincos"
+        controller = _default_controller(optimizer, robot)
     opt_cfg = dict(optimizer_opt)
     if pop_size is not None:
         opt_cfg["pop_size"] = pop_size
@@ -197,3 +197,18 @@ def runs(runs_dir, as_json):
         table.add_row(escape(os.path.basename(r["run"])), r["state"], gens, best, escape(r["optimizer"]),
                       escape(r["backend"]))
     _console().print(table)
+
+
+def _default_controller(optimizer: str, robot: str) -> str:
+    """The controller of a run given no ``--controller``: the one the optimizer's vectors belong to, else
+    ``sincos`` for a robot whose legs are the parametric coxa-femur-tibia chain, else ``sine`` (one sine per
+    joint, started from a phase pattern of the detected legs: it drives any legged robot, imported too)."""
+    from gaitlab.api.robot import three_joint_legs
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.engine.robots import build_robot
+
+    registry = get_registry()
+    own = registry.get("optimizer", optimizer).controller_name
+    if own:
+        return own
+    return "sincos" if three_joint_legs(build_robot(robot, registry)) else "sine"

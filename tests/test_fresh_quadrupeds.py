@@ -1,0 +1,156 @@
+"""A user's own quadruped, as a fresh model file, with ``gaitlab run --robot FILE`` and no other option but a
+small budget: the default controller and start work on MuJoCo and on PyBullet, for a URDF and for an MJCF with
+joint armature, and ``gaitlab validate`` of the runs writes a two-engine report that flags the MJCF model's
+armature as approximated on PyBullet.
+
+The models are written here (names, geometry and masses unlike any model in the repository or its tests)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+pytest.importorskip("mujoco")
+pytest.importorskip("pybullet")
+
+BUDGET = ["--generations", "1", "--pop-size", "4", "--duration", "0.4"]
+
+
+def _urdf_quadruped(path: Path) -> Path:
+    """A 7.3 kg URDF quadruped "trotter": a 0.46 x 0.2 x 0.07 m box body, four legs of three revolute joints
+    (abduction about x, hip and knee about y), box links and a sphere foot. Returns ``path``."""
+
+    def inertial(m, ixx, iyy, izz, xyz="0 0 0"):
+        return (f'<inertial><origin xyz="{xyz}"/><mass value="{m}"/>'
+                f'<inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/></inertial>')
+
+    def box(size, xyz="0 0 0"):
+        shape = f'<geometry><box size="{size}"/></geometry><origin xyz="{xyz}"/>'
+        return f"<visual>{shape}</visual><collision>{shape}</collision>"
+
+    parts = ['<?xml version="1.0"?>', '<robot name="trotter">',
+             f'<link name="chassis">{inertial(5.1, 0.02, 0.09, 0.1)}{box("0.46 0.2 0.07")}</link>']
+    for name, x, y in (("fore_port", 0.21, 0.1), ("fore_stbd", 0.21, -0.1),
+                       ("aft_port", -0.21, 0.1), ("aft_stbd", -0.21, -0.1)):
+        side = 1 if y > 0 else -1
+        parts += [
+            f'<link name="{name}_shoulder">{inertial(0.15, 1e-4, 1e-4, 1e-4)}{box("0.05 0.04 0.04")}</link>',
+            f'<joint name="{name}_abduct" type="revolute"><parent link="chassis"/><child link="{name}_shoulder"/>'
+            f'<origin xyz="{x} {y} 0"/><axis xyz="1 0 0"/><limit lower="-0.5" upper="0.5" effort="18" velocity="20"/>'
+            '</joint>',
+            f'<link name="{name}_upper">{inertial(0.25, 6e-4, 6e-4, 5e-5, "0 0 -0.075")}'
+            f'{box("0.03 0.03 0.15", "0 0 -0.075")}</link>',
+            f'<joint name="{name}_swing" type="revolute"><parent link="{name}_shoulder"/><child link="{name}_upper"/>'
+            f'<origin xyz="0 {side * 0.05} 0"/><axis xyz="0 1 0"/>'
+            '<limit lower="-1.0" upper="1.0" effort="18" velocity="20"/></joint>',
+            f'<link name="{name}_lower">{inertial(0.15, 4e-4, 4e-4, 3e-5, "0 0 -0.08")}'
+            f'{box("0.022 0.022 0.16", "0 0 -0.08")}'
+            '<collision><origin xyz="0 0 -0.16"/><geometry><sphere radius="0.02"/></geometry></collision></link>',
+            f'<joint name="{name}_bend" type="revolute"><parent link="{name}_upper"/><child link="{name}_lower"/>'
+            '<origin xyz="0 0 -0.15"/><axis xyz="0 1 0"/>'
+            '<limit lower="-1.6" upper="0.2" effort="18" velocity="20"/></joint>',
+        ]
+    parts.append("</robot>")
+    path.write_text("\n".join(parts))
+    return path
+
+
+def _mjcf_quadruped(path: Path) -> Path:
+    """An MJCF quadruped "crawler": a capsule torso on a free joint, four two-hinge legs of capsules splayed at
+    45 degrees, every hinge with armature 0.015 kg m^2 and damping, motors as actuators. Returns ``path``."""
+    legs = []
+    for k, (name, sx, sy) in enumerate((("nw", 1, 1), ("sw", -1, 1), ("se", -1, -1), ("ne", 1, -1))):
+        hx, hy = 0.14 * sx, 0.09 * sy
+        dx, dy = 0.1 * sx, 0.1 * sy
+        legs.append(f"""
+      <body name="{name}_hip" pos="{hx} {hy} 0">
+        <joint name="{name}_yaw" axis="0 0 1" range="-35 35"/>
+        <geom name="{name}_thigh" fromto="0 0 0 {dx} {dy} 0" size="0.03" density="600"/>
+        <body name="{name}_shin" pos="{dx} {dy} 0">
+          <joint name="{name}_lift" axis="{-sy} {sx} 0" range="-40 60"/>
+          <geom name="{name}_foot" fromto="0 0 0 {dx * 0.6} {dy * 0.6} -0.2" size="0.025" density="600"/>
+        </body>
+      </body>""")
+    acts = "\n".join(f'    <motor joint="{n}_{j}" gear="40" ctrlrange="-1 1"/>'
+                     for n in ("nw", "sw", "se", "ne") for j in ("yaw", "lift"))
+    path.write_text(f"""<mujoco model="crawler">
+  <compiler angle="degree"/>
+  <option timestep="0.002"/>
+  <default>
+    <joint type="hinge" armature="0.015" damping="0.4" limited="true"/>
+    <geom type="capsule" friction="0.9 0.01 0.01" rgba="0.3 0.5 0.7 1"/>
+  </default>
+  <worldbody>
+    <geom name="ground" type="plane" size="20 20 0.1" rgba="0.8 0.8 0.8 1"/>
+    <body name="core" pos="0 0 0.3">
+      <freejoint name="core_free"/>
+      <geom name="core_geom" fromto="-0.16 0 0 0.16 0 0" size="0.07" density="500"/>
+      {"".join(legs)}
+    </body>
+  </worldbody>
+  <actuator>
+{acts}
+  </actuator>
+</mujoco>
+""")
+    return path
+
+
+def _run(args: list[str]):
+    from gaitlab.cli import cli
+
+    return CliRunner().invoke(cli, args)
+
+
+@pytest.mark.parametrize("fmt", [pytest.param("urdf", marks=pytest.mark.slow), "mjcf"])
+def test_a_fresh_quadruped_runs_with_no_option_and_validates_on_two_engines(tmp_path, fmt):
+    model = (_urdf_quadruped(tmp_path / "trotter.urdf") if fmt == "urdf"
+             else _mjcf_quadruped(tmp_path / "crawler.xml"))
+    runs = {}
+    for engine in ("mujoco", "pybullet"):
+        out = tmp_path / f"run-{engine}"
+        args = ["run", "--robot", str(model), *BUDGET, "--out", str(out)]
+        if engine != "mujoco":  # the default backend is MuJoCo
+            args[3:3] = ["--backend", engine]
+        res = _run(args)
+        assert res.exit_code == 0, res.output
+        config = json.loads((out / "config.json").read_text())["config"]
+        assert config["controller"] == "sine" and config["backend"] == engine
+        best = json.loads((out / "best_gait.json").read_text())
+        assert np.isfinite(best["scores"][engine])
+        runs[engine] = out
+
+    report = tmp_path / "validation"
+    res = _run(["validate", str(runs["mujoco"]), "--backends", "mujoco,pybullet", "--top-k", "2", "--no-sweeps",
+                "--quiet", "--out", str(report)])
+    assert res.exit_code == 0, res.output
+    md = (report / "report.md").read_text()
+    html = (report / "report.html").read_text()
+    for text in (md, html):
+        assert "mujoco" in text and "pybullet" in text
+    flagged = "armature approximated on PyBullet"
+    if fmt == "mjcf":
+        assert flagged in md and flagged in html
+    else:  # a URDF has no armature: nothing to approximate
+        assert flagged not in md and flagged not in html
+
+
+def test_the_flattened_mjcf_compiles_to_the_same_model(tmp_path):
+    """What PyBullet loads (defaults written out) is what MuJoCo compiles from the user's file."""
+    import mujoco
+
+    from gaitlab.backends.mjcf_flat import flatten_mjcf
+
+    model = _mjcf_quadruped(tmp_path / "crawler.xml")
+    flat = flatten_mjcf(str(model), str(tmp_path / "flat.xml"))
+    text = Path(flat).read_text()
+    assert "<default" not in text and "freejoint" not in text and 'type="hinge"' in text
+    a, b = mujoco.MjModel.from_xml_path(str(model)), mujoco.MjModel.from_xml_path(flat)
+    assert (a.nbody, a.njnt, a.ngeom, a.nu) == (b.nbody, b.njnt, b.ngeom, b.nu)
+    for field in ("body_mass", "body_inertia", "jnt_type", "jnt_range", "dof_armature", "dof_damping",
+                  "geom_type", "geom_size", "geom_friction", "actuator_gear"):
+        assert np.allclose(getattr(a, field), getattr(b, field)), field
