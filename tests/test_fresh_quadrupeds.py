@@ -63,7 +63,7 @@ def _mjcf_quadruped(path: Path) -> Path:
     """An MJCF quadruped "crawler": a capsule torso on a free joint, four two-hinge legs of capsules splayed at
     45 degrees, every hinge with armature 0.015 kg m^2 and damping, motors as actuators. Returns ``path``."""
     legs = []
-    for k, (name, sx, sy) in enumerate((("nw", 1, 1), ("sw", -1, 1), ("se", -1, -1), ("ne", 1, -1))):
+    for name, sx, sy in (("nw", 1, 1), ("sw", -1, 1), ("se", -1, -1), ("ne", 1, -1)):
         hx, hy = 0.14 * sx, 0.09 * sy
         dx, dy = 0.1 * sx, 0.1 * sy
         legs.append(f"""

@@ -6,9 +6,10 @@ type"), does not know ``<freejoint/>``, and does not use MuJoCo's implicit defau
 a sphere). :func:`flatten_mjcf` writes a copy of the file in which every element of the body tree and of the
 actuator section carries the attributes of its default class chain (MuJoCo's rules: the element's ``class``,
 else the nearest ``childclass`` of its bodies, else the top-level default; a nested class inherits from its
-parent; attributes given on the element win), ``<freejoint/>`` is ``<joint type="free"/>``, the implicit types
-are explicit (a free joint takes no defaults, as in MuJoCo), and relative mesh and texture paths are absolute (the copy lives elsewhere). The body tree,
-names and numbers are otherwise untouched: what MuJoCo compiles from the copy is what it compiles from the file.
+parent; attributes given on the element win), ``<freejoint/>`` is ``<joint type="free"/>`` (which takes no
+defaults, as in MuJoCo), the implicit types are explicit, and relative mesh and texture paths are absolute
+(the copy lives elsewhere). The body tree, names and numbers are otherwise untouched: what MuJoCo compiles
+from the copy is what it compiles from the file (``tests/test_fresh_quadrupeds.py`` compares the two).
 """
 
 from __future__ import annotations
