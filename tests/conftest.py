@@ -9,6 +9,8 @@ import pytest
 # 'gaitlab run' writes its run report at the end; the many tests that start runs do not need it (it costs
 # seconds of plotting and rendering each). The report's own tests take this variable out of their env.
 os.environ.setdefault("GAITLAB_NO_REPORT", "1")
+# likewise the side-by-side clip of `gaitlab validate` (its own test takes GAITLAB_NO_CLIP out)
+os.environ.setdefault("GAITLAB_NO_CLIP", "1")
 # MuJoCo picks its OpenGL platform when it is first imported; gaitlab sets headless EGL before it imports
 # mujoco, and so must a test module that imports mujoco itself at collection (pytest.importorskip).
 os.environ.setdefault("MUJOCO_GL", "egl")

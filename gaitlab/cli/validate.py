@@ -5,6 +5,7 @@ Imports only click at module level; the engines, numpy work and matplotlib load 
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -49,9 +50,13 @@ def _floats(text: str, what: str) -> tuple[float, ...]:
 @click.option("--backend-opt", multiple=True, callback=_kv, metavar="K=V,...", help="Options for every backend.")
 @click.option("--out", type=click.Path(file_okay=False), default=None,
               help="Report folder (default: RUN_DIR/report, or reports/<timestamp>_validate-<name>).")
+@click.option("--clip/--no-clip", "clip", default=None,
+              help="Render the gait on every engine that renders, side by side, into the report "
+                   "(side_by_side.mp4) [default: on; GAITLAB_NO_CLIP=1 turns it off].")
+@click.option("--clip-duration", type=float, default=None, help="Clip length [s] (default: the episode's).")
 @click.option("--quiet", is_flag=True, help="Only the final line.")
 def validate(targets, preset, controller, backends, robot, scenario, defects, seeds, noise_std, duration, no_sweeps,
-             frictions, timesteps, top_k, backend_opt, out, quiet):
+             frictions, timesteps, top_k, backend_opt, out, clip, clip_duration, quiet):
     """Run a gait on several engines and write a comparison report (report.html, report.md).
 
     TARGETS is one gait file (GAIT.json), or one or more run folders: their top-k gaits are scored on
@@ -92,9 +97,21 @@ def validate(targets, preset, controller, backends, robot, scenario, defects, se
         report, runs, subject, default = _validate(v, registry, options, targets, dirs, preset, controller, robot,
                                                    scenario, defects, duration, progress)
     out_dir = Path(out) if out is not None else default
+    if clip is None:
+        clip = os.environ.get("GAITLAB_NO_CLIP", "") in ("", "0")
+    clip_record = None
+    if clip:
+        from gaitlab.reports.validation.clip import ClipOptions, render_side_by_side
+
+        say("rendering the side-by-side clip")
+        clip_record = render_side_by_side(subject, options.backends, out_dir, registry,
+                                          ClipOptions(duration=clip_duration), backend_config=options.backend_config)
+        if clip_record["file"] is None:
+            say(clip_record["note"])
     say("writing the report")
     title = f"gaitlab validation: {subject.label}" + (" and run folders" if runs else "")
-    files = v.write_report(out_dir, gait=report, runs=runs, title=title, command=["gaitlab", *sys.argv[1:]])
+    files = v.write_report(out_dir, gait=report, runs=runs, title=title, command=["gaitlab", *sys.argv[1:]],
+                           clip=clip_record)
     if not quiet:
         _summary(report.data, runs)
     click.echo(f"report: {files['report.html']} ({time.perf_counter() - t0:.1f} s)")

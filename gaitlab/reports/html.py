@@ -247,7 +247,7 @@ def html_context(data: dict, figures: list[tuple[str, str, bytes]]) -> dict:
            "command": " ".join(map(str, meta.get("command") or [])),
            "figures": {name: {"caption": caption, "b64": base64.b64encode(png).decode("ascii")}
                        for name, caption, png in figures},
-           "gait_figures": GAIT_FIGURES, "run_figures": RUN_FIGURES}
+           "gait_figures": GAIT_FIGURES, "run_figures": RUN_FIGURES, "clip": data.get("clip")}
     if runs is not None:
         ctx["run_sections"] = [
             {"name": r["name"], "origin": r["origin"], "fitness": r["fitness"], "k": r["k"],
@@ -320,6 +320,11 @@ def render_markdown(data: dict, figures: list[tuple[str, str, bytes]]) -> str:
             out.append("")
         out.append("## Verdict\n")
         out += [f"- {v}" for v in gait["verdict"]]
+        clip = data.get("clip")
+        if clip:
+            out.append("\n## Side by side\n")
+            out.append(f"[{', '.join(clip['engines'])} side by side]({clip['file']}) ({clip['note']})\n"
+                       if clip.get("file") else f"{clip['note']}\n")
         fhead, frows = failure_rows(gait)
         if frows:
             out.append("\n## Failed episodes\n")

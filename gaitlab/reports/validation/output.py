@@ -35,12 +35,16 @@ def json_ready(obj):
 
 
 def write_report(out: str | Path, gait=None, runs: dict | None = None,
-                 title: str = "gaitlab validation", command: list | None = None) -> dict[str, Path]:
-    """Write ``report.html`` (self-contained), ``report.md``, ``report.json`` and the PNG figures into ``out``.
+                 title: str = "gaitlab validation", command: list | None = None,
+                 clip: dict | None = None) -> dict[str, Path]:
+    """Write ``report.html`` (self-contained but for the clip), ``report.md``, ``report.json`` and the PNG
+    figures into ``out``.
 
     Args:
         gait: a :class:`~gaitlab.reports.validation.report.GaitReport` or None; runs: the dict of
             :func:`~gaitlab.reports.validation.report.validate_runs` or None.
+        clip: the record of :func:`~gaitlab.reports.validation.clip.render_side_by_side` (its video already
+            in ``out``), shown by the pages through its relative path; None: no clip section.
 
     Returns the written files by name.
     """
@@ -59,7 +63,7 @@ def write_report(out: str | Path, gait=None, runs: dict | None = None,
     meta = {"title": title, "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             "versions": versions(), "command": list(command or [])}
     data = json_ready({"meta": meta, "gait": gait.data if gait else None, "runs": runs,
-                       "figures": [f for f, _, _ in figures]})
+                       "figures": [f for f, _, _ in figures], "clip": clip})
     files = {}
     for name, _, png in figures:
         (out / name).write_bytes(png)
@@ -69,4 +73,6 @@ def write_report(out: str | Path, gait=None, runs: dict | None = None,
     (out / "report.md").write_text(html.render_markdown(data, figures), encoding="utf-8")
     for name in ("report.json", "report.html", "report.md"):
         files[name] = out / name
+    if clip and clip.get("file"):
+        files[clip["file"]] = out / clip["file"]
     return files
