@@ -18,11 +18,11 @@ pytest.importorskip("imageio_ffmpeg")
 
 @pytest.fixture
 def can_render_mujoco():
+    import mujoco
+
     import gaitlab.backends.mujoco  # noqa: F401  (sets MUJOCO_GL=egl unless set)
     from gaitlab.backends.render_mujoco import unavailable_message
     from gaitlab.engine.render import RenderUnavailable
-
-    import mujoco
 
     try:
         mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 24, 32).close()
