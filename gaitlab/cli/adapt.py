@@ -114,14 +114,17 @@ def bench():
               help="Servo-command noise std [rad], seeded per run, so that seeds differ for deterministic searches.")
 @click.option("--out", type=click.Path(file_okay=False), default="bench-adapt", show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duration, noise, out, as_json):
+@click.option("--no-report", is_flag=True,
+              help="Do not write each run's report (linked from summary.md; also: GAITLAB_NO_REPORT=1).")
+def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duration, noise, out, as_json, no_report):
     """Recovery benchmark: each scenario x optimizer x seed as a run folder (resumable), then medians.
 
-    Writes OUT/summary.json, OUT/summary.md and OUT/curves.png (median and interquartile range of the best
-    so far over seeds).
+    Writes OUT/summary.json, OUT/summary.md (each run's report linked) and OUT/curves.png (median and
+    interquartile range of the best so far over seeds).
     """
     from pathlib import Path
 
+    from gaitlab.cli.options import run_reports
     from gaitlab.cli.progress import study_progress
     from gaitlab.engine.scenarios import expand
     from gaitlab.optimizers.maps import load_map
@@ -138,7 +141,8 @@ def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duratio
                  f"final {rec['final']:.3f} ({100 * rec['share']:.0f} % of {rec['reference']}), "
                  f"evals to 90 % {rec['evals_to_90']}")
 
-        summary = run_bench(names, opts, list(range(seeds)), budget, out, bmap, backend, duration, noise, progress)
+        summary = run_bench(names, opts, list(range(seeds)), budget, out, bmap, backend, duration, noise, progress,
+                            run_report=run_reports(no_report))
     summary = {**summary, "versions": _record_versions(out)}
     try:
         plot_bench(summary["rows"], Path(out) / "curves.png")
@@ -164,15 +168,19 @@ def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duratio
 @click.option("--duration", type=float, default=10.0, show_default=True, help="Episode length [s].")
 @click.option("--out", type=click.Path(file_okay=False), default="bench-transfer", show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def bench_transfer(scenarios, modes, seeds, generations, init, duration, out, as_json):
+@click.option("--no-report", is_flag=True,
+              help="Do not write each run's report (linked from transfer.md; also: GAITLAB_NO_REPORT=1).")
+def bench_transfer(scenarios, modes, seeds, generations, init, duration, out, as_json, no_report):
     """Transfer benchmark: gaits evolved on MuJoCo, PyBullet, Drake, several engines at once, or under
     randomised physics, each played on every installed engine (every run a resumable run folder).
 
-    Writes OUT/summary.json, OUT/transfer.md (with the evolved-on x played-on matrix) and OUT/transfer.png
+    Writes OUT/summary.json, OUT/transfer.md (with the evolved-on x played-on matrix and each run's report
+    linked) and OUT/transfer.png
     (own-engine against other-engine score).
     """
     from pathlib import Path
 
+    from gaitlab.cli.options import run_reports
     from gaitlab.cli.progress import study_progress
     from gaitlab.engine.scenarios import expand
     from gaitlab.studies.transfer import default_modes, run_transfer
@@ -187,7 +195,8 @@ def bench_transfer(scenarios, modes, seeds, generations, init, duration, out, as
             note(f"{row['scenario']} {row['mode']} seed {row['seed']}: {scores}, transfer {ratio} "
                  f"({row['wall_s']:.0f} s)")
 
-        summary = run_transfer(names, chosen, list(range(seeds)), generations, out, init, duration, progress)
+        summary = run_transfer(names, chosen, list(range(seeds)), generations, out, init, duration, progress,
+                               run_report=run_reports(no_report))
     summary = {**summary, "versions": _record_versions(out)}
     if as_json:
         click.echo(json.dumps(summary))

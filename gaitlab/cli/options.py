@@ -87,3 +87,25 @@ def _with_config_file(path, cfg, ctx):
             base = data.get(f.name, {})
             merged[f.name] = {**base, **cli_values[f.name]} if isinstance(base, dict) else cli_values[f.name]
     return build_config(type(cfg), merged, f"config file {str(path)!r}")
+
+
+def run_reports(no_report: bool):
+    """The ``run_report(path)`` callable a study command gives its study (:mod:`gaitlab.studies.links`): it
+    writes a finished run folder's report (report.html, report.md; no clip: ``gaitlab report RUN`` adds one)
+    unless it is newer than the run's last generation; None with ``--no-report`` or GAITLAB_NO_REPORT=1. A
+    report that cannot be made is a warning: the study goes on."""
+    import os
+
+    if no_report or os.environ.get("GAITLAB_NO_REPORT", "") not in ("", "0"):
+        return None
+    from gaitlab.reports.run_report import ReportOptions, report_or_warning
+
+    def write(path) -> None:
+        page, metrics = path / "report.html", path / "metrics.jsonl"
+        if page.is_file() and metrics.is_file() and page.stat().st_mtime >= metrics.stat().st_mtime:
+            return
+        _, why = report_or_warning(path, ReportOptions(clip=False))
+        if why is not None:
+            click.echo(f"gaitlab: warning: {path}: {why}", err=True)
+
+    return write

@@ -131,12 +131,16 @@ def plot_run(run_dirs, out, x):
 @click.option("--scenario", default="intact", show_default=True)
 @click.option("--duration", type=float, default=10.0, show_default=True)
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Comparison folder.")
-def compare(variants, optimizers, seeds, generations, backend, controller, controller_opt, scenario, duration, out):
+@click.option("--no-report", is_flag=True,
+              help="Do not write each run's report (linked from summary.md; also: GAITLAB_NO_REPORT=1).")
+def compare(variants, optimizers, seeds, generations, backend, controller, controller_opt, scenario, duration, out,
+            no_report):
     """Run optimizer variants over several seeds and plot their learning curves (mean and spread)."""
     from rich.console import Console
     from rich.table import Table
 
     from gaitlab.api.errors import ConfigError
+    from gaitlab.cli.options import run_reports
     from gaitlab.cli.progress import study_progress
     from gaitlab.engine.registry import get_registry
     from gaitlab.reports.gaitplot import curves_figure
@@ -162,7 +166,8 @@ def compare(variants, optimizers, seeds, generations, backend, controller, contr
         def progress(label, seed, metrics):
             note(f"{label} seed {seed}: best {metrics[-1]['best_so_far']:.3f} after {len(metrics)} generations")
 
-        summary = run_comparison(base, parsed, list(range(seeds)), out, get_registry(), progress=progress)
+        summary = run_comparison(base, parsed, list(range(seeds)), out, get_registry(), progress=progress,
+                                 run_report=run_reports(no_report))
     curves_figure(summary["runs"], title=f"{backend}, {scenario}: best so far over {seeds} seeds").savefig(
         f"{out}/curves.png", dpi=100)
     table = Table(title=f"final best score over {seeds} seeds [m]")
@@ -172,4 +177,5 @@ def compare(variants, optimizers, seeds, generations, backend, controller, contr
         table.add_row(label, *(f"{s[k]:.3f}" for k in ("final_best_mean", "final_best_std", "final_best_min",
                                                         "final_best_max")), str(s["evaluations"]))
     console.print(table)
-    console.print(f"curves: {out}/curves.png; summary: {out}/summary.json")
+    console.print(f"curves: {out}/curves.png; summary: {out}/summary.md (each run's report linked), "
+                  f"{out}/summary.json")

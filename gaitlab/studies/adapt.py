@@ -30,6 +30,7 @@ from gaitlab.runs.build import build_components
 from gaitlab.runs.config import RunConfig
 from gaitlab.runs.lifecycle import resume_run, start_run
 from gaitlab.runs.store import RunStore
+from gaitlab.studies.links import report_run, reports_section
 
 #: Published recoveries over the 21 one- and two-leg losses of the hexapod, by group (S1: one leg, S2: two
 #: opposite legs, S3: two legs one apart, S4: two adjacent legs): median trials, median share of the best
@@ -197,7 +198,7 @@ def references(scenario: str, duration: float, bmap, backend: str, registry, cac
 
 def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], budget: int, out: str | Path,
               bmap, backend: str = "mujoco", duration: float | None = None, noise: float = 0.0,
-              progress=None) -> dict[str, Any]:
+              progress=None, run_report=None) -> dict[str, Any]:
     """Run every scenario x optimizer x seed (resuming unfinished runs) and summarise them -> summary dict.
 
     Args:
@@ -209,6 +210,8 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
         noise: std of servo-command noise [rad] added to every trial (``noise:std=..,seed=<run seed>``), so
             that seeds differ for deterministic searches; 0 for none. The references are scored on the
             nominal (noise-free) robot.
+        run_report: called with each run folder once it is complete (to write its report); ``summary.md``
+            links each run's report pages that exist (:mod:`gaitlab.studies.links`; ``links`` of a seed's row).
 
     Returns:
         ``{"budget", "backend", "map", "noise", "rows"}``; a row per scenario x optimizer with the references
@@ -258,6 +261,7 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
                 curve, wall = _to_budget(curve[:budget], wall[:budget], budget)
                 per_seed.append(_seed_row(curve, wall, refs, searches_map, seed, played))
                 per_seed[-1]["stop_reason"] = result.stop_reason
+                per_seed[-1]["links"] = report_run(run_report, path, out)
                 done += 1
                 if progress is not None:
                     progress({"scenario": scen, "optimizer": spec.label, "seed": seed, "done": done, "total": total,
@@ -457,6 +461,9 @@ def _write(out: Path, rows: list[dict], budget: int, context: dict | None = None
     text += markdown_table(rows)
     if groups:
         text += "\n" + group_markdown(groups, budget)
+    text += "\n" + reports_section([([r["scenario"], r["optimizer"]],
+                                     [(f"seed {p['seed']}", p.get("links")) for p in r["per_seed"]]) for r in rows],
+                                   ["scenario", "optimizer"])
     (out / "summary.md").write_text(text, encoding="utf-8")
 
 

@@ -32,6 +32,7 @@ import numpy as np
 
 from gaitlab.api.errors import ConfigError
 from gaitlab.runs.config import RunConfig
+from gaitlab.studies.links import report_run, reports_section
 
 #: The engines a gait may be played on, in the order of the tables (those installed are, :func:`played_engines`).
 ENGINES = ("mujoco", "pybullet", "drake")
@@ -349,10 +350,11 @@ def plot_transfer(rows: list[dict], path: str | Path) -> None:
 
 def run_transfer(scenarios: list[str], modes: list[str], seeds: list[int], generations: int, out: str | Path,
                  init: str = "random", duration: float = 10.0,
-                 progress: Callable[[dict], None] | None = None) -> dict:
+                 progress: Callable[[dict], None] | None = None, run_report=None) -> dict:
     """Every (scenario, mode, seed) in turn (resumable: finished ones are read back), then ``summary.json``,
     ``transfer.md`` (the summary and the evolved-on x played-on matrix) and ``transfer.png`` in ``out``. Seeds go innermost-last, so an interrupted benchmark has
-    every mode at the same number of seeds."""
+    every mode at the same number of seeds. ``run_report(path)`` (optional) is called with each run folder (to
+    write its report); each row links its run's report pages that exist (``links``; ``transfer.md``)."""
 
     for m in modes:
         if m not in MODES:
@@ -368,6 +370,7 @@ def run_transfer(scenarios: list[str], modes: list[str], seeds: list[int], gener
         for scen in scenarios:
             for mode in modes:
                 row = one(scen, mode, seed, generations, out, init, duration)
+                row = {**row, "links": report_run(run_report, out / scen / mode / f"seed{seed}", out)}
                 rows.append(row)
                 if progress is not None:
                     progress(row)
@@ -383,7 +386,11 @@ def _write(out: Path, rows: list[dict], generations: int, init: str, duration: f
             "randomized": RANDOMIZED, "summary": summary, "rows": rows}
     write_json_atomic(out / "summary.json", data)
     matrix = matrix_table(summary)
-    (out / "transfer.md").write_text(markdown_table(summary) + ("\n" + matrix if matrix else ""), encoding="utf-8")
+    runs = [([s["scenario"], s["mode"]], [(f"seed {r['seed']}", r.get("links")) for r in rows
+                                          if (r["scenario"], r["mode"]) == (s["scenario"], s["mode"])])
+            for s in summary]
+    (out / "transfer.md").write_text(markdown_table(summary) + ("\n" + matrix if matrix else "") + "\n"
+                                     + reports_section(runs, ["scenario", "evolved on"]), encoding="utf-8")
     try:
         plot_transfer(rows, out / "transfer.png")
     except ImportError:  # matplotlib is the plots extra
