@@ -12,15 +12,20 @@ theme:
 
 nav:
   - Home: index.md
-  - Tutorials and how-to:
+  - Tutorials:
+      - Evolve a gait: tutorials/evolve-a-gait.md
+      - Damage and recover: tutorials/damage-and-recover.md
+      - Validate on two engines: tutorials/validate-on-two-engines.md
+      - Write a plugin: tutorials/write-a-plugin.md
+  - How-to:
       - Controllers (gait laws): controllers.md
       - Defects and damage scenarios: defects.md
       - Optimizers: optimizers.md
       - Robots (parametric and imported): robot.md
-      - Validate on two engines: validation.md
+      - Validation on several engines: validation.md
       - Gaits that transfer: transfer.md
       - Gymnasium environment: gymnasium.md
-      - Write a plugin: plugins.md
+      - Plugins: plugins.md
   - Reference:
       - Architecture: architecture.md
       - Reliability: reliability.md

@@ -7,6 +7,10 @@
 * the plugin guide's optimizer package (the blocks marked ``<!-- file: PATH -->`` in docs/plugins.md) is
   written into a fresh folder, its entry point installed as a dist-info, and ``gaitlab run --optimizer
   hill`` runs with it end to end;
+* the tutorials (docs/tutorials/*.md) run as a reader follows them, in one fresh folder: their
+  ``<!-- file: PATH -->`` blocks written there, a ``pip install [-e] DIR`` line installed as a dist-info on
+  the path, every ``gaitlab`` command of their shell blocks run (``python -m gaitlab``) and every python block
+  executed, in page order;
 * ``examples/quickstart.ipynb`` executes (where nbformat and nbclient are installed; CI installs them).
 
 A block that cannot run here says why in an ``<!-- no-test: reason -->`` comment on the line above it.
@@ -26,7 +30,8 @@ import click
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+TUTORIALS = sorted((ROOT / "docs" / "tutorials").glob("*.md"))
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *TUTORIALS]
 FENCE = re.compile(r"^```([A-Za-z0-9_+-]*)\s*$")
 MARKER = re.compile(r"^<!--\s*(no-test|file):\s*(.*?)\s*-->\s*$")
 
@@ -63,7 +68,8 @@ def test_no_test_markers_are_few_and_say_why():
     assert len(marked) <= 12, [f"{_id(p)}:{b['line']}" for p, b in marked]
 
 
-@pytest.mark.parametrize("page", [p for p in PAGES if any(b["lang"] == "python" for b in blocks(p))], ids=_id)
+@pytest.mark.parametrize("page", [p for p in PAGES if p not in TUTORIALS  # they run in test_tutorials_run
+                                  and any(b["lang"] == "python" for b in blocks(p))], ids=_id)
 def test_python_snippets_run(page, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     from gaitlab.api import hookimpl
@@ -153,6 +159,20 @@ def test_the_command_check_catches_a_wrong_option_and_command():
 
 
 # ------------------------------------------------------------------------------------ the plugin guide
+def install_in_place(pkg: Path) -> None:
+    """What ``pip install -e PKG`` leaves on the path, without pip: a dist-info in ``pkg`` (to be put on the
+    path) with the name, version and entry points of its ``pyproject.toml``."""
+    tomllib = pytest.importorskip("tomllib", reason="Python 3.11's tomllib reads the package's pyproject.toml")
+
+    project = tomllib.loads((pkg / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    dist = pkg / f"{project['name'].replace('-', '_')}-{project['version']}.dist-info"
+    dist.mkdir(exist_ok=True)
+    (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {project['name']}\nVersion: {project['version']}\n")
+    eps = "".join(f"[{group}]\n" + "".join(f"{k} = {v}\n" for k, v in entries.items())
+                  for group, entries in project.get("entry-points", {}).items())
+    (dist / "entry_points.txt").write_text(eps)
+
+
 @pytest.mark.slow
 def test_the_plugin_guides_optimizer_package_runs_end_to_end(tmp_path):
     tomllib = pytest.importorskip("tomllib", reason="Python 3.11's tomllib reads the guide's pyproject.toml")
@@ -163,14 +183,7 @@ def test_the_plugin_guides_optimizer_package_runs_end_to_end(tmp_path):
         (pkg / rel).parent.mkdir(parents=True, exist_ok=True)
         (pkg / rel).write_text(code + "\n", encoding="utf-8")
     (pkg / "my_hill" / "__init__.py").touch()
-    # what 'pip install .' leaves on the path: the package and a dist-info with its entry points
-    project = tomllib.loads(files["pyproject.toml"])["project"]
-    dist = pkg / f"{project['name'].replace('-', '_')}-{project['version']}.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {project['name']}\nVersion: {project['version']}\n")
-    eps = "".join(f"[{group}]\n" + "".join(f"{k} = {v}\n" for k, v in entries.items())
-                  for group, entries in project["entry-points"].items())
-    (dist / "entry_points.txt").write_text(eps)
+    install_in_place(pkg)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(pkg), str(ROOT), os.environ.get("PYTHONPATH", "")])}
     env.pop("GAITLAB_LOAD_PLUGINS", None)
     out = tmp_path / "run"
@@ -211,3 +224,73 @@ def test_the_quickstart_notebook_executes(tmp_path):
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
     assert not [o for o in outputs if o.get("output_type") == "error"]
     assert any("best" in "".join(o.get("text", "")) for o in outputs)
+
+
+# ------------------------------------------------------------------------------------------ the tutorials
+def shell_steps(code: str) -> list[tuple[str, list[str]]]:
+    """The steps of a shell block a tutorial runner takes: ``("gaitlab", args)`` and ``("pip", [DIR])`` for a
+    ``pip install [-e] DIR`` line; other commands are not run."""
+    steps = []
+    for line in code.replace("\\\n", " ").splitlines():
+        try:
+            tokens = shlex.split(line, comments=True)
+        except ValueError:
+            continue
+        if tokens[:2] == ["pip", "install"]:
+            dirs = [t for t in tokens[2:] if not t.startswith("-")]
+            steps += [("pip", [d]) for d in dirs]
+        else:
+            steps += [("gaitlab", args) for args in gaitlab_commands(line)]
+    return steps
+
+
+def test_shell_steps_finds_pip_installs_and_gaitlab_commands():
+    assert shell_steps("pip install -e pkg\ngaitlab run --generations 2 \\\n  --duration 1  # small\nls") == [
+        ("pip", ["pkg"]), ("gaitlab", ["run", "--generations", "2", "--duration", "1"])]
+
+
+def test_every_tutorial_is_in_the_site_navigation():
+    nav = (ROOT / "mkdocs.yml").read_text(encoding="utf-8")
+    assert len(TUTORIALS) >= 4
+    for page in TUTORIALS:
+        assert f"tutorials/{page.name}" in nav, page.name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", TUTORIALS, ids=_id)
+def test_tutorials_run(page, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    paths = [str(ROOT)]
+    env = {**os.environ}
+    env.pop("GAITLAB_LOAD_PLUGINS", None)
+    module = types.ModuleType(f"gaitlab_tutorial_{page.stem.replace('-', '_')}")
+    monkeypatch.setitem(sys.modules, module.__name__, module)
+    namespace = module.__dict__
+    steps = 0
+    for b in blocks(page):
+        where = f"{_id(page)}, the block at line {b['line']}"
+        if b["no_test"] is not None:
+            continue
+        if b["file"] is not None:
+            (tmp_path / b["file"]).parent.mkdir(parents=True, exist_ok=True)
+            (tmp_path / b["file"]).write_text(b["code"] + "\n", encoding="utf-8")
+        elif b["lang"] == "python":
+            try:
+                exec(compile(b["code"], f"{_id(page)}:{b['line']}", "exec"), namespace)
+            except Exception as exc:
+                raise AssertionError(f"{where}: {type(exc).__name__}: {exc}") from exc
+            steps += 1
+        elif b["lang"] in ("bash", "sh"):
+            for kind, args in shell_steps(b["code"]):
+                if kind == "pip":
+                    pkg = tmp_path / args[0]
+                    install_in_place(pkg)
+                    paths.insert(0, str(pkg))
+                    monkeypatch.syspath_prepend(str(pkg))
+                    continue
+                env["PYTHONPATH"] = os.pathsep.join(paths + [os.environ.get("PYTHONPATH", "")])
+                res = subprocess.run([sys.executable, "-m", "gaitlab", *args], env=env, cwd=tmp_path,
+                                     capture_output=True, text=True, timeout=300)
+                assert res.returncode == 0, f"{where}: gaitlab {' '.join(args)}: {res.stderr[-1500:]}"
+                steps += 1
+    assert steps >= 3
