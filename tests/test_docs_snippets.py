@@ -175,7 +175,7 @@ def install_in_place(pkg: Path) -> None:
 
 @pytest.mark.slow
 def test_the_plugin_guides_optimizer_package_runs_end_to_end(tmp_path):
-    tomllib = pytest.importorskip("tomllib", reason="Python 3.11's tomllib reads the guide's pyproject.toml")
+    pytest.importorskip("tomllib", reason="Python 3.11's tomllib reads the guide's pyproject.toml")
     files = {b["file"]: b["code"] for b in blocks(ROOT / "docs" / "plugins.md") if b["file"]}
     assert {"pyproject.toml", "my_hill/plugin.py", "my_hill/hill.py"} <= set(files)
     pkg = tmp_path / "my-hill"
