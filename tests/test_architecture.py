@@ -33,7 +33,6 @@ OWN_TABLES = {"studies/adapt.py", "studies/transfer.py"}
 #: Probes of objects that are not gaitlab components (the thread-local caches of a backend, an installed
 #: library's version-dependent fields, an entry point's optional distribution): path -> the attribute names.
 NOT_COMPONENTS = {
-    "__init__.py": {"exec_module"},  # the import system's loader of gymnasium (registration of Walk-v0)
     "backends/mujoco.py": {"datas", "player"},  # threading.local slots of this backend's own worker threads
     "backends/render_mujoco.py": {"light_type"},  # a field of mujoco.MjModel that MuJoCo >= 3.3 has
     "engine/executors/workers.py": {"evaluators"},  # threading.local slot of a worker's evaluator cache

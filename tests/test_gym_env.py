@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import gaitlab  # noqa: F401  (registers gaitlab/Walk-v0)
+import gaitlab.envs  # noqa: F401  (registers gaitlab/Walk-v0)
 from gaitlab.api.errors import ConfigError
 from gaitlab.engine.episode import EpisodeSpec, build_episode
 
@@ -61,12 +61,46 @@ def test_return_is_the_fitness_score_of_the_same_gait_open_loop(engine):
         env.close()
 
 
-def test_registered_after_import_gaitlab_whichever_first():
-    code = ("import sys, importlib.util, gaitlab; assert 'gymnasium' not in sys.modules; "
-            "assert importlib.util.find_spec('gymnasium') is not None; import gymnasium; "
-            "assert 'gaitlab/Walk-v0' in gymnasium.registry; print('ok')")
+def _fresh(code: str) -> str:
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert proc.stdout.strip() == "ok", proc.stderr
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout.strip()
+
+
+def test_make_with_the_module_prefix_registers_it_in_a_fresh_process():
+    """Gymnasium 1.x's convention: 'module:id' imports the module that registers the id, then makes it."""
+    code = ("import gymnasium as gym; assert 'gaitlab/Walk-v0' not in gym.registry; "
+            "env = gym.make('gaitlab.envs:gaitlab/Walk-v0', duration=0.2); "
+            "print(type(env.unwrapped).__name__, env.spec.id); env.close()")
+    assert _fresh(code) == "WalkEnv gaitlab/Walk-v0"
+
+
+def test_import_gaitlab_imports_no_gymnasium_and_installs_no_import_hook():
+    code = ("import sys; hooks = list(sys.meta_path); import gaitlab, gaitlab.cli; "
+            "print('gymnasium' in sys.modules, sys.meta_path == hooks)")
+    assert _fresh(code) == "False True"
+
+
+def test_the_gymnasium_entry_point_registers_in_its_namespace():
+    """Gymnasium 0.29 loads the 'gymnasium.envs' entry points on import: each one's function is called in
+    the namespace named by the entry point. The entry point pyproject.toml declares does that here."""
+    tomllib = pytest.importorskip("tomllib")
+    from pathlib import Path
+
+    from gymnasium.envs import registration
+
+    project = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]
+    ((name, target),) = project["entry-points"]["gymnasium.envs"].items()
+    assert (name, target) == ("gaitlab", "gaitlab.envs:register_envs")
+    fn = registration.load_env_creator(target)  # 'module:attribute', as the entry point resolves
+    spec = registration.registry.pop(gaitlab.envs.ENV_ID)
+    try:
+        with registration.namespace(name):
+            fn()
+            fn()  # idempotent: the module's import registered it under 0.29 already
+        assert registration.registry[gaitlab.envs.ENV_ID].entry_point == "gaitlab.envs.walk:make_walk_env"
+    finally:
+        registration.registry[gaitlab.envs.ENV_ID] = spec
 
 
 def test_bad_options_are_config_errors():
