@@ -108,3 +108,17 @@ def test_pybullet_armature_is_added_about_the_joint_axis():
         assert np.allclose(np.subtract(after, before), 0.25, rtol=1e-6)
     finally:
         pybullet.disconnect(cid)
+
+
+def test_eval_of_a_preset_on_an_imported_robot_needs_no_controller():
+    """``--preset`` without ``--controller`` takes the robot's default controller: sine on the ant, whose legs
+    are not the coxa-femur-tibia chain, sincos on the hexapod."""
+    if not ANT.is_file():
+        pytest.skip("ant.xml is not installed")
+    from gaitlab.cli import cli
+    from gaitlab.engine.robots import default_controller
+
+    assert default_controller(str(ANT)) == "sine" and default_controller() == "sincos"
+    res = CliRunner().invoke(cli, ["eval", "--preset", "tripod", "--robot", str(ANT), "--duration", "0.3", "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.output.strip().splitlines()[-1])["controller"] == "sine"

@@ -14,7 +14,8 @@ from gaitlab.cli.progress import _console
 @click.command("eval")
 @click.argument("gait_file", required=False, type=click.Path(dir_okay=False))
 @click.option("--preset", default=None, help="Evaluate a controller preset instead of a gait file (e.g. tripod).")
-@click.option("--controller", default="sincos", show_default=True, help="Controller of --preset.")
+@click.option("--controller", default=None,
+              help="Controller of --preset (default: sincos on the parametric robots, sine on any other).")
 @click.option("--backend", default="mujoco", show_default=True, help="Physics backend.")
 @click.option("--robot", default=None, help="Robot (default: the gait's, or hexapod).")
 @click.option("--scenario", default=None, help="Damage scenario instead of the defects the gait was found for.")
@@ -34,7 +35,7 @@ def eval_cmd(gait_file, preset, controller, backend, robot, scenario, defects, d
     from gaitlab.engine.registry import get_registry
 
     registry = get_registry()
-    src = gait_source(gait_file, preset, controller)
+    src = gait_source(gait_file, preset, controller, robot)
     gait = src.gait
     be_cfg = dict(backend_opt)
     if timestep is not None:

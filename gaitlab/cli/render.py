@@ -7,11 +7,11 @@ import click
 from gaitlab.api.errors import ConfigError
 
 
-def gait_and_params(gait_file, preset, controller):
+def gait_and_params(gait_file, preset, controller, robot=None):
     """(Gait, how to get its params from the built controller, a label) of a gait file or a preset."""
     from gaitlab.engine.gait_episode import gait_source
 
-    src = gait_source(gait_file, preset, controller)
+    src = gait_source(gait_file, preset, controller, robot)
     return src.gait, src.params_of, str(gait_file) if gait_file is not None else f"preset {preset!r}"
 
 
@@ -38,7 +38,8 @@ def render_clips(gait, params_of, backends: list[str], options, robot=None, scen
 @click.command()
 @click.argument("gait_file", required=False, type=click.Path(dir_okay=False))
 @click.option("--preset", default=None, help="Render a controller preset instead of a gait file (e.g. tripod).")
-@click.option("--controller", default="sincos", show_default=True, help="Controller of --preset.")
+@click.option("--controller", default=None,
+              help="Controller of --preset (default: sincos on the parametric robots, sine on any other).")
 @click.option("--backend", default="mujoco", show_default=True, help="Physics backend that plays and draws it.")
 @click.option("--side-by-side", "side_by_side", is_flag=True,
               help="Both engines (--backends) in one video: same gait, same camera, synchronised, labelled.")
@@ -78,7 +79,7 @@ def render(gait_file, preset, controller, backend, side_by_side, backends, robot
                             azimuth=azimuth, elevation=elevation, follow=not fixed_camera)
     total_width = len(engines) * width + GAP * (len(engines) - 1)
     video_format(out, total_width, height)  # a bad extension or a missing encoder fails before the work
-    gait, params_of, source = gait_and_params(gait_file, preset, controller)
+    gait, params_of, source = gait_and_params(gait_file, preset, controller, robot)
     be_cfg = {"timestep": timestep} if timestep is not None else {}
     clips = render_clips(gait, params_of, engines, options, robot=robot, scenario=scenario, defects=defects,
                          duration=duration, backend_config=be_cfg)
@@ -121,7 +122,8 @@ def report(run_dir, out, no_clip, clip_size, clip_fps, clip_duration):
 @click.command()
 @click.argument("gait_file", required=False, type=click.Path(dir_okay=False))
 @click.option("--preset", default=None, help="View a controller preset instead of a gait file (e.g. tripod).")
-@click.option("--controller", default="sincos", show_default=True, help="Controller of --preset.")
+@click.option("--controller", default=None,
+              help="Controller of --preset (default: sincos on the parametric robots, sine on any other).")
 @click.option("--robot", default=None, help="Robot (default: the gait's, or hexapod).")
 @click.option("--scenario", default=None, help="Damage scenario instead of the defects the gait was found for.")
 @click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...", help="A defect added, repeatable.")
@@ -142,7 +144,7 @@ def view(gait_file, preset, controller, robot, scenario, defects, duration, spee
     from gaitlab.engine.registry import get_registry
     from gaitlab.engine.render import frame_states
 
-    gait, params_of, source = gait_and_params(gait_file, preset, controller)
+    gait, params_of, source = gait_and_params(gait_file, preset, controller, robot)
     ep = gait_episode(gait, "mujoco", get_registry(), robot=robot, scenario=scenario, defects=defects, duration=duration)
     try:
         params = params_of(ep.controller)

@@ -203,12 +203,11 @@ def _default_controller(optimizer: str, robot: str) -> str:
     """The controller of a run given no ``--controller``: the one the optimizer's vectors belong to, else
     ``sincos`` for a robot whose legs are the parametric coxa-femur-tibia chain, else ``sine`` (one sine per
     joint, started from a phase pattern of the detected legs: it drives any legged robot, imported too)."""
-    from gaitlab.api.robot import three_joint_legs
     from gaitlab.engine.registry import get_registry
-    from gaitlab.engine.robots import build_robot
+    from gaitlab.engine.robots import default_controller
 
     registry = get_registry()
     own = registry.get("optimizer", optimizer).controller_name
     if own:
         return own
-    return "sincos" if three_joint_legs(build_robot(robot, registry)) else "sine"
+    return default_controller(robot, registry)

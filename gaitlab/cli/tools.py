@@ -65,7 +65,8 @@ def plot_map(map_path, out):
 @plot.command("gait")
 @click.argument("gait_file", required=False, type=click.Path(dir_okay=False))
 @click.option("--preset", default=None, help="Plot a controller preset instead of a gait file.")
-@click.option("--controller", default="sincos", show_default=True, help="Controller of --preset.")
+@click.option("--controller", default=None,
+              help="Controller of --preset (default: sincos on the parametric robots, sine on any other).")
 @click.option("--backend", default="mujoco", show_default=True, help="Engine that plays the gait.")
 @click.option("--scenario", default=None, help="Damage scenario (default: the gait's own defects).")
 @click.option("--duration", type=float, default=None, help="Episode length [s].")

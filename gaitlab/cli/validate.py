@@ -30,7 +30,8 @@ def _floats(text: str, what: str) -> tuple[float, ...]:
 @click.command()
 @click.argument("targets", nargs=-1, type=click.Path(exists=True))
 @click.option("--preset", default=None, help="Validate a controller preset (e.g. tripod) instead of a gait file.")
-@click.option("--controller", default="sincos", show_default=True, help="Controller of --preset.")
+@click.option("--controller", default=None,
+              help="Controller of --preset (default: sincos on the parametric robots, sine on any other).")
 @click.option("--backends", default=None,
               help="Comma-separated engines; the first is the reference of the differences "
                    "[default: every installed engine: mujoco, pybullet, drake].")
@@ -183,6 +184,9 @@ def _validate(v, registry, options, targets, dirs, preset, controller, robot, sc
         default = dirs[0] / "report" if len(dirs) == 1 else v.default_out(label)
     else:
         if preset is not None:
+            from gaitlab.engine.robots import default_controller
+
+            controller = controller or default_controller(robot, registry)
             gait = Gait(controller=controller, params=None, robot=robot or "hexapod")
             ctrl = registry.get("controller", controller)
             specs = damage_specs([], scenario, defects)

@@ -28,14 +28,20 @@ class GaitSource:
     label: str
 
 
-def gait_source(gait_file: str | None, preset: str | None = None, controller: str = "sincos") -> GaitSource:
-    """A gait file, or the preset ``preset`` of ``controller`` (exactly one of them)."""
+def gait_source(gait_file: str | None, preset: str | None = None, controller: str | None = None,
+                robot: str | None = None) -> GaitSource:
+    """A gait file, or the preset ``preset`` of ``controller`` (exactly one of them); without ``controller``,
+    the default one of ``robot`` (:func:`gaitlab.engine.robots.default_controller`)."""
     if (gait_file is None) == (preset is None):
         raise ConfigError("give either a GAIT_FILE or --preset NAME")
     if gait_file is not None:
         gait = load_gait(gait_file)
         return GaitSource(gait, lambda ctrl: check_params(gait, ctrl, where=f"gait file {gait_file!r}"),
                           f"gait file {gait_file}")
+    if controller is None:
+        from gaitlab.engine.robots import default_controller
+
+        controller = default_controller(robot)
     return GaitSource(Gait(controller=controller, params=None), lambda ctrl: ctrl.preset(preset),
                       f"preset {preset!r} of {controller!r}")
 

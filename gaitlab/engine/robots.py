@@ -81,3 +81,13 @@ def build_robot(name: str, registry=None) -> LeggedRobot:
         raise PluginError(f"robot {key!r}: its factory returned {type(robot).__name__}, not a legged robot "
                           "(see gaitlab.api.robot.LeggedRobot)")
     return robot
+
+
+def default_controller(robot: str | None = None, registry=None) -> str:
+    """The controller used where none is named: ``sincos`` (the study's gait law) for a robot whose legs are
+    the parametric coxa-femur-tibia chain, else ``sine`` (one sine per joint, started from a phase pattern of
+    the detected legs: it drives any legged robot, imported ones too). ``robot``: a robot spec (default the
+    hexapod)."""
+    from gaitlab.api.robot import three_joint_legs
+
+    return "sincos" if three_joint_legs(build_robot(robot or "hexapod", registry)) else "sine"
