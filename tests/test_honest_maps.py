@@ -188,6 +188,21 @@ def small_priors(tmp_path_factory):
     return write_priors_file(ps, tmp_path_factory.mktemp("priors") / "priors.npz")
 
 
+@pytest.fixture(scope="module")
+def unscored_priors(tmp_path_factory):
+    """A prior set of the shipped map trained on the FR and ML legs shortened, its scores left at zero: what
+    the refusals below read is which map and which damages it was made for, never the scores."""
+    from gaitlab.optimizers.priors import PriorSet
+    from gaitlab.studies.priors import training_damages, write_priors_file
+
+    bmap = load_map(None)
+    damages = training_damages(["shortened:FR", "shortened:ML"])
+    ps = PriorSet(rows=np.arange(10, dtype=np.int64), objectives=np.zeros((2, 10)),
+                  labels=tuple(label for label, _ in damages), damages=tuple(specs for _, specs in damages),
+                  map_digest=bmap.digest())
+    return write_priors_file(ps, tmp_path_factory.mktemp("priors") / "unscored.npz")
+
+
 def _recover(tmp_path, scenario, trials, **ite):
     from gaitlab.runs.lifecycle import start_run
     from gaitlab.runs.store import RunStore
@@ -208,15 +223,15 @@ def test_damage_aware_priors_beat_plain_ite_on_a_damage_they_were_not_trained_on
     assert {m["prior"] for m in metrics} - {"intact"}  # then a damage repertoire explains the trials better
 
 
-def test_a_run_on_a_training_damage_is_refused_in_one_line(small_priors, tmp_path):
-    proc = gaitlab("adapt", "--scenario", "shortened:FR", "--trials", 2, "--ite-opt", f"priors={small_priors}",
+def test_a_run_on_a_training_damage_is_refused_in_one_line(unscored_priors, tmp_path):
+    proc = gaitlab("adapt", "--scenario", "shortened:FR", "--trials", 2, "--ite-opt", f"priors={unscored_priors}",
                    "--defect", "noise:std=0.02", "--out", tmp_path / "r")
     assert proc.returncode == 2, proc.stderr
     assert "no test damage may inform its own prior" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "r").exists()
 
 
-def test_priors_made_for_another_map_are_refused(small_priors, tmp_path):
+def test_priors_made_for_another_map_are_refused(unscored_priors, tmp_path):
     proc = gaitlab("adapt", "--scenario", "S1", "--trials", 1, "--map", "hexapod-sincos-safe", "--ite-opt",
-                   f"priors={small_priors}", "--out", tmp_path / "r")
+                   f"priors={unscored_priors}", "--out", tmp_path / "r")
     assert proc.returncode == 2 and "made for another map" in proc.stderr, proc.stderr
