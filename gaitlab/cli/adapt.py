@@ -63,7 +63,7 @@ def adapt(scenario, defects, map_path, trials, backend, duration, seed, ite_opt,
 
     from gaitlab.api.config import parse_kv
     from gaitlab.engine.damage import parse_defect
-    from gaitlab.optimizers.maps import load_map
+    from gaitlab.optimizers.maps import load_map, map_label
     from gaitlab.runs.lifecycle import start_run
     from gaitlab.studies.adapt import map_run_config
 
@@ -75,7 +75,7 @@ def adapt(scenario, defects, map_path, trials, backend, duration, seed, ite_opt,
     cfg = map_run_config(bmap, scenario, trials, seed, backend, duration, tuple(parse_defect(d) for d in defects), opts,
                          name=f"adapt-{scenario}-s{seed}")
     console = Console(soft_wrap=True)
-    console.print(f"map {bmap.source}: {bmap.size} gaits in {bmap.cells} cells ({100 * bmap.coverage:.1f} %), "
+    console.print(f"map {map_label(bmap.source)}: {bmap.size} gaits in {bmap.cells} cells ({100 * bmap.coverage:.1f} %), "
                   f"best {bmap.objectives.max():.3f} in {bmap.duration:g} s on the intact robot")
 
     def progress(rec):
@@ -224,13 +224,13 @@ def priors_build(map_path, train, top, backend, fidelity, out):
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from gaitlab.optimizers.maps import load_map
+    from gaitlab.optimizers.maps import load_map, map_label
     from gaitlab.studies.priors import build_priors, describe, training_damages, write_priors_file
 
     bmap = load_map(map_path or None)
     damages = training_damages(_split(train))
     console = Console(soft_wrap=True)
-    console.print(f"map {bmap.source}: {min(top, bmap.size)} of {bmap.size} elites x {len(damages)} training damages "
+    console.print(f"map {map_label(bmap.source)}: {min(top, bmap.size)} of {bmap.size} elites x {len(damages)} training damages "
                   f"on {backend} at {fidelity}", highlight=False)
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                   console=console, transient=True) as bar:

@@ -113,6 +113,19 @@ def shipped_maps() -> dict[str, Path]:
     return {p.stem: p for p in sorted(folder.glob("*.npz"))}
 
 
+def map_label(source: str | Path) -> str:
+    """How a map is named in summaries and messages: a shipped map by its name (``hexapod-sincos-duty``), any
+    other by its path, so that a published summary names no folder of the machine that made it."""
+    p = Path(source)
+    shipped = shipped_maps().get(p.stem)
+    try:
+        if shipped is not None and p.resolve() == shipped.resolve():
+            return p.stem
+    except OSError:
+        pass
+    return str(source)
+
+
 def resolve_map_path(path: str | Path | None) -> Path:
     """The file of a map spec: ``None`` or ``""``: the default shipped map; a run folder: its ``map.npz``;
     a path that does not exist but is the name of a shipped map (``hexapod-sincos-duty``, with or without

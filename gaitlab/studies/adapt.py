@@ -225,13 +225,14 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
     out.mkdir(parents=True, exist_ok=True)
     specs = [OptimizerSpec.parse(o) for o in optimizers]
     from gaitlab.engine.robots import build_robot
+    from gaitlab.optimizers.maps import map_label
     from gaitlab.runs.store import versions
 
     robot = build_robot(bmap.robot, registry)
 
     def context(rows):  # what the summary records besides its rows: where the map and the trials were scored
-        return {"backend": backend, "map": bmap.source, "map_backend": bmap.backend, "map_versions": bmap.versions,
-                "noise": noise, "versions": versions(), "groups": group_summary(rows, robot, budget)}
+        return {"backend": backend, "map": map_label(bmap.source), "map_backend": bmap.backend,
+                "map_versions": bmap.versions, "noise": noise, "versions": versions(), "groups": group_summary(rows, robot, budget)}
 
     cache: dict = {}
     rows = []
