@@ -64,10 +64,9 @@ def test_check_controller_catches_a_broken_controller(robot):
         check_controller(Noisy(robot))
 
 
-@pytest.fixture(scope="module")
-def rollouts(request, robot):
-    """{(engine, controller): (preset names, EvalResult)}: every preset of every controller, one
-    batched call per engine and controller (the session's backends, from conftest)."""
+def play_presets(request, robot, choose, duration):
+    """{(engine, controller): (preset names, EvalResult)}: the presets ``choose(name, presets)`` picks of every
+    controller, one batched call per engine and controller (the session's backends, from conftest)."""
     out = {}
     for engine in ENGINES:
         pytest.importorskip(engine)
@@ -75,12 +74,18 @@ def rollouts(request, robot):
         model = backend.build(robot)
         for name in CONTROLLERS:
             ctrl = make(name, robot)
-            presets = ctrl.presets()
+            presets = choose(name, ctrl.presets())
             if not presets:
                 continue
-            ev = Evaluator(backend, model, ctrl, DistanceFitness(), duration=DURATION)
+            ev = Evaluator(backend, model, ctrl, DistanceFitness(), duration=duration)
             out[engine, name] = (list(presets), ev(np.stack(list(presets.values()))))
     return out
+
+
+@pytest.fixture(scope="module")
+def rollouts(request, robot):
+    """Every preset of every controller, 10 s."""
+    return play_presets(request, robot, lambda name, presets: presets, DURATION)
 
 
 @pytest.mark.slow
@@ -100,21 +105,11 @@ def test_presets_walk_forward(rollouts, engine, name):
 
 @pytest.fixture(scope="module")
 def tripods(request, robot):
-    """{engine: (controller names, EvalResult)}: the tripod preset of every controller that has one (not
-    ``square``, whose steps are impacts that bounce the feet: tests/test_square.py checks its own tripod),
-    one batched call per engine and controller."""
-    out = {}
-    for engine in ENGINES:
-        pytest.importorskip(engine)
-        backend = request.getfixturevalue(f"{engine}_backend")
-        model = backend.build(robot)
-        for name in CONTROLLERS:
-            ctrl = make(name, robot)
-            if name == "square" or "tripod" not in ctrl.presets():
-                continue
-            ev = Evaluator(backend, model, ctrl, DistanceFitness(), duration=TRIPOD_DURATION)
-            out[engine, name] = ev(ctrl.presets()["tripod"][None])
-    return out
+    """The tripod preset of every controller that has one (not ``square``, whose steps are impacts that bounce
+    the feet: tests/test_square.py checks its own tripod), 5 s."""
+    return play_presets(request, robot, lambda name, presets: {k: v for k, v in presets.items()
+                                                               if k == "tripod" and name != "square"},
+                        TRIPOD_DURATION)
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -125,7 +120,7 @@ def test_tripod_alternates(tripods, engine, name):
         pytest.skip("square's tripod lands its steps as impacts (tests/test_square.py)")
     if (engine, name) not in tripods:
         pytest.skip(f"{name} has no tripod preset")
-    contact = tripods[engine, name].rollout.foot_contact[0].astype(float)  # (T, L)
+    contact = tripods[engine, name][1].rollout.foot_contact[0].astype(float)  # (T, L)
     steady = contact[contact.shape[0] // 5:]  # skip the first fifth
     share_a = steady[:, [0, 2, 4]].mean(axis=1)
     share_b = steady[:, [1, 3, 5]].mean(axis=1)
