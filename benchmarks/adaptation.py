@@ -31,7 +31,8 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
   reality-gap protocol for a map scored on MuJoCo and PyBullet); about two hours on 2 cores.
 * ``leg-losses-priors`` / ``leg-losses-priors-pybullet``: the 21 losses with IT&E's damage-aware priors (the
   shipped prior set of the honest map, trained on shortened legs: no leg loss informs its own prior), trials on
-  MuJoCo / PyBullet; run with ``--map hexapod-sincos-honest``.
+  MuJoCo / PyBullet; run with ``--map hexapod-sincos-honest``. ``leg-losses-priors-stop``: the same on MuJoCo,
+  stopped by the chosen repertoire's GP (``stop_prior=chosen``).
 * ``ite-settings``: the same with IT&E's GP length scale, UCB kappa and observation noise each changed
   from Cully et al.'s values: how much the trials and the recovered speed depend on them.
 * ``light``: the study's light damage from the tripod, 32 evaluations, 10 s: GA (the study's, uniform and
@@ -69,6 +70,9 @@ EXPERIMENTS = {
     "leg-losses-drake": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02, backend="drake"),
     "leg-losses-priors": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors=hexapod-sincos-honest"], budget=20,
                               noise=0.02),
+    "leg-losses-priors-stop": dict(scenarios=["all-leg-loss"],
+                                   optimizers=["ite:priors=hexapod-sincos-honest;stop_prior=chosen"], budget=20,
+                                   noise=0.02),
     "leg-losses-priors-pybullet": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors=hexapod-sincos-honest"],
                                        budget=20, noise=0.02, backend="pybullet"),
     "ite-settings": dict(scenarios=["all-leg-loss"], optimizers=["ite", "ite:length_scale=0.2", "ite:length_scale=0.8",

@@ -235,3 +235,26 @@ def test_priors_made_for_another_map_are_refused(unscored_priors, tmp_path):
     proc = gaitlab("adapt", "--scenario", "S1", "--trials", 1, "--map", "hexapod-sincos-safe", "--ite-opt",
                    f"priors={unscored_priors}", "--out", tmp_path / "r")
     assert proc.returncode == 2 and "made for another map" in proc.stderr, proc.stderr
+
+
+def test_the_chosen_repertoire_can_set_the_stop_bar(unscored_priors):
+    """With ``stop_prior=chosen`` the bar is the GP of the repertoire in use: after a 0.5 m trial that a
+    zero-scored damage repertoire explains better than the intact map, that repertoire's best prediction is
+    near the trial itself and the search stops; plain IT&E's bar (the intact map's best) does not."""
+    from gaitlab.controllers.sincos import SinCosController
+    from gaitlab.engine.robots import build_robot
+    from gaitlab.optimizers.ite import IntelligentTrialAndError
+
+    bmap = load_map(None)
+    space = SinCosController(build_robot(bmap.robot), bmap.controller_config).space
+    stops = {}
+    for bar in ("intact", "chosen"):
+        ite = IntelligentTrialAndError(space, {"priors": str(unscored_priors), "stop_prior": bar},
+                                       rng=np.random.default_rng(0))
+        params = ite.ask()
+        ite.tell(params, np.array([0.5]))
+        assert ite.prior_labels[ite.prior_choice] != "intact"
+        stops[bar] = ite.stop()
+    assert stops == {"intact": {}, "chosen": {"ite_target": True}}
+    with pytest.raises(ValueError, match="stop_prior"):
+        IntelligentTrialAndError(space, {"priors": str(unscored_priors), "stop_prior": "never"})

@@ -18,8 +18,8 @@ With ``priors=FILE`` (a prior set: :mod:`gaitlab.optimizers.priors`), the GP's p
 map alone: the candidates are the prior set's elites, scored under training damages, and after each trial
 IT&E uses the prior repertoire (the intact map, the mean over intact and damages, or one damage) under which
 the trials so far are likeliest (Pautrat et al. 2018), starting from the intact map (the first trial is plain
-IT&E's); it stops as plain IT&E does, by the intact map's GP. A run on a damage the priors were trained on is
-refused.
+IT&E's); it stops as plain IT&E does, by the intact map's GP, or with ``stop_prior=chosen`` by the GP of the
+repertoire in use. A run on a damage the priors were trained on is refused.
 """
 
 from __future__ import annotations
@@ -51,6 +51,10 @@ class IteConfig:
             would drag down the prediction of every cell around it).
         priors: path of a prior set made for this map (``gaitlab priors build``); empty: the map's own
             intact scores are the one prior.
+        stop_prior: with ``priors``, which repertoire's GP sets the stop's bar (``alpha`` of its best
+            prediction): ``intact`` (plain IT&E's bar: the priors steer which gaits are tried, not when the
+            search ends) or ``chosen`` (the repertoire in use after each trial, as Pautrat et al. 2018 stop:
+            a damage repertoire predicts less, so the search ends sooner).
     """
 
     map: str = ""
@@ -61,12 +65,15 @@ class IteConfig:
     noise: float = 1e-3
     floor: float = 0.0
     priors: str = ""
+    stop_prior: str = "intact"
 
     def __post_init__(self):
         if not 0 < self.alpha <= 1:
             raise ValueError(f"alpha must be in (0, 1], got {self.alpha}")
         if self.kappa < 0 or not self.length_scale > 0 or not self.variance > 0 or not self.noise > 0:
             raise ValueError("kappa must be >= 0, length_scale, variance and noise > 0")
+        if self.stop_prior not in ("intact", "chosen"):
+            raise ValueError(f"stop_prior must be 'intact' or 'chosen', got {self.stop_prior!r}")
 
 
 class IntelligentTrialAndError(Optimizer):
@@ -173,9 +180,10 @@ class IntelligentTrialAndError(Optimizer):
         self.durations.append(float(info.get("duration", self.trial_duration)))
         self._last["measured"] = float(scores[0])
         self.prior_choice = self._choose_prior()
-        # the stop's bar is plain IT&E's: the best performance the intact map's GP still predicts (the priors
-        # steer which gaits are tried, not when the search ends; a pessimistic repertoire would stop it early)
-        self._last["max_predicted"] = float(self._gp(0).predict()[0].max()) * self.trial_duration
+        # the stop's bar: the best performance the intact map's GP (plain IT&E's bar) or the chosen
+        # repertoire's GP still predicts
+        bar = 0 if self.config.stop_prior == "intact" else self.prior_choice
+        self._last["max_predicted"] = float(self._gp(bar).predict()[0].max()) * self.trial_duration
 
     def generation_metrics(self) -> dict:
         return {k: v for k, v in self._last.items() if k != "row"}
