@@ -71,7 +71,7 @@ EXPERIMENTS = {
     "leg-losses-priors": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors=hexapod-sincos-honest"], budget=20,
                               noise=0.02),
     "leg-losses-priors-stop": dict(scenarios=["all-leg-loss"],
-                                   optimizers=["ite:priors=hexapod-sincos-honest;stop_prior=chosen"], budget=20,
+                                   optimizers=["ite:priors=hexapod-sincos-honest,stop_prior=chosen"], budget=20,
                                    noise=0.02),
     "leg-losses-priors-pybullet": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors=hexapod-sincos-honest"],
                                        budget=20, noise=0.02, backend="pybullet"),
