@@ -3,9 +3,12 @@ walks, every defect of the catalogue acts on Drake, episodes are deterministic, 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
+import sysconfig
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +19,7 @@ from gaitlab.api.interfaces import Controller  # noqa: E402
 from gaitlab.api.types import ParamSpace  # noqa: E402
 from gaitlab.controllers.sincos import SinCosController  # noqa: E402
 from gaitlab.engine.damage import build_defects, parse_defect  # noqa: E402
+from gaitlab.engine.episode import EpisodeSpec, build_episode  # noqa: E402
 from gaitlab.engine.evaluate import Evaluator  # noqa: E402
 from gaitlab.engine.registry import get_registry  # noqa: E402
 from gaitlab.fitnesses.distance import DistanceFitness  # noqa: E402
@@ -386,11 +390,94 @@ def test_cli_run_on_drake(tmp_path):
     assert (out / "metrics.jsonl").is_file() or any(out.iterdir())
 
 
-def test_imported_robots_are_refused(drake_backend):
-    from gaitlab.api.errors import ConfigError
+# ------------------------------------------------------------------------------------- imported robots
+DATA = Path(sysconfig.get_paths()["purelib"])
+A1 = DATA / "pybullet_data" / "a1" / "a1.urdf"
+ANT = DATA / "gymnasium" / "envs" / "mujoco" / "assets" / "ant.xml"
 
-    with pytest.raises(ConfigError, match="parametric robots only"):
-        drake_backend.build(object())  # not a parametric RobotSpec (an imported model file)
+
+class HoldPose(Controller):
+    """Every joint held at the robot's initial angle (an imported robot's standing pose)."""
+
+    name = "hold-pose"
+
+    def __init__(self, robot):
+        super().__init__(robot)
+        self.space = ParamSpace(("unused",), np.zeros(1), np.ones(1), np.zeros(1), np.ones(1))
+
+    def _trajectory(self, params, t):
+        return np.broadcast_to(self.robot.initial_joint_angles(), (params.shape[0], t.size, self.n_joints)).copy()
+
+
+@pytest.mark.skipif(not A1.is_file(), reason="pybullet_data's a1.urdf is not installed")
+def test_imported_urdf_quadruped_on_drake(drake_backend, mujoco_backend):
+    """pybullet_data's Unitree A1 through Drake's URDF parser: MuJoCo's mass, stance height within 5 mm, the
+    import's servos (torque limits hold), and an episode of the sine controller's default start."""
+    from gaitlab.engine.robots import build_robot
+
+    a1 = build_robot(f"{A1}:pose=[0,0.8,-1.6]")
+    model = drake_backend.build(a1)
+    assert drake_backend.model_mass(model) == pytest.approx(mujoco_backend.model_mass(mujoco_backend.build(a1)),
+                                                            abs=1e-9)
+    assert model.n_actuators == 12  # the file's transmissions replaced by gaitlab's servos
+    heights = {}
+    for be in (drake_backend, mujoco_backend):
+        ro = Evaluator(be, be.build(a1), HoldPose(a1), DistanceFitness(), duration=1.0)(np.zeros((1, 1))).rollout
+        z = ro.base_pos[0, -20:, 2]
+        assert np.ptp(z) < 1e-3 and ro.foot_contact[0, -1].all(), f"{be.name}: the A1 has not settled on its feet"
+        heights[be.name] = float(z.mean())
+    assert abs(heights["drake"] - heights["mujoco"]) < 0.005, heights
+    ep = build_episode(EpisodeSpec(robot=f"{A1}:pose=[0,0.8,-1.6]", controller="sine", backend="drake", duration=1.0))
+    try:
+        res = ep.evaluator(ep.controller.preset(ep.controller.start_preset)[None])
+    finally:
+        ep.close()
+    ro = res.rollout
+    assert np.isfinite(res.scores[0]) and not ro.unstable[0] and not ro.flipped[0]
+    tau_max = np.array([j.torque_limit for j in a1.joints])
+    assert np.all(np.abs(ro.joint_torque[0]) <= tau_max + 1e-6) and np.abs(ro.joint_torque[0]).max() > 1.0
+    assert np.ptp(ro.joint_pos[0], axis=0).min() > 0.01  # every joint moves
+    # the foot points are the toe spheres' centres (radius 2 cm): that high over the floor in stance
+    z = ro.foot_pos[0, :, :, 2]
+    assert np.all(np.abs(z.min(axis=0) - 0.02) < 0.003) and np.all(z.max(axis=0) > 0.03)
+
+
+@pytest.mark.skipif(not ANT.is_file(), reason="gymnasium's MuJoCo assets are not installed")
+def test_imported_mjcf_through_drakes_mujoco_parser(drake_backend, mujoco_backend):
+    """Gymnasium's ant through Drake's MuJoCo-XML parser: MuJoCo's mass, its unnamed foot bodies found, the
+    file's floor and motors replaced by gaitlab's; an MJCF gaitlab would have to edit is refused in one line."""
+    from gaitlab.api.errors import ConfigError
+    from gaitlab.engine.robots import build_robot
+
+    ant = build_robot(str(ANT))
+    model = drake_backend.build(ant)
+    assert drake_backend.model_mass(model) == pytest.approx(mujoco_backend.model_mass(mujoco_backend.build(ant)),
+                                                            abs=1e-9)
+    assert model.n_actuators == ant.n_joints == 8 and len(model.feet) == 4
+    ro = drake_backend.rollout(model, np.zeros((1, 50, 8)), 0.01)
+    assert not ro.unstable[0] and ro.foot_contact[0, -1].all()
+    with pytest.raises(ConfigError, match=r"^drake cannot load ant\.xml: gaitlab keeps joint\(s\) hip_1.* rigid"):
+        drake_backend.build(dataclasses.replace(ant, rigid=(("hip_1", "not on a leg chain"),)))
+
+
+@pytest.mark.skipif(not A1.is_file(), reason="pybullet_data's a1.urdf is not installed")
+def test_what_drake_cannot_take_is_refused_in_one_line(tmp_path, drake_backend):
+    from gaitlab.api.errors import ConfigError
+    from gaitlab.engine.robots import build_robot
+
+    a1 = build_robot(str(A1))
+    text = A1.read_text().replace('filename="meshes/', f'filename="{A1.parent}/meshes/')
+    hip = '<joint name="FR_hip_joint" type="revolute">'
+    assert hip in text
+    for kind, message in (("bogus", r"^drake cannot load a1\.urdf: .*bogus"),
+                          ("prismatic", r"^drake cannot load a1\.urdf faithfully: joint\(s\) FR_hip_joint missing "
+                                        "or not revolute")):
+        path = tmp_path / kind / "a1.urdf"
+        path.parent.mkdir()
+        path.write_text(text.replace(hip, hip.replace("revolute", kind)))
+        with pytest.raises(ConfigError, match=message) as err:
+            drake_backend.build(dataclasses.replace(a1, path=str(path)))
+        assert "\n" not in str(err.value)
 
 
 @pytest.mark.slow

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.api.errors import ConfigError
 from gaitlab.api.interfaces import Backend, BackendCapabilities, StepSession
 from gaitlab.api.types import Rollout, RolloutCost
 from gaitlab.engine.checks import MAX_BASE_SPEED, MAX_JOINT_SPEED
@@ -101,13 +100,10 @@ class DrakeBackend(Backend):
 
     # ---------------------------------------------------------------------------- build
     def build(self, robot):
-        """Compile ``robot`` (a parametric RobotSpec) -> :class:`gaitlab.backends.drake_model.DrakeModel`."""
+        """Compile ``robot`` (a parametric RobotSpec, or a robot imported from a URDF / MJCF file:
+        :mod:`gaitlab.backends.drake_import`) -> :class:`gaitlab.backends.drake_model.DrakeModel`."""
         from gaitlab.backends.drake_model import compile_model
-        from gaitlab.robots.spec import RobotSpec
 
-        if not isinstance(robot, RobotSpec):
-            raise ConfigError(f"drake simulates gaitlab's parametric robots only, not {type(robot).__name__} "
-                              "(an imported model file): use --backend mujoco or pybullet")
         return compile_model(robot, self.config)
 
     def model_mass(self, model) -> float:
@@ -291,9 +287,14 @@ def observe(model) -> dict:
     tau[driven] = u[model.tau_index[driven]]
     nf = len(model.feet)
     foot_pos, foot_vel = np.zeros((nf, 3)), np.zeros((nf, 3))
+    points = model.foot_points
     for k, body in enumerate(model.feet):
-        foot_pos[k] = plant.EvalBodyPoseInWorld(pc, body).translation()
-        foot_vel[k] = plant.EvalBodySpatialVelocityInWorld(pc, body).translational()
+        pose, vel = plant.EvalBodyPoseInWorld(pc, body), plant.EvalBodySpatialVelocityInWorld(pc, body)
+        if points is None:
+            foot_pos[k], foot_vel[k] = pose.translation(), vel.translational()
+        else:  # an imported robot's contact point in the foot body
+            r = pose.rotation().multiply(points[k])
+            foot_pos[k], foot_vel[k] = pose.translation() + r, vel.Shift(r).translational()
     contact = np.zeros(nf, dtype=bool)
     results = plant.get_contact_results_output_port().Eval(pc)
     slot = model.foot_slot

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gaitlab.api.errors import ConfigError
 from gaitlab.robots.spec import JOINT_KINDS, RobotSpec
 from gaitlab.robots.urdf import urdf_xml
 
@@ -46,7 +47,7 @@ class DrakeModel:
     """A robot compiled for Drake: the diagram (plant + scene graph), a working context and its simulator.
 
     Attributes:
-        robot: the RobotSpec it was built from.
+        robot: the RobotSpec (or imported robot) it was built from.
         diagram, plant, instance: the Drake diagram, its MultibodyPlant and the robot's model instance.
         context, plant_context: the working root context and the plant's subcontext (episodes run in it).
         initial: a root context holding the initial state (standing pose at rest); ``reset`` copies it.
@@ -55,11 +56,13 @@ class DrakeModel:
             order). base_q: start of the torso's floating positions (w, x, y, z, px, py, pz).
         tau_index: (J',) index of each present joint in the model instance's actuation vector; -1: passive.
         feet: the present legs' foot bodies; foot_slot: geometry id -> index among the present feet.
-        z0: the torso's height at the start [m]. torso: the torso body.
+        z0: the torso's height at the start [m]. torso: the torso (base) body.
+        n_actuators: the PD actuators. foot_points: (L', 3) the feet's contact points in their body frames [m],
+            or None where they are the bodies' origins (the parametric robots).
         fault_cache: the models of robots a mid-episode fault switches to (see ``DrakeBackend``).
     """
 
-    robot: RobotSpec
+    robot: object
     diagram: object
     plant: object
     instance: object
@@ -76,6 +79,7 @@ class DrakeModel:
     torso: object
     z0: float
     n_actuators: int
+    foot_points: np.ndarray | None = None
     fault_cache: dict = field(default_factory=dict)
 
 
@@ -125,11 +129,72 @@ def _resolution(shape) -> float:
     return 0.01
 
 
-def compile_model(robot: RobotSpec, config) -> DrakeModel:
-    """Build ``robot`` into a Drake diagram with the backend options ``config`` (a DrakeConfig)."""
-    from pydrake.geometry import CollisionFilterDeclaration, HalfSpace, RoleAssign
-    from pydrake.math import RigidTransform
+@dataclass
+class RobotParts:
+    """The robot as parsed into a (not yet finalized) MultibodyPlant: what the simulation and the renderer
+    look up in it.
+
+    Attributes:
+        instance: its model instance. torso: the base body (floating once the plant is finalized).
+        joints: (J',) the present joints, robot order. feet: (L',) the present legs' foot bodies.
+        foot_points: (L', 3) each foot's contact point in its body frame [m] (zeros on the parametric robots).
+        bodies: every body of the robot. z0: the base's height at the start [m].
+        world_geometries: geometries the model file put on the world body (an MJCF's floor): kept out of
+            contact and not drawn.
+    """
+
+    instance: object
+    torso: object
+    joints: list
+    feet: list
+    foot_points: np.ndarray
+    bodies: list
+    z0: float
+    world_geometries: list = field(default_factory=list)
+
+
+def add_robot(plant, scene_graph, robot) -> RobotParts:
+    """Parse ``robot`` into ``plant`` (its SceneGraph ``scene_graph``): a RobotSpec from the URDF text the PyBullet backend loads, an imported
+    robot from its model file (:func:`gaitlab.backends.drake_import.add_imported`)."""
     from pydrake.multibody.parsing import Parser
+
+    if not isinstance(robot, RobotSpec):
+        from gaitlab.backends.drake_import import add_imported
+
+        return add_imported(plant, scene_graph, robot)
+    (instance,) = Parser(plant).AddModelsFromString(urdf_xml(robot), "urdf")
+    legs = [leg for leg in robot.legs if leg.present]
+    return RobotParts(instance=instance, torso=plant.GetBodyByName("torso", instance),
+                      joints=[plant.GetJointByName(f"{leg.name}.{kind}", instance) for leg in legs for kind in JOINT_KINDS],
+                      feet=[plant.GetBodyByName(f"{leg.name}_foot", instance) for leg in legs],
+                      foot_points=np.zeros((len(legs), 3)),
+                      bodies=[plant.get_body(i) for i in plant.GetBodyIndices(instance)], z0=robot.spawn_height())
+
+
+def _servos(robot) -> list[tuple[float, float, float, bool, float]]:
+    """(J',) (kp [N m/rad], kv [N m s/rad], torque limit [N m], passive, armature [kg m^2]) of the present joints."""
+    if isinstance(robot, RobotSpec):
+        return [(s.kp, s.kv, s.torque_limit, s.passive, 0.0) for leg in robot.legs if leg.present for s in leg.servos]
+    return [(j.kp, j.kv, j.torque_limit, False, j.armature) for j in robot.joints]
+
+
+def _wanted_friction(robot, parts: RobotParts) -> dict:
+    """Body index -> the friction coefficient wanted against the floor: a RobotSpec's ``floor_friction`` for
+    every geometry and ``foot_friction * floor_friction`` for the feet; 1 everywhere on an imported robot
+    (PyBullet's and MuJoCo's floor and geometries of it)."""
+    if not isinstance(robot, RobotSpec):
+        return {b.index(): 1.0 for b in parts.bodies}
+    wanted = {b.index(): robot.floor_friction for b in parts.bodies}
+    for leg, body in zip([leg for leg in robot.legs if leg.present], parts.feet):
+        wanted[body.index()] = leg.foot_friction * robot.floor_friction
+    return wanted
+
+
+def compile_model(robot, config) -> DrakeModel:
+    """Build ``robot`` (a RobotSpec or an imported robot) into a Drake diagram with the backend options
+    ``config`` (a DrakeConfig)."""
+    from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, HalfSpace, RoleAssign
+    from pydrake.math import RigidTransform
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
     from pydrake.multibody.tree import PdControllerGains
     from pydrake.systems.analysis import Simulator
@@ -141,44 +206,47 @@ def compile_model(robot: RobotSpec, config) -> DrakeModel:
         contact_model="point" if config.contact == "point" else "hydroelastic_with_fallback",
         discrete_contact_approximation=config.approximation)
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
-    (instance,) = Parser(plant).AddModelsFromString(urdf_xml(robot), "urdf")
+    parts = add_robot(plant, scene_graph, robot)
+    instance, bodies, feet, joints = parts.instance, parts.bodies, parts.feet, parts.joints
     inspector = scene_graph.model_inspector()
     source = plant.get_source_id()
 
-    # friction: every robot geometry 1 x floor, feet foot_friction x floor (product rule), combined Drake's way
-    legs = [leg for leg in robot.legs if leg.present]
-    bodies = [plant.get_body(i) for i in plant.GetBodyIndices(instance)]
-    feet = [plant.GetBodyByName(f"{leg.name}_foot", instance) for leg in legs]
-    wanted = {b.index(): robot.floor_friction for b in bodies}
-    for leg, body in zip(legs, feet):
-        wanted[body.index()] = leg.foot_friction * robot.floor_friction
+    # friction: the wanted coefficient of each robot geometry against the floor, combined Drake's way
+    wanted = _wanted_friction(robot, parts)
     geometries = [(b, g) for b in bodies for g in plant.GetCollisionGeometriesForBody(b)]
     floor_mu, mus = friction_pair([wanted[b.index()] for b, _ in geometries])
     for (_, g), mu in zip(geometries, mus):
         scene_graph.AssignRole(source, g, _proximity(config, mu, inspector.GetShape(g)), RoleAssign.kReplace)
-    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(), HalfSpace(), "floor",
+    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(), HalfSpace(), "gaitlab_floor",
                                     _proximity(config, floor_mu, floor=True))
     robot_geometries = plant.CollectRegisteredGeometries(bodies)
     scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(robot_geometries))
+    scenery = [g for g in parts.world_geometries if inspector.GetProximityProperties(g) is not None]
+    if scenery:  # the file's own floor and scenery: no contact with the robot
+        scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeBetween(
+            robot_geometries, GeometrySet(scenery)))
 
-    # servos: Drake's PD actuators with the servo gains and torque limits
-    joints, tau_index, n_act = [], [], 0
-    for leg in legs:
-        for kind, servo in zip(JOINT_KINDS, leg.servos):
-            joint = plant.GetJointByName(f"{leg.name}.{kind}", instance)
-            joints.append(joint)
-            if servo.passive:
-                tau_index.append(-1)
-                continue
-            actuator = plant.AddJointActuator(f"{leg.name}.{kind}", joint, float(servo.torque_limit))
-            actuator.set_controller_gains(PdControllerGains(p=float(servo.kp), d=float(servo.kv)))
-            tau_index.append(n_act)
-            n_act += 1
+    # servos: Drake's PD actuators with the servo gains and torque limits (a joint's armature as the rotor
+    # inertia of its actuator, gear ratio 1: added to the joint's diagonal of the mass matrix, as MuJoCo does)
+    tau_index, n_act = [], 0
+    for joint, (kp, kv, tau, passive, armature) in zip(joints, _servos(robot)):
+        if passive:
+            tau_index.append(-1)
+            continue
+        actuator = plant.AddJointActuator(joint.name(), joint, float(tau))
+        actuator.set_controller_gains(PdControllerGains(p=float(kp), d=float(kv)))
+        if armature > 0:
+            actuator.set_default_rotor_inertia(float(armature))
+            actuator.set_default_gear_ratio(1.0)
+        tau_index.append(n_act)
+        n_act += 1
     plant.Finalize()
     diagram = builder.Build()
 
-    torso = plant.GetBodyByName("torso", instance)
-    z0 = robot.spawn_height()
+    torso, z0 = parts.torso, parts.z0
+    if not torso.is_floating_base_body():
+        raise ConfigError(f"drake cannot simulate {robot.name}: its base {torso.name()!r} is not a free body in "
+                          "Drake's parse (welded to the world?)")
     initial = diagram.CreateDefaultContext()
     pc0 = plant.GetMyMutableContextFromRoot(initial)
     plant.SetFreeBodyPose(pc0, torso, RigidTransform([0.0, 0.0, z0]))
@@ -196,4 +264,5 @@ def compile_model(robot: RobotSpec, config) -> DrakeModel:
                       q_index=np.array([j.position_start() for j in joints], dtype=int),
                       v_index=np.array([j.velocity_start() for j in joints], dtype=int),
                       base_q=int(torso.floating_positions_start()), tau_index=np.array(tau_index, dtype=int),
-                      feet=feet, foot_slot=slot, torso=torso, z0=z0, n_actuators=n_act)
+                      feet=feet, foot_slot=slot, torso=torso, z0=z0, n_actuators=n_act,
+                      foot_points=parts.foot_points if np.any(parts.foot_points) else None)

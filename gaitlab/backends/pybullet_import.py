@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import os
 import tempfile
-import xml.etree.ElementTree as ET
 
 import numpy as np
 
 from gaitlab.api.errors import ConfigError
+from gaitlab.robots.imported import urdf_with_rigid_joints
 
 #: Largest relative difference of total mass between PyBullet's load of an MJCF and MuJoCo's.
 MASS_TOLERANCE = 0.01
@@ -57,25 +57,6 @@ def link_frames(model, rec: dict, done: int, foot_orn: list | None) -> None:
         o = np.reshape(foot_orn, (done, -1, 4))[..., [3, 0, 1, 2]]
         pts = np.broadcast_to(model.foot_points, o.shape[:-1] + (3,))
         rec["foot_pos"][:done] = rec["foot_pos"][:done] + _rotate(o, pts)
-
-
-def _urdf_copy(robot, tmp: str) -> str:
-    """The robot's URDF, or a copy with its rigid joints fixed and its mesh paths absolute."""
-    rigid = {n for n, _ in robot.rigid}
-    if not rigid:
-        return robot.path
-    tree = ET.parse(robot.path)
-    here = os.path.dirname(robot.path)
-    for joint in tree.getroot().iter("joint"):
-        if joint.get("name") in rigid and joint.get("type") in ("revolute", "continuous", "prismatic"):
-            joint.set("type", "fixed")
-    for mesh in tree.getroot().iter("mesh"):
-        f = mesh.get("filename", "")
-        if f and "://" not in f and not os.path.isabs(f):
-            mesh.set("filename", os.path.join(here, f))
-    out = os.path.join(tmp, os.path.basename(robot.path))
-    tree.write(out)
-    return out
 
 
 #: The note a model with approximated armature carries (validation reports print it).
@@ -171,7 +152,7 @@ def load_body(p, cid: int, robot, z0: float = 1.0) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         if robot.format == "urdf":
             try:
-                return p.loadURDF(_urdf_copy(robot, tmp), [0, 0, z0], [0, 0, 0, 1],
+                return p.loadURDF(urdf_with_rigid_joints(robot, tmp), [0, 0, z0], [0, 0, 0, 1],
                                   flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
             except p.error as exc:
                 raise ConfigError(f"pybullet cannot load {robot.path}: {exc}") from exc

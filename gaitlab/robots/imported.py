@@ -395,4 +395,27 @@ def import_robot(path: str | None = None, legs: str | None = None, kp: float | N
         base_com=tuple(float(x) for x in model.body_ipos[b0]), rigid=tuple(rigid), notes=tuple(notes),
         armature=max(float(model.dof_armature[model.jnt_dofadr[j]]) for j in used))
 
-__all__ = ["ImportedJoint", "ImportedLeg", "ImportedRobot", "describe", "import_robot"]
+
+def urdf_with_rigid_joints(robot, tmp: str) -> str:
+    """The path of ``robot``'s URDF (an ImportedRobot), or of a copy in folder ``tmp`` with its rigid joints
+    fixed and its mesh paths absolute (what the engines load)."""
+    rigid = {n for n, _ in robot.rigid}
+    if not rigid:
+        return robot.path
+    import xml.etree.ElementTree as ET
+
+    tree = ET.parse(robot.path)
+    here = os.path.dirname(robot.path)
+    for joint in tree.getroot().iter("joint"):
+        if joint.get("name") in rigid and joint.get("type") in ("revolute", "continuous", "prismatic"):
+            joint.set("type", "fixed")
+    for mesh in tree.getroot().iter("mesh"):
+        f = mesh.get("filename", "")
+        if f and "://" not in f and not os.path.isabs(f):
+            mesh.set("filename", os.path.join(here, f))
+    out = os.path.join(tmp, os.path.basename(robot.path))
+    tree.write(out)
+    return out
+
+
+__all__ = ["ImportedJoint", "ImportedLeg", "ImportedRobot", "describe", "import_robot", "urdf_with_rigid_joints"]
