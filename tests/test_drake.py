@@ -390,6 +390,61 @@ def test_cli_run_on_drake(tmp_path):
     assert (out / "metrics.jsonl").is_file() or any(out.iterdir())
 
 
+# ---------------------------------------------------------------------------------------------- rendering
+def _torso_pixels(frame: np.ndarray) -> np.ndarray:
+    """(N, 2) (row, column) of the pixels of the torso's colour (its chromaticity, any lighting)."""
+    from gaitlab.robots.marks import TORSO
+
+    px = frame.astype(float) + 1e-9
+    chroma = px / px.sum(axis=2, keepdims=True)
+    return np.argwhere(np.all(np.abs(chroma - np.array(TORSO[:3]) / sum(TORSO[:3])) < 0.06, axis=2)
+                       & (px.sum(axis=2) > 90))
+
+
+def test_drake_renders_the_evaluated_episode_headless():
+    from gaitlab.engine.render import RenderOptions, render_episodes
+    from gaitlab.robots.marks import LOCKED
+
+    ep = build_episode(EpisodeSpec(backend="drake", duration=0.5))
+    try:
+        params = ep.controller.preset("tripod")
+        before = ep.evaluator(params[None]).scores[0]
+        # a fixed camera looking along +y: the robot walks across the picture
+        (clip,) = render_episodes([ep], params, RenderOptions(width=128, height=96, fps=10, follow=False, azimuth=90))
+        after = ep.evaluator(params[None]).scores[0]
+    finally:
+        ep.close()
+    frames = clip.frames
+    assert frames.shape == (5, 96, 128, 3) and frames.dtype == np.uint8
+    assert clip.engine == "drake" and clip.score == before == after  # the evaluation's score, physics untouched
+    assert all(f.std() > 10 for f in frames), "blank frame"
+    assert np.abs(frames[1:].astype(int) - frames[:-1]).mean(axis=(1, 2, 3)).min() > 0.1, "frames repeat"
+    torso = [_torso_pixels(f) for f in frames]
+    assert all(len(t) > 50 for t in torso)
+    shift = torso[-1].mean(axis=0) - torso[0].mean(axis=0)  # (row, column) [px]
+    assert shift[1] > 3 and abs(shift[0]) < shift[1], f"the robot's pixels moved {shift} px"
+    red = np.all(np.abs(frames[0].astype(float) - 255 * np.array(LOCKED[:3])) < 40, axis=2).sum()
+    assert red < 3  # nothing marked on the intact robot
+
+
+def test_render_command_on_drake_writes_a_video(tmp_path, capsys):
+    iio = pytest.importorskip("imageio.v3")
+    pytest.importorskip("PIL")
+    from gaitlab.cli import main
+    from gaitlab.robots.marks import LOCKED
+
+    out = tmp_path / "walk.gif"
+    rc = main(["render", "--preset", "tripod", "--backend", "drake", "--defect", "lock-joint:leg=0,joint=tibia,angle=0.3",
+               "--duration", "0.3", "--fps", "10", "--width", "96", "--height", "72", "--out", str(out)])
+    stdout, err = capsys.readouterr()
+    assert rc == 0, err
+    frames = iio.imread(out)
+    assert frames.shape[:3] == (3, 72, 96) and frames[..., :3].std() > 10
+    assert "3 frames" in stdout and "score drake" in stdout
+    red = np.all(np.abs(frames[0, ..., :3].astype(float) - 255 * np.array(LOCKED[:3])) < 60, axis=2)
+    assert red.sum() > 10  # the locked tibia drawn red
+
+
 # ------------------------------------------------------------------------------------- imported robots
 DATA = Path(sysconfig.get_paths()["purelib"])
 A1 = DATA / "pybullet_data" / "a1" / "a1.urdf"
@@ -412,7 +467,8 @@ class HoldPose(Controller):
 @pytest.mark.skipif(not A1.is_file(), reason="pybullet_data's a1.urdf is not installed")
 def test_imported_urdf_quadruped_on_drake(drake_backend, mujoco_backend):
     """pybullet_data's Unitree A1 through Drake's URDF parser: MuJoCo's mass, stance height within 5 mm, the
-    import's servos (torque limits hold), and an episode of the sine controller's default start."""
+    import's servos (torque limits hold), an episode of the sine controller's default start, and its frames."""
+    from gaitlab.engine.render import RenderOptions, render_episodes
     from gaitlab.engine.robots import build_robot
 
     a1 = build_robot(f"{A1}:pose=[0,0.8,-1.6]")
@@ -429,9 +485,12 @@ def test_imported_urdf_quadruped_on_drake(drake_backend, mujoco_backend):
     assert abs(heights["drake"] - heights["mujoco"]) < 0.005, heights
     ep = build_episode(EpisodeSpec(robot=f"{A1}:pose=[0,0.8,-1.6]", controller="sine", backend="drake", duration=1.0))
     try:
-        res = ep.evaluator(ep.controller.preset(ep.controller.start_preset)[None])
+        params = ep.controller.preset(ep.controller.start_preset)
+        res = ep.evaluator(params[None])
+        (clip,) = render_episodes([ep], params, RenderOptions(width=64, height=48, fps=2))  # its meshes, drawn
     finally:
         ep.close()
+    assert clip.frames.shape == (2, 48, 64, 3) and all(f.std() > 10 for f in clip.frames)
     ro = res.rollout
     assert np.isfinite(res.scores[0]) and not ro.unstable[0] and not ro.flipped[0]
     tau_max = np.array([j.torque_limit for j in a1.joints])

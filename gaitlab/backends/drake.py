@@ -13,7 +13,9 @@ freed / weakened servos as missing actuators / lower effort limits, friction as 
 robot at the fault's control step, carrying over the whole state (q, v: Drake's discrete state).
 
 ``joint_torque`` and ``foot_contact`` are those of the last physics step (Drake's sampled output ports), as on
-PyBullet. pydrake is imported when the backend is made, never when gaitlab is imported.
+PyBullet. Rendering draws the Rollout's poses with Drake's VTK render engine, headless
+(:mod:`gaitlab.backends.render_drake`). pydrake is imported when the backend is made, never when gaitlab is
+imported.
 """
 
 from __future__ import annotations
@@ -77,7 +79,7 @@ class DrakeBackend(Backend):
     name = "drake"
     Config = DrakeConfig
     capabilities = BackendCapabilities(batch=False, threads=False, timestep=True, step_session=True,
-                                       render=False, model_edits=True, pushes=True, early_stop=True)
+                                       render=True, model_edits=True, pushes=True, early_stop=True)
     fidelity_profiles = {"reference": {}}
     #: Physics steps per second on one core for the hexapod walking (point contact, SAP; ~1.6 s per 10 s episode).
     nominal_steps_per_second = 3_000.0
@@ -248,6 +250,13 @@ class DrakeBackend(Backend):
                 arr[done:] = arr[done - 1]
         rec["unstable"] = unstable
         return rec
+
+    def render(self, model, states, camera, options) -> np.ndarray:
+        """(F, H, W, 3) uint8 frames of poses of ``model``'s robot, drawn by Drake's VTK render engine in a
+        plant of its own (:mod:`gaitlab.backends.render_drake`)."""
+        from gaitlab.backends.render_drake import render_frames
+
+        return render_frames(model, states, camera, options)
 
     def session(self, model) -> DrakeSession:
         return DrakeSession(self, model)

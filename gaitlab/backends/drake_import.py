@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import os
 import tempfile
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -23,6 +24,30 @@ from gaitlab.api.errors import ConfigError
 
 #: Largest relative difference of total mass between Drake's parse of a file and MuJoCo's compile of it.
 MASS_TOLERANCE = 0.01
+
+
+@dataclass
+class RobotParts:
+    """The robot as parsed into a (not yet finalized) MultibodyPlant: what the simulation and the renderer
+    look up in it.
+
+    Attributes:
+        instance: its model instance. torso: the base body (floating once the plant is finalized).
+        joints: (J',) the present joints, robot order. feet: (L',) the present legs' foot bodies.
+        foot_points: (L', 3) each foot's contact point in its body frame [m] (zeros on the parametric robots).
+        bodies: every body of the robot. z0: the base's height at the start [m].
+        world_geometries: geometries the model file put on the world body (an MJCF's floor): kept out of
+            contact and not drawn.
+    """
+
+    instance: object
+    torso: object
+    joints: list
+    feet: list
+    foot_points: np.ndarray
+    bodies: list
+    z0: float
+    world_geometries: list = field(default_factory=list)
 
 
 class _Quiet(logging.Filter):
@@ -83,9 +108,7 @@ def _unnamed_foot(plant, instance, joint):
 
 
 def add_imported(plant, scene_graph, robot):
-    """Parse the imported ``robot`` into ``plant`` (not finalized; its SceneGraph ``scene_graph``) -> :class:`gaitlab.backends.drake_model.RobotParts`."""
-    from gaitlab.backends.drake_model import RobotParts
-
+    """Parse the imported ``robot`` into ``plant`` (not finalized; its SceneGraph ``scene_graph``) -> RobotParts."""
     if not all(robot.present):
         raise ConfigError("removing a leg of an imported robot is not supported")
     name = os.path.basename(robot.path)

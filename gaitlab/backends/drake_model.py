@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gaitlab.api.errors import ConfigError
+from gaitlab.backends.drake_import import RobotParts, add_imported
 from gaitlab.robots.spec import JOINT_KINDS, RobotSpec
 from gaitlab.robots.urdf import urdf_xml
 
@@ -129,38 +130,12 @@ def _resolution(shape) -> float:
     return 0.01
 
 
-@dataclass
-class RobotParts:
-    """The robot as parsed into a (not yet finalized) MultibodyPlant: what the simulation and the renderer
-    look up in it.
-
-    Attributes:
-        instance: its model instance. torso: the base body (floating once the plant is finalized).
-        joints: (J',) the present joints, robot order. feet: (L',) the present legs' foot bodies.
-        foot_points: (L', 3) each foot's contact point in its body frame [m] (zeros on the parametric robots).
-        bodies: every body of the robot. z0: the base's height at the start [m].
-        world_geometries: geometries the model file put on the world body (an MJCF's floor): kept out of
-            contact and not drawn.
-    """
-
-    instance: object
-    torso: object
-    joints: list
-    feet: list
-    foot_points: np.ndarray
-    bodies: list
-    z0: float
-    world_geometries: list = field(default_factory=list)
-
-
 def add_robot(plant, scene_graph, robot) -> RobotParts:
     """Parse ``robot`` into ``plant`` (its SceneGraph ``scene_graph``): a RobotSpec from the URDF text the PyBullet backend loads, an imported
     robot from its model file (:func:`gaitlab.backends.drake_import.add_imported`)."""
     from pydrake.multibody.parsing import Parser
 
     if not isinstance(robot, RobotSpec):
-        from gaitlab.backends.drake_import import add_imported
-
         return add_imported(plant, scene_graph, robot)
     (instance,) = Parser(plant).AddModelsFromString(urdf_xml(robot), "urdf")
     legs = [leg for leg in robot.legs if leg.present]

@@ -41,7 +41,7 @@ def render_clips(gait, params_of, backends: list[str], options, robot=None, scen
 @click.option("--controller", default="sincos", show_default=True, help="Controller of --preset.")
 @click.option("--backend", default="mujoco", show_default=True, help="Physics backend that plays and draws it.")
 @click.option("--side-by-side", "side_by_side", is_flag=True,
-              help="Both engines (--backends) in one video: same gait, same camera, synchronised, labelled.")
+              help="Several engines (--backends) in one video: same gait, same camera, synchronised, labelled.")
 @click.option("--backends", default="mujoco,pybullet", show_default=True, help="Engines of --side-by-side.")
 @click.option("--robot", default=None, help="Robot (default: the gait's, or hexapod).")
 @click.option("--scenario", default=None, help="Damage scenario instead of the defects the gait was found for.")
@@ -66,7 +66,8 @@ def render(gait_file, preset, controller, backend, side_by_side, backends, robot
     """Play a saved gait (GAIT_FILE) or a preset on a backend and write a video of it.
 
     The episode is evaluated exactly as 'gaitlab eval' does (the printed score is that evaluation's); the
-    frames are its states, drawn headless (MuJoCo: EGL or OSMesa, MUJOCO_GL; PyBullet: TinyRenderer).
+    frames are its states, drawn headless (MuJoCo: EGL or OSMesa, MUJOCO_GL; PyBullet: TinyRenderer;
+    Drake: its VTK render engine).
     """
     from gaitlab.engine.render import RenderOptions
     from gaitlab.reports.video import GAP, clip_frames, video_format, write_video
