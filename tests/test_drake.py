@@ -4,6 +4,7 @@ walks, every defect of the catalogue acts on Drake, episodes are deterministic, 
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import subprocess
 import sys
@@ -352,6 +353,44 @@ def test_session_fault_matches_rollout(robot, registry, drake_backend):
     np.testing.assert_array_equal(obs["base_pos"], ro.base_pos[0, -1])
     np.testing.assert_array_equal(obs["joint_torque"], ro.joint_torque[0, -1])
     assert np.allclose(session.reset()["base_pos"], ro.base_start[0])
+
+
+GOLDEN = Path(__file__).parent / "golden" / "drake_rollouts.json"
+GOLDEN_CASES = {"intact": [], "push": ["push:at=0.4,impulse=1.0,direction=90"],
+                "fault": ["fault-at:at=0.5,defect=weak-motor,leg=0,factor=0.1", "lock-joint:leg=3,joint=coxa,angle=0.2"]}
+
+
+def golden_record(backend, robot, registry) -> dict:
+    """Scores and Rollout sums of three gaits (the tripod and two mutants) for 1 s, intact, pushed and with a
+    mid-episode fault: what tests/golden/drake_rollouts.json holds. Regenerate only for an intended change of
+    results: ``json.dumps({"drake": VERSION, **golden_record(DrakeBackend(), hexapod(), get_registry())})``."""
+    ctrl = SinCosController(robot)
+    rng = np.random.default_rng(5)
+    tripod = ctrl.preset("tripod")
+    params = np.vstack([tripod, ctrl.space.clip(tripod + rng.normal(0, 0.05, (2, tripod.size))
+                                                * (ctrl.space.high - ctrl.space.low))])
+    cases = {}
+    for name, specs in GOLDEN_CASES.items():
+        d = damaged(robot, registry, *specs)
+        res = Evaluator(backend, backend.build(d.robot), ctrl, DistanceFitness(), duration=1.0, defects=d)(params)
+        ro = res.rollout
+        cases[name] = {"scores": res.scores.tolist(),
+                       **{f: float(np.abs(getattr(ro, f)).sum()) for f in ("base_pos", "base_quat", "joint_pos",
+                                                                          "joint_vel", "joint_torque", "foot_pos",
+                                                                          "foot_vel")},
+                       "foot_contact": int(ro.foot_contact.sum()), "unstable": ro.unstable.tolist()}
+    return {"cases": cases}
+
+
+def test_rollouts_match_the_golden_record(robot, registry, drake_backend):
+    """The Drake episode loop's scores and records are those recorded before its per-step overhead was cut
+    (bit-identical on the Drake release they were recorded with)."""
+    import importlib.metadata
+
+    golden = json.loads(GOLDEN.read_text())
+    if importlib.metadata.version("drake") != golden["drake"]:
+        pytest.skip(f"recorded on drake {golden['drake']}, this is {importlib.metadata.version('drake')}")
+    assert golden_record(drake_backend, robot, registry) == {"cases": golden["cases"]}
 
 
 @pytest.mark.slow
