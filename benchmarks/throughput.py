@@ -671,6 +671,12 @@ def report(info: dict, mj: dict, pb: dict, mem: dict, ga: dict, load_start: floa
         "turned into arrays after the episode: keeping PyBullet's per-step tuples alive had the garbage "
         "collector rescanning them (~7 % of the episode). Same IEEE operations and values, so Rollouts "
         "are bit-identical to the former numpy loop (checked field by field).",
+        "* Drake: per control step one `AdvanceTo` over the physics steps; the servos' desired state is written "
+        "into the input value fixed at the episode's start (no new `FixValue`), the state is read straight into "
+        "the record's rows (one `GetPositionsAndVelocities`, the feet's cached poses and velocities, the "
+        "sampled contact results without a copy), the ports are looked up once per model. What remains above "
+        "the bare loop is reading what the Rollout records, above all the feet's kinematics and contacts. Rollouts are "
+        "bit-identical to the former loop (tests/golden/drake_rollouts.json).",
         "* Workers build their backend and model once (`EpisodeSpec` in the pool initializer, or cached per "
         "recipe on a Dask worker) and are reused for every generation.",
         "",

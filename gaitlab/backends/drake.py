@@ -135,8 +135,8 @@ class DrakeBackend(Backend):
         """The initial state (standing pose at rest, time 0), no push, servos holding the initial angles."""
         model.context.SetTimeStateAndParametersFrom(model.initial)
         q0 = model.robot.initial_joint_angles()[model.robot.joint_present]
-        set_targets(model, q0)
-        model.plant.get_applied_spatial_force_input_port().FixValue(model.plant_context, [])
+        fix_targets(model, q0)
+        model.force_port.FixValue(model.plant_context, [])
         model.simulator.Initialize()
 
     @staticmethod
@@ -146,7 +146,8 @@ class DrakeBackend(Backend):
         after.context.SetTime(model.context.get_time())
         after.plant.SetPositionsAndVelocities(after.plant_context,
                                               model.plant.GetPositionsAndVelocities(model.plant_context))
-        after.plant.get_applied_spatial_force_input_port().FixValue(after.plant_context, [])
+        fix_targets(after, after.robot.initial_joint_angles()[after.robot.joint_present])
+        after.force_port.FixValue(after.plant_context, [])
         after.simulator.Initialize()
 
     def _push_forces(self, pushes, n_sub: int) -> dict[int, list]:
@@ -166,7 +167,7 @@ class DrakeBackend(Backend):
         if forces is None:
             model.simulator.AdvanceTo((step + n_sub) * h)
             return
-        port = model.plant.get_applied_spatial_force_input_port()
+        port = model.force_port
         for s, f in enumerate(forces):
             port.FixValue(model.plant_context, [] if f is None else [_torso_force(model, f)])
             model.simulator.AdvanceTo((step + s + 1) * h)
@@ -206,45 +207,55 @@ class DrakeBackend(Backend):
 
     def _episode(self, model, targets: np.ndarray, n_sub: int, k_fault, after, push_forces: dict,
                  early_stop: bool) -> dict:
-        """One episode: targets (T, J') of the present joints -> per-control-step records (T, ...)."""
+        """One episode: targets (T, J') of the present joints -> per-control-step records (T, ...).
+
+        Each control step sets the servos' desired angles in place, advances the simulator and reads the state
+        straight into the record's rows (:func:`read_state`); nothing else is made per step."""
         t_ctrl, nj = targets.shape
         nf = len(model.feet)
         rec = {"base_pos": np.zeros((t_ctrl, 3)), "base_quat": np.zeros((t_ctrl, 4)),
                "joint_pos": np.zeros((t_ctrl, nj)), "joint_vel": np.zeros((t_ctrl, nj)),
                "joint_torque": np.zeros((t_ctrl, nj)), "foot_pos": np.zeros((t_ctrl, nf, 3)),
                "foot_vel": np.zeros((t_ctrl, nf, 3)), "foot_contact": np.zeros((t_ctrl, nf), dtype=bool)}
+        rows = tuple(rec[key] for key in READ_ORDER)
+        base_pos, base_quat, joint_vel = rec["base_pos"], rec["base_quat"], rec["joint_vel"]
         self.reset(model)
         m = model
+        simulator = m.simulator
+        h = self.config.timestep
         unstable = stopped = False
         done = 0
-        last = np.array([0.0, 0.0, model.z0])
-        max_step = MAX_BASE_SPEED * n_sub * self.config.timestep
+        last = (0.0, 0.0, model.z0)
+        max_step = MAX_BASE_SPEED * n_sub * h
         for k in range(t_ctrl):
             if k == k_fault:
                 self.switch(m, after)
                 m = after
+                simulator = m.simulator
             set_targets(m, targets[k])
+            forces = push_forces.get(k) if push_forces else None
             try:
-                self.advance(m, k * n_sub, n_sub, push_forces.get(k))
+                if forces is None:
+                    simulator.AdvanceTo((k * n_sub + n_sub) * h)
+                else:
+                    self.advance(m, k * n_sub, n_sub, forces)
             except RuntimeError:  # the contact solver gave up (a diverging state)
                 unstable = True
                 break
-            obs = observe(m)
-            pos, quat, dq = obs["base_pos"], obs["base_quat"], obs["joint_vel"]
-            rec["base_pos"][k], rec["base_quat"][k] = pos, quat
-            rec["joint_pos"][k], rec["joint_vel"][k], rec["joint_torque"][k] = obs["joint_pos"], dq, obs["joint_torque"]
-            rec["foot_pos"][k], rec["foot_vel"][k], rec["foot_contact"][k] = (obs["foot_pos"], obs["foot_vel"],
-                                                                              obs["foot_contact"])
+            read_state(m, *(row[k] for row in rows))
             done += 1
-            if not (np.all(np.isfinite(pos)) and abs(pos[0]) < EXPLODED_DISTANCE and abs(pos[1]) < EXPLODED_DISTANCE
-                    and pos[2] < EXPLODED_HEIGHT and np.all(np.abs(dq) < MAX_JOINT_SPEED)
-                    and math.dist(pos, last) < max_step):
+            x, y, z = pos = base_pos[k].tolist()
+            if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z) and abs(x) < EXPLODED_DISTANCE
+                    and abs(y) < EXPLODED_DISTANCE and z < EXPLODED_HEIGHT
+                    and (nj == 0 or np.abs(joint_vel[k]).max() < MAX_JOINT_SPEED) and math.dist(pos, last) < max_step):
                 unstable = True  # NaN, thrown away, shot up, or moving faster than the robot can
                 break
             last = pos
-            if early_stop and 1.0 - 2.0 * (quat[1] * quat[1] + quat[2] * quat[2]) < 0.0:  # Rollout.up_z < 0
-                stopped = True
-                break
+            if early_stop:
+                quat = base_quat[k]
+                if 1.0 - 2.0 * (quat[1] * quat[1] + quat[2] * quat[2]) < 0.0:  # Rollout.up_z < 0
+                    stopped = True
+                    break
         if stopped:
             for arr in rec.values():
                 arr[done:] = arr[done - 1]
@@ -262,13 +273,20 @@ class DrakeBackend(Backend):
         return DrakeSession(self, model)
 
 
+def fix_targets(model, q: np.ndarray) -> None:
+    """Fix the PD actuators' desired-state input to the angles q (J',) [rad] of the present joints (desired
+    speeds zero) and keep the FixedInputPortValue, which :func:`set_targets` then writes in place."""
+    xd = model.xd
+    xd[model.drive_to] = np.asarray(q, dtype=float)[model.drive_from]
+    model.desired = model.desired_port.FixValue(model.plant_context, xd)
+
+
 def set_targets(model, q: np.ndarray) -> None:
-    """Desired angles (J',) [rad] of the present joints (desired speeds zero) for the PD actuators."""
-    nu = model.n_actuators
-    xd = np.zeros(2 * nu)
-    driven = model.tau_index >= 0
-    xd[model.tau_index[driven]] = np.asarray(q, dtype=float)[driven]
-    model.plant.get_desired_state_input_port(model.instance).FixValue(model.plant_context, xd)
+    """Desired angles (J',) [rad] of the present joints (desired speeds zero) for the PD actuators, written
+    into the input value fixed at the last reset (which notifies the plant that its input changed)."""
+    xd = model.xd
+    xd[model.drive_to] = np.asarray(q, dtype=float)[model.drive_from]
+    model.desired.GetMutableData().get_mutable_value().SetFromVector(xd)
 
 
 def _torso_force(model, force):
@@ -284,43 +302,63 @@ def _torso_force(model, force):
     return f
 
 
-def observe(model) -> dict:
-    """The present joints' and feet's state now (J', L' rows), the base pose and the last step's torques and
-    contacts."""
+#: The Rollout fields :func:`read_state` fills, in its argument order.
+READ_ORDER = ("base_pos", "base_quat", "joint_pos", "joint_vel", "joint_torque", "foot_pos", "foot_vel", "foot_contact")
+
+
+def read_state(model, base_pos, base_quat, joint_pos, joint_vel, joint_torque, foot_pos, foot_vel,
+               foot_contact) -> None:
+    """Write the state now into the given arrays, in place: the base pose (3,), (4,) (w, x, y, z), the present
+    joints' angles, speeds and the last step's torques (J',), the present feet's positions and velocities
+    (L', 3) and contacts (L',) (set where a foot touches; the array comes in all False)."""
     plant, pc = model.plant, model.plant_context
-    q, v = plant.GetPositions(pc), plant.GetVelocities(pc)
+    x = plant.GetPositionsAndVelocities(pc)
     b = model.base_q
-    u = plant.get_net_actuation_output_port(model.instance).Eval(pc)
-    tau = np.zeros(len(model.tau_index))
-    driven = model.tau_index >= 0
-    tau[driven] = u[model.tau_index[driven]]
-    nf = len(model.feet)
-    foot_pos, foot_vel = np.zeros((nf, 3)), np.zeros((nf, 3))
+    quat = x[b:b + 4]
+    base_quat[:] = quat / math.sqrt(quat.dot(quat))  # np.linalg.norm's sum for a vector, without its overhead
+    base_pos[:] = x[b + 4:b + 7]
+    joint_pos[:] = x[model.q_index]
+    joint_vel[:] = x[model.xv_index]
+    joint_torque[model.drive_from] = model.actuation_port.Eval(pc)[model.drive_to]
     points = model.foot_points
     for k, body in enumerate(model.feet):
-        pose, vel = plant.EvalBodyPoseInWorld(pc, body), plant.EvalBodySpatialVelocityInWorld(pc, body)
         if points is None:
-            foot_pos[k], foot_vel[k] = pose.translation(), vel.translational()
+            foot_pos[k] = plant.EvalBodyPoseInWorld(pc, body).translation()
+            foot_vel[k] = plant.EvalBodySpatialVelocityInWorld(pc, body).translational()
         else:  # an imported robot's contact point in the foot body
+            pose = plant.EvalBodyPoseInWorld(pc, body)
             r = pose.rotation().multiply(points[k])
-            foot_pos[k], foot_vel[k] = pose.translation() + r, vel.Shift(r).translational()
-    contact = np.zeros(nf, dtype=bool)
-    results = plant.get_contact_results_output_port().Eval(pc)
+            foot_pos[k] = pose.translation() + r
+            foot_vel[k] = plant.EvalBodySpatialVelocityInWorld(pc, body).Shift(r).translational()
+    # every contact pair is the robot against the floor (the robot's own pairs are filtered out): a foot is
+    # on one side of a pair, never on both
+    results = model.contact_port.EvalAbstract(pc).get_value()
     slot = model.foot_slot
     for i in range(results.num_point_pair_contacts()):
         pair = results.point_pair_contact_info(i).point_pair()
-        for g in (pair.id_A, pair.id_B):
-            if g in slot:
-                contact[slot[g]] = True
+        k = slot.get(pair.id_A)
+        if k is None:
+            k = slot.get(pair.id_B)
+        if k is not None:
+            foot_contact[k] = True
     for i in range(results.num_hydroelastic_contacts()):
         surface = results.hydroelastic_contact_info(i).contact_surface()
-        for g in (surface.id_M(), surface.id_N()):
-            if g in slot:
-                contact[slot[g]] = True
-    quat = q[b:b + 4]
-    return {"base_pos": q[b + 4:b + 7].copy(), "base_quat": quat / np.linalg.norm(quat),
-            "joint_pos": q[model.q_index], "joint_vel": v[model.v_index], "joint_torque": tau,
-            "foot_pos": foot_pos, "foot_vel": foot_vel, "foot_contact": contact}
+        k = slot.get(surface.id_M())
+        if k is None:
+            k = slot.get(surface.id_N())
+        if k is not None:
+            foot_contact[k] = True
+
+
+def observe(model) -> dict:
+    """The present joints' and feet's state now (J', L' rows), the base pose and the last step's torques and
+    contacts, in new arrays (:func:`read_state`)."""
+    nj, nf = len(model.q_index), len(model.feet)
+    out = {"base_pos": np.zeros(3), "base_quat": np.zeros(4), "joint_pos": np.zeros(nj), "joint_vel": np.zeros(nj),
+           "joint_torque": np.zeros(nj), "foot_pos": np.zeros((nf, 3)), "foot_vel": np.zeros((nf, 3)),
+           "foot_contact": np.zeros(nf, dtype=bool)}
+    read_state(model, *(out[key] for key in READ_ORDER))
+    return out
 
 
 class DrakeSession(StepSession):

@@ -60,6 +60,8 @@ class DrakeModel:
         z0: the torso's height at the start [m]. torso: the torso (base) body.
         n_actuators: the PD actuators. foot_points: (L', 3) the feet's contact points in their body frames [m],
             or None where they are the bodies' origins (the parametric robots).
+        desired: the FixedInputPortValue of the PD actuators' desired state in ``context`` (fixed at each
+            reset, written in place every control step: ``gaitlab.backends.drake.set_targets``).
         fault_cache: the models of robots a mid-episode fault switches to (see ``DrakeBackend``).
     """
 
@@ -82,6 +84,29 @@ class DrakeModel:
     n_actuators: int
     foot_points: np.ndarray | None = None
     fault_cache: dict = field(default_factory=dict)
+    # what the episode loop looks up every control step, found once (see __post_init__)
+    desired_port: object = field(init=False, repr=False)
+    actuation_port: object = field(init=False, repr=False)
+    contact_port: object = field(init=False, repr=False)
+    force_port: object = field(init=False, repr=False)
+    xd: np.ndarray = field(init=False, repr=False)
+    drive_from: np.ndarray = field(init=False, repr=False)
+    drive_to: np.ndarray = field(init=False, repr=False)
+    xv_index: np.ndarray = field(init=False, repr=False)
+    desired: object = field(default=None, init=False, repr=False)
+
+    def __post_init__(self):
+        plant = self.plant
+        self.desired_port = plant.get_desired_state_input_port(self.instance)
+        self.actuation_port = plant.get_net_actuation_output_port(self.instance)
+        self.contact_port = plant.get_contact_results_output_port()
+        self.force_port = plant.get_applied_spatial_force_input_port()
+        #: (2 nu,) the PD actuators' desired state: angles, then speeds (zero)
+        self.xd = np.zeros(2 * self.n_actuators)
+        driven = self.tau_index >= 0
+        self.drive_from = np.flatnonzero(driven)  # present joints with an actuator
+        self.drive_to = self.tau_index[driven]  # their actuators
+        self.xv_index = plant.num_positions() + self.v_index  # the joints' speeds in (q, v)
 
 
 def friction_pair(targets: list[float]) -> tuple[float, list[float]]:
