@@ -14,6 +14,7 @@ its children (ffmpeg). Quoted in docs/performance.md ("Rendering").
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import platform
 import resource
@@ -70,11 +71,17 @@ def main(argv=None) -> int:
         args.repeats, args.duration, args.size = 1, 2.0, "160x120"
     width, height = (int(v) for v in args.size.split("x"))
     cases = [("mujoco", "fast", args.duration), ("pybullet", "fast", args.duration)]
+    drake = importlib.util.find_spec("pydrake") is not None
+    if drake:  # Drake's VTK render engine
+        cases.append(("drake", "fast", args.duration))
     if not args.quick:
         cases.append(("mujoco", "high", 2.0))  # shadows and 4x multisampling in software: for figures
     import gaitlab.backends.mujoco  # noqa: F401  (imports are not part of a clip's time)
     import gaitlab.backends.pybullet  # noqa: F401
     import gaitlab.reports.video  # noqa: F401
+
+    if drake:
+        import gaitlab.backends.drake  # noqa: F401
     from gaitlab.engine.render import RenderUnavailable
 
     load0 = os.getloadavg()[0]
@@ -100,7 +107,7 @@ def main(argv=None) -> int:
     print(f"## Rendering\n\n`python benchmarks/render.py{' --quick' if args.quick else ''}`: clips of the tripod "
           f"at {width}x{height}, {args.fps:g} fps, written as MP4 (median of {args.repeats}); "
           f"MUJOCO_GL={os.environ.get('MUJOCO_GL', 'egl')} (Mesa's software renderer, no GPU), PyBullet's "
-          f"TinyRenderer. {platform.processor() or platform.machine()}, {os.cpu_count()} cores, mujoco "
+          f"TinyRenderer{', Drake' + chr(39) + 's VTK render engine' if drake else ''}. {platform.processor() or platform.machine()}, {os.cpu_count()} cores, mujoco "
           f"{mujoco.__version__}, pybullet API {pb.getAPIVersion()}; load average {load0:.2f} at the start and "
           f"{os.getloadavg()[0]:.2f} at the end (the cores are shared).\n")
     print("| engine | quality | clip | frames | build | evaluate | draw | overlay | encode | **total** | "

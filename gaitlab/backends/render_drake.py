@@ -4,7 +4,9 @@ The robot is parsed again, from the same URDF text (or an imported robot's own m
 MultibodyPlant of its own whose SceneGraph holds a VTK render engine (``MakeRenderEngineVtk``), next to a
 floor with gaitlab's grid (thin boxes: fine lines every GRID_STEP m, darker ones every GRID_MAJOR m, over
 the ground the camera sees) and the stumps of removed legs; the links are painted for the damage
-(:mod:`gaitlab.robots.marks`, by gaitlab's link names). Each frame sets the base pose and joint angles of
+(:mod:`gaitlab.robots.marks`, by gaitlab's link names). In the ``fast`` quality the robot's spheres and
+capsules are drawn as coarse meshes (12 slices, 6 stacks per hemisphere, as MuJoCo's fast quality) and
+nothing casts shadows; ``high`` keeps VTK's own fine shapes and casts shadows. Each frame sets the base pose and joint angles of
 that plant's context and asks the SceneGraph's QueryObject for a colour image from the camera of the
 frame (``RenderColorImage`` with a ``ColorRenderCamera``); nothing is stepped and the evaluated model is
 not touched, so the drawn episode is the scored one. The camera follows MuJoCo's free-camera convention
@@ -82,6 +84,61 @@ def _paint(plant, scene_graph, parts, robot, intact) -> None:
             scene_graph.AssignRole(source, g, props)
 
 
+#: Slices around the axis and stacks per hemisphere of the coarse spheres and capsules of the ``fast`` quality.
+SLICES, STACKS = 12, 6
+
+
+def capsule_obj(radius: float, length: float, slices: int = SLICES, stacks: int = STACKS) -> str:
+    """OBJ text of a capsule of ``radius`` [m] whose cylinder of ``length`` [m] lies along z about the origin
+    (a sphere where ``length`` is 0), ``slices`` around the axis, ``stacks`` per hemisphere, smooth normals."""
+    rows = ([(math.pi / 2 * (1 - i / stacks), 0.5 * length) for i in range(stacks + 1)]
+            + [(-math.pi / 2 * i / stacks, -0.5 * length) for i in range(stacks + 1)])
+    verts, rings = [], []
+    for lat, zc in rows:
+        ring = []
+        for j in range(slices):
+            phi = 2 * math.pi * j / slices
+            n = (math.cos(lat) * math.cos(phi), math.cos(lat) * math.sin(phi), math.sin(lat))
+            verts.append((n, (radius * n[0], radius * n[1], zc + radius * n[2])))
+            ring.append(len(verts))
+        rings.append(ring)
+    lines = [f"v {x:.7g} {y:.7g} {z:.7g}" for _, (x, y, z) in verts]
+    lines += [f"vn {x:.7g} {y:.7g} {z:.7g}" for (x, y, z), _ in verts]
+    for top, low in zip(rings[:-1], rings[1:]):
+        for j in range(slices):
+            a, b, c, d = top[j], top[(j + 1) % slices], low[(j + 1) % slices], low[j]
+            lines += [f"f {a}//{a} {d}//{d} {c}//{c}", f"f {a}//{a} {c}//{c} {b}//{b}"]  # counter-clockwise outside
+    return "\n".join(lines) + "\n"
+
+
+def _coarsen(plant, scene_graph, parts) -> None:
+    """Draw the robot's spheres and capsules as coarse meshes (:func:`capsule_obj`): VTK tessellates them
+    finely, which software GL pays for per frame (about 1 ms a capsule at 160x120, against 0.02 ms a box)."""
+    from pydrake.common import MemoryFile
+    from pydrake.geometry import Capsule, InMemoryMesh, Mesh, Rgba, Role, Sphere
+
+    inspector = scene_graph.model_inspector()
+    source = plant.get_source_id()
+    meshes: dict[tuple[float, float], object] = {}
+    for body in parts.bodies:
+        frame = plant.GetBodyFrameIdOrThrow(body.index())
+        for g in inspector.GetGeometries(frame, Role.kPerception):  # copies: registering below changes the lists
+            shape = inspector.GetShape(g)
+            if isinstance(shape, Capsule):
+                key = (float(shape.radius()), float(shape.length()))
+            elif isinstance(shape, Sphere):
+                key = (float(shape.radius()), 0.0)
+            else:
+                continue
+            if key not in meshes:
+                meshes[key] = Mesh(InMemoryMesh(mesh_file=MemoryFile(capsule_obj(*key), ".obj", "gaitlab_capsule")),
+                                   1.0)
+            rgba = inspector.GetPerceptionProperties(g).GetPropertyOrDefault("phong", "diffuse", Rgba(0.9, 0.9, 0.9))
+            pose = inspector.GetPoseInFrame(g)
+            scene_graph.RemoveRole(source, g, Role.kPerception)
+            plant.RegisterVisualGeometry(body, pose, meshes[key], f"{inspector.GetName(g)}_coarse", rgba.rgba)
+
+
 class _Scene:
     """A plant of its own with the robot of one drawing (its damage colours), the floor and the stumps, a
     VTK renderer and a context whose positions each frame sets."""
@@ -121,6 +178,8 @@ class _Scene:
             for role in (Role.kPerception, Role.kIllustration):
                 scene_graph.RemoveRole(plant.get_source_id(), g, role)
         _paint(plant, scene_graph, parts, robot, intact)
+        if not high:
+            _coarsen(plant, scene_graph, parts)
         world = plant.world_body()
 
         def add(body, pose, shape, name, rgba):
