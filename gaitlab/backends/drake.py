@@ -284,6 +284,9 @@ def fix_targets(model, q: np.ndarray) -> None:
 def set_targets(model, q: np.ndarray) -> None:
     """Desired angles (J',) [rad] of the present joints (desired speeds zero) for the PD actuators, written
     into the input value fixed at the last reset (which notifies the plant that its input changed)."""
+    if model.desired is None:  # not reset yet
+        fix_targets(model, q)
+        return
     xd = model.xd
     xd[model.drive_to] = np.asarray(q, dtype=float)[model.drive_from]
     model.desired.GetMutableData().get_mutable_value().SetFromVector(xd)
