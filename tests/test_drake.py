@@ -3,9 +3,13 @@ walks, every defect of the catalogue acts on Drake, episodes are deterministic, 
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import os
 import subprocess
 import sys
+import sysconfig
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +20,7 @@ from gaitlab.api.interfaces import Controller  # noqa: E402
 from gaitlab.api.types import ParamSpace  # noqa: E402
 from gaitlab.controllers.sincos import SinCosController  # noqa: E402
 from gaitlab.engine.damage import build_defects, parse_defect  # noqa: E402
+from gaitlab.engine.episode import EpisodeSpec, build_episode  # noqa: E402
 from gaitlab.engine.evaluate import Evaluator  # noqa: E402
 from gaitlab.engine.registry import get_registry  # noqa: E402
 from gaitlab.fitnesses.distance import DistanceFitness  # noqa: E402
@@ -355,6 +360,44 @@ def test_session_fault_matches_rollout(robot, registry, drake_backend):
     assert np.allclose(session.reset()["base_pos"], ro.base_start[0])
 
 
+GOLDEN = Path(__file__).parent / "golden" / "drake_rollouts.json"
+GOLDEN_CASES = {"intact": [], "push": ["push:at=0.4,impulse=1.0,direction=90"],
+                "fault": ["fault-at:at=0.5,defect=weak-motor,leg=0,factor=0.1", "lock-joint:leg=3,joint=coxa,angle=0.2"]}
+
+
+def golden_record(backend, robot, registry) -> dict:
+    """Scores and Rollout sums of three gaits (the tripod and two mutants) for 1 s, intact, pushed and with a
+    mid-episode fault: what tests/golden/drake_rollouts.json holds. Regenerate only for an intended change of
+    results: ``json.dumps({"drake": VERSION, **golden_record(DrakeBackend(), hexapod(), get_registry())})``."""
+    ctrl = SinCosController(robot)
+    rng = np.random.default_rng(5)
+    tripod = ctrl.preset("tripod")
+    params = np.vstack([tripod, ctrl.space.clip(tripod + rng.normal(0, 0.05, (2, tripod.size))
+                                                * (ctrl.space.high - ctrl.space.low))])
+    cases = {}
+    for name, specs in GOLDEN_CASES.items():
+        d = damaged(robot, registry, *specs)
+        res = Evaluator(backend, backend.build(d.robot), ctrl, DistanceFitness(), duration=1.0, defects=d)(params)
+        ro = res.rollout
+        cases[name] = {"scores": res.scores.tolist(),
+                       **{f: float(np.abs(getattr(ro, f)).sum()) for f in ("base_pos", "base_quat", "joint_pos",
+                                                                          "joint_vel", "joint_torque", "foot_pos",
+                                                                          "foot_vel")},
+                       "foot_contact": int(ro.foot_contact.sum()), "unstable": ro.unstable.tolist()}
+    return {"cases": cases}
+
+
+def test_rollouts_match_the_golden_record(robot, registry, drake_backend):
+    """The Drake episode loop's scores and records are those recorded before its per-step overhead was cut
+    (bit-identical on the Drake release they were recorded with)."""
+    import importlib.metadata
+
+    golden = json.loads(GOLDEN.read_text())
+    if importlib.metadata.version("drake") != golden["drake"]:
+        pytest.skip(f"recorded on drake {golden['drake']}, this is {importlib.metadata.version('drake')}")
+    assert golden_record(drake_backend, robot, registry) == {"cases": golden["cases"]}
+
+
 @pytest.mark.slow
 def test_backend_contract(drake_backend):
     from gaitlab.testing.backends import check_backend
@@ -391,11 +434,153 @@ def test_cli_run_on_drake(tmp_path):
     assert (out / "metrics.jsonl").is_file() or any(out.iterdir())
 
 
-def test_imported_robots_are_refused(drake_backend):
-    from gaitlab.api.errors import ConfigError
+# ---------------------------------------------------------------------------------------------- rendering
+def _torso_pixels(frame: np.ndarray) -> np.ndarray:
+    """(N, 2) (row, column) of the pixels of the torso's colour (its chromaticity, any lighting)."""
+    from gaitlab.robots.marks import TORSO
 
-    with pytest.raises(ConfigError, match="parametric robots only"):
-        drake_backend.build(object())  # not a parametric RobotSpec (an imported model file)
+    px = frame.astype(float) + 1e-9
+    chroma = px / px.sum(axis=2, keepdims=True)
+    return np.argwhere(np.all(np.abs(chroma - np.array(TORSO[:3]) / sum(TORSO[:3])) < 0.06, axis=2)
+                       & (px.sum(axis=2) > 90))
+
+
+def test_drake_renders_the_evaluated_episode_headless():
+    from gaitlab.engine.render import RenderOptions, render_episodes
+    from gaitlab.robots.marks import LOCKED
+
+    ep = build_episode(EpisodeSpec(backend="drake", duration=0.5))
+    try:
+        params = ep.controller.preset("tripod")
+        before = ep.evaluator(params[None]).scores[0]
+        # a fixed camera looking along +y: the robot walks across the picture
+        (clip,) = render_episodes([ep], params, RenderOptions(width=128, height=96, fps=10, follow=False, azimuth=90))
+        after = ep.evaluator(params[None]).scores[0]
+    finally:
+        ep.close()
+    frames = clip.frames
+    assert frames.shape == (5, 96, 128, 3) and frames.dtype == np.uint8
+    assert clip.engine == "drake" and clip.score == before == after  # the evaluation's score, physics untouched
+    assert all(f.std() > 10 for f in frames), "blank frame"
+    assert np.abs(frames[1:].astype(int) - frames[:-1]).mean(axis=(1, 2, 3)).min() > 0.1, "frames repeat"
+    torso = [_torso_pixels(f) for f in frames]
+    assert all(len(t) > 50 for t in torso)
+    shift = torso[-1].mean(axis=0) - torso[0].mean(axis=0)  # (row, column) [px]
+    assert shift[1] > 3 and abs(shift[0]) < shift[1], f"the robot's pixels moved {shift} px"
+    red = np.all(np.abs(frames[0].astype(float) - 255 * np.array(LOCKED[:3])) < 40, axis=2).sum()
+    assert red < 3  # nothing marked on the intact robot
+
+
+def test_render_command_on_drake_writes_a_video(tmp_path, capsys):
+    iio = pytest.importorskip("imageio.v3")
+    pytest.importorskip("PIL")
+    from gaitlab.cli import main
+    from gaitlab.robots.marks import LOCKED
+
+    out = tmp_path / "walk.gif"
+    rc = main(["render", "--preset", "tripod", "--backend", "drake", "--defect", "lock-joint:leg=0,joint=tibia,angle=0.3",
+               "--duration", "0.3", "--fps", "10", "--width", "96", "--height", "72", "--out", str(out)])
+    stdout, err = capsys.readouterr()
+    assert rc == 0, err
+    frames = iio.imread(out)
+    assert frames.shape[:3] == (3, 72, 96) and frames[..., :3].std() > 10
+    assert "3 frames" in stdout and "score drake" in stdout
+    red = np.all(np.abs(frames[0, ..., :3].astype(float) - 255 * np.array(LOCKED[:3])) < 60, axis=2)
+    assert red.sum() > 10  # the locked tibia drawn red
+
+
+# ------------------------------------------------------------------------------------- imported robots
+DATA = Path(sysconfig.get_paths()["purelib"])
+A1 = DATA / "pybullet_data" / "a1" / "a1.urdf"
+ANT = DATA / "gymnasium" / "envs" / "mujoco" / "assets" / "ant.xml"
+
+
+class HoldPose(Controller):
+    """Every joint held at the robot's initial angle (an imported robot's standing pose)."""
+
+    name = "hold-pose"
+
+    def __init__(self, robot):
+        super().__init__(robot)
+        self.space = ParamSpace(("unused",), np.zeros(1), np.ones(1), np.zeros(1), np.ones(1))
+
+    def _trajectory(self, params, t):
+        return np.broadcast_to(self.robot.initial_joint_angles(), (params.shape[0], t.size, self.n_joints)).copy()
+
+
+@pytest.mark.skipif(not A1.is_file(), reason="pybullet_data's a1.urdf is not installed")
+def test_imported_urdf_quadruped_on_drake(drake_backend, mujoco_backend):
+    """pybullet_data's Unitree A1 through Drake's URDF parser: MuJoCo's mass, stance height within 5 mm, the
+    import's servos (torque limits hold), an episode of the sine controller's default start, and its frames."""
+    from gaitlab.engine.render import RenderOptions, render_episodes
+    from gaitlab.engine.robots import build_robot
+
+    a1 = build_robot(f"{A1}:pose=[0,0.8,-1.6]")
+    model = drake_backend.build(a1)
+    assert drake_backend.model_mass(model) == pytest.approx(mujoco_backend.model_mass(mujoco_backend.build(a1)),
+                                                            abs=1e-9)
+    assert model.n_actuators == 12  # the file's transmissions replaced by gaitlab's servos
+    heights = {}
+    for be in (drake_backend, mujoco_backend):
+        ro = Evaluator(be, be.build(a1), HoldPose(a1), DistanceFitness(), duration=1.0)(np.zeros((1, 1))).rollout
+        z = ro.base_pos[0, -20:, 2]
+        assert np.ptp(z) < 1e-3 and ro.foot_contact[0, -1].all(), f"{be.name}: the A1 has not settled on its feet"
+        heights[be.name] = float(z.mean())
+    assert abs(heights["drake"] - heights["mujoco"]) < 0.005, heights
+    ep = build_episode(EpisodeSpec(robot=f"{A1}:pose=[0,0.8,-1.6]", controller="sine", backend="drake", duration=1.0))
+    try:
+        params = ep.controller.preset(ep.controller.start_preset)
+        res = ep.evaluator(params[None])
+        (clip,) = render_episodes([ep], params, RenderOptions(width=64, height=48, fps=2))  # its meshes, drawn
+    finally:
+        ep.close()
+    assert clip.frames.shape == (2, 48, 64, 3) and all(f.std() > 10 for f in clip.frames)
+    ro = res.rollout
+    assert np.isfinite(res.scores[0]) and not ro.unstable[0] and not ro.flipped[0]
+    tau_max = np.array([j.torque_limit for j in a1.joints])
+    assert np.all(np.abs(ro.joint_torque[0]) <= tau_max + 1e-6) and np.abs(ro.joint_torque[0]).max() > 1.0
+    assert np.ptp(ro.joint_pos[0], axis=0).min() > 0.01  # every joint moves
+    # the foot points are the toe spheres' centres (radius 2 cm): that high over the floor in stance
+    z = ro.foot_pos[0, :, :, 2]
+    assert np.all(np.abs(z.min(axis=0) - 0.02) < 0.003) and np.all(z.max(axis=0) > 0.03)
+
+
+@pytest.mark.skipif(not ANT.is_file(), reason="gymnasium's MuJoCo assets are not installed")
+def test_imported_mjcf_through_drakes_mujoco_parser(drake_backend, mujoco_backend):
+    """Gymnasium's ant through Drake's MuJoCo-XML parser: MuJoCo's mass, its unnamed foot bodies found, the
+    file's floor and motors replaced by gaitlab's; an MJCF gaitlab would have to edit is refused in one line."""
+    from gaitlab.api.errors import ConfigError
+    from gaitlab.engine.robots import build_robot
+
+    ant = build_robot(str(ANT))
+    model = drake_backend.build(ant)
+    assert drake_backend.model_mass(model) == pytest.approx(mujoco_backend.model_mass(mujoco_backend.build(ant)),
+                                                            abs=1e-9)
+    assert model.n_actuators == ant.n_joints == 8 and len(model.feet) == 4
+    ro = drake_backend.rollout(model, np.zeros((1, 50, 8)), 0.01)
+    assert not ro.unstable[0] and ro.foot_contact[0, -1].all()
+    with pytest.raises(ConfigError, match=r"^drake cannot load ant\.xml: gaitlab keeps joint\(s\) hip_1.* rigid"):
+        drake_backend.build(dataclasses.replace(ant, rigid=(("hip_1", "not on a leg chain"),)))
+
+
+@pytest.mark.skipif(not A1.is_file(), reason="pybullet_data's a1.urdf is not installed")
+def test_what_drake_cannot_take_is_refused_in_one_line(tmp_path, drake_backend):
+    from gaitlab.api.errors import ConfigError
+    from gaitlab.engine.robots import build_robot
+
+    a1 = build_robot(str(A1))
+    text = A1.read_text().replace('filename="meshes/', f'filename="{A1.parent}/meshes/')
+    hip = '<joint name="FR_hip_joint" type="revolute">'
+    assert hip in text
+    for kind, message in (("bogus", r"^drake cannot load a1\.urdf: .*bogus"),
+                          ("prismatic", r"^drake cannot load a1\.urdf faithfully: joint\(s\) FR_hip_joint missing "
+                                        "or not revolute")):
+        path = tmp_path / kind / "a1.urdf"
+        path.parent.mkdir()
+        path.write_text(text.replace(hip, hip.replace("revolute", kind)))
+        with pytest.raises(ConfigError, match=message) as err:
+            drake_backend.build(dataclasses.replace(a1, path=str(path)))
+        assert "\n" not in str(err.value)
 
 
 @pytest.mark.slow
