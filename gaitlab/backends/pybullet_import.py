@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import xml.etree.ElementTree as ET
 
 import numpy as np
 
