@@ -19,8 +19,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 QUICK = ["default map, MuJoCo trials=docs/bench/leg-losses.json", "honest map, MuJoCo trials=docs/bench/leg-losses-honest.json",
          "honest map + priors, MuJoCo trials=docs/bench/leg-losses-priors.json",
+         "honest map + priors, stop by the chosen repertoire, MuJoCo trials=docs/bench/leg-losses-priors-stop.json",
          "default map, PyBullet trials=docs/bench/leg-losses-pybullet.json",
-         "honest map, PyBullet trials=docs/bench/leg-losses-pybullet-honest.json"]
+         "honest map, PyBullet trials=docs/bench/leg-losses-pybullet-honest.json",
+         "honest map + priors, PyBullet trials=docs/bench/leg-losses-priors-pybullet.json"]
 
 
 def table(items: list[tuple[str, dict]]) -> str:
