@@ -676,7 +676,7 @@ def report(info: dict, mj: dict, pb: dict, mem: dict, ga: dict, load_start: floa
         "the record's rows (one `GetPositionsAndVelocities`, the feet's cached poses and velocities, the "
         "sampled contact results without a copy), the ports are looked up once per model. What remains above "
         "the bare loop is reading what the Rollout records, above all the feet's kinematics and contacts. Rollouts are "
-        "bit-identical to the former loop (tests/golden/drake_rollouts.json).",
+        "bit-identical to the golden record (tests/golden/drake_rollouts.json).",
         "* Workers build their backend and model once (`EpisodeSpec` in the pool initializer, or cached per "
         "recipe on a Dask worker) and are reused for every generation.",
         "",

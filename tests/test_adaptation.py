@@ -24,8 +24,6 @@ from gaitlab.runs.config import RunConfig
 from gaitlab.runs.lifecycle import resume_run, start_run
 from gaitlab.runs.store import RunStore
 
-pytest.importorskip("ribs")
-
 SHARED = {"shared_frequency": True}
 MAP_CFG = RunConfig(optimizer="map-elites", optimizer_config={"batch_size": 48, "bins": 3},
                     controller_config=SHARED, duration=2.0, generations=4, seed=0, executor="threads")
@@ -34,6 +32,7 @@ MAP_CFG = RunConfig(optimizer="map-elites", optimizer_config={"batch_size": 48, 
 @pytest.fixture(scope="module")
 def small_map(tmp_path_factory):
     """A map-elites run of 4 x 48 two-second episodes on MuJoCo (about 190 evaluations)."""
+    pytest.importorskip("ribs")
     path = tmp_path_factory.mktemp("map") / "run"
     start_run(MAP_CFG, out=path)
     return path
@@ -310,10 +309,10 @@ def test_map_elites_seeded_from_a_map_replays_its_elites_first(small_map, tmp_pa
 
 
 # ------------------------------------------------------------------------------------- ite
-def test_ite_improves_over_the_maps_best_prior_gait(small_map, tmp_path):
+def test_ite_improves_over_the_maps_best_prior_gait(tmp_path):
     from gaitlab.studies.adapt import map_run_config, score_params
 
-    bmap = load_map(small_map)
+    bmap = load_map(None)  # the shipped default map
     cfg = map_run_config(bmap, "S1", trials=6, optimizer_config={"alpha": 1.0})
     damaged_best_prior = score_params(cfg, bmap.solutions[bmap.best()])[0]
     result = start_run(cfg, out=tmp_path / "ite")
@@ -340,6 +339,7 @@ def test_spread_elites_picks_far_apart_walkers():
     assert spread > d_rand[np.triu_indices(20, 1)].min()  # farther apart than a random draw
 
 
+@pytest.mark.slow  # builds the small map (ribs)
 def test_map_ga_screens_the_map_then_evolves_the_best(small_map, tmp_path):
     from gaitlab.studies.adapt import map_run_config
 
@@ -357,11 +357,13 @@ def test_map_ga_screens_the_map_then_evolves_the_best(small_map, tmp_path):
     assert np.allclose(parents, screened[top4])  # the GA starts from the best screened gaits
 
 
-def test_map_ga_without_rescoring_keeps_the_best_seen(small_map):
+def test_map_ga_without_rescoring_keeps_the_best_seen():
     from gaitlab.controllers.sincos import SinCosController
     from gaitlab.optimizers.map_ga import MapSeededGA
+    from gaitlab.optimizers.maps import default_map_path
     from gaitlab.robots import hexapod
 
+    small_map = default_map_path()
     bmap = load_map(small_map)
     space = SinCosController(hexapod(), bmap.controller_config).space
     with pytest.raises(ConfigError, match="tmax_jitter"):
@@ -380,6 +382,7 @@ def test_map_ga_without_rescoring_keeps_the_best_seen(small_map):
     assert np.allclose(np.sort(opt.scores)[::-1], np.sort(all_scores)[::-1][:8])  # the 8 best seen survive
 
 
+@pytest.mark.slow  # builds the small map (ribs)
 def test_plot_map(small_map, tmp_path):
     pytest.importorskip("matplotlib")
     from gaitlab.cli import cli
@@ -439,6 +442,7 @@ def test_map_files_load_without_pickle(tmp_path):
         load_map(tmp_path / "none.npz")
 
 
+@pytest.mark.slow  # builds the small map (ribs)
 def test_a_pruned_map_keeps_its_good_elites_byte_for_byte(small_map, tmp_path):
     full = load_map(small_map)
     threshold = float(np.median(full.objectives))
@@ -460,6 +464,7 @@ def test_a_pruned_map_keeps_its_good_elites_byte_for_byte(small_map, tmp_path):
         prune_map_file(small_map, tmp_path / "none.npz", full.objectives.max() + 1.0)
 
 
+@pytest.mark.slow  # builds the small map (ribs)
 def test_merged_maps_hold_every_elite_of_each(small_map, tmp_path):
     from gaitlab.optimizers.maps import merge_map_files
 

@@ -229,7 +229,7 @@ def test_the_quickstart_notebook_executes(tmp_path):
 # ------------------------------------------------------------------------------------------ the tutorials
 def shell_steps(code: str) -> list[tuple[str, list[str]]]:
     """The steps of a shell block a tutorial runner takes: ``("gaitlab", args)`` and ``("pip", [DIR])`` for a
-    ``pip install [-e] DIR`` line; other commands are not run."""
+    ``pip install [-e] DIR`` line; any other command fails the tutorial (it could not be run as written)."""
     steps = []
     for line in code.replace("\\\n", " ").splitlines():
         try:
@@ -239,14 +239,17 @@ def shell_steps(code: str) -> list[tuple[str, list[str]]]:
         if tokens[:2] == ["pip", "install"]:
             dirs = [t for t in tokens[2:] if not t.startswith("-")]
             steps += [("pip", [d]) for d in dirs]
-        else:
+        elif tokens:
+            assert tokens[0] == "gaitlab", f"a tutorial's shell line the runner cannot run as written: {line!r}"
             steps += [("gaitlab", args) for args in gaitlab_commands(line)]
     return steps
 
 
 def test_shell_steps_finds_pip_installs_and_gaitlab_commands():
-    assert shell_steps("pip install -e pkg\ngaitlab run --generations 2 \\\n  --duration 1  # small\nls") == [
+    assert shell_steps("pip install -e pkg\ngaitlab run --generations 2 \\\n  --duration 1  # small\n# a comment") == [
         ("pip", ["pkg"]), ("gaitlab", ["run", "--generations", "2", "--duration", "1"])]
+    with pytest.raises(AssertionError, match="cannot run as written"):
+        shell_steps("ls runs")
 
 
 def test_every_tutorial_is_in_the_site_navigation():

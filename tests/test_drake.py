@@ -368,7 +368,8 @@ GOLDEN_CASES = {"intact": [], "push": ["push:at=0.4,impulse=1.0,direction=90"],
 def golden_record(backend, robot, registry) -> dict:
     """Scores and Rollout sums of three gaits (the tripod and two mutants) for 1 s, intact, pushed and with a
     mid-episode fault: what tests/golden/drake_rollouts.json holds. Regenerate only for an intended change of
-    results: ``json.dumps({"drake": VERSION, **golden_record(DrakeBackend(), hexapod(), get_registry())})``."""
+    results: ``json.dumps({"drake": VERSION, "platform": [platform.system(), platform.machine()],
+    **golden_record(DrakeBackend(), hexapod(), get_registry())})``."""
     ctrl = SinCosController(robot)
     rng = np.random.default_rng(5)
     tripod = ctrl.preset("tripod")
@@ -391,10 +392,13 @@ def test_rollouts_match_the_golden_record(robot, registry, drake_backend):
     """The Drake episode loop's scores and records are those recorded before its per-step overhead was cut
     (bit-identical on the Drake release they were recorded with)."""
     import importlib.metadata
+    import platform
 
     golden = json.loads(GOLDEN.read_text())
     if importlib.metadata.version("drake") != golden["drake"]:
         pytest.skip(f"recorded on drake {golden['drake']}, this is {importlib.metadata.version('drake')}")
+    if (platform.system(), platform.machine()) != tuple(golden["platform"]):  # other CPUs round differently
+        pytest.skip(f"recorded on {' '.join(golden['platform'])}, this is {platform.system()} {platform.machine()}")
     assert golden_record(drake_backend, robot, registry) == {"cases": golden["cases"]}
 
 
@@ -445,10 +449,24 @@ def _torso_pixels(frame: np.ndarray) -> np.ndarray:
                        & (px.sum(axis=2) > 90))
 
 
+def drake_renders():
+    """Skip where Drake's VTK engine has no offscreen GL (the render tests' guard, as for MuJoCo's)."""
+    from gaitlab.engine.render import RenderOptions, RenderUnavailable, render_episodes
+
+    ep = build_episode(EpisodeSpec(backend="drake", duration=0.02))
+    try:
+        render_episodes([ep], ep.controller.preset("tripod"), RenderOptions(width=16, height=16, fps=50))
+    except RenderUnavailable as exc:
+        pytest.skip(str(exc))
+    finally:
+        ep.close()
+
+
 def test_drake_renders_the_evaluated_episode_headless():
     from gaitlab.engine.render import RenderOptions, render_episodes
     from gaitlab.robots.marks import LOCKED
 
+    drake_renders()
     ep = build_episode(EpisodeSpec(backend="drake", duration=0.5))
     try:
         params = ep.controller.preset("tripod")
@@ -477,6 +495,7 @@ def test_render_command_on_drake_writes_a_video(tmp_path, capsys):
     from gaitlab.cli import main
     from gaitlab.robots.marks import LOCKED
 
+    drake_renders()
     out = tmp_path / "walk.gif"
     rc = main(["render", "--preset", "tripod", "--backend", "drake", "--defect", "lock-joint:leg=0,joint=tibia,angle=0.3",
                "--duration", "0.3", "--fps", "10", "--width", "96", "--height", "72", "--out", str(out)])
@@ -512,7 +531,7 @@ class HoldPose(Controller):
 def test_imported_urdf_quadruped_on_drake(drake_backend, mujoco_backend):
     """pybullet_data's Unitree A1 through Drake's URDF parser: MuJoCo's mass, stance height within 5 mm, the
     import's servos (torque limits hold), an episode of the sine controller's default start, and its frames."""
-    from gaitlab.engine.render import RenderOptions, render_episodes
+    from gaitlab.engine.render import RenderOptions, RenderUnavailable, render_episodes
     from gaitlab.engine.robots import build_robot
 
     a1 = build_robot(f"{A1}:pose=[0,0.8,-1.6]")
@@ -531,10 +550,13 @@ def test_imported_urdf_quadruped_on_drake(drake_backend, mujoco_backend):
     try:
         params = ep.controller.preset(ep.controller.start_preset)
         res = ep.evaluator(params[None])
-        (clip,) = render_episodes([ep], params, RenderOptions(width=64, height=48, fps=2))  # its meshes, drawn
+        try:
+            (clip,) = render_episodes([ep], params, RenderOptions(width=64, height=48, fps=2))  # its meshes, drawn
+        except RenderUnavailable:  # no offscreen GL here: the frames are not checked (drake_renders' skip)
+            clip = None
     finally:
         ep.close()
-    assert clip.frames.shape == (2, 48, 64, 3) and all(f.std() > 10 for f in clip.frames)
+    assert clip is None or (clip.frames.shape == (2, 48, 64, 3) and all(f.std() > 10 for f in clip.frames))
     ro = res.rollout
     assert np.isfinite(res.scores[0]) and not ro.unstable[0] and not ro.flipped[0]
     tau_max = np.array([j.torque_limit for j in a1.joints])

@@ -89,7 +89,8 @@ def _distribution(module: str) -> str:
 @functools.lru_cache(maxsize=4)
 def _packages_distributions(path: tuple[str, ...]) -> dict[str, list[str]]:
     """importlib.metadata.packages_distributions() for one ``sys.path``: it reads every installed
-    distribution's file list (about 1 s with torch installed), so it is read once per search path."""
+    distribution's file list (about 1 s with torch installed), so it is read once per search path (a
+    package installed into a path entry while the process runs is attributed from the next process on)."""
     return importlib.metadata.packages_distributions()
 
 

@@ -66,6 +66,10 @@ def _paint(plant, scene_graph, parts, robot, intact) -> None:
     file's own colours."""
     from pydrake.geometry import PerceptionProperties, Rgba, Role
 
+    from gaitlab.robots.spec import RobotSpec
+
+    if not isinstance(robot, RobotSpec):  # an imported file's bodies keep its own colours, whatever their names
+        return
     colors = damage_colors(robot, intact)
     wanted = {"torso": colors.torso}
     for i, leg in enumerate(robot.leg_names):
@@ -249,6 +253,13 @@ def render_frames(model, states: FrameStates, camera: CameraPath, options: Rende
         scene = scenes.get(id(robot))
         if scene is None:
             scene = scenes[id(robot)] = _Scene(robot, states.intact, camera, options)
-        frames[f] = scene.draw(states.base_pos[f], states.base_quat[f], states.joint_pos[f][jp], eyes[f],
-                               camera.lookat[f])
+        try:
+            frames[f] = scene.draw(states.base_pos[f], states.base_quat[f], states.joint_pos[f][jp], eyes[f],
+                                   camera.lookat[f])
+        except RuntimeError as exc:
+            if f:
+                raise
+            # VTK makes its GL context at the first picture: no offscreen GL is one line, as for the others
+            raise RenderUnavailable(f"Drake cannot render offscreen here ({type(exc).__name__}: "
+                                    f"{str(exc).splitlines()[0] if str(exc) else ''})") from exc
     return frames

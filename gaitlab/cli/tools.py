@@ -68,21 +68,22 @@ def plot_map(map_path, out):
 @click.option("--controller", default=None,
               help="Controller of --preset (default: sincos on the parametric robots, sine on any other).")
 @click.option("--backend", default="mujoco", show_default=True, help="Engine that plays the gait.")
+@click.option("--robot", default=None, help="Robot (default: the gait's, or hexapod).")
 @click.option("--scenario", default=None, help="Damage scenario (default: the gait's own defects).")
 @click.option("--duration", type=float, default=None, help="Episode length [s].")
 @click.option("--window", type=float, default=4.0, show_default=True, help="Seconds shown (from the end).")
 @click.option("--out", required=True, type=click.Path(dir_okay=False), help="PNG file to write.")
-def plot_gait(gait_file, preset, controller, backend, scenario, duration, window, out):
+def plot_gait(gait_file, preset, controller, backend, robot, scenario, duration, window, out):
     """Joint trajectories and the foot-contact (gait) diagram of a gait played on a backend."""
     from gaitlab.engine.gait_episode import gait_episode, gait_source
     from gaitlab.engine.registry import get_registry
     from gaitlab.reports.gaitplot import gait_figure
 
     registry = get_registry()
-    src = gait_source(gait_file, preset, controller)
+    src = gait_source(gait_file, preset, controller, robot)
     gait = src.gait
     dur = duration or gait.duration
-    ep = gait_episode(gait, backend, registry, scenario=scenario, duration=dur)
+    ep = gait_episode(gait, backend, registry, robot=robot, scenario=scenario, duration=dur)
     try:
         ctrl, damage, ev = ep.controller, ep.defects, ep.evaluator
         params = src.params_of(ctrl)

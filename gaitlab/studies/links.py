@@ -57,8 +57,10 @@ def link_cell(label: str, links: dict | None) -> str:
 
 def reports_section(rows: list[tuple[list[str], list[tuple[str, dict | None]]]], head: list[str]) -> str:
     """A Markdown section "Run reports": one table row per summary row, its ``head`` cells, then the row's runs
-    as :func:`link_cell` links (``rows``: (cells, [(label, links), ...]))."""
+    as :func:`link_cell` links (``rows``: (cells, [(label, links), ...])); "" where no run has a report."""
     from gaitlab.reports.tables import markdown_table
 
+    if not any(links and (links.get("report_html") or links.get("report_md")) for _, runs in rows for _, links in runs):
+        return ""  # no run has a report (a benchmark script's runs, --no-report): nothing to link
     body = [[*cells, " · ".join(link_cell(label, links) for label, links in runs)] for cells, runs in rows]
     return "## Run reports\n\n" + markdown_table([*head, "runs"], body)

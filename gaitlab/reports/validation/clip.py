@@ -54,20 +54,30 @@ def render_side_by_side(subject, backends, out: str | Path, registry, options: C
                 controller_config=dict(subject.controller_config), robot=subject.robot,
                 defects=list(subject.defects), duration=duration, control_dt=subject.control_dt)
     out = Path(out)
-    episodes = []
+    episodes, refused = [], []
     try:
         video_format(CLIP_FILE, len(engines) * w + GAP * (len(engines) - 1), h)  # the encoder, before the work
         for b in engines:
-            episodes.append(gait_episode(gait, b, registry, backend_config=backend_config))
+            try:
+                episodes.append(gait_episode(gait, b, registry, backend_config=backend_config))
+            except ConfigError as exc:  # this engine cannot take the robot or the damage: the others still draw
+                refused.append(f"{b}: {exc}")
+        if not episodes:
+            return {"file": None, "engines": [], "note": "no clip: " + "; ".join(refused)}
+        engines = [ep.spec.backend for ep in episodes]
         clips = render_episodes(episodes, gait.params, RenderOptions(width=w, height=h, fps=options.fps))
         frames = clip_frames(clips)
         out.mkdir(parents=True, exist_ok=True)
         write_video(out / CLIP_FILE, frames, options.fps)
     except (RenderUnavailable, ConfigError) as exc:
         return {"file": None, "engines": engines, "note": f"no clip: {exc}"}
+    except Exception as exc:  # noqa: BLE001 - a clip never fails the report (a GL or encoder fault at draw time)
+        return {"file": None, "engines": engines, "note": f"no clip: {type(exc).__name__}: {exc}"}
     finally:
         for ep in episodes:
             ep.close()
+    if refused:
+        left_out += "; left out: " + "; ".join(refused)
     scores = ", ".join(f"{c.engine} {c.score:.4f}" + (f" ({c.failure})" if c.failure else "") for c in clips)
     return {"file": CLIP_FILE, "engines": engines,
             "note": f"{len(frames)} frames of {w}x{h} per engine at {options.fps:g} fps, {duration:g} s; "
