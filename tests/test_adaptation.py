@@ -586,3 +586,13 @@ def test_payload_and_push_cannot_switch_mid_episode():
     for inner, why in (("defect=payload,mass=1.0", "structure"), ("defect=push,impulse=1.0", "already timed")):
         with pytest.raises(ConfigError, match=why):
             build_defects([f"fault-at:at=1,{inner}"], hexapod(), get_registry()).fault()
+
+
+def test_a_shipped_map_is_named_by_its_name(tmp_path):
+    from gaitlab.optimizers.maps import default_map_path, map_label
+
+    shipped = default_map_path()
+    assert map_label(shipped) == shipped.stem == "hexapod-sincos-duty"
+    copy = tmp_path / shipped.name  # the same file name outside the package is a path, not the shipped map
+    copy.write_bytes(shipped.read_bytes())
+    assert map_label(copy) == str(copy)
