@@ -122,3 +122,16 @@ def test_eval_of_a_preset_on_an_imported_robot_needs_no_controller():
     res = CliRunner().invoke(cli, ["eval", "--preset", "tripod", "--robot", str(ANT), "--duration", "0.3", "--json"])
     assert res.exit_code == 0, res.output
     assert json.loads(res.output.strip().splitlines()[-1])["controller"] == "sine"
+
+
+def test_validate_of_a_preset_on_an_imported_robot_needs_no_controller(tmp_path):
+    if not ANT.is_file():
+        pytest.skip("ant.xml is not installed")
+    from gaitlab.cli import cli
+
+    out = tmp_path / "report"
+    res = CliRunner().invoke(cli, ["validate", "--preset", "tripod", "--robot", str(ANT), "--backends", "mujoco",
+                                   "--seeds", "1", "--duration", "0.3", "--no-sweeps", "--no-clip", "--quiet",
+                                   "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "sine-tripod" in (out / "report.md").read_text()

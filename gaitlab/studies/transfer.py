@@ -154,6 +154,11 @@ def _cost(store) -> dict:
     return {"gaits": gaits, "wall_s": float(sum(m.get("wall_s", 0.0) for m in metrics))}
 
 
+def run_path(out: Path, scenario: str, mode: str, seed: int) -> Path:
+    """The run folder of one (scenario, mode, seed) of the benchmark in ``out``."""
+    return Path(out) / scenario / mode / f"seed{seed}"
+
+
 def one(scenario: str, mode: str, seed: int, generations: int, out: Path, init: str = "random",
         duration: float = 10.0) -> dict:
     """Run (or continue) one (scenario, mode, seed) into ``out/<scenario>/<mode>/seed<k>`` and play its best
@@ -165,7 +170,7 @@ def one(scenario: str, mode: str, seed: int, generations: int, out: Path, init: 
     from gaitlab.studies.adapt import _run_one
 
     cfg = run_config(scenario, mode, seed, generations, init, duration)
-    path = out / scenario / mode / f"seed{seed}"
+    path = run_path(out, scenario, mode, seed)
     cached = path / "transfer.json"
     if cached.is_file():
         data = json.loads(cached.read_text(encoding="utf-8"))
@@ -370,7 +375,7 @@ def run_transfer(scenarios: list[str], modes: list[str], seeds: list[int], gener
         for scen in scenarios:
             for mode in modes:
                 row = one(scen, mode, seed, generations, out, init, duration)
-                row = {**row, "links": report_run(run_report, out / scen / mode / f"seed{seed}", out)}
+                row = {**row, "links": report_run(run_report, run_path(out, scen, mode, seed), out)}
                 rows.append(row)
                 if progress is not None:
                     progress(row)
