@@ -581,6 +581,9 @@ def test_imported_mjcf_through_drakes_mujoco_parser(drake_backend, mujoco_backen
     assert model.n_actuators == ant.n_joints == 8 and len(model.feet) == 4
     ro = drake_backend.rollout(model, np.zeros((1, 50, 8)), 0.01)
     assert not ro.unstable[0] and ro.foot_contact[0, -1].all()
+    # the file's contact margin (MuJoCo's feet touch 1 cm early) is what Drake leaves out, in words
+    assert drake_backend.model_approximations(model) == ("contact margin 0.01 m of the MJCF file ignored on Drake",)
+    assert drake_backend.model_approximations(drake_backend.build(build_robot("hexapod"))) == ()
     with pytest.raises(ConfigError, match=r"^drake cannot load ant\.xml: gaitlab keeps joint\(s\) hip_1.* rigid"):
         drake_backend.build(dataclasses.replace(ant, rigid=(("hip_1", "not on a leg chain"),)))
 

@@ -112,6 +112,17 @@ class DrakeBackend(Backend):
         """Total mass of the compiled robot [kg] (what Drake simulates)."""
         return float(model.plant.CalcTotalMass(model.plant_context))
 
+    def model_approximations(self, model) -> tuple[str, ...]:
+        """What Drake leaves out of an imported model in words: an MJCF file's contact ``margin`` (MuJoCo
+        makes contact that far [m] before the surfaces touch, so a robot stands that much higher there)."""
+        from gaitlab.backends.drake_import import ignored_margin
+        from gaitlab.robots.spec import RobotSpec
+
+        if isinstance(model.robot, RobotSpec):
+            return ()
+        margin = ignored_margin(model.robot.path)
+        return (f"contact margin {margin:g} m of the MJCF file ignored on Drake",) if margin > 0 else ()
+
     def urdf(self, robot) -> str:
         """The URDF text this backend parses for ``robot`` (the PyBullet backend's)."""
         from gaitlab.robots.urdf import urdf_xml

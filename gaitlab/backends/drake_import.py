@@ -148,3 +148,14 @@ def add_imported(plant, scene_graph, robot):
     return RobotParts(instance=instance, torso=plant.GetBodyByName(robot.base, instance), joints=joints, feet=feet,
                       foot_points=np.array([leg.foot_point for leg in robot.legs], dtype=float), bodies=bodies,
                       z0=float(robot.spawn_height), world_geometries=scenery)
+
+
+def ignored_margin(path: str) -> float:
+    """The largest geom contact ``margin`` [m] an MJCF file sets (its defaults included), which Drake's parser
+    ignores; 0 for a URDF file or an MJCF file without one."""
+    import xml.etree.ElementTree as ET
+
+    if not str(path).lower().endswith(".xml"):
+        return 0.0
+    return max((float(g.get("margin")) for g in ET.parse(path).getroot().iter("geom") if g.get("margin")),
+               default=0.0)
