@@ -17,10 +17,16 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-QUICK = ["default map, MuJoCo trials=docs/bench/leg-losses.json", "honest map, MuJoCo trials=docs/bench/leg-losses-honest.json",
+QUICK = ["default map, MuJoCo trials=docs/bench/leg-losses.json",
+         "default map, length scale 0.2, MuJoCo trials=docs/bench/leg-losses-ls02.json",
+         "default map, length scale 0.1 and 0.3, MuJoCo trials=docs/bench/leg-losses-ls-sweep.json",
+         "honest map, MuJoCo trials=docs/bench/leg-losses-honest.json",
+         "honest map, length scale 0.2, MuJoCo trials=docs/bench/leg-losses-honest-ls02.json",
+         "honest map + priors, length scale 0.2, MuJoCo trials=docs/bench/leg-losses-priors-ls02.json",
          "honest map + priors, MuJoCo trials=docs/bench/leg-losses-priors.json",
          "honest map + priors, stop by the chosen repertoire, MuJoCo trials=docs/bench/leg-losses-priors-stop.json",
          "default map, PyBullet trials=docs/bench/leg-losses-pybullet.json",
+         "default map, length scale 0.2, PyBullet trials=docs/bench/leg-losses-ls02-pybullet.json",
          "honest map, PyBullet trials=docs/bench/leg-losses-pybullet-honest.json",
          "honest map + priors, PyBullet trials=docs/bench/leg-losses-priors-pybullet.json"]
 
