@@ -246,6 +246,7 @@ def test_safe_map_elites_keeps_torso_draggers_and_jumpers_out(tmp_path):
     assert safety["max_height"] == 0.2 and safety["kept_out"] == len(unsafe)
 
 
+@pytest.mark.slow  # imports ribs, which test_optimizers' contract of map-elites already does in the fast subset
 def test_safe_map_elites_without_a_runs_columns_reads_the_last_two():
     """Told directly (no run, so no measure columns), measures come in required_measures' order: the duty
     factors, then body-clearance; a torso on the floor or a jump keeps the gait out."""

@@ -409,6 +409,7 @@ def test_backend_contract(drake_backend):
     check_backend(drake_backend)
 
 
+@pytest.mark.slow  # the default point contact is what the fast subset checks
 def test_hydroelastic_contact_stands_and_walks(robot):
     from gaitlab.backends.drake import DrakeBackend
 

@@ -125,7 +125,7 @@ def dask_cluster():
         yield cluster
 
 
-@pytest.mark.parametrize("engine", ["mujoco", "pybullet"])
+@pytest.mark.parametrize("engine", ["mujoco", pytest.param("pybullet", marks=pytest.mark.slow)])
 def test_dask_local_cluster_gives_bit_identical_scores(engine, robot, population, dask_cluster):
     from gaitlab.engine.executors import DaskExecutor
 

@@ -55,6 +55,7 @@ def test_report_content(report_dir):
     assert "## Verdict" in md and all(f"]({name})" in md for name in data["figures"])
 
 
+@pytest.mark.slow  # a two-engine report with sweeps; tests/test_validation_clip.py writes one in the fast subset
 def test_html_embeds_every_plot_and_has_no_external_references(report_dir):
     html = (report_dir / "report.html").read_text()
     figures = json.loads((report_dir / "report.json").read_text())["figures"]
