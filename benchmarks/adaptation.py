@@ -9,7 +9,8 @@
     python benchmarks/adaptation.py --only its --ite-opt length_scale=0.4 --tag ls04   # IT&E with other options
 
 Each experiment is a ``gaitlab bench adapt`` into ``<out>/<experiment>/`` (every run a run folder,
-finished runs kept, unfinished ones resumed), so an interrupted benchmark continues where it stopped.
+finished runs kept, unfinished ones resumed), so an interrupted benchmark continues where it stopped; a run
+folder made under other plugin defaults (an older ``ite`` length scale) is refused in one line, exit 2.
 The summaries (``summary.json``, ``summary.md``, ``curves.png``) are what docs/benchmarks.md quotes;
 ``--publish`` copies them to docs/bench/<experiment>.json, docs/figures/bench-<experiment>.png and the
 table between the ``<!-- bench:<experiment>:start -->`` / ``end`` markers of docs/benchmarks.md. With
@@ -111,6 +112,7 @@ def main(argv=None) -> int:
     ap.add_argument("--publish", action="store_true", help="write each experiment's table, JSON and figure into docs/")
     args = ap.parse_args(argv)
 
+    from gaitlab.api.errors import ConfigError
     from gaitlab.engine.scenarios import expand
     from gaitlab.optimizers.maps import load_map
     from gaitlab.studies.adapt import plot_bench, run_bench
@@ -142,8 +144,12 @@ def main(argv=None) -> int:
             print(f"[{rec['done']}/{rec['total']}] {rec['scenario']} {rec['optimizer']} seed {rec['seed']}: "
                   f"final {rec['final']:.3f} ({100 * rec['share']:.0f} % of {rec['reference']})", flush=True)
 
-        summary = run_bench(scenarios, optimizers, list(range(args.seeds)), exp["budget"], target, bmap,
-                            backend=exp.get("backend", "mujoco"), noise=exp["noise"], progress=progress)
+        try:
+            summary = run_bench(scenarios, optimizers, list(range(args.seeds)), exp["budget"], target, bmap,
+                                backend=exp.get("backend", "mujoco"), noise=exp["noise"], progress=progress)
+        except ConfigError as exc:  # a run folder it cannot reuse (other settings, other plugin defaults)
+            print(f"adaptation.py: error: {exc}", file=sys.stderr)
+            return 2
         plot_bench(summary["rows"], target / "curves.png")
         print((target / "summary.md").read_text(), flush=True)
         table = None

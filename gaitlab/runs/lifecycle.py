@@ -27,6 +27,7 @@ from gaitlab.runs.build import (
 from gaitlab.runs.config import BatchProgressFn, ProgressFn, RunConfig, RunResult
 from gaitlab.runs.guarded import _stop_reasons
 from gaitlab.runs.loop import _loop
+from gaitlab.runs.resolved import AdviceFn, check_resolved, resolved_options, resume_advice
 from gaitlab.runs.store import RunStore
 
 #: Warnings of a run (a lifecycle hook that failed, ...): the CLI prints them on stderr as 'gaitlab: warning: ...'.
@@ -57,8 +58,9 @@ def start_run(cfg: RunConfig, out: str | Path | None = None, runs_dir: str | Pat
         used = {c.executor.name for c in [comps, *comps.others]}
         if len(used) == 1:  # record the executor used (several engines may each use their own: 'auto' stays)
             cfg = dataclasses.replace(cfg, executor=used.pop())
-        store = (RunStore.create(out, cfg.to_dict()) if out is not None
-                 else RunStore.create_unique(runs_dir, cfg.label, cfg.to_dict()))
+        resolved = resolved_options(cfg, registry)
+        store = (RunStore.create(out, cfg.to_dict(), resolved) if out is not None
+                 else RunStore.create_unique(runs_dir, cfg.label, cfg.to_dict(), resolved))
         return _run_to_end(cfg, store, comps, optimizer, pm, progress)
     finally:
         comps.close()
@@ -151,14 +153,18 @@ def rescore_at_reference(cfg: RunConfig, store: RunStore, comps: Components) -> 
 
 
 def resume_run(path: str | Path, progress: ProgressFn | None = None, batch_progress: BatchProgressFn | None = None,
-               generations: int | None = None, **overrides: Any) -> RunResult:
+               generations: int | None = None, advice: AdviceFn = resume_advice, **overrides: Any) -> RunResult:
     """Continue a run from its last checkpoint; ends as if it had never stopped.
 
     ``generations``: a new total (a run extended from 20 to 40 generations ends as a 40-generation run
     would); written to config.json once everything is built and the checkpoint has loaded, right before the
     first new generation (a resume that fails before that, e.g. because the plugin that made the run is not
     installed, leaves config.json as it was). ``overrides``: RunConfig fields that do not change a score
-    (``max_memory``, ``max_batch_time``) set for this process only (config.json keeps the run's own)."""
+    (``max_memory``, ``max_batch_time``) set for this process only (config.json keeps the run's own).
+
+    A run whose plugins resolve its options to other values than it recorded (a default changed since it was
+    made) is refused in one line (:func:`gaitlab.runs.resolved.check_resolved`), ending with ``advice(diffs,
+    version)``, what to do; one made before gaitlab recorded them resumes with a warning."""
     store = RunStore(path)
     cfg = RunConfig.from_dict(store.read_config())
     unknown = set(overrides) - RESUME_OVERRIDES
@@ -173,7 +179,7 @@ def resume_run(path: str | Path, progress: ProgressFn | None = None, batch_progr
             extended = dataclasses.replace(cfg, generations=generations)  # validated by RunConfig
             cfg = extended
         cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
-        return _resume_locked(store, cfg, progress, batch_progress, extended)
+        return _resume_locked(store, cfg, progress, batch_progress, extended, advice)
     finally:
         store.close()
 
@@ -183,10 +189,12 @@ RESUME_OVERRIDES = frozenset({"max_memory", "max_batch_time"})
 
 
 def _resume_locked(store: RunStore, cfg: RunConfig, progress: ProgressFn | None,
-                   batch_progress: BatchProgressFn | None = None, extended: RunConfig | None = None) -> RunResult:
+                   batch_progress: BatchProgressFn | None = None, extended: RunConfig | None = None,
+                   advice: AdviceFn = resume_advice) -> RunResult:
     """The resume of a locked folder; ``extended``: the run's own config with a new total of generations, written
     to config.json just before the first new generation runs."""
     pm, registry = get_plugin_manager()
+    check_resolved(store, cfg, registry, advice)  # the plugins' defaults it was made with
     state = store.load_checkpoint()  # a damaged checkpoint or record is refused before anything is built
     done = state.get("generation") if state is not None else 0
     if isinstance(done, int) and not isinstance(done, bool) and done >= 0:

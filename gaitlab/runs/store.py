@@ -2,7 +2,8 @@
 
 Layout::
 
-    <run>/config.json      resolved RunConfig, versions, command line
+    <run>/config.json      the RunConfig as given (with its checksum), the options its plugins resolved
+                           (``resolved``: :mod:`gaitlab.runs.resolved`), versions, command line
     <run>/metrics.jsonl    one JSON line per generation, flushed and fsynced as written
     <run>/checkpoint.json  optimizer state (RNG included) after the last finished generation, as plain
                            data (:mod:`gaitlab.formats.plaindata`), with its arrays in
@@ -128,9 +129,10 @@ class RunStore:
 
     # ------------------------------------------------------------------------------ creation
     @classmethod
-    def create(cls, path: str | os.PathLike, config: dict[str, Any]) -> RunStore:
+    def create(cls, path: str | os.PathLike, config: dict[str, Any], resolved: dict[str, Any] | None = None) -> RunStore:
         """Make a new run folder at ``path`` and lock it; refuses one that already holds a run (never
-        overwrites) or that another process is creating."""
+        overwrites) or that another process is creating. ``resolved``: the options the run's plugins resolved
+        (:func:`gaitlab.runs.resolved.resolved_options`), recorded next to the config, outside its checksum."""
         p = Path(path)
         store = cls(p)
         try:
@@ -145,11 +147,12 @@ class RunStore:
         if any(f.name != LOCK for f in p.iterdir()):  # another process got there between the check and the lock
             store.close()
             raise ConfigError(f"run folder {str(p)!r} already exists and is not empty; choose another --out")
-        store._write_new(config)
+        store._write_new(config, resolved)
         return store
 
     @classmethod
-    def create_unique(cls, parent: str | os.PathLike, name: str, config: dict[str, Any]) -> RunStore:
+    def create_unique(cls, parent: str | os.PathLike, name: str, config: dict[str, Any],
+                      resolved: dict[str, Any] | None = None) -> RunStore:
         """Make and lock a new folder ``<parent>/<UTC timestamp>_<name>[-k]``; the ``mkdir`` that succeeds
         decides, so runs started in the same second (in any processes) get distinct folders."""
         base = _run_dir_base(parent, name)
@@ -165,13 +168,15 @@ class RunStore:
             store = cls(p)
             store._created = True
             store.lock()
-            store._write_new(config)
+            store._write_new(config, resolved)
             return store
         raise ConfigError(f"cannot create a run folder {str(base)!r}: too many with that name")
 
-    def _write_new(self, config: dict[str, Any]) -> None:
+    def _write_new(self, config: dict[str, Any], resolved: dict[str, Any] | None = None) -> None:
         meta = {"config": config, "config_sha256": config_digest(config), "versions": versions(), "command": sys.argv,
                 "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+        if resolved is not None:
+            meta["resolved"] = resolved
         try:
             write_json_atomic(self.path / CONFIG, meta)
             (self.path / METRICS).touch()
@@ -316,6 +321,12 @@ class RunStore:
                                   f"continues with the config it started with ('gaitlab resume --generations N' "
                                   f"extends it; 'gaitlab run --config {f}' starts a new one)")
         return config
+
+    def read_record(self) -> dict[str, Any]:
+        """The whole of ``config.json`` (the config checked as :meth:`read_config` does, ``versions``,
+        ``resolved`` where recorded, ...)."""
+        self.read_config()
+        return json.loads((self.path / CONFIG).read_text(encoding="utf-8"))
 
     # ------------------------------------------------------------------------------ metrics
     def append_metrics(self, record: dict[str, Any]) -> None:

@@ -29,6 +29,7 @@ from gaitlab.api.errors import ConfigError
 from gaitlab.runs.build import build_components
 from gaitlab.runs.config import RunConfig
 from gaitlab.runs.lifecycle import resume_run, start_run
+from gaitlab.runs.resolved import check_resolved, study_advice
 from gaitlab.runs.store import RunStore
 from gaitlab.studies.links import report_run, reports_section
 
@@ -152,17 +153,23 @@ def _comparable(config: dict) -> dict:
 
 
 def _run_one(cfg: RunConfig, path: Path):
-    """Run ``cfg`` into ``path``, or continue the run already there if it was made with the same settings."""
+    """Run ``cfg`` into ``path``, or continue the run already there if it was made with the same settings and
+    its plugins still resolve them to the options it recorded (:func:`gaitlab.runs.resolved.check_resolved`:
+    a run made under another default is refused, finished or not)."""
     if (path / "config.json").is_file():
-        stored = RunStore(path).read_config()
+        store = RunStore(path)
+        stored = store.read_config()
         if _comparable(stored) != _comparable(cfg.to_dict()):
             raise ConfigError(f"{str(path)!r} holds a run made with other settings (budget, noise, duration, map "
                               "or backend): benchmark into another --out folder")
-        status = RunStore(path).read_status()
-        done = len(RunStore(path).read_metrics())
+        status = store.read_status()
+        done = len(store.read_metrics())
         if status.get("state") == "complete" or done >= cfg.generations:  # finished: read, don't resume
+            from gaitlab.engine.registry import get_registry
+
+            check_resolved(store, RunConfig.from_dict(stored), get_registry(), study_advice)
             return _Finished(status.get("stop_reason", "generations"))
-        return resume_run(path)
+        return resume_run(path, advice=study_advice)
     return start_run(cfg, out=path)
 
 

@@ -20,6 +20,7 @@ from gaitlab.api.config import parse_kv
 from gaitlab.api.errors import ConfigError
 from gaitlab.runs.config import RunConfig
 from gaitlab.runs.lifecycle import resume_run, start_run
+from gaitlab.runs.resolved import check_resolved, study_advice
 from gaitlab.runs.store import RunStore
 from gaitlab.studies.links import RunReport, report_run, reports_section
 
@@ -72,7 +73,9 @@ def run_comparison(base: RunConfig, variants: list[Variant], seeds: list[int], o
             if not path.exists() or not any(path.iterdir()):
                 start_run(cfg, out=path)
             elif done < cfg.generations:
-                resume_run(path)
+                resume_run(path, advice=study_advice)
+            else:  # finished: read, not resumed, if its plugins still resolve its options as they did
+                check_resolved(store, RunConfig.from_dict(store.read_config()), registry, study_advice)
             runs[v.label].append(store.read_metrics())
             links[v.label].append({"seed": seed, **report_run(run_report, path, out)})
             if progress is not None:
