@@ -175,6 +175,11 @@ def one(scenario: str, mode: str, seed: int, generations: int, out: Path, init: 
     if cached.is_file():
         data = json.loads(cached.read_text(encoding="utf-8"))
         if data.get("generations") == generations and set(played_engines()) <= set(data.get("played", {})):
+            from gaitlab.engine.registry import get_registry
+            from gaitlab.runs.resolved import check_resolved, study_advice
+
+            store = RunStore(path)  # a run made under other plugin defaults is not reused, nor what it cached
+            check_resolved(store, RunConfig.from_dict(store.read_config()), get_registry(), study_advice)
             return data
     path.parent.mkdir(parents=True, exist_ok=True)
     _run_one(cfg, path)
