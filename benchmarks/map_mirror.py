@@ -9,7 +9,10 @@ RR <-> RL; gaitlab's joint conventions make one gait law fit mirrored legs, docs
 replays N mirrored elites on the map's engine and prints how far their scores are from their originals'
 (a symmetric model gives the same score) and from the mirrored duty factors. ``--out`` writes the map
 with the mirror images added, each cell keeping the better elite, the mirrored elites carrying their
-originals' scores: a probe, so the check says how far to trust it.
+originals' scores: a probe, so the check says how far to trust it. ``--images-only`` writes only the
+mirror images that would enter the map (a new cell, or one whose elite scores less than the image's
+original): the seed of an honest build that re-scores them (``map-elites:seed_map=images.npz`` on the map's
+engines), whose map is then merged with the original one (``scripts/merge_maps.py --best-per-cell``).
 """
 
 from __future__ import annotations
@@ -45,6 +48,8 @@ def main(argv=None) -> int:
     ap.add_argument("--map", default="", help="a map file or map-elites run folder (default: the shipped map)")
     ap.add_argument("--check", type=int, default=0, help="replay this many mirrored elites")
     ap.add_argument("--out", default="", help="write the map with its mirror images here")
+    ap.add_argument("--images-only", action="store_true",
+                    help="with --out: write only the mirror images that enter the map, not the map's own elites")
     ap.add_argument("--quick", action="store_true", help="check 8 elites in 1 s episodes, write nothing (CI)")
     args = ap.parse_args(argv)
 
@@ -86,12 +91,18 @@ def main(argv=None) -> int:
         archive.add(mirrored, bmap.objectives, bmap.measures[:, legs])
         d = archive.data()
         order = np.argsort(d["index"])
+        keep = order
+        if args.images_only:  # the cells whose elite is now an image (the map's own elites are unique per cell)
+            own = {(int(i), bytes(np.asarray(x).tobytes())) for i, x in zip(bmap.index, bmap.solutions)}
+            keep = np.asarray([k for k in order if (int(d["index"][k]), bytes(np.asarray(d["solution"][k]).tobytes()))
+                               not in own], dtype=np.int64)
         out = dict(load_npz(bmap.source))
-        out.update(index=np.asarray(d["index"])[order].astype(np.int64), solution=np.asarray(d["solution"])[order],
-                   objective=np.asarray(d["objective"])[order], measures=np.asarray(d["measures"])[order])
+        out.update(index=np.asarray(d["index"])[keep].astype(np.int64), solution=np.asarray(d["solution"])[keep],
+                   objective=np.asarray(d["objective"])[keep], measures=np.asarray(d["measures"])[keep])
         out.pop("pruned", None)
         Path(args.out).write_bytes(dump_npz(out, compress=True))
-        print(f"{args.out}: {len(order)} elites ({bmap.size} and their mirror images)")
+        what = "mirror images that enter the map" if args.images_only else f"{bmap.size} and their mirror images"
+        print(f"{args.out}: {len(keep)} elites ({what})")
     return 0
 
 

@@ -489,6 +489,41 @@ def test_merged_maps_hold_every_elite_of_each(small_map, tmp_path):
         merge_map_files([small_map], tmp_path / "no.npz")
 
 
+@pytest.mark.slow  # builds the small map (ribs)
+def test_a_merge_can_keep_each_cells_best_elite(small_map, tmp_path):
+    from gaitlab.formats.artifacts import dump_npz, load_npz
+    from gaitlab.optimizers.maps import merge_map_files
+
+    bmap = load_map(small_map)
+    raw = dict(load_npz(bmap.source))
+    better = np.arange(bmap.size) % 2 == 0  # every other elite of a second map scores 1 m more
+    raw["objective"] = np.asarray(raw["objective"]) + np.where(better, 1.0, -1.0)
+    raw["solution"] = np.asarray(raw["solution"]) * 0.5
+    (tmp_path / "other.npz").write_bytes(dump_npz(raw, compress=True))
+    n = merge_map_files([small_map, tmp_path / "other.npz"], tmp_path / "best.npz", best_per_cell=True)
+    best = load_map(tmp_path / "best.npz")
+    assert n == best.size == len(np.unique(bmap.index))  # one elite a cell, the cells of both
+    assert np.all(np.diff(best.index) > 0)
+    for i, cell in enumerate(best.index):
+        j = np.flatnonzero(bmap.index == cell)[0]
+        from_other = better[j]
+        assert best.objectives[i] == bmap.objectives[j] + (1.0 if from_other else 0.0)
+        assert np.array_equal(best.solutions[i], bmap.solutions[j] * (0.5 if from_other else 1.0))
+    assert load_npz(tmp_path / "best.npz")["merged"]["best_per_cell"] is True
+
+
+def test_maps_whose_engine_scores_combine_otherwise_are_not_merged(tmp_path):
+    from gaitlab.formats.artifacts import dump_npz, load_npz
+    from gaitlab.optimizers.maps import merge_map_files
+
+    raw = dict(load_npz(load_map("hexapod-sincos-honest").source))
+    assert raw["run"]["aggregate"] == "min"
+    raw["run"] = {**raw["run"], "aggregate": "mean"}  # the same engines, each gait at its mean score
+    (tmp_path / "mean.npz").write_bytes(dump_npz(raw, compress=True))
+    with pytest.raises(ConfigError, match="combine the engines differently \\('mean' vs 'min'\\)"):
+        merge_map_files(["hexapod-sincos-honest", tmp_path / "mean.npz"], tmp_path / "no.npz")
+
+
 def test_the_shipped_maps_load():
     bmap = load_map()
     assert bmap.size > 0 and bmap.robot == "hexapod" and bmap.controller == "sincos"

@@ -230,7 +230,7 @@ _SAME_EPISODE = ("measure", "controller", "controller_config", "robot", "duratio
                  "fitness", "fitness_config", "bins")
 
 
-def merge_map_files(sources: list[str | Path], dst: str | Path) -> int:
+def merge_map_files(sources: list[str | Path], dst: str | Path, best_per_cell: bool = False) -> int:
     """Write to ``dst`` one map holding every elite of ``sources`` (map files, run folders or shipped maps'
     names), which must share their episode and grid (controller and options, robot, duration, control
     period, backend, fitness, measure, bins and ranges): a union of repertoires, where a cell may hold one
@@ -239,7 +239,12 @@ def merge_map_files(sources: list[str | Path], dst: str | Path) -> int:
     The elites are copied byte for byte, in source order; the first source's curves and episode record
     are kept (not its ``pruned`` or ``safety`` record, which need not hold for the others), and the file
     records the merge under ``merged`` (each source's path, digest and size).
-    Returns the number of elites written. Raises ConfigError for fewer than two sources or a mismatch.
+
+    With ``best_per_cell`` each cell keeps only its best elite over the sources (the first source's on a
+    tie), as one map-elites archive would: the merge of a map with a build that re-scored other gaits on
+    the same engines (its mirror images, ``benchmarks/map_mirror.py``). The elites are then in cell order.
+    Returns the number of elites written. Raises ConfigError for fewer than two sources or a mismatch
+    (the engines' aggregate included).
     """
     from gaitlab.formats.artifacts import dump_npz, load_npz
     from gaitlab.formats.atomic import write_bytes_atomic
@@ -255,11 +260,27 @@ def merge_map_files(sources: list[str | Path], dst: str | Path) -> int:
                                   f"({getattr(other, key)!r} vs {getattr(first, key)!r})")
         if not np.array_equal(other.ranges, first.ranges):
             raise ConfigError(f"cannot merge {other.source!r} into {first.source!r}: their grid ranges differ")
+        if other.aggregate != first.aggregate:
+            raise ConfigError(f"cannot merge {other.source!r} into {first.source!r}: their scores combine the "
+                              f"engines differently ({other.aggregate!r} vs {first.aggregate!r})")
     raws = [load_npz(m.source) for m in maps]
     out = {k: v for k, v in raws[0].items() if k not in ("pruned", "safety")}
     for k in _PER_ELITE:
         out[k] = np.concatenate([np.asarray(r[k]) for r in raws])
+    if best_per_cell:
+        keep = _best_per_cell(out["index"], out["objective"])
+        for k in _PER_ELITE:
+            out[k] = out[k][keep]
     out["merged"] = {"sources": [m.source for m in maps], "digests": [m.digest() for m in maps],
-                     "sizes": [m.size for m in maps]}
+                     "sizes": [m.size for m in maps], "best_per_cell": bool(best_per_cell)}
     write_bytes_atomic(dst, dump_npz(out, compress=True))
-    return int(sum(m.size for m in maps))
+    return int(len(out["index"]))
+
+
+def _best_per_cell(index: np.ndarray, objective: np.ndarray) -> np.ndarray:
+    """(K,) rows of the best elite of each cell of ``index`` (N,) by ``objective`` (N,), the first row on a
+    tie, in cell order."""
+    order = np.lexsort((np.arange(len(index)), -np.asarray(objective, float), np.asarray(index)))
+    first = np.ones(len(order), bool)
+    first[1:] = np.asarray(index)[order][1:] != np.asarray(index)[order][:-1]
+    return order[first]
