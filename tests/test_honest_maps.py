@@ -259,3 +259,44 @@ def test_the_chosen_repertoire_can_set_the_stop_bar(unscored_priors):
     assert stops == {"intact": {}, "chosen": {"ite_target": True}}
     with pytest.raises(ValueError, match="stop_prior"):
         IntelligentTrialAndError(space, {"priors": str(unscored_priors), "stop_prior": "never"})
+
+
+def _map_mirror():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "map_mirror.py"
+    spec = importlib.util.spec_from_file_location("map_mirror", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.slow  # four engine variants, 5 s episodes
+def test_the_symmetric_map_is_the_honest_map_with_honestly_scored_mirror_images():
+    """hexapod-sincos-symmetric: each cell holds the honest map's elite or a better one; the others are mirror
+    images of honest elites, and replayed on the map's four engine entries they score their recorded worst."""
+    from gaitlab.runs.build import build_components
+    from gaitlab.studies.adapt import score_params
+
+    sym, honest = load_map("hexapod-sincos-symmetric"), load_map("hexapod-sincos-honest")
+    assert sym.backend == honest.backend and sym.aggregate == "min" and sym.engines == honest.engines
+    where = {int(c): k for k, c in enumerate(sym.index)}
+    assert len(where) == sym.size  # one elite a cell
+    assert all(sym.objectives[where[int(c)]] >= o for c, o in zip(honest.index, honest.objectives))
+    own = {s.tobytes() for s in honest.solutions}
+    new = [k for k, s in enumerate(sym.solutions) if s.tobytes() not in own]
+    assert len(new) > 1000
+    cfg = RunConfig(backend=sym.backend, aggregate="min", controller=sym.controller,
+                    controller_config=dict(sym.controller_config), robot=sym.robot, duration=sym.duration,
+                    control_dt=sym.control_dt, early_stop=True)
+    comps = build_components(RunConfig(controller=sym.controller, controller_config=dict(sym.controller_config),
+                                       duration=0.1), get_registry())
+    try:
+        cols = _map_mirror().mirror_columns(comps.controller.space.names, comps.controller.robot)
+    finally:
+        comps.close()
+    best_new = sorted(new, key=lambda k: -sym.objectives[k])[:2]
+    for k in best_new:  # the mirror image of an honest elite
+        assert sym.solutions[k][cols].tobytes() in own
+    scores = score_params(cfg, sym.solutions[best_new])
+    assert np.allclose(scores, sym.objectives[best_new], atol=1e-9), (scores, sym.objectives[best_new])
