@@ -15,6 +15,9 @@ The summaries (``summary.json``, ``summary.md``, ``curves.png``) are what docs/b
 ``--publish`` copies them to docs/bench/<experiment>.json, docs/figures/bench-<experiment>.png and the
 table between the ``<!-- bench:<experiment>:start -->`` / ``end`` markers of docs/benchmarks.md. With
 ``--tag T`` an experiment is stored and published as ``<experiment>-T`` (the same experiment on another map).
+Without ``--map`` the experiments search ``hexapod-sincos-duty``, the map scored on MuJoCo alone, whose
+tables docs/benchmarks.md publishes untagged; gaitlab's default map has them under the tag ``symmetric``
+(``--map hexapod-sincos-symmetric --tag symmetric``).
 
 Experiments (medians over the seeds; ``noise`` = a fixed servo-command offset pattern of 0.02 rad
 std per seed, so that seeds differ for IT&E, which is deterministic on a deterministic simulator):
@@ -62,6 +65,11 @@ import _tables
 
 ROOT = Path(__file__).resolve().parent.parent
 
+#: The map of the experiments published without a tag: the map scored on MuJoCo alone. The default map
+#: (``hexapod-sincos-symmetric``) has its tables under the tag ``symmetric``
+#: (``--map hexapod-sincos-symmetric --tag symmetric``).
+MUJOCO_MAP = "hexapod-sincos-duty"
+
 EXPERIMENTS = {
     "its": dict(scenarios=["S1", "S2", "S3", "S4"], optimizers=["ite"], budget=20, noise=0.02),
     "its-optimizers": dict(scenarios=["S1", "S2", "S3", "S4"], optimizers=[
@@ -103,7 +111,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="bench-results", help="folder of the experiments' bench folders")
     ap.add_argument("--only", action="append", choices=sorted(EXPERIMENTS), help="run only these experiments")
     ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--map", default="", help="map: a file, run folder or shipped map's name (default: the shipped one)")
+    ap.add_argument("--map", default=MUJOCO_MAP,
+                    help=f"map: a file, run folder or shipped map's name (default: {MUJOCO_MAP}, the map of the untagged tables)")
     ap.add_argument("--optimizers", default="", help="run only these of an experiment's optimizers (comma-separated)")
     ap.add_argument("--ite-opt", action="append", default=[], metavar="K=V",
                     help="add this option to every IT&E optimizer of the experiments (e.g. length_scale=0.4)")
@@ -117,7 +126,7 @@ def main(argv=None) -> int:
     from gaitlab.optimizers.maps import load_map
     from gaitlab.studies.adapt import plot_bench, run_bench
 
-    bmap = load_map(args.map or None)
+    bmap = load_map(args.map)
     if args.quick:
         out = Path(tempfile.mkdtemp(prefix="gaitlab-bench-adapt-"))
         try:

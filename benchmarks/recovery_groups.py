@@ -17,17 +17,20 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-QUICK = ["default map, MuJoCo trials=docs/bench/leg-losses.json",
-         "default map, other length scales, MuJoCo trials=docs/bench/leg-losses-ls-sweep.json",
-         "default map, Cully et al.'s length scale, MuJoCo trials=docs/bench/leg-losses-ls04.json",
+QUICK = ["default map (symmetric), MuJoCo trials=docs/bench/leg-losses-symmetric.json",
+         "MuJoCo map, MuJoCo trials=docs/bench/leg-losses.json",
+         "MuJoCo map, other length scales, MuJoCo trials=docs/bench/leg-losses-ls-sweep.json",
+         "MuJoCo map, Cully et al.'s length scale, MuJoCo trials=docs/bench/leg-losses-ls04.json",
          "honest map, MuJoCo trials=docs/bench/leg-losses-honest.json",
          "honest map + priors, MuJoCo trials=docs/bench/leg-losses-priors.json",
          "honest map + priors, stop by the chosen repertoire, MuJoCo trials=docs/bench/leg-losses-priors-stop.json",
-         "default map, PyBullet trials=docs/bench/leg-losses-pybullet.json",
-         "default map, Cully et al.'s length scale, PyBullet trials=docs/bench/leg-losses-pybullet-ls04.json",
+         "default map (symmetric), PyBullet trials=docs/bench/leg-losses-pybullet-symmetric.json",
+         "MuJoCo map, PyBullet trials=docs/bench/leg-losses-pybullet.json",
+         "MuJoCo map, Cully et al.'s length scale, PyBullet trials=docs/bench/leg-losses-pybullet-ls04.json",
          "honest map, PyBullet trials=docs/bench/leg-losses-pybullet-honest.json",
          "honest map + priors, PyBullet trials=docs/bench/leg-losses-priors-pybullet.json",
-         "default map, Drake trials=docs/bench/leg-losses-drake.json",
+         "default map (symmetric), Drake trials=docs/bench/leg-losses-drake-symmetric.json",
+         "MuJoCo map, Drake trials=docs/bench/leg-losses-drake.json",
          "honest map, Drake trials=docs/bench/leg-losses-drake-honest.json"]
 
 

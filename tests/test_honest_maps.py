@@ -25,6 +25,9 @@ from gaitlab.optimizers.maps import load_map
 from gaitlab.runs.build import run_backend_config, variant_config
 from gaitlab.runs.config import RunConfig
 
+#: The map the prior tests search: the one scored on MuJoCo alone, whose top elites the priors re-score.
+MUJOCO_MAP = "hexapod-sincos-duty"
+
 BUILD = ("run", "--optimizer", "map-elites", "--optimizer-opt", "bins=3", "--optimizer-opt", "batch_size=64",
          "--controller-opt", "shared_frequency=true", "--duration", "1", "--generations", "4", "--seed", "5",
          "--backend", "mujoco,pybullet", "--aggregate", "min", "--quiet")
@@ -179,10 +182,10 @@ def test_group_summary_counts_runs_at_the_tripod_bar_and_at_the_cap():
 # ------------------------------------------------------------------------------ damage-aware priors
 @pytest.fixture(scope="module")
 def small_priors(tmp_path_factory):
-    """The shipped map's best 150 elites scored with the FR and ML legs shortened (MuJoCo at 5 ms)."""
+    """The MuJoCo map's best 150 elites scored with the FR and ML legs shortened (MuJoCo at 5 ms)."""
     from gaitlab.studies.priors import build_priors, training_damages, write_priors_file
 
-    bmap = load_map(None)
+    bmap = load_map(MUJOCO_MAP)
     ps = build_priors(bmap, training_damages(["shortened:FR", "shortened:ML"]), top=150)
     assert ps.objectives.shape == (2, 150) and ps.map_digest == bmap.digest()
     return write_priors_file(ps, tmp_path_factory.mktemp("priors") / "priors.npz")
@@ -190,12 +193,12 @@ def small_priors(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def unscored_priors(tmp_path_factory):
-    """A prior set of the shipped map trained on the FR and ML legs shortened, its scores left at zero: what
+    """A prior set of the MuJoCo map trained on the FR and ML legs shortened, its scores left at zero: what
     the refusals below read is which map and which damages it was made for, never the scores."""
     from gaitlab.optimizers.priors import PriorSet
     from gaitlab.studies.priors import training_damages, write_priors_file
 
-    bmap = load_map(None)
+    bmap = load_map(MUJOCO_MAP)
     damages = training_damages(["shortened:FR", "shortened:ML"])
     ps = PriorSet(rows=np.arange(10, dtype=np.int64), objectives=np.zeros((2, 10)),
                   labels=tuple(label for label, _ in damages), damages=tuple(specs for _, specs in damages),
@@ -208,7 +211,7 @@ def _recover(tmp_path, scenario, trials, **ite):
     from gaitlab.runs.store import RunStore
     from gaitlab.studies.adapt import map_run_config
 
-    bmap = load_map(None)
+    bmap = load_map(MUJOCO_MAP)
     cfg = map_run_config(bmap, scenario, trials, seed=0, optimizer_config=ite)
     result = start_run(cfg, out=tmp_path / f"{scenario}-{'priors' if ite else 'plain'}".replace(":", "_"))
     return result.best_score, RunStore(result.path).read_metrics()
@@ -224,7 +227,8 @@ def test_damage_aware_priors_beat_plain_ite_on_a_damage_they_were_not_trained_on
 
 
 def test_a_run_on_a_training_damage_is_refused_in_one_line(unscored_priors, tmp_path):
-    proc = gaitlab("adapt", "--scenario", "shortened:FR", "--trials", 2, "--ite-opt", f"priors={unscored_priors}",
+    proc = gaitlab("adapt", "--scenario", "shortened:FR", "--trials", 2, "--map", MUJOCO_MAP,
+                   "--ite-opt", f"priors={unscored_priors}",
                    "--defect", "noise:std=0.02", "--out", tmp_path / "r")
     assert proc.returncode == 2, proc.stderr
     assert "no test damage may inform its own prior" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
@@ -246,11 +250,11 @@ def test_the_chosen_repertoire_can_set_the_stop_bar(unscored_priors):
     from gaitlab.engine.robots import build_robot
     from gaitlab.optimizers.ite import IntelligentTrialAndError
 
-    bmap = load_map(None)
+    bmap = load_map(MUJOCO_MAP)
     space = SinCosController(build_robot(bmap.robot), bmap.controller_config).space
     stops = {}
     for bar in ("intact", "chosen"):
-        ite = IntelligentTrialAndError(space, {"priors": str(unscored_priors), "stop_prior": bar},
+        ite = IntelligentTrialAndError(space, {"map": MUJOCO_MAP, "priors": str(unscored_priors), "stop_prior": bar},
                                        rng=np.random.default_rng(0))
         params = ite.ask()
         ite.tell(params, np.array([0.7]))
@@ -258,7 +262,7 @@ def test_the_chosen_repertoire_can_set_the_stop_bar(unscored_priors):
         stops[bar] = ite.stop()
     assert stops == {"intact": {}, "chosen": {"ite_target": True}}
     with pytest.raises(ValueError, match="stop_prior"):
-        IntelligentTrialAndError(space, {"priors": str(unscored_priors), "stop_prior": "never"})
+        IntelligentTrialAndError(space, {"map": MUJOCO_MAP, "priors": str(unscored_priors), "stop_prior": "never"})
 
 
 def _map_mirror():

@@ -1,7 +1,7 @@
 """``gaitlab validate`` on the three engines (MuJoCo, PyBullet, Drake): the report names the outlier of each
 metric where two engines agree and the third does not, and headless Chromium shows those sentences.
 
-The subject is the shipped default map's best gait (5 s, no sweeps), whose feet slide on PyBullet and grip
+The subject is the MuJoCo map's (hexapod-sincos-duty) best gait (5 s, no sweeps), whose feet slide on PyBullet and grip
 on MuJoCo and Drake. Skipped without pydrake (the README's test install has no Drake)."""
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def report_dir(tmp_path_factory):
     from gaitlab.optimizers.maps import load_map
 
     tmp = tmp_path_factory.mktemp("validate3")
-    bmap = load_map(None)
+    bmap = load_map("hexapod-sincos-duty")  # the map scored on MuJoCo alone
     best = bmap.best()
     gait = tmp / "map_best.json"
     Gait(controller=bmap.controller, params=np.asarray(bmap.solutions[best]),

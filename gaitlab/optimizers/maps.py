@@ -6,7 +6,9 @@ besides the elites, the episode it was built on (robot, controller and its optio
 period, backend), so that trials on a damaged robot play the map's gaits the way they were measured.
 
 The default map for the default hexapod ships with gaitlab (:data:`DEFAULT_MAP`); ``gaitlab adapt`` and
-``ite`` load it when no map is given.
+``ite`` load it when no map is given. It is ``hexapod-sincos-symmetric``: every elite scored on MuJoCo at
+1, 2 and 5 ms and on PyBullet, at its worst, and the map closed under the robot's left-right mirror image
+(docs/benchmarks.md); ``hexapod-sincos-duty`` is the map scored on MuJoCo alone.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 from gaitlab.api.errors import ConfigError
 
 #: File name of the shipped map (package data in ``gaitlab/data/maps``).
-DEFAULT_MAP = "hexapod-sincos-duty.npz"
+DEFAULT_MAP = "hexapod-sincos-symmetric.npz"
 
 
 @dataclass(frozen=True, eq=False)
