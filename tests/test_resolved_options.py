@@ -121,6 +121,7 @@ def test_bench_adapt_refuses_to_reuse_a_finished_run_made_under_another_default(
     edit(folder, lambda meta: meta["resolved"]["optimizer"].update(length_scale=old))
     rc, err = gaitlab(*bench)
     assert rc == 2, err
+    err = "".join(ln for ln in err.splitlines(keepends=True) if not ln.startswith("warning: map "))  # other engine builds
     assert err.count("\n") == 1, err
     assert f"run folder {str(folder)!r}" in err and f"optimizer 'ite' length_scale: {old} recorded, {now} now" in err
     assert f"pass ite:length_scale={old} explicitly" in err and "new --out folder" in err, err

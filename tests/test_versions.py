@@ -8,7 +8,7 @@ import importlib.metadata
 import numpy as np
 from click.testing import CliRunner
 
-from gaitlab.engine.versions import engine_versions, version_differences, version_warning
+from gaitlab.engine.versions import ENGINES, engine_versions, version_differences, version_warning
 
 
 def test_versions_are_read_from_the_installed_distributions():
@@ -37,3 +37,29 @@ def test_adapt_warns_when_the_map_was_made_with_other_engines(tmp_path):
     assert res.exit_code == 0, res.output
     warnings = [ln for ln in res.output.splitlines() if ln.startswith("warning: map old.npz")]
     assert len(warnings) == 1 and "mujoco 0.0.1 (installed: " in warnings[0]
+
+
+def test_a_map_is_compared_on_the_engines_its_scores_were_made_on():
+    from gaitlab.engine.versions import scoring_dists
+
+    assert scoring_dists(("mujoco", "mujoco@fine", "pybullet")) == ("mujoco", "dm-control", "pybullet", "numpy")
+    assert scoring_dists(("drake",)) == ("drake", "numpy")
+    assert scoring_dists(("someone-elses-engine",)) == ENGINES  # unknown: every engine counts
+    recorded = {"mujoco": "0.0.1", "drake": "0.0.2", "numpy": "0.0.3"}
+    line = version_warning(recorded, "map m", installed={"mujoco": "3", "numpy": "2"},
+                           dists=scoring_dists(("mujoco", "pybullet")))
+    assert "mujoco 0.0.1 (installed: 3)" in line and "numpy 0.0.3" in line and "drake" not in line
+
+
+def test_adapt_does_not_warn_about_an_engine_the_map_was_not_scored_on(tmp_path):
+    from gaitlab.cli import cli
+    from gaitlab.formats.artifacts import dump_npz, load_npz
+    from gaitlab.optimizers.maps import shipped_maps
+
+    d = load_npz(shipped_maps()["hexapod-square-duty"])  # scored on MuJoCo alone
+    d["versions"] = {**engine_versions(), "drake": "0.0.1"}
+    (tmp_path / "old.npz").write_bytes(dump_npz(d))
+    res = CliRunner().invoke(cli, ["adapt", "--scenario", "intact", "--map", str(tmp_path / "old.npz"), "--trials", "1",
+                                   "--duration", "0.2", "--out", str(tmp_path / "run")])
+    assert res.exit_code == 0, res.output
+    assert not [ln for ln in res.output.splitlines() if ln.startswith("warning: map old.npz")], res.output

@@ -9,13 +9,14 @@ import click
 
 def _warn_map_versions(map_path: str) -> None:
     """One line on stderr where the installed engines differ from those the map records it was made with
-    (its ``__meta__`` ``versions``); a map that records none is not compared."""
-    from gaitlab.engine.versions import version_warning
-    from gaitlab.formats.artifacts import load_npz
-    from gaitlab.optimizers.maps import resolve_map_path
+    (its ``__meta__`` ``versions``), for the engines its scores were made on (and numpy); a map that records
+    none is not compared."""
+    from gaitlab.engine.versions import scoring_dists, version_warning
+    from gaitlab.optimizers.maps import load_map, resolve_map_path
 
     path = resolve_map_path(map_path or None)
-    line = version_warning(load_npz(path).get("versions"), f"map {path.name}")
+    bmap = load_map(path)
+    line = version_warning(bmap.versions, f"map {path.name}", dists=scoring_dists(bmap.engines))
     if line:
         click.echo(line, err=True)
 

@@ -12,6 +12,18 @@ import importlib.metadata
 #: The distributions whose version changes a simulated number: the engines and numpy.
 ENGINES = ("mujoco", "dm-control", "pybullet", "drake", "numpy")
 
+#: The distributions each built-in backend's scores depend on (numpy besides).
+BACKEND_DISTS = {"mujoco": ("mujoco", "dm-control"), "pybullet": ("pybullet",), "drake": ("drake",)}
+
+
+def scoring_dists(engines) -> tuple[str, ...]:
+    """The distributions of :data:`ENGINES` that scores made on ``engines`` (backend names, e.g. a map's
+    ``BehaviourMap.engines``) depend on: theirs and numpy's; an engine gaitlab does not know adds every engine."""
+    out = []
+    for e in engines:
+        out.extend(BACKEND_DISTS.get(e.split("@")[0].strip(), ENGINES))
+    return tuple(d for d in ENGINES if d in out or d == "numpy")
+
 
 def _norm(name: str) -> str:
     return name.lower().replace("_", "-")
@@ -53,4 +65,4 @@ def version_warning(recorded: dict | None, what: str, installed: dict | None = N
             "(pip install -c constraints.txt to match)")
 
 
-__all__ = ["ENGINES", "engine_versions", "version_differences", "version_warning"]
+__all__ = ["BACKEND_DISTS", "ENGINES", "engine_versions", "scoring_dists", "version_differences", "version_warning"]
