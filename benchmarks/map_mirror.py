@@ -6,7 +6,7 @@
 
 The mirror image of a gait drives each leg with the genes of its mirror leg (FR <-> FL, MR <-> ML,
 RR <-> RL; gaitlab's joint conventions make one gait law fit mirrored legs, docs/robot.md). ``--check N``
-replays N mirrored elites on the map's engine and prints how far their scores are from their originals'
+replays N mirrored elites on the map's (first) engine and prints how far their scores are from their originals'
 (a symmetric model gives the same score) and from the mirrored duty factors. ``--out`` writes the map
 with the mirror images added, each cell keeping the better elite, the mirrored elites carrying their
 originals' scores: a probe, so the check says how far to trust it. ``--images-only`` writes only the
@@ -53,6 +53,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="check 8 elites in 1 s episodes, write nothing (CI)")
     args = ap.parse_args(argv)
 
+    from gaitlab.engine.multi import parse_backends
     from gaitlab.engine.registry import get_registry
     from gaitlab.formats.artifacts import dump_npz, load_npz
     from gaitlab.optimizers.maps import load_map
@@ -63,7 +64,7 @@ def main(argv=None) -> int:
     n_check = 8 if args.quick else args.check
     duration = 1.0 if args.quick else bmap.duration
     cfg = RunConfig(controller=bmap.controller, controller_config=bmap.controller_config, duration=duration,
-                    control_dt=bmap.control_dt, backend=bmap.backend, robot=bmap.robot)
+                    control_dt=bmap.control_dt, backend=parse_backends(bmap.backend)[0], robot=bmap.robot)
     comps = build_components(cfg, get_registry())
     try:
         cols = mirror_columns(comps.controller.space.names, comps.controller.robot)
