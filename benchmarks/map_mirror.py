@@ -53,7 +53,6 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="check 8 elites in 1 s episodes, write nothing (CI)")
     args = ap.parse_args(argv)
 
-    from gaitlab.engine.multi import parse_backends
     from gaitlab.engine.registry import get_registry
     from gaitlab.formats.artifacts import dump_npz, load_npz
     from gaitlab.optimizers.maps import load_map
@@ -64,7 +63,7 @@ def main(argv=None) -> int:
     n_check = 8 if args.quick else args.check
     duration = 1.0 if args.quick else bmap.duration
     cfg = RunConfig(controller=bmap.controller, controller_config=bmap.controller_config, duration=duration,
-                    control_dt=bmap.control_dt, backend=parse_backends(bmap.backend)[0], robot=bmap.robot)
+                    control_dt=bmap.control_dt, backend=bmap.trial_backend, robot=bmap.robot)
     comps = build_components(cfg, get_registry())
     try:
         cols = mirror_columns(comps.controller.space.names, comps.controller.robot)

@@ -40,23 +40,15 @@ import numpy as np
 DISTANCE_BINS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.8)
 
 
-def trial_backend(bmap) -> str:
-    """The engine ``ite`` runs its trials on by default: the first the map was scored on (a map scored at its
-    worst over several engines is replayed on one, as ``gaitlab adapt`` plays it)."""
-    from gaitlab.engine.multi import parse_backends
-
-    return parse_backends(bmap.backend)[0]
-
-
 def play_elites(scenario: str, bmap, duration: float) -> np.ndarray:
     """(N,) scores [m] of the map's N elites on ``scenario`` in ``duration`` [s] episodes (the map's
-    controller, on :func:`trial_backend`, no noise)."""
+    controller, on its trial engine ``bmap.trial_backend``, no noise)."""
     from gaitlab.engine.registry import get_registry
     from gaitlab.runs.build import build_components
     from gaitlab.runs.config import RunConfig
 
     cfg = RunConfig(scenario=scenario, controller=bmap.controller, controller_config=bmap.controller_config,
-                    duration=duration, control_dt=bmap.control_dt, backend=trial_backend(bmap), early_stop=True)
+                    duration=duration, control_dt=bmap.control_dt, backend=bmap.trial_backend, early_stop=True)
     comps = build_components(cfg, get_registry())
     try:
         return comps.evaluator(bmap.solutions, with_rollout=False).scores
@@ -177,7 +169,7 @@ def intact_tripod(scenario: str, bmap, duration: float) -> float:
     from gaitlab.engine.registry import get_registry
     from gaitlab.studies.adapt import references
 
-    return references(scenario, duration, bmap, trial_backend(bmap), get_registry(), {})["intact_tripod"]
+    return references(scenario, duration, bmap, bmap.trial_backend, get_registry(), {})["intact_tripod"]
 
 
 def main(argv=None) -> int:

@@ -76,6 +76,14 @@ class BehaviourMap:
         return tuple(e.strip() for e in self.backend.split(","))
 
     @property
+    def trial_backend(self) -> str:
+        """The engine ``ite`` and ``gaitlab adapt`` play this map's gaits on by default: the first it was
+        scored on (a map scored at its worst over several engines is played on one)."""
+        from gaitlab.engine.multi import parse_backends
+
+        return parse_backends(self.backend)[0]
+
+    @property
     def size(self) -> int:
         """N, the number of elites."""
         return int(self.objectives.shape[0])

@@ -65,11 +65,9 @@ def map_run_config(bmap, scenario: str, trials: int, seed: int = 0, backend: str
                    name: str = "", optimizer: str = "ite") -> RunConfig:
     """The RunConfig of a recovery that searches ``bmap`` (``ite``: ``trials`` generations of one trial; others:
     ``trials`` generations): the map's controller and episode, the damaged robot; the trials on ``backend``
-    (default: the first engine the map was scored on)."""
-    from gaitlab.engine.multi import parse_backends
-
+    (default: the map's ``trial_backend``, the first engine it was scored on)."""
     opt = {"map": bmap.source, **(optimizer_config or {})}
-    return RunConfig(backend=backend or parse_backends(bmap.backend)[0], controller=bmap.controller,
+    return RunConfig(backend=backend or bmap.trial_backend, controller=bmap.controller,
                      controller_config=dict(bmap.controller_config), optimizer=optimizer, optimizer_config=opt,
                      fitness=bmap.fitness, fitness_config=dict(bmap.fitness_config),
                      robot=bmap.robot, scenario=scenario, defects=tuple(defects), generations=int(trials), seed=seed,
