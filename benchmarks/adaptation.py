@@ -38,6 +38,10 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
   shipped prior set of the honest map, trained on shortened legs: no leg loss informs its own prior), trials on
   MuJoCo / PyBullet; run with ``--map hexapod-sincos-honest``. ``leg-losses-priors-stop``: the same on MuJoCo,
   stopped by the chosen repertoire's GP (``stop_prior=chosen``).
+* ``leg-losses-loo`` / ``leg-losses-loo-stop`` / ``leg-losses-loo-pybullet``: the 21 losses with leave-one-out
+  priors (the default map's prior set over the 21 losses, ``leave_out=true``: each run drops every repertoire
+  in which one of its lost legs is lost), trials on MuJoCo / stopped by the chosen repertoire / trials on
+  PyBullet; run with ``--map hexapod-sincos-symmetric --tag symmetric``.
 * ``ite-settings``: the same with Cully et al.'s GP length scale (0.4), with 0.8, and with UCB kappa and
   observation noise each changed from Cully et al.'s values (at length scale 0.4): how much the trials and the
   recovered speed depend on them.
@@ -69,6 +73,8 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (``hexapod-sincos-symmetric``) has its tables under the tag ``symmetric``
 #: (``--map hexapod-sincos-symmetric --tag symmetric``).
 MUJOCO_MAP = "hexapod-sincos-duty"
+#: The default map's prior set over the 21 leg losses, for leave-one-out priors (``leave_out=true``).
+LOSS_PRIORS = "hexapod-sincos-symmetric-losses"
 
 EXPERIMENTS = {
     "its": dict(scenarios=["S1", "S2", "S3", "S4"], optimizers=["ite"], budget=20, noise=0.02),
@@ -88,6 +94,14 @@ EXPERIMENTS = {
                                    noise=0.02),
     "leg-losses-priors-pybullet": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors=hexapod-sincos-honest"],
                                        budget=20, noise=0.02, backend="pybullet"),
+    "leg-losses-loo": dict(scenarios=["all-leg-loss"], optimizers=[f"ite:priors={LOSS_PRIORS},leave_out=true"],
+                           budget=20, noise=0.02),
+    "leg-losses-loo-stop": dict(scenarios=["all-leg-loss"],
+                                optimizers=[f"ite:priors={LOSS_PRIORS},leave_out=true,stop_prior=chosen"], budget=20,
+                                noise=0.02),
+    "leg-losses-loo-pybullet": dict(scenarios=["all-leg-loss"],
+                                    optimizers=[f"ite:priors={LOSS_PRIORS},leave_out=true"], budget=20, noise=0.02,
+                                    backend="pybullet"),
     "ite-settings": dict(scenarios=["all-leg-loss"], optimizers=[
         "ite:length_scale=0.4", "ite:length_scale=0.2", "ite:length_scale=0.8", "ite:length_scale=0.4,kappa=0.3",
         "ite:length_scale=0.4,noise=0.01"], budget=20, noise=0.02, table="settings"),

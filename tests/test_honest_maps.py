@@ -191,6 +191,33 @@ def small_priors(tmp_path_factory):
     return write_priors_file(ps, tmp_path_factory.mktemp("priors") / "priors.npz")
 
 
+def test_an_interrupted_prior_build_goes_on_from_its_next_damage(tmp_path):
+    """The scores of each finished damage are kept: a build stopped during its second damage and started
+    again plays only the second damage, and gives the scores of an uninterrupted build (MuJoCo at 5 ms)."""
+    from gaitlab.studies.priors import build_priors, training_damages
+
+    bmap = load_map(MUJOCO_MAP)
+    damages = training_damages(["shortened:FR", "shortened:ML"])
+    partial = tmp_path / "p.partial.npz"
+
+    def stop_in_second(rec):
+        if rec["damage"] == damages[1][0]:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        build_priors(bmap, damages, top=6, progress=stop_in_second, partial=partial)
+    assert partial.is_file()
+    seen = []
+    resumed = build_priors(bmap, damages, top=6, progress=seen.append, partial=partial)
+    assert [(r["damage"], r["done"]) for r in seen] == [(damages[1][0], 12)]
+    whole = build_priors(bmap, damages, top=6)
+    assert np.array_equal(resumed.objectives, whole.objectives)
+    # a partial file of another build (other elites) is not used
+    other = []
+    build_priors(bmap, damages, top=5, progress=other.append, partial=partial)
+    assert [r["done"] for r in other] == [5, 10]
+
+
 @pytest.fixture(scope="module")
 def unscored_priors(tmp_path_factory):
     """A prior set of the MuJoCo map trained on the FR and ML legs shortened, its scores left at zero: what
@@ -263,6 +290,74 @@ def test_the_chosen_repertoire_can_set_the_stop_bar(unscored_priors):
     assert stops == {"intact": {}, "chosen": {"ite_target": True}}
     with pytest.raises(ValueError, match="stop_prior"):
         IntelligentTrialAndError(space, {"map": MUJOCO_MAP, "priors": str(unscored_priors), "stop_prior": "never"})
+
+
+def _unscored(damage_names, tmp_path, name):
+    """A prior set of the MuJoCo map over ``damage_names`` whose scores differ per damage (k + 1 m under the
+    k-th): what leave-one-out reads is which damages it holds."""
+    from gaitlab.optimizers.priors import PriorSet
+    from gaitlab.studies.priors import training_damages, write_priors_file
+
+    damages = training_damages(damage_names)
+    ps = PriorSet(rows=np.arange(10, dtype=np.int64),
+                  objectives=np.arange(1.0, len(damages) + 1)[:, None] * np.ones((len(damages), 10)),
+                  labels=tuple(label for label, _ in damages), damages=tuple(specs for _, specs in damages),
+                  map_digest=load_map(MUJOCO_MAP).digest())
+    return write_priors_file(ps, tmp_path / f"{name}.npz")
+
+
+def test_leave_one_out_priors_drop_every_damage_that_shares_a_lost_leg_with_the_run(tmp_path):
+    """``leave_out=true``: a run on FR+MR drops the repertoires of FR, of FR+MR and of MR+RR (each loses a leg
+    the run has lost) and keeps ML's; the repertoires left are exactly those of a prior set trained on ML
+    alone (with ML's scores in the same place), so no repertoire of a tested leg informs the trials."""
+    from gaitlab.controllers.sincos import SinCosController
+    from gaitlab.engine.robots import build_robot
+    from gaitlab.engine.scenarios import get_scenario
+    from gaitlab.optimizers.ite import IntelligentTrialAndError
+
+    bmap = load_map(MUJOCO_MAP)
+    space = SinCosController(build_robot(bmap.robot), bmap.controller_config).space
+    full = _unscored(["leg-loss:FR", "leg-loss:ML", "leg-loss:FR+MR", "leg-loss:MR+RR"], tmp_path, "full")
+    assert IntelligentTrialAndError.training_damages({"priors": str(full), "leave_out": True}) == ()
+    assert len(IntelligentTrialAndError.training_damages({"priors": str(full)})) == 4
+    ite = IntelligentTrialAndError(space, {"map": MUJOCO_MAP, "priors": str(full), "leave_out": True})
+    assert ite.prior_labels == ("intact", "mean", "leg-loss:FR", "leg-loss:ML", "leg-loss:FR+MR", "leg-loss:MR+RR")
+    ite.leave_out(tuple(dict(d) for d in get_scenario("leg-loss:FR+MR").defects) + ({"name": "noise", "std": 0.02},))
+    assert ite.left_out == ("leg-loss:FR", "leg-loss:FR+MR", "leg-loss:MR+RR")
+    assert ite.prior_labels == ("intact", "mean", "leg-loss:ML")
+    # ML's scores (2 m) sit where a prior set holding ML alone would put them
+    from gaitlab.optimizers.priors import PriorSet
+    from gaitlab.studies.priors import training_damages, write_priors_file
+
+    (label, specs), = training_damages(["leg-loss:ML"])
+    alone = write_priors_file(PriorSet(rows=np.arange(10, dtype=np.int64), objectives=np.full((1, 10), 2.0),
+                                       labels=(label,), damages=(specs,), map_digest=bmap.digest()),
+                              tmp_path / "alone.npz")
+    other = IntelligentTrialAndError(space, {"map": MUJOCO_MAP, "priors": str(alone)})
+    assert other.prior_labels == ite.prior_labels and np.array_equal(other._priors, ite._priors)
+    # a checkpoint remembers what was left out
+    with pytest.raises(ValueError, match="left out"):
+        other.load_state_dict(ite.state_dict())
+    # without leave_out the same run is refused: its damage is a training damage
+    with pytest.raises(ConfigError, match="no test damage may inform its own prior"):
+        from gaitlab.engine.damage import check_not_trained_on
+
+        check_not_trained_on(get_scenario("leg-loss:FR+MR").defects,
+                             IntelligentTrialAndError.training_damages({"priors": str(full)}), "ite")
+
+
+def test_a_leave_one_out_run_plays_its_trials_without_the_damages_of_its_legs(tmp_path):
+    """Through the CLI on MuJoCo: with ``leave_out=true`` a run on a training damage runs (two trials) instead
+    of being refused."""
+    full = _unscored(["leg-loss:FR", "leg-loss:ML"], tmp_path, "full")
+    proc = gaitlab("adapt", "--scenario", "leg-loss:FR", "--trials", 2, "--map", MUJOCO_MAP,
+                   "--ite-opt", f"priors={full}", "--out", tmp_path / "refused")
+    assert proc.returncode == 2 and "no test damage may inform its own prior" in proc.stderr, proc.stderr
+    proc = gaitlab("adapt", "--scenario", "leg-loss:FR", "--trials", 2, "--map", MUJOCO_MAP,
+                   "--ite-opt", f"priors={full},leave_out=true", "--out", tmp_path / "r")
+    assert proc.returncode == 0, proc.stderr
+    metrics = [json.loads(line) for line in (tmp_path / "r" / "metrics.jsonl").read_text().splitlines()]
+    assert len(metrics) >= 1 and {m["prior"] for m in metrics} <= {"intact", "mean", "leg-loss:ML"}
 
 
 def _map_mirror():

@@ -37,6 +37,10 @@ class EpisodicLearner(Component, abc.ABC):
         Default: none."""
         return ()
 
+    def leave_out(self, damage: tuple[dict, ...]) -> None:
+        """The run's damage, which this learner's prior must not be informed by (see
+        :meth:`gaitlab.api.optimizer.Optimizer.leave_out`). Default: nothing."""
+
     def __init__(self, space, config: Any = None, rng: np.random.Generator | None = None, controller=None):
         self._init_config(config)
         self.space = space

@@ -148,6 +148,13 @@ class Optimizer(Component, abc.ABC):
         inform its own prior. Default: none."""
         return ()
 
+    def leave_out(self, damage: tuple[dict, ...]) -> None:
+        """Called once by the run, after the optimizer is built and before its first ``ask`` or checkpoint load,
+        with the run's damage (its defect specs, the scenario's and the extra ones, as dicts): the damage this
+        optimizer's prior must not be informed by. An optimizer whose prior was made under many damages drops
+        here the ones that share a defect with it (leave-one-out priors); it must not use ``damage`` otherwise.
+        Default: nothing."""
+
     @classmethod
     def longest_episode(cls, config: Any, base: float) -> float:
         """The longest episode [s] :meth:`episode_duration` may ask with ``config`` for a run of ``base`` [s]

@@ -221,7 +221,12 @@ def priors():
 @click.option("--fidelity", default="draft", show_default=True, help="Its fidelity profile (draft: MuJoCo at 5 ms).")
 @click.option("--out", type=click.Path(dir_okay=False), required=True, help="The prior-set file to write (.npz).")
 def priors_build(map_path, train, top, backend, fidelity, out):
-    """Score the map's best elites under each training damage and write a prior set."""
+    """Score the map's best elites under each training damage and write a prior set.
+
+    The scores of each finished damage are kept in OUT.partial.npz: a build interrupted and started again with
+    the same options goes on from the next damage."""
+    from pathlib import Path
+
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
@@ -239,9 +244,13 @@ def priors_build(map_path, train, top, backend, fidelity, out):
 
         def progress(rec):
             bar.update(task, completed=rec["done"], description=rec["damage"])
+            if not console.is_terminal:  # a log file: one line a batch
+                console.print(f"{rec['damage']}: {rec['done']}/{rec['total']} episodes", highlight=False)
 
-        ps = build_priors(bmap, damages, top, backend, fidelity, progress)
+        partial = Path(f"{out}.partial.npz")
+        ps = build_priors(bmap, damages, top, backend, fidelity, progress, partial=partial)
     path = write_priors_file(ps, out)
+    partial.unlink(missing_ok=True)
     for label, row in describe(ps, bmap).items():
         console.print(f"{label:<18} keeps a median {100 * row['median_share']:5.1f} % of the intact score, best "
                       f"{row['best']:.3f} m, rank correlation with intact {row['spearman_intact']:+.2f}", highlight=False)

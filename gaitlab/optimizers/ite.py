@@ -21,7 +21,10 @@ map alone: the candidates are the prior set's elites, scored under training dama
 IT&E uses the prior repertoire (the intact map, the mean over intact and damages, or one damage) under which
 the trials so far are likeliest (Pautrat et al. 2018), starting from the intact map (the first trial is plain
 IT&E's); it stops as plain IT&E does, by the intact map's GP, or with ``stop_prior=chosen`` by the GP of the
-repertoire in use. A run on a damage the priors were trained on is refused.
+repertoire in use. A run on a damage the priors were trained on is refused; with ``leave_out=true`` the priors
+may hold the damages a benchmark tests (a prior set over the 21 leg losses), and a run drops every training
+damage that shares a defect with its own (a lost leg it has lost too) before its first trial: leave-one-out,
+with no repertoire of the tested legs.
 """
 
 from __future__ import annotations
@@ -57,6 +60,9 @@ class IteConfig:
             prediction): ``intact`` (plain IT&E's bar: the priors steer which gaits are tried, not when the
             search ends) or ``chosen`` (the repertoire in use after each trial, as Pautrat et al. 2018 stop:
             a damage repertoire predicts less, so the search ends sooner).
+        leave_out: with ``priors``, instead of refusing a run on a training damage, drop every training damage
+            that shares a defect with the run's (every repertoire in which one of the run's lost legs is lost):
+            leave-one-out priors, which no tested damage informs.
     """
 
     map: str = ""
@@ -68,6 +74,7 @@ class IteConfig:
     floor: float = 0.0
     priors: str = ""
     stop_prior: str = "intact"
+    leave_out: bool = False
 
     def __post_init__(self):
         if not 0 < self.alpha <= 1:
@@ -92,7 +99,9 @@ class IntelligentTrialAndError(Optimizer):
         from gaitlab.optimizers.priors import load_priors
 
         conf = build_config(cls.Config, config, f"optimizer {cls.name!r}")
-        return load_priors(conf.priors).damages if conf.priors else ()
+        if not conf.priors or conf.leave_out:  # leave_out: the run drops the damages it shares (leave_out())
+            return ()
+        return load_priors(conf.priors).damages
 
     def __init__(self, space, config: Any = None, rng: np.random.Generator | None = None,
                  initial: np.ndarray | None = None):
@@ -105,6 +114,9 @@ class IntelligentTrialAndError(Optimizer):
                               f"parameters ({self.map.controller} {self.map.controller_config}), the run's controller "
                               f"has {space.size}: run with the map's controller and options")
         self.trial_duration = self.map.duration  # [s], set by episode_duration before each trial is scored
+        self._prior_set = self._load_prior_set()
+        #: labels of the training damages left out for this run's damage (:meth:`leave_out`)
+        self.left_out: tuple[str, ...] = ()
         self._rows, self._priors, self.prior_labels = self._prior_repertoires()
         self._position = {int(r): k for k, r in enumerate(self._rows)}
         self.prior_choice = 0  # the repertoire in use (index into prior_labels)
@@ -113,16 +125,11 @@ class IntelligentTrialAndError(Optimizer):
         self.durations: list[float] = []
         self._last: dict = {}
 
-    # ------------------------------------------------------------------------------ the GP
-    def _prior_repertoires(self) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
-        """(C,) map rows of the candidates (every elite), (R, C) the R prior repertoires' speeds there [m/s]
-        and R labels: the intact map alone without ``priors``; with them, the intact map, the mean over intact
-        and the K training damages, and each damage. An elite the prior set did not score keeps, under a
-        damage, its intact speed times the median share the scored elites keep under it."""
-        speed = self.map.objectives / self.map.duration
-        rows = np.arange(self.map.size)
+    # ------------------------------------------------------------------------------ the priors
+    def _load_prior_set(self):
+        """The prior set of ``priors`` checked against the map, or None without one."""
         if not self.config.priors:
-            return rows, speed[None], ("intact",)
+            return None
         from gaitlab.optimizers.priors import load_priors
 
         ps = load_priors(self.config.priors)
@@ -131,13 +138,44 @@ class IntelligentTrialAndError(Optimizer):
                               f"{self.map.source!r} (rebuild it with 'gaitlab priors build')")
         if ps.rows.size == 0 or ps.rows.min() < 0 or ps.rows.max() >= self.map.size:
             raise ConfigError(f"optimizer 'ite': the prior set {ps.source!r} names rows outside the map")
-        scored = np.maximum(ps.objectives, self.config.floor) / self.map.duration  # (K, M), flips at the floor
+        return ps
+
+    def leave_out(self, damage: tuple[dict, ...]) -> None:
+        """With ``leave_out``, drop the training damages that share a defect with the run's ``damage`` (their
+        labels go to :attr:`left_out`); the repertoires are rebuilt from the others."""
+        if self._prior_set is None or not self.config.leave_out:
+            return
+        from gaitlab.engine.damage import canonical_spec
+
+        have = {canonical_spec(dict(d)) for d in damage}
+        keep = [k for k, dmg in enumerate(self._prior_set.damages)
+                if not {canonical_spec(dict(s)) for s in dmg} & have]
+        self.left_out = tuple(lab for k, lab in enumerate(self._prior_set.labels) if k not in keep)
+        self._rows, self._priors, self.prior_labels = self._prior_repertoires(keep)
+        self.prior_choice = 0
+
+    def _prior_repertoires(self, keep: list[int] | None = None) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+        """(C,) map rows of the candidates (every elite), (R, C) the R prior repertoires' speeds there [m/s]
+        and R labels: the intact map alone without ``priors``; with them, the intact map, the mean over intact
+        and the K training damages kept (``keep``: their indices in the prior set; all by default), and each
+        of them. An elite the prior set did not score keeps, under a damage, its intact speed times the median
+        share the scored elites keep under it."""
+        speed = self.map.objectives / self.map.duration
+        rows = np.arange(self.map.size)
+        ps = self._prior_set
+        keep = list(range(len(ps.labels))) if ps is not None and keep is None else keep
+        if ps is None or not keep:
+            return rows, speed[None], ("intact",)
+        scored = np.maximum(ps.objectives[keep], self.config.floor) / self.map.duration  # (K, M), flips at the floor
         base = np.maximum(speed[ps.rows], 1e-9)
         shares = np.median(scored / base, axis=1)  # (K,)
         damaged = speed[None] * shares[:, None]  # (K, N)
         damaged[:, ps.rows] = scored
         stack = np.vstack([speed[None], damaged])
-        return rows, np.vstack([speed[None], stack.mean(axis=0)[None], damaged]), ("intact", "mean", *ps.labels)
+        labels = tuple(ps.labels[k] for k in keep)
+        return rows, np.vstack([speed[None], stack.mean(axis=0)[None], damaged]), ("intact", "mean", *labels)
+
+    # ------------------------------------------------------------------------------ the GP
 
     def _gp(self, prior: int | None = None) -> MapPriorGP:
         c = self.config
@@ -203,7 +241,8 @@ class IntelligentTrialAndError(Optimizer):
         state = super().state_dict()
         state["own"] = {"tested": list(self.tested), "measured": list(self.measured),
                         "durations": list(self.durations), "trial_duration": self.trial_duration,
-                        "last": dict(self._last), "map_digest": self.map.digest(), "prior_choice": self.prior_choice}
+                        "last": dict(self._last), "map_digest": self.map.digest(), "prior_choice": self.prior_choice,
+                        "left_out": list(self.left_out)}
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -217,5 +256,7 @@ class IntelligentTrialAndError(Optimizer):
         self.trial_duration = float(own["trial_duration"])
         self._last = dict(own["last"])
         self.prior_choice = int(own.get("prior_choice", 0))
+        if tuple(own.get("left_out", ())) != self.left_out:
+            raise ValueError("the checkpoint left out other training damages")
         if not 0 <= self.prior_choice < len(self._priors):
             raise ValueError("the checkpoint was made with another prior set")

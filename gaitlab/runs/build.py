@@ -261,8 +261,8 @@ def _build_multi(cfg: RunConfig, registry, plan: RunPlan) -> Components:
 def make_optimizer(cfg: RunConfig, registry, controller):
     """The run's optimizer, seeded from the master seed, starting from the controller's ``start_preset``
     (the tripod of the built-in controllers) where it has one. A run on a damage the optimizer's prior was
-    trained on is refused."""
-    from gaitlab.engine.damage import check_not_trained_on
+    trained on is refused; the optimizer is then told the run's damage (:meth:`Optimizer.leave_out`)."""
+    from gaitlab.engine.damage import check_not_trained_on, parse_defect
 
     cls = registry.get("optimizer", cfg.optimizer)
     with plugin_code(cls, "optimizer"):
@@ -274,5 +274,8 @@ def make_optimizer(cfg: RunConfig, registry, controller):
     initial = presets.get(controller.start_preset)
     with plugin_code(cls, "optimizer"):
         if isinstance(cls, type) and issubclass(cls, EpisodicLearner):
-            return cls(controller.space, cfg.optimizer_config, rng=rng, controller=controller)
-        return cls(controller.space, cfg.optimizer_config, rng=rng, initial=initial)
+            optimizer = cls(controller.space, cfg.optimizer_config, rng=rng, controller=controller)
+        else:
+            optimizer = cls(controller.space, cfg.optimizer_config, rng=rng, initial=initial)
+        optimizer.leave_out(tuple(parse_defect(s) if isinstance(s, str) else dict(s) for s in cfg.defect_specs()))
+    return optimizer

@@ -37,7 +37,7 @@ def training_damages(names: list[str]) -> list[tuple[str, tuple[dict, ...]]]:
 
 
 def build_priors(bmap, damages: list[tuple[str, tuple[dict, ...]]], top: int, backend: str = "mujoco",
-                 fidelity: str = "draft", progress=None):
+                 fidelity: str = "draft", progress=None, partial: str | Path | None = None):
     """Score the ``top`` best elites of ``bmap`` under each damage -> PriorSet.
 
     Args:
@@ -45,6 +45,9 @@ def build_priors(bmap, damages: list[tuple[str, tuple[dict, ...]]], top: int, ba
         top: how many elites (the best by intact score; all if the map has fewer).
         backend, fidelity: the engine and its fidelity profile the damages are played on.
         progress: optional callable({"done", "total", "damage"}) after each batch.
+        partial: optional file where the scores of each finished damage are kept (an ``.npz`` of plain arrays),
+            so that a build interrupted and started again with the same arguments and engine versions goes on
+            from the next damage; a file made for another build is ignored and overwritten.
     """
     from gaitlab.engine.registry import get_registry
     from gaitlab.optimizers.priors import PriorSet
@@ -61,9 +64,16 @@ def build_priors(bmap, damages: list[tuple[str, tuple[dict, ...]]], top: int, ba
                      fitness_config=dict(bmap.fitness_config), robot=bmap.robot, duration=bmap.duration,
                      control_dt=bmap.control_dt, executor="auto")
     total = len(damages) * len(rows)
-    done = 0
+    key = _build_key(bmap, damages, rows, backend, fidelity, versions())
     objectives = np.empty((len(damages), len(rows)))
+    finished = _read_partial(partial, key) if partial is not None else None
+    if finished is None or finished.ndim != 2 or finished.shape[1] != len(rows) or len(finished) > len(damages):
+        finished = np.empty((0, len(rows)))
+    objectives[: len(finished)] = finished
+    done = len(finished) * len(rows)
     for k, (label, specs) in enumerate(damages):
+        if k < len(finished):
+            continue
         comps = build_components(dataclasses.replace(base, defects=tuple(specs)), registry)
         try:
             for lo in range(0, len(rows), CHUNK):
@@ -73,10 +83,46 @@ def build_priors(bmap, damages: list[tuple[str, tuple[dict, ...]]], top: int, ba
                     progress({"done": done, "total": total, "damage": label})
         finally:
             comps.close()
+        if partial is not None:
+            _write_partial(partial, key, objectives[: k + 1])
     return PriorSet(rows=rows.astype(np.int64), objectives=objectives, labels=tuple(label for label, _ in damages),
                     damages=tuple(specs for _, specs in damages), map_digest=bmap.digest(),
                     backend=backend if fidelity == "reference" else f"{backend}@{fidelity}",
                     versions=versions())
+
+
+def _build_key(bmap, damages, rows, backend, fidelity, engine_versions) -> str:
+    """SHA-256 of what a prior build's scores depend on: the map, the damages, the elites, the engine, its
+    fidelity and the versions."""
+    import hashlib
+    import json
+
+    text = json.dumps({"map": bmap.digest(), "damages": [[label, list(specs)] for label, specs in damages],
+                       "rows": [int(r) for r in rows], "backend": backend, "fidelity": fidelity,
+                       "versions": engine_versions}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _read_partial(path: str | Path, key: str) -> np.ndarray | None:
+    """(k, M) scores of the first k damages a build with ``key`` finished, from ``path``; None when the file
+    is missing, unreadable or made for another build."""
+    from gaitlab.formats.artifacts import load_npz
+
+    try:
+        d = load_npz(path)
+        if d.get("key") == key:
+            return np.asarray(d["objectives"], dtype=float)
+    except (ConfigError, OSError, KeyError, ValueError):
+        pass
+    return None
+
+
+def _write_partial(path: str | Path, key: str, objectives: np.ndarray) -> None:
+    """Keep the scores of the damages finished so far (atomically)."""
+    from gaitlab.formats.artifacts import dump_npz
+    from gaitlab.formats.atomic import write_bytes_atomic
+
+    write_bytes_atomic(Path(path), dump_npz({"key": key, "objectives": np.asarray(objectives, dtype=float)}))
 
 
 def describe(priors, bmap) -> dict[str, Any]:
