@@ -293,16 +293,17 @@ def test_the_chosen_repertoire_can_set_the_stop_bar(unscored_priors):
 
 
 def _unscored(damage_names, tmp_path, name):
-    """A prior set of the MuJoCo map over ``damage_names`` whose scores differ per damage (k + 1 m under the
-    k-th): what leave-one-out reads is which damages it holds."""
+    """A prior set of the MuJoCo map's best 10 elites over ``damage_names`` whose scores differ per damage
+    and elite ((k + 1) j / 3 m for elite j under the k-th): what leave-one-out reads is which damages it holds."""
     from gaitlab.optimizers.priors import PriorSet
     from gaitlab.studies.priors import training_damages, write_priors_file
 
     damages = training_damages(damage_names)
-    ps = PriorSet(rows=np.arange(10, dtype=np.int64),
-                  objectives=np.arange(1.0, len(damages) + 1)[:, None] * np.ones((len(damages), 10)),
+    bmap = load_map(MUJOCO_MAP)
+    ps = PriorSet(rows=np.argsort(-bmap.objectives, kind="stable")[:10].astype(np.int64),
+                  objectives=np.arange(1.0, len(damages) + 1)[:, None] * np.arange(10.0)[None] / 3,
                   labels=tuple(label for label, _ in damages), damages=tuple(specs for _, specs in damages),
-                  map_digest=load_map(MUJOCO_MAP).digest())
+                  map_digest=bmap.digest())
     return write_priors_file(ps, tmp_path / f"{name}.npz")
 
 
@@ -325,16 +326,24 @@ def test_leave_one_out_priors_drop_every_damage_that_shares_a_lost_leg_with_the_
     ite.leave_out(tuple(dict(d) for d in get_scenario("leg-loss:FR+MR").defects) + ({"name": "noise", "std": 0.02},))
     assert ite.left_out == ("leg-loss:FR", "leg-loss:FR+MR", "leg-loss:MR+RR")
     assert ite.prior_labels == ("intact", "mean", "leg-loss:ML")
-    # ML's scores (2 m) sit where a prior set holding ML alone would put them
+    # ML's scores (2 j / 3 m) sit where a prior set holding ML alone would put them
     from gaitlab.optimizers.priors import PriorSet
     from gaitlab.studies.priors import training_damages, write_priors_file
 
     (label, specs), = training_damages(["leg-loss:ML"])
-    alone = write_priors_file(PriorSet(rows=np.arange(10, dtype=np.int64), objectives=np.full((1, 10), 2.0),
+    alone = write_priors_file(PriorSet(rows=np.argsort(-bmap.objectives, kind="stable")[:10].astype(np.int64),
+                                       objectives=2 * np.arange(10.0)[None] / 3,
                                        labels=(label,), damages=(specs,), map_digest=bmap.digest()),
                               tmp_path / "alone.npz")
     other = IntelligentTrialAndError(space, {"map": MUJOCO_MAP, "priors": str(alone)})
     assert other.prior_labels == ite.prior_labels and np.array_equal(other._priors, ite._priors)
+    # first_prior=mean: the first trial is the mean repertoire's best elite, not the intact map's
+    first = IntelligentTrialAndError(space, {"map": MUJOCO_MAP, "priors": str(alone), "first_prior": "mean"})
+    assert other.prior_labels[other.prior_choice] == "intact" and first.prior_labels[first.prior_choice] == "mean"
+    mean = other._priors[1]
+    chosen = first.ask()[0]
+    assert np.array_equal(chosen, bmap.solutions[int(np.argmax(mean))])
+    assert not np.array_equal(chosen, bmap.solutions[int(np.argmax(other._priors[0]))])
     # a checkpoint remembers what was left out
     with pytest.raises(ValueError, match="left out"):
         other.load_state_dict(ite.state_dict())

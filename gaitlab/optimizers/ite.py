@@ -20,7 +20,7 @@ With ``priors=FILE`` (a prior set: :mod:`gaitlab.optimizers.priors`), the GP's p
 map alone: the candidates are the prior set's elites, scored under training damages, and after each trial
 IT&E uses the prior repertoire (the intact map, the mean over intact and damages, or one damage) under which
 the trials so far are likeliest (Pautrat et al. 2018), starting from the intact map (the first trial is plain
-IT&E's); it stops as plain IT&E does, by the intact map's GP, or with ``stop_prior=chosen`` by the GP of the
+IT&E's) or, with ``first_prior=mean``, from the mean repertoire; it stops as plain IT&E does, by the intact map's GP, or with ``stop_prior=chosen`` by the GP of the
 repertoire in use. A run on a damage the priors were trained on is refused; with ``leave_out=true`` the priors
 may hold the damages a benchmark tests (a prior set over the 21 leg losses), and a run drops every training
 damage that shares a defect with its own (a lost leg it has lost too) before its first trial: leave-one-out,
@@ -63,6 +63,9 @@ class IteConfig:
         leave_out: with ``priors``, instead of refusing a run on a training damage, drop every training damage
             that shares a defect with the run's (every repertoire in which one of the run's lost legs is lost):
             leave-one-out priors, which no tested damage informs.
+        first_prior: with ``priors``, the repertoire of the first trial, before any trial can be explained:
+            ``intact`` (plain IT&E's first trial, the map's best gait) or ``mean`` (the mean over intact and the
+            training damages: a gait that walks under many damages; Pautrat et al. 2018 start from it).
     """
 
     map: str = ""
@@ -75,6 +78,7 @@ class IteConfig:
     priors: str = ""
     stop_prior: str = "intact"
     leave_out: bool = False
+    first_prior: str = "intact"
 
     def __post_init__(self):
         if not 0 < self.alpha <= 1:
@@ -83,6 +87,8 @@ class IteConfig:
             raise ValueError("kappa must be >= 0, length_scale, variance and noise > 0")
         if self.stop_prior not in ("intact", "chosen"):
             raise ValueError(f"stop_prior must be 'intact' or 'chosen', got {self.stop_prior!r}")
+        if self.first_prior not in ("intact", "mean"):
+            raise ValueError(f"first_prior must be 'intact' or 'mean', got {self.first_prior!r}")
 
 
 class IntelligentTrialAndError(Optimizer):
@@ -119,7 +125,7 @@ class IntelligentTrialAndError(Optimizer):
         self.left_out: tuple[str, ...] = ()
         self._rows, self._priors, self.prior_labels = self._prior_repertoires()
         self._position = {int(r): k for k, r in enumerate(self._rows)}
-        self.prior_choice = 0  # the repertoire in use (index into prior_labels)
+        self.prior_choice = self._first()  # the repertoire in use (index into prior_labels)
         self.tested: list[int] = []
         self.measured: list[float] = []
         self.durations: list[float] = []
@@ -152,7 +158,7 @@ class IntelligentTrialAndError(Optimizer):
                 if not {canonical_spec(dict(s)) for s in dmg} & have]
         self.left_out = tuple(lab for k, lab in enumerate(self._prior_set.labels) if k not in keep)
         self._rows, self._priors, self.prior_labels = self._prior_repertoires(keep)
-        self.prior_choice = 0
+        self.prior_choice = self._first()
 
     def _prior_repertoires(self, keep: list[int] | None = None) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
         """(C,) map rows of the candidates (every elite), (R, C) the R prior repertoires' speeds there [m/s]
@@ -185,10 +191,15 @@ class IntelligentTrialAndError(Optimizer):
             gp.observe(self._position[i], max(v, self.config.floor) / d)
         return gp
 
+    def _first(self) -> int:
+        """The repertoire of the first trial (``first_prior``): index into :attr:`prior_labels`."""
+        return 1 if self.config.first_prior == "mean" and len(self.prior_labels) > 1 else 0
+
     def _choose_prior(self) -> int:
-        """The repertoire whose GP gives the trials so far the highest marginal likelihood (the first on ties)."""
+        """The repertoire whose GP gives the trials so far the highest marginal likelihood (the first on ties);
+        before any trial, ``first_prior``'s."""
         if len(self._priors) == 1 or not self.tested:
-            return 0
+            return self._first()
         return int(np.argmax([self._gp(k).log_likelihood() for k in range(len(self._priors))]))
 
     def predict(self) -> tuple[np.ndarray, np.ndarray]:

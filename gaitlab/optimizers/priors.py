@@ -7,10 +7,12 @@ repertoires over those elites: the mean over the intact map and the K damages (a
 damages), the intact map itself, and each damage. After each trial it uses the prior under which the GP
 explains the trials so far best (the highest marginal likelihood; Pautrat, Chatzilygeroudis & Mouret 2018,
 "Bayesian optimization with automatic prior selection for data-efficient direct policy search"); before the
-first trial, the first (the mean).
+first trial, the intact map (``first_prior=mean``: the mean).
 
 **No test damage may inform its own prior**: the file records its training damages (defect specs), and a run
-whose damage contains one of them is refused (:func:`gaitlab.engine.damage.check_not_trained_on`).
+whose damage contains one of them is refused (:func:`gaitlab.engine.damage.check_not_trained_on`), unless it
+runs with ``ite:leave_out=true``: then the run drops every training damage that shares a defect with its own
+(leave-one-out over a set of damages such as the 21 leg losses).
 
 The file is an ``.npz`` of plain arrays (``gaitlab.formats.artifacts``; read without pickle):
 
