@@ -38,10 +38,11 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
   shipped prior set of the honest map, trained on shortened legs: no leg loss informs its own prior), trials on
   MuJoCo / PyBullet; run with ``--map hexapod-sincos-honest``. ``leg-losses-priors-stop``: the same on MuJoCo,
   stopped by the chosen repertoire's GP (``stop_prior=chosen``).
-* ``leg-losses-loo`` / ``leg-losses-loo-stop`` / ``leg-losses-loo-pybullet``: the 21 losses with leave-one-out
+* ``leg-losses-loo`` / ``leg-losses-loo-mean`` / ``leg-losses-loo-stop``: the 21 losses with leave-one-out
   priors (the default map's prior set over the 21 losses, ``leave_out=true``: each run drops every repertoire
-  in which one of its lost legs is lost), trials on MuJoCo / stopped by the chosen repertoire / trials on
-  PyBullet; run with ``--map hexapod-sincos-symmetric --tag symmetric``.
+  in which one of its lost legs is lost), trials on MuJoCo; the first trial from the intact map / from the mean
+  repertoire (``first_prior=mean``) / from the mean and stopped by the chosen repertoire's GP
+  (``stop_prior=chosen``); run with ``--map hexapod-sincos-symmetric --tag symmetric``.
 * ``ite-settings``: the same with Cully et al.'s GP length scale (0.4), with 0.8, and with UCB kappa and
   observation noise each changed from Cully et al.'s values (at length scale 0.4): how much the trials and the
   recovered speed depend on them.
@@ -96,12 +97,11 @@ EXPERIMENTS = {
                                        budget=20, noise=0.02, backend="pybullet"),
     "leg-losses-loo": dict(scenarios=["all-leg-loss"], optimizers=[f"ite:priors={LOSS_PRIORS},leave_out=true"],
                            budget=20, noise=0.02),
-    "leg-losses-loo-stop": dict(scenarios=["all-leg-loss"],
-                                optimizers=[f"ite:priors={LOSS_PRIORS},leave_out=true,stop_prior=chosen"], budget=20,
+    "leg-losses-loo-mean": dict(scenarios=["all-leg-loss"],
+                                optimizers=[f"ite:priors={LOSS_PRIORS},leave_out=true,first_prior=mean"], budget=20,
                                 noise=0.02),
-    "leg-losses-loo-pybullet": dict(scenarios=["all-leg-loss"],
-                                    optimizers=[f"ite:priors={LOSS_PRIORS},leave_out=true"], budget=20, noise=0.02,
-                                    backend="pybullet"),
+    "leg-losses-loo-stop": dict(scenarios=["all-leg-loss"], optimizers=[
+        f"ite:priors={LOSS_PRIORS},leave_out=true,first_prior=mean,stop_prior=chosen"], budget=20, noise=0.02),
     "ite-settings": dict(scenarios=["all-leg-loss"], optimizers=[
         "ite:length_scale=0.4", "ite:length_scale=0.2", "ite:length_scale=0.8", "ite:length_scale=0.4,kappa=0.3",
         "ite:length_scale=0.4,noise=0.01"], budget=20, noise=0.02, table="settings"),

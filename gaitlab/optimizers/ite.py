@@ -17,14 +17,14 @@ by the trial's, so trials may be longer than the map's episodes (the study's 10 
 Predictions are reported in the trial's score units (speed x trial length).
 
 With ``priors=FILE`` (a prior set: :mod:`gaitlab.optimizers.priors`), the GP's prior mean is not the intact
-map alone: the candidates are the prior set's elites, scored under training damages, and after each trial
-IT&E uses the prior repertoire (the intact map, the mean over intact and damages, or one damage) under which
-the trials so far are likeliest (Pautrat et al. 2018), starting from the intact map (the first trial is plain
-IT&E's) or, with ``first_prior=mean``, from the mean repertoire; it stops as plain IT&E does, by the intact map's GP, or with ``stop_prior=chosen`` by the GP of the
-repertoire in use. A run on a damage the priors were trained on is refused; with ``leave_out=true`` the priors
-may hold the damages a benchmark tests (a prior set over the 21 leg losses), and a run drops every training
-damage that shares a defect with its own (a lost leg it has lost too) before its first trial: leave-one-out,
-with no repertoire of the tested legs.
+map alone: the candidates are the prior set's elites, scored under training damages, and after each trial IT&E
+uses the prior repertoire (the intact map, the mean over intact and damages, or one damage) under which the
+trials so far are likeliest (Pautrat et al. 2018), starting from the intact map (the first trial is plain
+IT&E's) or, with ``first_prior=mean``, from the mean repertoire; it stops as plain IT&E does, by the intact
+map's GP, or with ``stop_prior=chosen`` by the GP of the repertoire in use. A run on a damage the priors were
+trained on is refused; with ``leave_out=true`` the priors may hold the damages a benchmark tests (a prior set
+over the 21 leg losses), and a run drops every training damage that shares a defect with its own (a lost leg
+it has lost too) before its first trial: leave-one-out, with no repertoire of the tested legs.
 """
 
 from __future__ import annotations
@@ -182,7 +182,6 @@ class IntelligentTrialAndError(Optimizer):
         return rows, np.vstack([speed[None], stack.mean(axis=0)[None], damaged]), ("intact", "mean", *labels)
 
     # ------------------------------------------------------------------------------ the GP
-
     def _gp(self, prior: int | None = None) -> MapPriorGP:
         c = self.config
         k = self.prior_choice if prior is None else prior
