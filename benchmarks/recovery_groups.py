@@ -24,6 +24,11 @@ QUICK = ["default map (symmetric), MuJoCo trials=docs/bench/leg-losses-symmetric
          "honest map, MuJoCo trials=docs/bench/leg-losses-honest.json",
          "honest map + priors, MuJoCo trials=docs/bench/leg-losses-priors.json",
          "honest map + priors, stop by the chosen repertoire, MuJoCo trials=docs/bench/leg-losses-priors-stop.json",
+         "default map + leave-one-out priors, MuJoCo trials=docs/bench/leg-losses-loo-symmetric.json",
+         "default map + leave-one-out priors, first trial from the mean, MuJoCo trials="
+         "docs/bench/leg-losses-loo-mean-symmetric.json",
+         "default map + leave-one-out priors, first trial from the mean, stop by the chosen repertoire, MuJoCo trials="
+         "docs/bench/leg-losses-loo-stop-symmetric.json",
          "default map (symmetric), PyBullet trials=docs/bench/leg-losses-pybullet-symmetric.json",
          "MuJoCo map, PyBullet trials=docs/bench/leg-losses-pybullet.json",
          "MuJoCo map, Cully et al.'s length scale, PyBullet trials=docs/bench/leg-losses-pybullet-ls04.json",
