@@ -2,7 +2,7 @@
 
     python benchmarks/adaptation.py                  # every experiment, 10 seeds (hours on 2 cores)
     python benchmarks/adaptation.py --only its       # one experiment (its, leg-losses, light, heavy)
-    python benchmarks/adaptation.py --quick          # a smoke run: 1 seed, 2 trials, S1 only (CI)
+    python benchmarks/adaptation.py --quick          # a smoke run: 1 seed, 2 trials, S1 only, and LOO priors (CI)
     python benchmarks/adaptation.py --only its --publish   # and write its table, JSON and figure into docs/
     python benchmarks/adaptation.py --only its --map hexapod-square-duty --tag square --publish   # another map
     python benchmarks/adaptation.py --only light --optimizers ite --tag square --map hexapod-square-duty
@@ -131,7 +131,8 @@ def main(argv=None) -> int:
     ap.add_argument("--ite-opt", action="append", default=[], metavar="K=V",
                     help="add this option to every IT&E optimizer of the experiments (e.g. length_scale=0.4)")
     ap.add_argument("--tag", default="", help="published and stored as EXPERIMENT-TAG (results with another map)")
-    ap.add_argument("--quick", action="store_true", help="1 seed, 2 trials of IT&E on S1 in a temporary folder")
+    ap.add_argument("--quick", action="store_true",
+                    help="1 seed, 2 trials of IT&E on S1 in a temporary folder, plain and with the leave-one-out priors")
     ap.add_argument("--publish", action="store_true", help="write each experiment's table, JSON and figure into docs/")
     args = ap.parse_args(argv)
 
@@ -144,10 +145,14 @@ def main(argv=None) -> int:
     if args.quick:
         out = Path(tempfile.mkdtemp(prefix="gaitlab-bench-adapt-"))
         try:
-            summary = run_bench(["S1"], ["ite"], [0], 2, out, bmap)
+            summary = run_bench(["S1"], ["ite"], [0], 2, out / "plain", bmap)
             from gaitlab.studies.adapt import markdown_table
 
             sys.stdout.write(markdown_table(summary["rows"]))
+            # the shipped leave-one-out prior set with the map it was made for
+            loo = run_bench(["S1"], [f"ite:priors={LOSS_PRIORS},leave_out=true"], [0], 2, out / "loo",
+                            load_map("hexapod-sincos-symmetric"))
+            sys.stdout.write(markdown_table(loo["rows"]))
         finally:
             shutil.rmtree(out, ignore_errors=True)
         return 0

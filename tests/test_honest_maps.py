@@ -355,6 +355,18 @@ def test_leave_one_out_priors_drop_every_damage_that_shares_a_lost_leg_with_the_
                              IntelligentTrialAndError.training_damages({"priors": str(full)}), "ite")
 
 
+def test_the_shipped_leave_one_out_priors_are_the_default_maps_elites_under_the_21_losses():
+    from gaitlab.engine.scenarios import expand
+    from gaitlab.optimizers.priors import load_priors
+
+    ps, bmap = load_priors("hexapod-sincos-symmetric-losses"), load_map("hexapod-sincos-symmetric")
+    assert ps.map_digest == bmap.digest() and ps.backend == "mujoco@draft"
+    assert list(ps.labels) == [s.name for s in expand("all-leg-loss")]
+    assert ps.damages == tuple(tuple(dict(d) for d in s.defects) for s in expand("all-leg-loss"))
+    assert np.array_equal(ps.rows, np.argsort(-bmap.objectives, kind="stable")[:1000])
+    assert ps.versions.get("mujoco") and np.isfinite(ps.objectives).all()
+
+
 def test_a_leave_one_out_run_plays_its_trials_without_the_damages_of_its_legs(tmp_path):
     """Through the CLI on MuJoCo: with ``leave_out=true`` a run on a training damage runs (two trials) instead
     of being refused."""
