@@ -377,7 +377,9 @@ def test_a_leave_one_out_run_plays_its_trials_without_the_damages_of_its_legs(tm
     proc = gaitlab("adapt", "--scenario", "leg-loss:FR", "--trials", 2, "--map", MUJOCO_MAP,
                    "--ite-opt", f"priors={full},leave_out=true", "--out", tmp_path / "r")
     assert proc.returncode == 0, proc.stderr
+    assert "priors: left out 1 training damage(s) sharing a defect with the run's: leg-loss:FR" in proc.stdout
     metrics = [json.loads(line) for line in (tmp_path / "r" / "metrics.jsonl").read_text().splitlines()]
+    assert metrics[0]["left_out"] == ["leg-loss:FR"] and all("left_out" not in m for m in metrics[1:])
     assert len(metrics) >= 1 and {m["prior"] for m in metrics} <= {"intact", "mean", "leg-loss:ML"}
 
 

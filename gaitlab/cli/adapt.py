@@ -80,9 +80,13 @@ def adapt(scenario, defects, map_path, trials, backend, duration, seed, ite_opt,
                   f"best {bmap.objectives.max():.3f} in {bmap.duration:g} s on the intact robot")
 
     def progress(rec):
+        if rec.get("left_out"):
+            console.print(f"priors: left out {len(rec['left_out'])} training damage(s) sharing a defect with the "
+                          f"run's: {', '.join(rec['left_out'])}", highlight=False)
+        prior = f"  prior {rec['prior']}" if rec.get("prior") else ""
         console.print(f"trial {rec['generation'] + 1:>3}  cell {rec.get('cell')}  descriptor {rec.get('descriptor')}  "
                       f"predicted {rec.get('predicted', float('nan')):7.3f}  measured {rec['best_score']:7.3f}  "
-                      f"best {rec['best_so_far']:7.3f}  ({rec['wall_s']:.2f} s)", highlight=False)
+                      f"best {rec['best_so_far']:7.3f}{prior}  ({rec['wall_s']:.2f} s)", highlight=False)
 
     result = start_run(cfg, out=out, progress=progress)
     console.print(f"recovered: {result.best_score:.3f} after {result.evaluations} trial(s) "

@@ -215,6 +215,8 @@ class IntelligentTrialAndError(Optimizer):
                       "descriptor": [round(float(v), 4) for v in self.map.measures[i]]}
         if len(self._priors) > 1:
             self._last["prior"] = self.prior_labels[self.prior_choice]
+        if self.left_out and not self.tested:  # the first trial's record says what the run left out
+            self._last["left_out"] = list(self.left_out)
         return self.map.solutions[i][None].copy()
 
     def episode_duration(self, base: float) -> float:
