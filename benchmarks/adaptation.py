@@ -16,8 +16,8 @@ The summaries (``summary.json``, ``summary.md``, ``curves.png``) are what docs/b
 table between the ``<!-- bench:<experiment>:start -->`` / ``end`` markers of docs/benchmarks.md. With
 ``--tag T`` an experiment is stored and published as ``<experiment>-T`` (the same experiment on another map).
 Without ``--map`` the experiments search ``hexapod-sincos-duty``, the map scored on MuJoCo alone, whose
-tables docs/benchmarks.md publishes untagged; gaitlab's default map has them under the tag ``symmetric``
-(``--map hexapod-sincos-symmetric --tag symmetric``).
+tables docs/benchmarks.md publishes untagged; gaitlab's default map has them under the tag ``grown``
+(``--map hexapod-sincos-grown --tag grown``), the symmetric map under ``symmetric``.
 
 Experiments (medians over the seeds; ``noise`` = a fixed servo-command offset pattern of 0.02 rad
 std per seed, so that seeds differ for IT&E, which is deterministic on a deterministic simulator):
@@ -39,7 +39,7 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
   MuJoCo / PyBullet; run with ``--map hexapod-sincos-honest``. ``leg-losses-priors-stop``: the same on MuJoCo,
   stopped by the chosen repertoire's GP (``stop_prior=chosen``).
 * ``leg-losses-loo`` / ``leg-losses-loo-mean`` / ``leg-losses-loo-stop``: the 21 losses with leave-one-out
-  priors (the default map's prior set over the 21 losses, ``leave_out=true``: each run drops every repertoire
+  priors (the symmetric map's prior set over the 21 losses, ``leave_out=true``: each run drops every repertoire
   in which one of its lost legs is lost), trials on MuJoCo; the first trial from the intact map / from the mean
   repertoire (``first_prior=mean``) / from the mean and stopped by the chosen repertoire's GP
   (``stop_prior=chosen``); run with ``--map hexapod-sincos-symmetric --tag symmetric``.
@@ -71,10 +71,9 @@ import _tables
 ROOT = Path(__file__).resolve().parent.parent
 
 #: The map of the experiments published without a tag: the map scored on MuJoCo alone. The default map
-#: (``hexapod-sincos-symmetric``) has its tables under the tag ``symmetric``
-#: (``--map hexapod-sincos-symmetric --tag symmetric``).
+#: (``hexapod-sincos-grown``) has its tables under the tag ``grown`` (``--map hexapod-sincos-grown --tag grown``).
 MUJOCO_MAP = "hexapod-sincos-duty"
-#: The default map's prior set over the 21 leg losses, for leave-one-out priors (``leave_out=true``).
+#: The symmetric map's prior set over the 21 leg losses, for leave-one-out priors (``leave_out=true``).
 LOSS_PRIORS = "hexapod-sincos-symmetric-losses"
 
 EXPERIMENTS = {

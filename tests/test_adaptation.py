@@ -628,7 +628,7 @@ def test_a_shipped_map_is_named_by_its_name(tmp_path):
     from gaitlab.optimizers.maps import default_map_path, map_label
 
     shipped = default_map_path()
-    assert map_label(shipped) == shipped.stem == "hexapod-sincos-symmetric"
+    assert map_label(shipped) == shipped.stem == "hexapod-sincos-grown"
     copy = tmp_path / shipped.name  # the same file name outside the package is a path, not the shipped map
     copy.write_bytes(shipped.read_bytes())
     assert map_label(copy) == str(copy)

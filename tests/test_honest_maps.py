@@ -422,3 +422,22 @@ def test_the_symmetric_map_is_the_honest_map_with_honestly_scored_mirror_images(
         assert sym.solutions[k][cols].tobytes() in own
     scores = score_params(cfg, sym.solutions[best_new])
     assert np.allclose(scores, sym.objectives[best_new], atol=1e-9), (scores, sym.objectives[best_new])
+
+
+@pytest.mark.slow  # four engine variants, 5 s episodes
+def test_the_default_map_is_scored_at_its_worst_on_its_four_engine_entries():
+    """hexapod-sincos-grown (the default): the honest recipe, longer, then closed under mirror images; its two
+    best elites replayed on MuJoCo at 1, 2 and 5 ms and on PyBullet score exactly their recorded worst."""
+    from gaitlab.studies.adapt import score_params
+
+    grown, honest = load_map(), load_map("hexapod-sincos-honest")
+    assert Path(grown.source).stem == "hexapod-sincos-grown"
+    assert grown.backend == honest.backend and grown.aggregate == "min" and grown.engines == honest.engines
+    assert len({int(c) for c in grown.index}) == grown.size and grown.size > load_map("hexapod-sincos-symmetric").size
+    cfg = RunConfig(backend=grown.backend, aggregate="min", controller=grown.controller,
+                    controller_config=dict(grown.controller_config), robot=grown.robot, duration=grown.duration,
+                    control_dt=grown.control_dt, early_stop=True)
+    best = np.argsort(-grown.objectives, kind="stable")[:2]
+    scores = score_params(cfg, grown.solutions[best])
+    assert np.allclose(scores, grown.objectives[best], atol=1e-9), (scores, grown.objectives[best])
+

@@ -41,7 +41,7 @@ def _split(values) -> list[str]:
 @click.command()
 @click.option("--scenario", required=True, help="The damage (see 'gaitlab scenarios').")
 @click.option("--defect", "defects", multiple=True, metavar="NAME:K=V,...", help="Extra defects (repeatable).")
-@click.option("--map", "map_path", default="", help="Map file, map-elites run folder or the name of a shipped map (default: hexapod-sincos-symmetric).")
+@click.option("--map", "map_path", default="", help="Map file, map-elites run folder or the name of a shipped map (default: hexapod-sincos-grown).")
 @click.option("--trials", type=click.IntRange(min=1), default=20, show_default=True, help="Trial budget.")
 @click.option("--backend", default=None, help="Backend of the trials (default: the map's).")
 @click.option("--duration", type=float, default=None, help="Trial length [s] (default: the map's episode length).")

@@ -6,9 +6,10 @@ besides the elites, the episode it was built on (robot, controller and its optio
 period, backend), so that trials on a damaged robot play the map's gaits the way they were measured.
 
 The default map for the default hexapod ships with gaitlab (:data:`DEFAULT_MAP`); ``gaitlab adapt`` and
-``ite`` load it when no map is given. It is ``hexapod-sincos-symmetric``: every elite scored on MuJoCo at
+``ite`` load it when no map is given. It is ``hexapod-sincos-grown``: every elite scored on MuJoCo at
 1, 2 and 5 ms and on PyBullet, at its worst, and the map closed under the robot's left-right mirror image
-(docs/benchmarks.md); ``hexapod-sincos-duty`` is the map scored on MuJoCo alone.
+(docs/benchmarks.md); ``hexapod-sincos-symmetric`` is the same recipe on a shorter build, and
+``hexapod-sincos-duty`` the map scored on MuJoCo alone.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import numpy as np
 from gaitlab.api.errors import ConfigError
 
 #: File name of the shipped map (package data in ``gaitlab/data/maps``).
-DEFAULT_MAP = "hexapod-sincos-symmetric.npz"
+DEFAULT_MAP = "hexapod-sincos-grown.npz"
 
 
 @dataclass(frozen=True, eq=False)
