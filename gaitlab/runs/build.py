@@ -272,10 +272,11 @@ def make_optimizer(cfg: RunConfig, registry, controller):
     with plugin_code(controller):
         presets = controller.presets()
     initial = presets.get(controller.start_preset)
+    damage = tuple(parse_defect(s) if isinstance(s, str) else dict(s) for s in cfg.defect_specs())
     with plugin_code(cls, "optimizer"):
         if isinstance(cls, type) and issubclass(cls, EpisodicLearner):
             optimizer = cls(controller.space, cfg.optimizer_config, rng=rng, controller=controller)
         else:
             optimizer = cls(controller.space, cfg.optimizer_config, rng=rng, initial=initial)
-        optimizer.leave_out(tuple(parse_defect(s) if isinstance(s, str) else dict(s) for s in cfg.defect_specs()))
+        optimizer.leave_out(damage)
     return optimizer
