@@ -218,7 +218,8 @@ def priors():
 @click.option("--map", "map_path", default="", help="Map file, run folder or shipped map's name (default: the shipped default).")
 @click.option("--train", "train", multiple=True, default=("prior-training",), show_default=True,
               help="Training damages: scenarios or families (comma-separated, repeatable). Keep them disjoint "
-                   "from the damages you test: a run on one of them is refused.")
+                   "from the damages you test: a run on one of them is refused, unless ite runs with "
+                   "leave_out=true (it then drops those that share a defect with its own).")
 @click.option("--top", type=click.IntRange(min=1), default=2000, show_default=True,
               help="How many of the map's best elites to score (the candidates of IT&E with these priors).")
 @click.option("--backend", default="mujoco", show_default=True, help="Engine the damages are played on.")
