@@ -236,3 +236,22 @@ def test_progress_bar_on_a_terminal():
     with quiet:
         quiet("mujoco: 1 episode(s) of 2 s", 0, 3)
         assert quiet.bar is None
+
+
+def test_a_turning_gait_validated_with_one_episode_is_told_to_measure_the_spread():
+    from gaitlab.reports.validation.verdict import agreement_lines
+
+    turning = {e: {**m, "heading_error_deg": h} for (e, m), h in zip(THREE.items(), (107.0, 90.0, 155.0))}
+    rows = [r for r in compare(turning) if not r.get("info")]
+    hint = [line for line in agreement_lines({"backends": list(turning), "metrics": turning, "seeds": 1}, rows)
+            if line.startswith("The gait turns")]
+    assert hint == ["The gait turns (final heading mujoco 107 deg, pybullet 90 deg, drake 155 deg): its forward "
+                    "distance depends on how far it turned, which small differences in contact change from one "
+                    "episode to the next, and one episode per engine cannot tell an engine difference from that "
+                    "spread; validate with --seeds 5 or more to compare the engines against it."]
+    # with several episodes per engine the spread is measured; a straight gait gets no such line
+    several = agreement_lines({"backends": list(turning), "metrics": turning, "seeds": 5}, rows)
+    ahead = {e: {**m, "heading_error_deg": h} for (e, m), h in zip(THREE.items(), (5.0, -3.0, 30.0))}
+    straight = agreement_lines({"backends": list(ahead), "metrics": ahead, "seeds": 1},
+                               [r for r in compare(ahead) if not r.get("info")])
+    assert not [line for line in several + straight if line.startswith("The gait turns")]

@@ -17,6 +17,9 @@ TIMESTEP_SENSITIVE = 0.15
 PEAK_SHARE = 0.85
 #: a roll / pitch maximum reached before this time [s] is called a landing transient in the verdict
 TRANSIENT_S = 0.5
+#: a final heading further than this from +x [deg] on some engine: the gait turns, and its forward distance
+#: depends on how far it turned
+TURNING_DEG = 45.0
 
 
 def _fmt(v, unit: str = "") -> str:
@@ -147,6 +150,7 @@ def agreement_lines(report: dict, rows: list[dict]) -> list[str]:
                        f"{engine_label(odd)}'s is the engine's.")
         else:
             out.append(f"The gait does not transfer as is: the forward distance differs ({d}).")
+        out += turning_lines(report)
     if len(engines) > 2:
         odd: dict[str, list[str]] = {}
         for r in differ:
@@ -161,6 +165,23 @@ def agreement_lines(report: dict, rows: list[dict]) -> list[str]:
             out.append("No engine is the odd one out on any metric: where the engines differ, none of them "
                        "stands alone against the others agreeing.")
     return out
+
+
+def turning_lines(report: dict) -> list[str]:
+    """Where the engines disagree on the distance of a gait that turns (a final heading beyond
+    :data:`TURNING_DEG` on some engine) and each engine played one episode: a line saying that one episode
+    cannot tell an engine difference from the spread of the heading, and how to measure it."""
+    engines = report["backends"]
+    heads = {e: num(report["metrics"][e].get("heading_error_deg")) for e in engines}
+    if int(report.get("seeds") or 1) > 1:
+        return []  # several episodes: the spread is measured (the "within twice the run-to-run spread" notes)
+    if not any(h is not None and abs(h) > TURNING_DEG for h in heads.values()):
+        return []
+    vals = ", ".join(f"{e} {_fmt(h, 'deg')}" for e, h in heads.items())
+    return [f"The gait turns (final heading {vals}): its forward distance depends on how far it turned, which "
+            "small differences in contact change from one episode to the next, and one episode per engine cannot "
+            "tell an engine difference from that spread; validate with --seeds 5 or more to compare the engines "
+            "against it."]
 
 
 def verdict(report: dict) -> list[str]:
