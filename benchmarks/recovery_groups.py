@@ -44,17 +44,19 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
 
 def table(items: list[tuple[str, dict]]) -> str:
     from gaitlab.engine.robots import build_robot
-    from gaitlab.studies.adapt import PUBLISHED, group_summary
+    from gaitlab.studies.adapt import PUBLISHED, group_summary, trials_to_90
 
     robot = build_robot("hexapod")
 
     def pct(v):
         return "-" if v is None else f"{100 * v:.0f} %"
 
-    lines = ["| summary | trials on | S1 / S2 / S3 / S4: median trials | share of own reference | share of intact tripod "
-             "| runs >= 90 % of tripod | runs at the cap |", "|---|---|---|---|---|---|---|"]
+    lines = ["| summary | trials on | S1 / S2 / S3 / S4: median trials | median trials to 90 % of tripod "
+             "| share of own reference | share of intact tripod | runs >= 90 % of tripod | runs at the cap |",
+             "|---|---|---|---|---|---|---|---|"]
     for label, summary in items:
-        groups = group_summary(summary["rows"], robot, int(summary["budget"]))
+        budget = int(summary["budget"])
+        groups = group_summary(summary["rows"], robot, budget)
         for opt in dict.fromkeys(g["optimizer"] for g in groups):
             mine = [g for g in groups if g["optimizer"] == opt]
             n = sum(g["runs"] for g in mine)
@@ -62,13 +64,14 @@ def table(items: list[tuple[str, dict]]) -> str:
             lines.append(
                 f"| {label} (`{opt}`) | {summary.get('backend', '(not recorded)')} | "
                 + " / ".join("-" if g["median_trials"] is None else f"{g['median_trials']:g}" for g in mine) + " | "
+                + " / ".join(trials_to_90(g["median_trials_to_90_tripod"], budget) for g in mine) + " | "
                 + " / ".join(pct(g["median_share"]) for g in mine) + " | "
                 + " / ".join(pct(g["median_share_tripod"]) for g in mine) + " | "
                 + f"{hit}/{n} ({100 * hit / n:.0f} %) | {sum(g['at_cap'] for g in mine)}/{n} |")
     for name, p in PUBLISHED.items():
         best = " / ".join(f"{100 * v:.0f} %" for v in p["share_best"]) if p["share_best"] else "-"
         runs = f"{100 * p['runs_at_90_tripod']:.0f} %" if p["runs_at_90_tripod"] else "-"
-        lines.append(f"| {name} | {p['engine']} | {' / '.join(map(str, p['trials']))} | {best} | "
+        lines.append(f"| {name} | {p['engine']} | {' / '.join(map(str, p['trials']))} | - | {best} | "
                      f"{p['share_tripod'] or '-'} | {runs} | - |")
     return "\n".join(lines) + "\n"
 

@@ -162,20 +162,21 @@ def test_group_summary_counts_runs_at_the_tripod_bar_and_at_the_cap():
     from gaitlab.engine.robots import build_robot
     from gaitlab.studies.adapt import group_markdown, group_summary
 
-    def seed(share_tripod, played, stop):
+    def seed(share_tripod, played, stop, to_90):
         return {"share": share_tripod / 2, "share_tripod": share_tripod, "played": played, "evaluations": 20,
-                "stop_reason": stop}
+                "stop_reason": stop, "evals_to_90_tripod": to_90}
 
-    rows = [{"optimizer": "ite", "scenario": "leg-loss:FR", "per_seed": [seed(1.2, 2, "ite_target"),
-                                                                          seed(0.5, 20, "generations")]},
-            {"optimizer": "ite", "scenario": "leg-loss:MR", "per_seed": [seed(0.95, 4, "ite_target")]},
-            {"optimizer": "ite", "scenario": "leg-loss:FR+MR", "per_seed": [seed(0.1, 20, "generations")]}]
+    rows = [{"optimizer": "ite", "scenario": "leg-loss:FR", "per_seed": [seed(1.2, 2, "ite_target", 1),
+                                                                          seed(0.5, 20, "generations", None)]},
+            {"optimizer": "ite", "scenario": "leg-loss:MR", "per_seed": [seed(0.95, 4, "ite_target", 3)]},
+            {"optimizer": "ite", "scenario": "leg-loss:FR+MR", "per_seed": [seed(0.1, 20, "generations", None)]}]
     groups = group_summary(rows, build_robot("hexapod"), budget=20)
-    assert [(g["group"], g["runs"], g["median_trials"], g["runs_at_90_tripod"], g["at_cap"]) for g in groups] == [
-        ("S1", 3, 4.0, 2, 1), ("S4", 1, 20.0, 0, 1)]
+    assert [(g["group"], g["runs"], g["median_trials"], g["median_trials_to_90_tripod"], g["runs_at_90_tripod"],
+             g["at_cap"]) for g in groups] == [("S1", 3, 4.0, 3.0, 2, 1), ("S4", 1, 20.0, None, 0, 1)]
     assert groups[0]["median_share_tripod"] == 0.95
     text = group_markdown(groups, 20)
-    assert "| ite | S1 | 3 | 4 | 48 % | 95 % | 2/3 (67 %) | 1 |" in text
+    assert "| ite | S1 | 3 | 4 | 3 | 48 % | 95 % | 2/3 (67 %) | 1 |" in text
+    assert "| ite | S4 | 1 | 20 | > 20 | 5 % | 10 % | 0/1 (0 %) | 1 |" in text
     assert "Mailer et al. 2021, 40k map | 2 / 3 / 7 / 18" in text
 
 
@@ -355,11 +356,12 @@ def test_leave_one_out_priors_drop_every_damage_that_shares_a_lost_leg_with_the_
                              IntelligentTrialAndError.training_damages({"priors": str(full)}), "ite")
 
 
-def test_the_shipped_leave_one_out_priors_are_the_default_maps_elites_under_the_21_losses():
+@pytest.mark.parametrize("map_name", ["hexapod-sincos-symmetric", "hexapod-sincos-grown"])
+def test_the_shipped_leave_one_out_priors_are_their_maps_elites_under_the_21_losses(map_name):
     from gaitlab.engine.scenarios import expand
     from gaitlab.optimizers.priors import load_priors
 
-    ps, bmap = load_priors("hexapod-sincos-symmetric-losses"), load_map("hexapod-sincos-symmetric")
+    ps, bmap = load_priors(f"{map_name}-losses"), load_map(map_name)
     assert ps.map_digest == bmap.digest() and ps.backend == "mujoco@draft"
     assert list(ps.labels) == [s.name for s in expand("all-leg-loss")]
     assert ps.damages == tuple(tuple(dict(d) for d in s.defects) for s in expand("all-leg-loss"))

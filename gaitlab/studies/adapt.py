@@ -402,9 +402,11 @@ def loss_group(scenario: str, robot) -> str | None:
 
 def group_summary(rows: list[dict], robot, budget: int) -> list[dict]:
     """Per optimizer and group S1-S4 (:func:`loss_group`), over all its scenarios x seeds: the median trials
-    played (IT&E: to its stop), the median share of the own reference (the map's best intact gait for a map
-    searcher) and of the intact tripod, the share of runs ending at >= 90 % of the tripod, and the runs that
-    hit the trial cap (played the whole budget without the optimizer's own stop)."""
+    played (IT&E: to its stop), the median trials until the best reached 90 % of the intact tripod (a run that
+    never did counts as infinite; None when more than half never did), the median share of the own reference
+    (the map's best intact gait for a map searcher) and of the intact tripod, the share of runs ending at >= 90 %
+    of the tripod, and the runs that hit the trial cap (played the whole budget without the optimizer's own
+    stop)."""
     out = []
     for opt in dict.fromkeys(r["optimizer"] for r in rows):
         for group in GROUPS:
@@ -415,6 +417,8 @@ def group_summary(rows: list[dict], robot, budget: int) -> list[dict]:
             at90 = [r["share_tripod"] >= 0.9 for r in runs if np.isfinite(r["share_tripod"])]
             out.append({"optimizer": opt, "group": group, "runs": len(runs),
                         "median_trials": _median([r.get("played", r["evaluations"]) for r in runs]),
+                        "median_trials_to_90_tripod": _median_evals([r.get("evals_to_90_tripod") for r in runs],
+                                                                    budget)[0],
                         "median_share": _median([r["share"] for r in runs]),
                         "median_share_tripod": _median([r["share_tripod"] for r in runs]),
                         "runs_at_90_tripod": int(sum(at90)),
@@ -423,16 +427,24 @@ def group_summary(rows: list[dict], robot, budget: int) -> list[dict]:
     return out
 
 
+def trials_to_90(value: float | None, budget: int) -> str:
+    """A group's median trials to 90 % of the tripod as a table cell: ``> budget`` when more than half of its
+    runs never got there."""
+    return f"> {budget}" if value is None else f"{value:g}"
+
+
 def group_markdown(groups: list[dict], budget: int) -> str:
     """The group table (:func:`group_summary`), with the published numbers (:data:`PUBLISHED`) below it."""
     def pct(v):
         return "-" if v is None or not np.isfinite(v) else f"{100 * v:.0f} %"
 
-    lines = ["| optimizer | group | runs | median trials | median share of own reference | median share of intact "
-             f"tripod | runs >= 90 % of tripod | runs at the cap ({budget}) |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| optimizer | group | runs | median trials | median trials to 90 % of tripod | median share of own "
+             f"reference | median share of intact tripod | runs >= 90 % of tripod | runs at the cap ({budget}) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for g in groups:
         trials = "-" if g["median_trials"] is None else f"{g['median_trials']:g}"
-        lines.append(f"| {g['optimizer']} | {g['group']} | {g['runs']} | {trials} | {pct(g['median_share'])} | "
+        lines.append(f"| {g['optimizer']} | {g['group']} | {g['runs']} | {trials} | "
+                     f"{trials_to_90(g.get('median_trials_to_90_tripod'), budget)} | {pct(g['median_share'])} | "
                      f"{pct(g['median_share_tripod'])} | {g['runs_at_90_tripod']}/{g['runs']} "
                      f"({100 * g['runs_at_90_tripod'] / g['runs']:.0f} %) | {g['at_cap']} |")
     for opt in dict.fromkeys(g["optimizer"] for g in groups):
@@ -440,7 +452,8 @@ def group_markdown(groups: list[dict], budget: int) -> str:
         n = sum(g["runs"] for g in mine)
         if len(mine) == len(GROUPS):
             hit = sum(g["runs_at_90_tripod"] for g in mine)
-            lines.append(f"| {opt} | all | {n} | | | | {hit}/{n} ({100 * hit / n:.0f} %) | {sum(g['at_cap'] for g in mine)} |")
+            lines.append(f"| {opt} | all | {n} | | | | | {hit}/{n} ({100 * hit / n:.0f} %) | "
+                         f"{sum(g['at_cap'] for g in mine)} |")
     lines.append("")
     lines.append("| published | median trials S1 / S2 / S3 / S4 | share of best intact S1 / S2 / S3 / S4 | share of "
                  "tripod | runs >= 90 % of tripod |")
