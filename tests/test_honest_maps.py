@@ -183,7 +183,7 @@ def test_group_summary_counts_runs_at_the_tripod_bar_and_at_the_cap():
 # ------------------------------------------------------------------------------ damage-aware priors
 @pytest.fixture(scope="module")
 def small_priors(tmp_path_factory):
-    """The MuJoCo map's best 150 elites scored with the FR and ML legs shortened (MuJoCo at 5 ms)."""
+    """The MuJoCo map's best 150 elites scored with the FR and ML legs shortened (MuJoCo at 1 ms)."""
     from gaitlab.studies.priors import build_priors, training_damages, write_priors_file
 
     bmap = load_map(MUJOCO_MAP)
@@ -194,7 +194,7 @@ def small_priors(tmp_path_factory):
 
 def test_an_interrupted_prior_build_goes_on_from_its_next_damage(tmp_path):
     """The scores of each finished damage are kept: a build stopped during its second damage and started
-    again plays only the second damage, and gives the scores of an uninterrupted build (MuJoCo at 5 ms)."""
+    again plays only the second damage, and gives the scores of an uninterrupted build (MuJoCo at 1 ms)."""
     from gaitlab.studies.priors import build_priors, training_damages
 
     bmap = load_map(MUJOCO_MAP)
@@ -217,6 +217,18 @@ def test_an_interrupted_prior_build_goes_on_from_its_next_damage(tmp_path):
     other = []
     build_priors(bmap, damages, top=5, progress=other.append, partial=partial)
     assert [r["done"] for r in other] == [5, 10]
+
+
+def test_a_prior_build_whose_episodes_diverge_is_refused(tmp_path):
+    """Legs shortened to 30 % diverge on MuJoCo at 5 ms (draft) for most elites: such scores are the engine's
+    failures, not the gaits', and the build says so in one line instead of writing them as flips."""
+    out = tmp_path / "p.npz"
+    proc = gaitlab("priors", "build", "--map", MUJOCO_MAP, "--train", "shortened:FR", "--top", 20,
+                   "--fidelity", "draft", "--out", out)
+    assert proc.returncode == 2, proc.stderr
+    assert "the simulation diverged in" in proc.stderr and "of 20 episodes under shortened:FR" in proc.stderr
+    assert "--fidelity fine" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert not out.exists()
 
 
 @pytest.fixture(scope="module")

@@ -223,7 +223,10 @@ def priors():
 @click.option("--top", type=click.IntRange(min=1), default=2000, show_default=True,
               help="How many of the map's best elites to score (the candidates of IT&E with these priors).")
 @click.option("--backend", default="mujoco", show_default=True, help="Engine the damages are played on.")
-@click.option("--fidelity", default="draft", show_default=True, help="Its fidelity profile (draft: MuJoCo at 5 ms).")
+@click.option("--fidelity", default="fine", show_default=True,
+              help="Its fidelity profile (fine: MuJoCo at 1 ms). draft (5 ms) is about five times faster where "
+                   "the damages stay stable at that step (lost legs do; shortened legs do not): a build whose "
+                   "episodes diverge is refused.")
 @click.option("--out", type=click.Path(dir_okay=False), required=True, help="The prior-set file to write (.npz).")
 def priors_build(map_path, train, top, backend, fidelity, out):
     """Score the map's best elites under each training damage and write a prior set.

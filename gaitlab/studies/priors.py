@@ -18,6 +18,9 @@ from gaitlab.runs.config import RunConfig
 
 #: Elites scored per batch (one progress step).
 CHUNK = 250
+#: Largest share of a damage's episodes that may diverge (flagged unstable) before the build is refused: a
+#: diverged episode is the engine's failure, not the gait's, and would enter the prior as a flipped robot.
+MAX_UNSTABLE = 0.01
 
 
 def training_damages(names: list[str]) -> list[tuple[str, tuple[dict, ...]]]:
@@ -37,14 +40,17 @@ def training_damages(names: list[str]) -> list[tuple[str, tuple[dict, ...]]]:
 
 
 def build_priors(bmap, damages: list[tuple[str, tuple[dict, ...]]], top: int, backend: str = "mujoco",
-                 fidelity: str = "draft", progress=None, partial: str | Path | None = None):
+                 fidelity: str = "fine", progress=None, partial: str | Path | None = None):
     """Score the ``top`` best elites of ``bmap`` under each damage -> PriorSet.
 
     Args:
         bmap: the BehaviourMap. damages: (label, defect specs) pairs (:func:`training_damages`).
         top: how many elites (the best by intact score; all if the map has fewer).
-        backend, fidelity: the engine and its fidelity profile the damages are played on.
+        backend, fidelity: the engine and its fidelity profile the damages are played on (default: MuJoCo at
+            1 ms; legs shortened to 30 % diverge at 2 and 5 ms on many elites).
         progress: optional callable({"done", "total", "damage"}) after each batch.
+            Raises ConfigError when more than :data:`MAX_UNSTABLE` of a damage's episodes diverge on the engine
+            at that fidelity (the damages finished before it stay in ``partial``).
         partial: optional file where the scores of each finished damage are kept (an ``.npz`` of plain arrays),
             so that a build interrupted and started again with the same arguments and engine versions goes on
             from the next damage; a file made for another build is ignored and overwritten.
@@ -75,14 +81,22 @@ def build_priors(bmap, damages: list[tuple[str, tuple[dict, ...]]], top: int, ba
         if k < len(finished):
             continue
         comps = build_components(dataclasses.replace(base, defects=tuple(specs)), registry)
+        diverged = 0
         try:
             for lo in range(0, len(rows), CHUNK):
-                objectives[k, lo:lo + CHUNK] = comps.evaluator(params[lo:lo + CHUNK], with_rollout=False).scores
+                result = comps.evaluator(params[lo:lo + CHUNK], with_rollout=False)
+                objectives[k, lo:lo + CHUNK] = result.scores
+                diverged += sum(f == "unstable" for f in result.failures)
                 done += min(CHUNK, len(rows) - lo)
                 if progress is not None:
                     progress({"done": done, "total": total, "damage": label})
         finally:
             comps.close()
+        if diverged > MAX_UNSTABLE * len(rows):
+            raise ConfigError(
+                f"priors: the simulation diverged in {diverged} of {len(rows)} episodes under {label} on {backend} "
+                f"at the {fidelity!r} fidelity (a diverged episode is the engine's failure, not the gait's, and "
+                "would enter the prior as a flipped robot): build at a smaller step, e.g. --fidelity fine")
         if partial is not None:
             _write_partial(partial, key, objectives[: k + 1])
     return PriorSet(rows=rows.astype(np.int64), objectives=objectives, labels=tuple(label for label, _ in damages),
