@@ -597,9 +597,17 @@ def test_bench_refuses_a_folder_made_with_other_settings(small_map, tmp_path):
     from gaitlab.studies.adapt import run_bench
 
     bmap = load_map(small_map)
-    run_bench(["S1"], ["ite"], [0], 1, tmp_path, bmap)
+    summary = run_bench(["S1"], ["ite"], [0], 1, tmp_path, bmap)
+    assert summary["fidelity"] == "reference"
     with pytest.raises(ConfigError, match="other settings"):
         run_bench(["S1"], ["ite"], [0], 1, tmp_path, bmap, noise=0.02)
+    with pytest.raises(ConfigError, match="other settings"):  # the trials at another step
+        run_bench(["S1"], ["ite"], [0], 1, tmp_path, bmap, fidelity="fine")
+    fine = run_bench(["S1"], ["ite"], [0], 1, tmp_path / "fine", bmap, fidelity="fine")
+    run = next((tmp_path / "fine" / "runs").glob("*/*/config.json"))
+    assert fine["fidelity"] == "fine" and json.loads(run.read_text())["config"]["fidelity"] == "fine"
+    # the references are played at the trials' step too (MuJoCo at 1 ms walks the tripod another distance)
+    assert fine["rows"][0]["intact_tripod"] != summary["rows"][0]["intact_tripod"]
 
 
 def test_map_elites_uses_its_own_measure_columns(tmp_path):

@@ -113,6 +113,9 @@ def bench():
 @click.option("--budget", type=click.IntRange(min=1), default=20, show_default=True, help="Evaluations per run.")
 @click.option("--map", "map_path", default="", help="Map for ite (default: the shipped map).")
 @click.option("--backend", default="mujoco", show_default=True)
+@click.option("--fidelity", default="reference", show_default=True, metavar="{reference,fast,draft,fine}",
+              help="Backend fidelity profile of the trials and references (docs/performance.md; fine: MuJoCo at "
+                   "1 ms, for damages that diverge at its 2 ms, such as shortened legs).")
 @click.option("--duration", type=float, default=None,
               help="Episode length [s] (default: 10 for the study's scenarios, the map's otherwise).")
 @click.option("--noise", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
@@ -121,7 +124,8 @@ def bench():
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--no-report", is_flag=True,
               help="Do not write each run's report (linked from summary.md; also: GAITLAB_NO_REPORT=1).")
-def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duration, noise, out, as_json, no_report):
+def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, fidelity, duration, noise, out, as_json,
+                no_report):
     """Recovery benchmark: each scenario x optimizer x seed as a run folder (resumable), then medians.
 
     Writes OUT/summary.json, OUT/summary.md (each run's report linked) and OUT/curves.png (median and
@@ -147,7 +151,7 @@ def bench_adapt(scenarios, optimizers, seeds, budget, map_path, backend, duratio
                  f"evals to 90 % {rec['evals_to_90']}")
 
         summary = run_bench(names, opts, list(range(seeds)), budget, out, bmap, backend, duration, noise, progress,
-                            run_report=run_reports(no_report))
+                            run_report=run_reports(no_report), fidelity=fidelity)
     summary = {**summary, "versions": _record_versions(out)}
     try:
         plot_bench(summary["rows"], Path(out) / "curves.png")

@@ -62,17 +62,17 @@ def score_params(cfg: RunConfig, params: np.ndarray) -> np.ndarray:
 
 def map_run_config(bmap, scenario: str, trials: int, seed: int = 0, backend: str | None = None,
                    duration: float | None = None, defects: tuple = (), optimizer_config: dict | None = None,
-                   name: str = "", optimizer: str = "ite") -> RunConfig:
+                   name: str = "", optimizer: str = "ite", fidelity: str = "reference") -> RunConfig:
     """The RunConfig of a recovery that searches ``bmap`` (``ite``: ``trials`` generations of one trial; others:
     ``trials`` generations): the map's controller and episode, the damaged robot; the trials on ``backend``
-    (default: the map's ``trial_backend``, the first engine it was scored on)."""
+    (default: the map's ``trial_backend``, the first engine it was scored on) at its ``fidelity`` profile."""
     opt = {"map": bmap.source, **(optimizer_config or {})}
     return RunConfig(backend=backend or bmap.trial_backend, controller=bmap.controller,
                      controller_config=dict(bmap.controller_config), optimizer=optimizer, optimizer_config=opt,
                      fitness=bmap.fitness, fitness_config=dict(bmap.fitness_config),
                      robot=bmap.robot, scenario=scenario, defects=tuple(defects), generations=int(trials), seed=seed,
                      duration=float(duration if duration is not None else bmap.duration),
-                     control_dt=bmap.control_dt, name=name)
+                     control_dt=bmap.control_dt, name=name, fidelity=fidelity)
 
 
 # ------------------------------------------------------------------------------------------ bench
@@ -158,8 +158,8 @@ def _run_one(cfg: RunConfig, path: Path):
         store = RunStore(path)
         stored = store.read_config()
         if _comparable(stored) != _comparable(cfg.to_dict()):
-            raise ConfigError(f"{str(path)!r} holds a run made with other settings (budget, noise, duration, map "
-                              "or backend): benchmark into another --out folder")
+            raise ConfigError(f"{str(path)!r} holds a run made with other settings (budget, noise, duration, map, "
+                              "backend or fidelity): benchmark into another --out folder")
         status = store.read_status()
         done = len(store.read_metrics())
         if status.get("state") == "complete" or done >= cfg.generations:  # finished: read, don't resume
@@ -178,15 +178,18 @@ class _Finished:
     stop_reason: str
 
 
-def references(scenario: str, duration: float, bmap, backend: str, registry, cache: dict) -> dict[str, float]:
+def references(scenario: str, duration: float, bmap, backend: str, registry, cache: dict,
+               fidelity: str = "reference") -> dict[str, float]:
     """Scores [fitness units: m for ``distance``] of the tripod preset and of the map's best gait on the intact
-    and on the damaged robot, in ``duration`` [s] episodes on ``backend``: keys ``intact_tripod``,
-    ``damaged_tripod``, ``intact_map_best``, ``damaged_map_best`` (cached per scenario, duration, backend)."""
-    key = f"{scenario}|{duration}|{backend}"
+    and on the damaged robot, in ``duration`` [s] episodes on ``backend`` at its ``fidelity`` profile: keys
+    ``intact_tripod``, ``damaged_tripod``, ``intact_map_best``, ``damaged_map_best`` (cached per scenario,
+    duration, backend and fidelity)."""
+    key = f"{scenario}|{duration}|{backend}|{fidelity}"
     if key in cache:
         return cache[key]
     out = {}
-    base = RunConfig(backend=backend, robot=bmap.robot, duration=duration, control_dt=bmap.control_dt)
+    base = RunConfig(backend=backend, robot=bmap.robot, duration=duration, control_dt=bmap.control_dt,
+                     fidelity=fidelity)
     tripod = registry.get("controller", base.controller)
     from gaitlab.engine.robots import build_robot
 
@@ -203,7 +206,7 @@ def references(scenario: str, duration: float, bmap, backend: str, registry, cac
 
 def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], budget: int, out: str | Path,
               bmap, backend: str = "mujoco", duration: float | None = None, noise: float = 0.0,
-              progress=None, run_report=None) -> dict[str, Any]:
+              progress=None, run_report=None, fidelity: str = "reference") -> dict[str, Any]:
     """Run every scenario x optimizer x seed (resuming unfinished runs) and summarise them -> summary dict.
 
     Args:
@@ -215,11 +218,13 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
         noise: std of servo-command noise [rad] added to every trial (``noise:std=..,seed=<run seed>``), so
             that seeds differ for deterministic searches; 0 for none. The references are scored on the
             nominal (noise-free) robot.
+        fidelity: the engine's fidelity profile of every trial and reference (default: its reference step;
+            ``fine``, MuJoCo at 1 ms, for damages that diverge at 2 ms, such as legs shortened to 30 %).
         run_report: called with each run folder once it is complete (to write its report); ``summary.md``
             links each run's report pages that exist (:mod:`gaitlab.studies.links`; ``links`` of a seed's row).
 
     Returns:
-        ``{"budget", "backend", "map", "noise", "rows"}``; a row per scenario x optimizer with the references
+        ``{"budget", "backend", "fidelity", "map", "noise", "rows"}``; a row per scenario x optimizer with the references
         [m], the medians over seeds and ``per_seed`` (each seed's best-so-far curve [m], shares, evaluations
         and wall time [s] to 90 % / 100 % of its reference, stop reason).
     """
@@ -236,7 +241,7 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
     robot = build_robot(bmap.robot, registry)
 
     def context(rows):  # what the summary records besides its rows: where the map and the trials were scored
-        return {"backend": backend, "map": map_label(bmap.source), "map_backend": bmap.backend,
+        return {"backend": backend, "fidelity": fidelity, "map": map_label(bmap.source), "map_backend": bmap.backend,
                 "map_versions": bmap.versions, "noise": noise, "versions": versions(), "groups": group_summary(rows, robot, budget)}
 
     cache: dict = {}
@@ -245,7 +250,7 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
     done = 0
     for scen in scenarios:
         dur = float(duration) if duration is not None else default_duration(scen, bmap)
-        refs = references(scen, dur, bmap, backend, registry, cache)
+        refs = references(scen, dur, bmap, backend, registry, cache, fidelity)
         for spec in specs:
             per_seed = []
             for seed in seeds:
@@ -255,11 +260,11 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
                 searches_map = registry.get("optimizer", spec.name).searches_map
                 if searches_map:
                     cfg = map_run_config(bmap, scen, gens, seed, backend, dur, extra, dict(spec.options),
-                                         optimizer=spec.name)
+                                         optimizer=spec.name, fidelity=fidelity)
                 else:
                     cfg = RunConfig(backend=backend, optimizer=spec.name, optimizer_config=dict(spec.options),
                                     robot=bmap.robot, scenario=scen, defects=extra, generations=gens, seed=seed,
-                                    duration=dur, control_dt=bmap.control_dt)
+                                    duration=dur, control_dt=bmap.control_dt, fidelity=fidelity)
                 result = _run_one(cfg, path)
                 store = RunStore(path)
                 curve, wall = best_curve(store, dur)
