@@ -34,20 +34,27 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
   one-line summary over the losses above the per-loss table.
 * ``leg-losses-drake``: the same with the trials on Drake, an engine no shipped map was scored on (the
   reality-gap protocol for a map scored on MuJoCo and PyBullet); 45-50 min a map here, beside other work.
-* ``leg-losses-priors`` / ``leg-losses-priors-pybullet``: the 21 losses with IT&E's damage-aware priors (the
-  shipped prior set of the honest map, trained on shortened legs: no leg loss informs its own prior), trials on
-  MuJoCo / PyBullet; run with ``--map hexapod-sincos-honest``. ``leg-losses-priors-stop``: the same on MuJoCo,
-  stopped by the chosen repertoire's GP (``stop_prior=chosen``).
+* ``leg-losses-priors`` / ``leg-losses-priors-mean`` / ``leg-losses-priors-stop``: the 21 losses with IT&E's
+  damage-aware priors (the default map's prior set over the 12 ``prior-training`` damages, legs shortened to
+  30 % and scored on MuJoCo at 1 ms: no leg loss informs its own prior), trials on MuJoCo; the first trial from
+  the intact map / from the mean repertoire / from the mean and stopped by the chosen repertoire's GP; run with
+  ``--map hexapod-sincos-grown --tag grown`` (``TRAIN_PRIORS``).
 * ``leg-losses-loo`` / ``leg-losses-loo-mean`` / ``leg-losses-loo-stop``: the 21 losses with leave-one-out
-  priors (the symmetric map's prior set over the 21 losses, ``leave_out=true``: each run drops every repertoire
+  priors (the map's prior set over the 21 losses, ``leave_out=true``: each run drops every repertoire
   in which one of its lost legs is lost), trials on MuJoCo; the first trial from the intact map / from the mean
   repertoire (``first_prior=mean``) / from the mean and stopped by the chosen repertoire's GP
-  (``stop_prior=chosen``); run with ``--map hexapod-sincos-symmetric --tag symmetric``.
+  (``stop_prior=chosen``); run with ``--map hexapod-sincos-grown --tag grown`` or ``--map
+  hexapod-sincos-symmetric --tag symmetric`` (the maps with such a prior set: ``LOSS_PRIORS``).
+* ``priors-training``: the damage-aware priors on their own training damages, leave-one-out
+  (``leave_out=true``: a run drops every training damage that shares its shortened leg), trials on MuJoCo at
+  1 ms: the runs on which ``benchmarks/ite_stop.py`` chooses the priors' stop rule; run with ``--map
+  hexapod-sincos-grown --tag grown``.
 * ``ite-settings``: the same with Cully et al.'s GP length scale (0.4), with 0.8, and with UCB kappa and
   observation noise each changed from Cully et al.'s values (at length scale 0.4): how much the trials and the
   recovered speed depend on them.
 * ``ite-length-scale``: IT&E with length scales 0.1 to 0.4 on the 12 ``prior-training`` damages (legs shortened
-  to 30 %, never lost), where IT&E's default length scale was chosen: no leg loss informs it.
+  to 30 %, never lost), where IT&E's default length scale was chosen: no leg loss informs it. The trials run on
+  MuJoCo at 1 ms (``fidelity="fine"``): at 2 ms a quarter of them diverge.
 * ``light``: the study's light damage from the tripod, 32 evaluations, 10 s: GA (the study's, uniform and
   single-point crossover), random search, CMA-ES, IT&E.
 * ``light-pybullet``: the study's GA and IT&E on the light damage with PyBullet as the engine.
@@ -73,8 +80,13 @@ ROOT = Path(__file__).resolve().parent.parent
 #: The map of the experiments published without a tag: the map scored on MuJoCo alone. The default map
 #: (``hexapod-sincos-grown``) has its tables under the tag ``grown`` (``--map hexapod-sincos-grown --tag grown``).
 MUJOCO_MAP = "hexapod-sincos-duty"
-#: The symmetric map's prior set over the 21 leg losses, for leave-one-out priors (``leave_out=true``).
-LOSS_PRIORS = "hexapod-sincos-symmetric-losses"
+#: The default map's prior set over the training damages (``prior-training``: legs shortened, never lost): the
+#: ``{train_priors}`` of the ``leg-losses-priors*`` experiments.
+TRAIN_PRIORS = {"hexapod-sincos-grown": "hexapod-sincos-grown-training"}
+#: Each shipped map's prior set over the 21 leg losses, for leave-one-out priors (``leave_out=true``): the
+#: ``{loss_priors}`` of the ``leg-losses-loo*`` experiments.
+LOSS_PRIORS = {"hexapod-sincos-symmetric": "hexapod-sincos-symmetric-losses",
+               "hexapod-sincos-grown": "hexapod-sincos-grown-losses"}
 
 EXPERIMENTS = {
     "its": dict(scenarios=["S1", "S2", "S3", "S4"], optimizers=["ite"], budget=20, noise=0.02),
@@ -87,25 +99,28 @@ EXPERIMENTS = {
     "leg-losses-pybullet": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02,
                                 backend="pybullet", table="settings+rows"),
     "leg-losses-drake": dict(scenarios=["all-leg-loss"], optimizers=["ite"], budget=20, noise=0.02, backend="drake"),
-    "leg-losses-priors": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors=hexapod-sincos-honest"], budget=20,
+    "leg-losses-priors": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors={train_priors}"], budget=20,
                               noise=0.02),
-    "leg-losses-priors-stop": dict(scenarios=["all-leg-loss"],
-                                   optimizers=["ite:priors=hexapod-sincos-honest,stop_prior=chosen"], budget=20,
-                                   noise=0.02),
-    "leg-losses-priors-pybullet": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors=hexapod-sincos-honest"],
-                                       budget=20, noise=0.02, backend="pybullet"),
-    "leg-losses-loo": dict(scenarios=["all-leg-loss"], optimizers=[f"ite:priors={LOSS_PRIORS},leave_out=true"],
+    "leg-losses-priors-mean": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors={train_priors},first_prior=mean"],
+                                   budget=20, noise=0.02),
+    "leg-losses-priors-stop": dict(scenarios=["all-leg-loss"], optimizers=[
+        "ite:priors={train_priors},first_prior=mean,stop_prior=chosen"], budget=20, noise=0.02),
+    "leg-losses-loo": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors={loss_priors},leave_out=true"],
                            budget=20, noise=0.02),
     "leg-losses-loo-mean": dict(scenarios=["all-leg-loss"],
-                                optimizers=[f"ite:priors={LOSS_PRIORS},leave_out=true,first_prior=mean"], budget=20,
+                                optimizers=["ite:priors={loss_priors},leave_out=true,first_prior=mean"], budget=20,
                                 noise=0.02),
     "leg-losses-loo-stop": dict(scenarios=["all-leg-loss"], optimizers=[
-        f"ite:priors={LOSS_PRIORS},leave_out=true,first_prior=mean,stop_prior=chosen"], budget=20, noise=0.02),
+        "ite:priors={loss_priors},leave_out=true,first_prior=mean,stop_prior=chosen"], budget=20, noise=0.02),
+    "priors-training": dict(scenarios=["prior-training"], optimizers=[
+        "ite:priors={train_priors},leave_out=true,first_prior=mean"], budget=20, noise=0.02, table="training",
+        fidelity="fine"),
     "ite-settings": dict(scenarios=["all-leg-loss"], optimizers=[
         "ite:length_scale=0.4", "ite:length_scale=0.2", "ite:length_scale=0.8", "ite:length_scale=0.4,kappa=0.3",
         "ite:length_scale=0.4,noise=0.01"], budget=20, noise=0.02, table="settings"),
     "ite-length-scale": dict(scenarios=["prior-training"], optimizers=[
-        f"ite:length_scale={v}" for v in ("0.1", "0.2", "0.3", "0.4")], budget=20, noise=0.02, table="training"),
+        f"ite:length_scale={v}" for v in ("0.1", "0.2", "0.3", "0.4")], budget=20, noise=0.02, table="training",
+        fidelity="fine"),
     "light": dict(scenarios=["study-light"], optimizers=["ga", "ga:crossover=single-point", "random:pop_size=8",
                                                         "cmaes:pop_size=8", "ite"],
                   budget=32, noise=0.0),
@@ -148,10 +163,11 @@ def main(argv=None) -> int:
             from gaitlab.studies.adapt import markdown_table
 
             sys.stdout.write(markdown_table(summary["rows"]))
-            # the shipped leave-one-out prior set with the map it was made for
-            loo = run_bench(["S1"], [f"ite:priors={LOSS_PRIORS},leave_out=true"], [0], 2, out / "loo",
-                            load_map("hexapod-sincos-symmetric"))
-            sys.stdout.write(markdown_table(loo["rows"]))
+            # each shipped leave-one-out prior set with the map it was made for
+            for name, priors in LOSS_PRIORS.items():
+                loo = run_bench(["S1"], [f"ite:priors={priors},leave_out=true"], [0], 2, out / f"loo-{name}",
+                                load_map(name))
+                sys.stdout.write(markdown_table(loo["rows"]))
         finally:
             shutil.rmtree(out, ignore_errors=True)
         return 0
@@ -160,6 +176,15 @@ def main(argv=None) -> int:
         optimizers = exp["optimizers"]
         if args.optimizers:
             optimizers = _tables.names(args.optimizers, optimizers, "--optimizers", f"optimizer of {name!r}")
+        for slot, sets, what in (("{loss_priors}", LOSS_PRIORS, "over the 21 leg losses"),
+                                 ("{train_priors}", TRAIN_PRIORS, "over the training damages")):
+            if not any(slot in o for o in optimizers):
+                continue
+            if args.map not in sets:
+                print(f"adaptation.py: error: {name!r} needs a map with a prior set {what} "
+                      f"(--map {' or '.join(sets)}), not {args.map!r}", file=sys.stderr)
+                return 2
+            optimizers = [o.replace(slot, sets[args.map]) for o in optimizers]
         optimizers = [with_options(o, args.ite_opt) for o in optimizers]
         scenarios = [s.name for item in exp["scenarios"] for s in expand(item)]
         label = f"{name}-{args.tag}" if args.tag else name
@@ -173,7 +198,8 @@ def main(argv=None) -> int:
 
         try:
             summary = run_bench(scenarios, optimizers, list(range(args.seeds)), exp["budget"], target, bmap,
-                                backend=exp.get("backend", "mujoco"), noise=exp["noise"], progress=progress)
+                                backend=exp.get("backend", "mujoco"), noise=exp["noise"], progress=progress,
+                                fidelity=exp.get("fidelity", "reference"))
         except ConfigError as exc:  # a run folder it cannot reuse (other settings, other plugin defaults)
             print(f"adaptation.py: error: {exc}", file=sys.stderr)
             return 2

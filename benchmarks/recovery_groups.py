@@ -23,19 +23,26 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "MuJoCo map, other length scales, MuJoCo trials=docs/bench/leg-losses-ls-sweep.json",
          "MuJoCo map, Cully et al.'s length scale, MuJoCo trials=docs/bench/leg-losses-ls04.json",
          "honest map, MuJoCo trials=docs/bench/leg-losses-honest.json",
-         "honest map + priors, MuJoCo trials=docs/bench/leg-losses-priors.json",
-         "honest map + priors, stop by the chosen repertoire, MuJoCo trials=docs/bench/leg-losses-priors-stop.json",
+         "default map (grown) + priors trained on shortened legs, MuJoCo trials=docs/bench/leg-losses-priors-grown.json",
+         "default map (grown) + priors trained on shortened legs, first trial from the mean, MuJoCo trials="
+         "docs/bench/leg-losses-priors-mean-grown.json",
+         "default map (grown) + priors trained on shortened legs, first trial from the mean, stop by the chosen "
+         "repertoire, MuJoCo trials=docs/bench/leg-losses-priors-stop-grown.json",
          "symmetric map + leave-one-out priors, MuJoCo trials=docs/bench/leg-losses-loo-symmetric.json",
          "symmetric map + leave-one-out priors, first trial from the mean, MuJoCo trials="
          "docs/bench/leg-losses-loo-mean-symmetric.json",
          "symmetric map + leave-one-out priors, first trial from the mean, stop by the chosen repertoire, MuJoCo trials="
          "docs/bench/leg-losses-loo-stop-symmetric.json",
+         "default map (grown) + leave-one-out priors, MuJoCo trials=docs/bench/leg-losses-loo-grown.json",
+         "default map (grown) + leave-one-out priors, first trial from the mean, MuJoCo trials="
+         "docs/bench/leg-losses-loo-mean-grown.json",
+         "default map (grown) + leave-one-out priors, first trial from the mean, stop by the chosen repertoire, "
+         "MuJoCo trials=docs/bench/leg-losses-loo-stop-grown.json",
          "default map (grown), PyBullet trials=docs/bench/leg-losses-pybullet-grown.json",
          "symmetric map, PyBullet trials=docs/bench/leg-losses-pybullet-symmetric.json",
          "MuJoCo map, PyBullet trials=docs/bench/leg-losses-pybullet.json",
          "MuJoCo map, Cully et al.'s length scale, PyBullet trials=docs/bench/leg-losses-pybullet-ls04.json",
          "honest map, PyBullet trials=docs/bench/leg-losses-pybullet-honest.json",
-         "honest map + priors, PyBullet trials=docs/bench/leg-losses-priors-pybullet.json",
          "default map (grown), Drake trials=docs/bench/leg-losses-drake-grown.json",
          "symmetric map, Drake trials=docs/bench/leg-losses-drake-symmetric.json",
          "MuJoCo map, Drake trials=docs/bench/leg-losses-drake.json",

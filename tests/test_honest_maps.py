@@ -368,6 +368,22 @@ def test_leave_one_out_priors_drop_every_damage_that_shares_a_lost_leg_with_the_
                              IntelligentTrialAndError.training_damages({"priors": str(full)}), "ite")
 
 
+def test_the_shipped_training_priors_are_the_default_maps_elites_under_shortened_legs_at_1_ms():
+    """The damage-aware prior set of the default map: its 1,000 best elites under the 12 ``prior-training``
+    damages, played on MuJoCo at 1 ms (at 2 and 5 ms shortened legs diverge), none of them a flip for most."""
+    from gaitlab.engine.scenarios import expand
+    from gaitlab.optimizers.maps import DEFAULT_MAP
+    from gaitlab.optimizers.priors import load_priors
+
+    ps, bmap = load_priors("hexapod-sincos-grown-training"), load_map(None)
+    assert bmap.source.endswith(DEFAULT_MAP) and ps.map_digest == bmap.digest() and ps.backend == "mujoco@fine"
+    assert list(ps.labels) == [s.name for s in expand("prior-training")]
+    assert np.array_equal(ps.rows, np.argsort(-bmap.objectives, kind="stable")[:1000])
+    assert np.isfinite(ps.objectives).all() and ps.versions.get("mujoco")
+    # a diverged episode scores as a flip (-10): under every damage most elites walk instead
+    assert (np.mean(ps.objectives <= -10, axis=1) < 0.5).all()
+
+
 @pytest.mark.parametrize("map_name", ["hexapod-sincos-symmetric", "hexapod-sincos-grown"])
 def test_the_shipped_leave_one_out_priors_are_their_maps_elites_under_the_21_losses(map_name):
     from gaitlab.engine.scenarios import expand
