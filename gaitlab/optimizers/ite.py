@@ -235,7 +235,13 @@ class IntelligentTrialAndError(Optimizer):
         # the stop's bar: the best performance the intact map's GP (plain IT&E's bar) or the chosen
         # repertoire's GP still predicts
         bar = 0 if self.config.stop_prior == "intact" else self.prior_choice
-        self._last["max_predicted"] = float(self._gp(bar).predict()[0].max()) * self.trial_duration
+        self._last["max_predicted"] = self.best_prediction(bar)
+
+    def best_prediction(self, prior: int | None = None) -> float:
+        """The best performance, in trial score units [m over the trial], that the GP of repertoire ``prior``
+        (an index into :attr:`prior_labels`; default: the one in use) predicts after the trials so far: the
+        stop's bar is ``alpha`` of it."""
+        return float(self._gp(prior).predict()[0].max()) * self.trial_duration
 
     def generation_metrics(self) -> dict:
         return {k: v for k, v in self._last.items() if k != "row"}

@@ -1,0 +1,176 @@
+"""IT&E's stop rules replayed on finished benchmark runs: how many trials each rule would have played.
+
+    python benchmarks/ite_stop.py bench-results/priors-training-grown            # choose a rule here
+    python benchmarks/ite_stop.py bench-results/leg-losses-priors-mean-grown --rules chosen@0.9
+    python benchmarks/ite_stop.py --quick                                         # CI: a 3-trial bench
+
+IT&E's stop does not change which trials it plays, only when it ends: a run played to its cap holds every
+shorter run. Each run folder of a ``gaitlab bench adapt`` (``BENCH/runs/*/*``) is replayed with gaitlab's own
+``ite`` optimizer, built as the run built it (its map, its priors, what it left out): every recorded trial is
+asked again, checked to be the very gait the run played, and told its recorded score; after each trial every
+rule is asked whether it would stop. A rule is ``intact@A`` (stop once the best trial reaches ``A`` of the best
+performance the intact map's GP predicts: plain IT&E's rule at A = 0.9) or ``chosen@A`` (the GP of the
+repertoire in use, ``stop_prior=chosen``). A rule that would go on past a run's last trial (the run stopped
+earlier by its own rule) is counted at the cap with the run's best, and reported as *censored*.
+
+The table gives, per rule, the median trials, the runs ending at or above 90 % of the intact tripod and the
+median share of it; with ``--groups`` by Cully et al.'s groups S1-S4 (the 21 leg losses). A rule chosen here
+must be chosen on training damages, never on the damages it is then reported on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+#: The rules replayed by default.
+RULES = ("intact@0.9", "intact@0.8", "intact@0.7", "chosen@1.0", "chosen@0.95", "chosen@0.9", "chosen@0.8")
+
+
+def parse_rule(rule: str) -> tuple[str, float]:
+    """``"chosen@0.9"`` -> ("chosen", 0.9); refuses anything else in one line."""
+    bar, _, alpha = rule.partition("@")
+    try:
+        value = float(alpha)
+    except ValueError:
+        value = float("nan")
+    if bar not in ("intact", "chosen") or not 0 < value <= 1:
+        raise SystemExit(f"ite_stop.py: error: a rule is intact@A or chosen@A with 0 < A <= 1, not {rule!r}")
+    return bar, value
+
+
+def replay(run: Path, rules: list[str], registry) -> dict:
+    """One run folder replayed: ``{"scenario", "seed", "played", "stops": rule -> trial or None, "best": (n,)
+    best-so-far [m]}`` (None: the rule would not have stopped within the recorded trials)."""
+    from gaitlab.engine.robots import build_robot
+    from gaitlab.runs.build import make_optimizer
+    from gaitlab.runs.config import RunConfig
+    from gaitlab.runs.store import RunStore
+
+    store = RunStore(run)
+    cfg = RunConfig.from_dict(store.read_config())
+    if cfg.optimizer != "ite":
+        raise SystemExit(f"ite_stop.py: error: {str(run)!r} is a run of {cfg.optimizer!r}, not of ite")
+    controller = registry.get("controller", cfg.controller)(build_robot(cfg.robot, registry), cfg.controller_config)
+    opt = make_optimizer(cfg, registry, controller)
+    metrics = store.read_metrics()
+    stops: dict[str, int | None] = {r: None for r in rules}
+    best, measured = [], []
+    for t, m in enumerate(metrics, start=1):
+        params = opt.ask()
+        if opt.generation_metrics().get("cell") != m["cell"]:
+            raise SystemExit(f"ite_stop.py: error: the replay of {str(run)!r} asks cell "
+                             f"{opt.generation_metrics().get('cell')} at trial {t}, the run played {m['cell']}")
+        duration = float(m.get("duration_s", opt.trial_duration))
+        opt.episode_duration(duration)
+        opt.tell(params, np.array([m["measured"]]), info={"duration": duration})
+        measured.append(float(m["measured"]))
+        best.append(max(measured))
+        for rule in rules:
+            bar, alpha = parse_rule(rule)
+            if stops[rule] is None and best[-1] > 0 and best[-1] >= alpha * opt.best_prediction(
+                    0 if bar == "intact" else None):
+                stops[rule] = t
+    return {"scenario": cfg.scenario, "seed": cfg.seed, "played": len(metrics), "stops": stops, "best": best,
+            "budget": cfg.generations}
+
+
+def outcome(run: dict, rule: str) -> tuple[int, float, bool]:
+    """(trials, best [m], censored) of ``run`` under ``rule``."""
+    stop = run["stops"][rule]
+    if stop is not None:
+        return stop, run["best"][stop - 1], False
+    return run["budget"], run["best"][-1], run["played"] < run["budget"]
+
+
+def replay_bench(bench: Path, rules: list[str]) -> list[dict]:
+    """Every run of the benchmark folder ``bench`` replayed, with its scenario's intact tripod [m]."""
+    from gaitlab.engine.registry import get_registry
+
+    summary = json.loads((bench / "summary.json").read_text())
+    tripod = {r["scenario"]: r["intact_tripod"] for r in summary["rows"]}
+    registry = get_registry()
+    runs = []
+    for cfg in sorted(bench.glob("runs/*/*/config.json")):
+        run = replay(cfg.parent, rules, registry)
+        run["tripod"] = tripod[run["scenario"]]
+        runs.append(run)
+    if not runs:
+        raise SystemExit(f"ite_stop.py: error: {str(bench)!r} holds no run folders (runs/*/*)")
+    return runs
+
+
+def table(runs: list[dict], rules: list[str], groups: bool) -> str:
+    """The rules side by side (per group S1-S4 with ``groups``)."""
+    from gaitlab.engine.robots import build_robot
+    from gaitlab.studies.adapt import GROUPS, loss_group
+
+    robot = build_robot("hexapod")
+    parts = [("all", runs)]
+    if groups:
+        parts += [(g, [r for r in runs if loss_group(r["scenario"], robot) == g]) for g in GROUPS]
+    lines = ["| rule | runs | median trials | runs >= 90 % of tripod | median share of intact tripod | censored |",
+             "|---|---|---|---|---|---|"]
+    for rule in rules:
+        for name, mine in parts:
+            if not mine:
+                continue
+            out = [outcome(r, rule) for r in mine]
+            hit = sum(b >= 0.9 * r["tripod"] for (_, b, _), r in zip(out, mine))
+            share = np.median([b / r["tripod"] for (_, b, _), r in zip(out, mine)])
+            label = rule if name == "all" else f"{rule}, {name}"
+            lines.append(f"| `{label}` | {len(mine)} | {np.median([t for t, _, _ in out]):g} | {hit}/{len(mine)} "
+                         f"({100 * hit / len(mine):.0f} %) | {100 * share:.0f} % | {sum(c for _, _, c in out)} |")
+    return "\n".join(lines) + "\n"
+
+
+def quick() -> int:
+    """A 3-trial IT&E bench on S1 (one seed), replayed: its own rule must stop where the run stopped."""
+    from gaitlab.optimizers.maps import load_map
+    from gaitlab.studies.adapt import run_bench
+
+    out = Path(tempfile.mkdtemp(prefix="gaitlab-ite-stop-"))
+    try:
+        run_bench(["S1"], ["ite"], [0], 3, out, load_map(None), noise=0.02)
+        runs = replay_bench(out, ["intact@0.9", "chosen@0.9"])
+        for run in runs:
+            if run["stops"]["intact@0.9"] not in (run["played"], None):
+                print(f"ite_stop.py: the replay stops at {run['stops']['intact@0.9']}, the run at {run['played']}",
+                      file=sys.stderr)
+                return 1
+        sys.stdout.write(table(runs, ["intact@0.9", "chosen@0.9"], groups=False))
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("benches", nargs="*", help="benchmark folders of gaitlab bench adapt (IT&E runs)")
+    ap.add_argument("--rules", default=",".join(RULES), help="rules, comma-separated (intact@A, chosen@A)")
+    ap.add_argument("--groups", action="store_true", help="also by group S1-S4 (the 21 leg losses)")
+    ap.add_argument("--out", default="", help="write every run's stops as JSON here")
+    ap.add_argument("--quick", action="store_true", help="a 3-trial bench made and replayed (CI)")
+    args = ap.parse_args(argv)
+    if args.quick:
+        return quick()
+    if not args.benches:
+        ap.error("give benchmark folders, or --quick")
+    rules = [r for r in args.rules.split(",") if r]
+    for r in rules:
+        parse_rule(r)
+    runs = [run for bench in args.benches for run in replay_bench(Path(bench), rules)]
+    sys.stdout.write(table(runs, rules, args.groups))
+    if args.out:
+        Path(args.out).write_text(json.dumps(runs) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
