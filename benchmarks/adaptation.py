@@ -38,7 +38,8 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
   damage-aware priors (the default map's prior set over the 12 ``prior-training`` damages, legs shortened to
   30 % and scored on MuJoCo at 1 ms: no leg loss informs its own prior), trials on MuJoCo; the first trial from
   the intact map / from the mean repertoire / from the mean and stopped by the chosen repertoire's GP; run with
-  ``--map hexapod-sincos-grown --tag grown`` (``TRAIN_PRIORS``).
+  ``--map hexapod-sincos-grown --tag grown`` (``TRAIN_PRIORS``). ``leg-losses-priors-mean-pybullet``: from the
+  mean, trials on PyBullet (``benchmarks/ite_stop.py`` replays any stop rule on its runs).
 * ``leg-losses-loo`` / ``leg-losses-loo-mean`` / ``leg-losses-loo-stop``: the 21 losses with leave-one-out
   priors (the map's prior set over the 21 losses, ``leave_out=true``: each run drops every repertoire
   in which one of its lost legs is lost), trials on MuJoCo; the first trial from the intact map / from the mean
@@ -105,6 +106,9 @@ EXPERIMENTS = {
                                    budget=20, noise=0.02),
     "leg-losses-priors-stop": dict(scenarios=["all-leg-loss"], optimizers=[
         "ite:priors={train_priors},first_prior=mean,stop_prior=chosen"], budget=20, noise=0.02),
+    "leg-losses-priors-mean-pybullet": dict(scenarios=["all-leg-loss"],
+                                            optimizers=["ite:priors={train_priors},first_prior=mean"], budget=20,
+                                            noise=0.02, backend="pybullet"),
     "leg-losses-loo": dict(scenarios=["all-leg-loss"], optimizers=["ite:priors={loss_priors},leave_out=true"],
                            budget=20, noise=0.02),
     "leg-losses-loo-mean": dict(scenarios=["all-leg-loss"],

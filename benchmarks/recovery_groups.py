@@ -28,6 +28,8 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "docs/bench/leg-losses-priors-mean-grown.json",
          "default map (grown) + priors trained on shortened legs, first trial from the mean, stop by the chosen "
          "repertoire, MuJoCo trials=docs/bench/leg-losses-priors-stop-grown.json",
+         "default map (grown) + priors trained on shortened legs, first trial from the mean, alpha 0.5, MuJoCo "
+         "trials=docs/bench/leg-losses-priors-mean-grown-a05.json",
          "symmetric map + leave-one-out priors, MuJoCo trials=docs/bench/leg-losses-loo-symmetric.json",
          "symmetric map + leave-one-out priors, first trial from the mean, MuJoCo trials="
          "docs/bench/leg-losses-loo-mean-symmetric.json",
@@ -39,6 +41,8 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "default map (grown) + leave-one-out priors, first trial from the mean, stop by the chosen repertoire, "
          "MuJoCo trials=docs/bench/leg-losses-loo-stop-grown.json",
          "default map (grown), PyBullet trials=docs/bench/leg-losses-pybullet-grown.json",
+         "default map (grown) + priors trained on shortened legs, first trial from the mean, PyBullet trials="
+         "docs/bench/leg-losses-priors-mean-pybullet-grown.json",
          "symmetric map, PyBullet trials=docs/bench/leg-losses-pybullet-symmetric.json",
          "MuJoCo map, PyBullet trials=docs/bench/leg-losses-pybullet.json",
          "MuJoCo map, Cully et al.'s length scale, PyBullet trials=docs/bench/leg-losses-pybullet-ls04.json",
