@@ -101,6 +101,18 @@ def _start(cmd, log):
     return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
 
+def _scheduler_address(sched_file: Path, log: Path, timeout: float = 60.0) -> str:
+    """The address in the scheduler file once the scheduler has written all of it (it may exist, empty or half
+    written, before that)."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        try:
+            return json.loads(sched_file.read_text())["address"]
+        except (OSError, ValueError, KeyError):
+            time.sleep(0.2)
+    raise AssertionError(f"no scheduler address in {sched_file} after {timeout:g} s:\n{log.read_text()}")
+
+
 @pytest.mark.slow
 def test_an_honest_build_on_a_real_dask_scheduler_is_bit_identical(honest, tmp_path):
     """``dask scheduler`` and two ``dask worker`` processes (as on a cluster): the same map, byte for byte."""
@@ -112,11 +124,7 @@ def test_an_honest_build_on_a_real_dask_scheduler_is_bit_identical(honest, tmp_p
     log = open(tmp_path / "dask.log", "w")
     procs = [_start([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(sched_file)], log)]
     try:
-        deadline = time.time() + 60
-        while not sched_file.exists() and time.time() < deadline:
-            time.sleep(0.2)
-        assert sched_file.exists(), (tmp_path / "dask.log").read_text()
-        address = json.loads(sched_file.read_text())["address"]
+        address = _scheduler_address(sched_file, tmp_path / "dask.log")
         for _ in range(2):
             procs.append(_start([dask, "worker", "--scheduler-file", str(sched_file), "--nthreads", "1",
                                  "--no-dashboard"], log))
