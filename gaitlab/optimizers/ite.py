@@ -10,10 +10,8 @@ the best trial reaches ``alpha`` (90 %) of the best predicted performance, or wh
 
 One generation = one trial = one episode (B = 1). The GP works in speed [m/s], as in the paper, whose
 hyperparameters are the defaults (Matern 5/2, noise variance 0.001, kappa 0.05, alpha 0.9) but for the
-length scale: 0.2 descriptor units, not the paper's 0.4, chosen on the training damages of the damage-aware
-priors (legs shortened, never lost; docs/benchmarks.md), on which it ends 96 % of the MuJoCo map's runs at 90 %
-of the intact tripod against 51 % at 0.4 (trials at 2 ms) and all of the default map's (trials at 1 ms). The
-map's distances are divided by its episode length, a trial's score by the trial's, so trials may be longer than
+length scale: 0.2 descriptor units, not the paper's 0.4 (docs/benchmarks.md, "IT&E's length scale": over the
+21 leg losses it ends 94 % of the default map's runs at 90 % of the intact tripod, 0.3 80 %). The map's distances are divided by its episode length, a trial's score by the trial's, so trials may be longer than
 the map's episodes (the study's 10 s against a 5 s map).
 Predictions are reported in the trial's score units (speed x trial length).
 
