@@ -62,8 +62,10 @@ def test_run_with_an_unstable_robot_completes_with_failures_counted(tmp_path, en
 
 
 def test_absurd_timestep_run_completes_on_the_command_line(tmp_path):
+    """A 50 ms step with MuJoCo's sub-steps off (they would integrate it at 5 ms: tests/test_stiff_servos.py)."""
     out = tmp_path / "run"
     proc = subprocess.run([sys.executable, "-m", "gaitlab", "run", "--timestep", "0.05", "--control-dt", "0.05",
+                           "--backend-opt", "servo_step_limit=0",
                            "--generations", "2", "--pop-size", "8", "--init", "random", "--duration", "1",
                            "--out", str(out)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr

@@ -82,6 +82,14 @@ class MujocoConfig:
         impratio: ratio of frictional to normal constraint impedance (gaitlab's 10; MuJoCo's default 1).
         contact_steps: the robot geoms' contact time constant in physics steps (solref[0] = contact_steps x
             timestep; gaitlab's 2: stiff foot contacts).
+        servo_step_limit: the largest ``omega h`` a robot is integrated with, where omega [rad/s] is the
+            natural frequency of its stiffest servo mode (:func:`servo_frequency`) and h the physics step.
+            MuJoCo's semi-implicit Euler step treats the servos' damping implicitly but their stiffness
+            explicitly, and diverges past ``omega h = 2``: a leg shortened to 30 % (omega ~1,030 rad/s) does so
+            at 2 ms. A robot above the limit is integrated in k equal sub-steps of ``timestep`` (the smallest
+            k that brings it under; its contacts' time constant shrinks with the step, exactly as a model
+            built at ``timestep / k`` has them), so its episodes are those of a backend built at that step;
+            a robot under it (the intact hexapod: 0.41 at 2 ms, 1.03 at 5 ms) is untouched. 0: never divide.
     """
 
     timestep: float = 0.002
@@ -92,6 +100,7 @@ class MujocoConfig:
     cone: str = "elliptic"
     impratio: float = 10.0
     contact_steps: float = 2.0
+    servo_step_limit: float = 1.1
 
     def __post_init__(self):
         if not 0 < self.timestep <= 0.05:
@@ -104,22 +113,83 @@ class MujocoConfig:
             raise ValueError(f"cone must be 'elliptic' or 'pyramidal', got {self.cone!r}")
         if not self.impratio >= 1 or not self.contact_steps >= 2:
             raise ValueError("impratio must be >= 1 and contact_steps >= 2 (MuJoCo clamps solref below 2 steps)")
+        if not 0 <= self.servo_step_limit < 2:
+            raise ValueError(f"servo_step_limit must be in [0, 2) (0: off; the step diverges at 2), got "
+                             f"{self.servo_step_limit}")
 
-    def mjcf_options(self) -> dict:
-        """The keyword arguments of :func:`gaitlab.robots.mjcf.build_mjcf` these options fix."""
-        return {"timestep": self.timestep, "solver_iterations": self.solver_iterations, "cone": self.cone,
+    def mjcf_options(self, divide: int = 1) -> dict:
+        """The keyword arguments of :func:`gaitlab.robots.mjcf.build_mjcf` these options fix, for a model
+        integrated in ``divide`` sub-steps of ``timestep``."""
+        return {"timestep": self.timestep / divide, "solver_iterations": self.solver_iterations, "cone": self.cone,
                 "impratio": self.impratio, "contact_steps": self.contact_steps}
+
+
+def servo_frequency(model, data) -> tuple[float, str]:
+    """The natural frequency of a compiled robot's stiffest servo mode, in the pose of ``data``.
+
+    The position servos (actuators with an affine bias ``-kp q``) make a stiffness K = diag(kp gear^2) on the
+    joints they drive; with M the joints' block of the joint-space inertia (``mj_fullM``, base held), the
+    modes solve K v = omega^2 M v. Armature enters M, so it lowers omega.
+
+    Args:
+        model, data: ``mujoco.MjModel`` and an ``MjData`` after ``mj_forward`` (the pose to linearise at).
+
+    Returns:
+        (omega [rad/s], name of the joint that moves most in that mode); (0.0, "") for a robot without
+        position servos.
+    """
+    import mujoco
+
+    dofs, kp = [], []
+    for a in range(model.nu):
+        stiffness = -float(model.actuator_biasprm[a, 1]) * float(model.actuator_gear[a, 0]) ** 2
+        if model.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT or stiffness <= 0:
+            continue
+        dofs.append(int(model.jnt_dofadr[model.actuator_trnid[a, 0]]))
+        kp.append(stiffness)
+    if not dofs:
+        return 0.0, ""
+    full = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, full)
+    m = full[np.ix_(dofs, dofs)]
+    # K v = w^2 M v with K diagonal: the symmetric form K^-1/2 M K^-1/2 u = w^-2 u
+    s = 1.0 / np.sqrt(np.asarray(kp))
+    lam, vec = np.linalg.eigh(s[:, None] * m * s[None, :])
+    k = int(np.argmin(lam))
+    joint = int(np.argmax(np.abs(s * vec[:, k])))
+    jid = int(model.dof_jntid[dofs[joint]])
+    return float(1.0 / np.sqrt(lam[k])), model.joint(jid).name
+
+
+#: Most MuJoCo sub-steps a physics step is divided into (a robot that needs more, such as servo gains a
+#: thousand times too high, is integrated at ``timestep / MAX_DIVIDE`` and may still diverge: flagged).
+MAX_DIVIDE = 32
+
+
+def step_divisions(omega: float, timestep: float, limit: float) -> int:
+    """Sub-steps of ``timestep`` [s] that keep ``omega`` [rad/s] x sub-step at or under ``limit`` (1 when it
+    already is, or when ``limit`` is 0; at most :data:`MAX_DIVIDE`)."""
+    if limit <= 0 or omega * timestep <= limit:
+        return 1
+    return min(MAX_DIVIDE, int(np.ceil(omega * timestep / limit - 1e-9)))
 
 
 @dataclass
 class MujocoModel:
-    """A compiled robot: the dm-control Physics, its raw MjModel and the initial state."""
+    """A compiled robot: the dm-control Physics, its raw MjModel and the initial state.
+
+    ``divide``: MuJoCo steps per physics step of the backend (``model.opt.timestep`` is ``timestep / divide``);
+    ``servo_omega`` [rad/s] and ``servo_joint``: the robot's stiffest servo mode that set it
+    (:func:`servo_frequency`)."""
 
     robot: RobotSpec
     physics: object  # dm_control.mjcf.Physics
     model: object  # mujoco.MjModel
     initial_state: np.ndarray  # (nstate,)
     layout: dict
+    divide: int = 1
+    servo_omega: float = 0.0
+    servo_joint: str = ""
 
 
 class MujocoBackend(Backend):
@@ -178,37 +248,56 @@ class MujocoBackend(Backend):
         return self.config.timestep
 
     # ---------------------------------------------------------------------------- build
-    def build(self, robot: RobotSpec) -> MujocoModel:
+    def build(self, robot: RobotSpec, divide: int | None = None) -> MujocoModel:
+        """Compile ``robot``, integrated in ``divide`` MuJoCo steps per physics step (None: as many as
+        ``servo_step_limit`` asks for, :func:`step_divisions`)."""
         from gaitlab.robots.imported import ImportedRobot
 
-        if isinstance(robot, ImportedRobot):
-            return self._build_imported(robot)
-        from gaitlab.robots.mjcf import import_dm_control
+        compile_ = self._compile_imported if isinstance(robot, ImportedRobot) else self._compile
+        built = compile_(robot, divide or 1)
+        if divide is None:
+            divide = step_divisions(built.servo_omega, self.config.timestep, self.config.servo_step_limit)
+            if divide > 1:
+                built = compile_(robot, divide)
+        return built
 
-        import_dm_control()
-        from dm_control import mjcf
-
+    def _finish(self, robot, model, physics, divide: int, set_pose) -> MujocoModel:
+        """The model's initial state (``set_pose(model, data)`` puts the robot in its initial pose) and its
+        stiffest servo mode."""
         mujoco = self._mujoco
-        root = build_mjcf(robot, **self.config.mjcf_options())
-        physics = mjcf.Physics.from_mjcf_model(root)
-        model = physics.model.ptr
         # A diverging step must stay visible: MuJoCo's default auto-reset would put the robot back to its
         # initial pose mid-episode (an unstable episode would then score like a robot that stood still);
         # with it off the state keeps the NaN / huge values and the Rollout flags the episode (_diverged).
         model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         data = mujoco.MjData(model)
         mujoco.mj_resetData(model, data)
-        q0 = robot.initial_joint_angles()[robot.joint_present]
-        for name, value in zip(np.array(robot.joint_names)[robot.joint_present], q0):
-            data.qpos[model.joint(name).qposadr[0]] = value
+        set_pose(model, data)
         mujoco.mj_forward(model, data)
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         state = np.empty(mujoco.mj_stateSize(model, spec))
         mujoco.mj_getState(model, data, state, spec)
+        omega, joint = servo_frequency(model, data)
         return MujocoModel(robot=robot, physics=physics, model=model, initial_state=state,
-                           layout=sensor_layout(robot))
+                           layout=sensor_layout(robot), divide=int(divide), servo_omega=omega, servo_joint=joint)
 
-    def _build_imported(self, robot) -> MujocoModel:
+    def _compile(self, robot: RobotSpec, divide: int):
+        from gaitlab.robots.mjcf import import_dm_control
+
+        import_dm_control()
+        from dm_control import mjcf
+
+        root = build_mjcf(robot, **self.config.mjcf_options(divide))
+        physics = mjcf.Physics.from_mjcf_model(root)
+        q0 = robot.initial_joint_angles()[robot.joint_present]
+        names = np.array(robot.joint_names)[robot.joint_present]
+
+        def pose(model, data):
+            for name, value in zip(names, q0):
+                data.qpos[model.joint(name).qposadr[0]] = value
+
+        return self._finish(robot, physics.model.ptr, physics, divide, pose)
+
+    def _compile_imported(self, robot, divide: int):
         """Compile a robot imported from a model file (:func:`gaitlab.robots.imported_mujoco.mujoco_spec`)."""
         from gaitlab.robots.mjcf import import_dm_control
 
@@ -218,32 +307,37 @@ class MujocoBackend(Backend):
         from gaitlab.api.errors import ConfigError
         from gaitlab.robots.imported_mujoco import mujoco_spec
 
-        mujoco = self._mujoco
-        spec = mujoco_spec(robot, timestep=self.config.timestep, solver_iterations=self.config.solver_iterations)
+        spec = mujoco_spec(robot, timestep=self.config.timestep / divide,
+                           solver_iterations=self.config.solver_iterations)
         try:
             model = spec.compile()
         except Exception as exc:
             raise ConfigError(f"mujoco cannot compile {robot.path}: {' '.join(str(exc).split())}") from exc
-        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-        data = mujoco.MjData(model)
-        mujoco.mj_resetData(model, data)
-        for name, value in zip(robot.file_joint_names, robot.initial_joint_angles()):
-            data.qpos[model.joint(name).qposadr[0]] = value
-        mujoco.mj_forward(model, data)
-        kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        state = np.empty(mujoco.mj_stateSize(model, kind))
-        mujoco.mj_getState(model, data, state, kind)
-        physics = Physics.from_model(wrapper.MjModel(model))
-        return MujocoModel(robot=robot, physics=physics, model=model, initial_state=state,
-                           layout=sensor_layout(robot))
+
+        def pose(model, data):
+            for name, value in zip(robot.file_joint_names, robot.initial_joint_angles()):
+                data.qpos[model.joint(name).qposadr[0]] = value
+
+        built = self._finish(robot, model, None, divide, pose)
+        built.physics = Physics.from_model(wrapper.MjModel(model))
+        return built
+
+    def model_approximations(self, model: MujocoModel) -> tuple[str, ...]:
+        """A model integrated in sub-steps says so (its episodes are those of a backend at the smaller step)."""
+        if model.divide == 1:
+            return ()
+        h = self.config.timestep
+        return (f"integrated at {h / model.divide * 1e3:.3g} ms ({model.divide} sub-steps of the {h * 1e3:.3g} ms "
+                f"step): the stiffest servo mode ({model.servo_joint}, {model.servo_omega:.0f} rad/s) would make "
+                f"omega h = {model.servo_omega * h:.2f}, over servo_step_limit {self.config.servo_step_limit}",)
 
     def model_mass(self, model: MujocoModel) -> float:
         """Total mass of the compiled robot [kg] (what MuJoCo simulates; the floor has none)."""
         return float(np.sum(model.model.body_mass))
 
     def xml(self, robot: RobotSpec) -> str:
-        """The MJCF text this backend compiles for ``robot``."""
-        return build_mjcf(robot, **self.config.mjcf_options()).to_xml_string()
+        """The MJCF text this backend compiles for ``robot`` (at the step it integrates it with)."""
+        return build_mjcf(robot, **self.config.mjcf_options(self.build(robot).divide)).to_xml_string()
 
     # -------------------------------------------------------------------------- rollout
     def _thread_data(self, model: MujocoModel):
@@ -265,9 +359,11 @@ class MujocoBackend(Backend):
         robot = model.robot
         if targets.ndim != 3 or targets.shape[2] != robot.n_joints:
             raise ValueError(f"targets must be (B, T, {robot.n_joints}), got {targets.shape}")
-        n_sub = self.substeps(control_dt)
         k_fault = self.fault_step(fault, control_dt, targets.shape[1])
         after = self._fault_model(model, fault.robot) if k_fault is not None else None
+        if after is not None and after.divide != model.divide:  # both phases at the finer of their steps
+            model = self._divided(model, after.divide)
+        n_sub = self.substeps(control_dt) * model.divide  # MuJoCo steps per control step
         chunk = self.config.chunk
         starts = range(0, targets.shape[0], chunk)
 
@@ -286,15 +382,28 @@ class MujocoBackend(Backend):
         return _join(parts, targets.shape[0])
 
     def _fault_model(self, model: MujocoModel, robot: RobotSpec) -> MujocoModel:
-        """The model of the robot after a mid-episode fault (cached on the model it follows)."""
+        """The model of the robot after a mid-episode fault (cached on the model it follows), integrated in
+        at least as many sub-steps as ``model``."""
         cache = model.__dict__.setdefault("_fault_cache", {})
         if robot not in cache:
             after = self.build(robot)
+            if after.divide < model.divide:
+                after = self.build(robot, model.divide)
             if after.model.nq != model.model.nq or after.model.nu != model.model.nu:
                 raise ValueError("a fault must keep the robot's structure")
             cache.clear()
             cache[robot] = after
         return cache[robot]
+
+    def _divided(self, model: MujocoModel, divide: int) -> MujocoModel:
+        """``model``'s robot integrated in ``divide`` sub-steps (cached on ``model``, with its fault models)."""
+        cache = model.__dict__.setdefault("_divided_cache", {})
+        if divide not in cache:
+            finer = self.build(model.robot, divide)
+            finer.__dict__["_fault_cache"] = {r: m for r, m in model.__dict__.get("_fault_cache", {}).items()
+                                              if m.divide == divide}
+            cache[divide] = finer
+        return cache[divide]
 
     def _play(self, model: MujocoModel, initial: np.ndarray, control: np.ndarray,
               spec: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -314,7 +423,7 @@ class MujocoBackend(Backend):
         xfrc = np.zeros((n, m.nbody, 6))
         torso = m.body("torso").id
         for push in pushes:
-            first, last = push.steps(self.config.timestep)
+            first, last = push.steps(float(m.opt.timestep))
             xfrc[max(first, 0):max(min(last, n), 0), torso, :3] += np.asarray(push.force, dtype=float)
         wrench = np.broadcast_to(xfrc.reshape(1, n, -1), (b, n, m.nbody * 6))
         spec = int(mj.mjtState.mjSTATE_CTRL) | int(mj.mjtState.mjSTATE_XFRC_APPLIED)
@@ -333,6 +442,7 @@ class MujocoBackend(Backend):
         control = np.concatenate([control, control[:, -1:]], axis=1)
         initial = np.broadcast_to(model.initial_state, (b, model.initial_state.size))
         spec = None
+        h = float(model.model.opt.timestep)
         if pushes:
             control, spec = self._with_pushes(model, control, pushes)
         if early_stop:
@@ -340,14 +450,14 @@ class MujocoBackend(Backend):
             sens, diverged = self._play_stopping(model, after, cut, initial, control, spec, n_sub)
         elif k_fault is None:
             state, sens = self._play(model, initial, control, spec)
-            diverged = self._diverged(initial, state)
+            diverged = self._diverged(initial, state, h)
         else:  # the damaged model continues from the state the intact one reached
             cut = k_fault * n_sub
             state, sens_a = self._play(model, initial, np.ascontiguousarray(control[:, :cut]), spec)
-            diverged = self._diverged(initial, state)
+            diverged = self._diverged(initial, state, h)
             initial = np.ascontiguousarray(state[:, -1])
             state, sens_b = self._play(after, initial, np.ascontiguousarray(control[:, cut:]), spec)
-            diverged |= self._diverged(initial, state)
+            diverged |= self._diverged(initial, state, h)
             sens = np.concatenate([sens_a, sens_b], axis=1)
         sens = sens[:, n_sub::n_sub]  # the state at the end of each control step: (B, T, S)
         return self._to_rollout(model, sens, b, t_ctrl, n_j, control_dt, diverged)
@@ -370,7 +480,7 @@ class MujocoBackend(Backend):
             episode's later rows repeat its last played row (it stays flipped).
         """
         b, n, _ = control.shape
-        seg = max(1, round(self.config.stop_interval / (n_sub * self.config.timestep))) * n_sub
+        seg = max(1, round(self.config.stop_interval / (n_sub * float(model.model.opt.timestep)))) * n_sub
         bounds = sorted(set(range(0, n, seg)) | {n} | ({cut} if cut else set()))
         quat = model.layout["base_quat"]
         sens = np.empty((b, n, model.model.nsensordata))
@@ -394,7 +504,7 @@ class MujocoBackend(Backend):
                 # the checked call's work without its per-call checks and copies: shapes are right by construction
                 player.rollout([m.model], [data], state, control[e:e + 1, a:z], control_spec=spec, skip_checks=True,
                                nstep=z - a, initial_warmstart=warm, state=st, sensordata=sens[e:e + 1, a:z])
-                diverged[e] |= self._diverged(state, st)[0]
+                diverged[e] |= self._diverged(state, st, float(m.model.opt.timestep))[0]
                 state, warm = st[:, -1].copy(), data.qacc_warmstart[None].copy()
                 if z < phase_end and data.warning.number.any():
                     # mujoco.rollout would repeat this state to the end of the call: the clock falls behind
@@ -409,13 +519,13 @@ class MujocoBackend(Backend):
                     break
         return sens, diverged
 
-    def _diverged(self, initial: np.ndarray, state: np.ndarray) -> np.ndarray:
+    def _diverged(self, initial: np.ndarray, state: np.ndarray, timestep: float) -> np.ndarray:
         """(B,) episodes that MuJoCo gave up on: ``mujoco.rollout`` stops an episode at its first warning
         (NaN / huge acceleration, full contact buffer, ...) and repeats the last state, so its clock
-        (``state[..., 0]``) ends early; or its state is not finite."""
+        (``state[..., 0]``, advancing ``timestep`` [s] a step) ends early; or its state is not finite."""
         n = state.shape[1]
         with np.errstate(invalid="ignore"):
-            short = state[:, -1, 0] - initial[:, 0] < (n - 0.5) * self.config.timestep
+            short = state[:, -1, 0] - initial[:, 0] < (n - 0.5) * timestep
         return short | ~np.all(np.isfinite(state), axis=(1, 2))
 
     def _to_rollout(self, model: MujocoModel, sens: np.ndarray, b: int, t_ctrl: int, n_j: int,
@@ -511,7 +621,7 @@ class MujocoSession(StepSession):
 
     def step(self, targets: np.ndarray, n_substeps: int) -> dict:
         self.data.ctrl[:] = np.asarray(targets, dtype=float)[self._jp]
-        self._mj.mj_step(self.model.model, self.data, nstep=int(n_substeps))
+        self._mj.mj_step(self.model.model, self.data, nstep=int(n_substeps) * self.model.divide)
         self._mj.mj_forward(self.model.model, self.data)
         return self.observe()
 
