@@ -227,16 +227,32 @@ def test_an_interrupted_prior_build_goes_on_from_its_next_damage(tmp_path):
     assert [r["done"] for r in other] == [5, 10]
 
 
-def test_a_prior_build_whose_episodes_diverge_is_refused(tmp_path):
-    """Legs shortened to 30 % diverge on MuJoCo at 5 ms (draft) for most elites: such scores are the engine's
-    failures, not the gaits', and the build says so in one line instead of writing them as flips."""
-    out = tmp_path / "p.npz"
-    proc = gaitlab("priors", "build", "--map", MUJOCO_MAP, "--train", "shortened:FR", "--top", 20,
-                   "--fidelity", "draft", "--out", out)
-    assert proc.returncode == 2, proc.stderr
-    assert "the simulation diverged in" in proc.stderr and "of 20 episodes under shortened:FR" in proc.stderr
-    assert "--fidelity fine" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert not out.exists()
+def test_a_prior_build_whose_episodes_diverge_is_refused(tmp_path, monkeypatch):
+    """Servo gains that blow up MuJoCo (test-only defect ``absurd-gains``, beyond what its sub-steps can
+    integrate): such scores are the engine's failures, not the gaits', and the build says so in one line
+    instead of writing them as flips."""
+    import importlib.metadata
+
+    from plugin_sources import ABSURD_GAINS  # noqa: E402  (tests/ is on sys.path)
+
+    from gaitlab.engine import registry as plugins
+    from gaitlab.studies.priors import build_priors
+
+    (tmp_path / "absurd_gains_plugin.py").write_text(ABSURD_GAINS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    real = plugins._entry_points()
+    fake = importlib.metadata.EntryPoint("absurd-gains", "absurd_gains_plugin", "gaitlab")
+    monkeypatch.setattr(plugins, "_entry_points", lambda: real + [fake])
+    partial = tmp_path / "p.partial.npz"
+    damages = [("shortened:FR", ({"name": "shorten-leg", "leg": "FR", "fraction": 0.3, "segments": "tibia+femur"},)),
+               ("absurd", ({"name": "absurd-gains"},))]
+    with pytest.raises(ConfigError) as err:
+        build_priors(load_map(MUJOCO_MAP), damages, top=4, fidelity="draft", partial=partial)
+    message = str(err.value)
+    assert "the simulation diverged in 4 of 4 episodes under absurd on mujoco at the 'draft'" in message
+    assert "--fidelity fine" in message and "\n" not in message
+    # the shortened leg, integrated in sub-steps at 5 ms, passed: its scores are the partial file's
+    assert np.load(partial)["objectives"].shape == (1, 4)
 
 
 @pytest.fixture(scope="module")

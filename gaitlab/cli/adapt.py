@@ -115,7 +115,7 @@ def bench():
 @click.option("--backend", default="mujoco", show_default=True)
 @click.option("--fidelity", default="reference", show_default=True, metavar="{reference,fast,draft,fine}",
               help="Backend fidelity profile of the trials and references (docs/performance.md; fine: MuJoCo at "
-                   "1 ms, for damages that diverge at its 2 ms, such as shortened legs).")
+                   "1 ms).")
 @click.option("--duration", type=float, default=None,
               help="Episode length [s] (default: 10 for the study's scenarios, the map's otherwise).")
 @click.option("--noise", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
@@ -228,9 +228,9 @@ def priors():
               help="How many of the map's best elites to score (the candidates of IT&E with these priors).")
 @click.option("--backend", default="mujoco", show_default=True, help="Engine the damages are played on.")
 @click.option("--fidelity", default="fine", show_default=True,
-              help="Its fidelity profile (fine: MuJoCo at 1 ms). draft (5 ms) is about five times faster where "
-                   "the damages stay stable at that step (lost legs do; shortened legs do not): a build whose "
-                   "episodes diverge is refused.")
+              help="Its fidelity profile (fine: MuJoCo at 1 ms). draft (5 ms) is about five times faster for lost "
+                   "legs; MuJoCo integrates a shortened leg in sub-steps at any step (docs/robot.md), so draft "
+                   "gains little there. A build whose episodes diverge is refused.")
 @click.option("--out", type=click.Path(dir_okay=False), required=True, help="The prior-set file to write (.npz).")
 def priors_build(map_path, train, top, backend, fidelity, out):
     """Score the map's best elites under each training damage and write a prior set.

@@ -219,7 +219,7 @@ def run_bench(scenarios: list[str], optimizers: list[str], seeds: list[int], bud
             that seeds differ for deterministic searches; 0 for none. The references are scored on the
             nominal (noise-free) robot.
         fidelity: the engine's fidelity profile of every trial and reference (default: its reference step;
-            ``fine``, MuJoCo at 1 ms, for damages that diverge at 2 ms, such as legs shortened to 30 %).
+            ``fine``, MuJoCo at 1 ms).
         run_report: called with each run folder once it is complete (to write its report); ``summary.md``
             links each run's report pages that exist (:mod:`gaitlab.studies.links`; ``links`` of a seed's row).
 

@@ -47,7 +47,7 @@ def build_priors(bmap, damages: list[tuple[str, tuple[dict, ...]]], top: int, ba
         bmap: the BehaviourMap. damages: (label, defect specs) pairs (:func:`training_damages`).
         top: how many elites (the best by intact score; all if the map has fewer).
         backend, fidelity: the engine and its fidelity profile the damages are played on (default: MuJoCo at
-            1 ms; legs shortened to 30 % diverge at 2 and 5 ms on many elites).
+            1 ms, the step MuJoCo integrates legs shortened to 30 % with at any coarser step too).
         progress: optional callable({"done", "total", "damage"}) after each batch.
             Raises ConfigError when more than :data:`MAX_UNSTABLE` of a damage's episodes diverge on the engine
             at that fidelity (the damages finished before it stay in ``partial``).
