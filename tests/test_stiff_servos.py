@@ -8,7 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from gaitlab.backends.mujoco import MAX_DIVIDE, MujocoBackend, servo_frequency, step_divisions
+from gaitlab.backends.mujoco import MujocoBackend
+from gaitlab.backends.substeps import MAX_DIVIDE, servo_frequency, step_divisions
 from gaitlab.engine import registry as plugins
 from gaitlab.engine.damage import build_defects
 from gaitlab.robots import hexapod
@@ -130,3 +131,49 @@ def test_a_coarse_step_is_divided_until_the_servos_are_stable():
     model = backend.build(hexapod())
     assert model.divide == 10 and model.model.opt.timestep == pytest.approx(0.005)
     assert model.servo_omega * model.model.opt.timestep <= backend.config.servo_step_limit
+
+
+# ------------------------------------------------------------------------------------------------ PyBullet
+def test_the_explicit_servo_step_grows_past_the_jury_bound():
+    """One hinge, inertia 1: the explicit step is stable iff (omega h)^2 + 2 c h < 4 (and c h < 2)."""
+    from gaitlab.backends.substeps import servo_step_radius
+
+    one = np.ones((1, 1))
+    h = 0.01
+    for omega, c in ((150.0, 0.0), (100.0, 100.0), (199.0, 0.0), (50.0, 180.0), (100.0, 160.0), (10.0, 210.0),
+                     (190.0, 20.0)):
+        bound = (omega * h) ** 2 + 2 * c * h
+        radius = servo_step_radius(one, np.array([omega ** 2]), np.array([c]), h)
+        assert (radius <= 1 + 1e-12) == (bound < 4), (omega, c, radius)
+    assert servo_step_radius(one, np.array([201.0 ** 2]), np.array([0.0]), h) > 1
+
+
+def test_pybullet_divides_a_shortened_leg_and_plays_it_as_a_backend_at_the_smaller_step():
+    from gaitlab.backends.pybullet import PybulletBackend
+
+    for h in (0.001, 0.002, 0.005):
+        with PybulletBackend({"timestep": h}) as intact:
+            assert intact.build(hexapod()).divide == 1
+    robot = _short_robot()
+    coarse = PybulletBackend({"timestep": 0.002})
+    model = coarse.build(robot)
+    k = model.divide
+    assert k > 1 and "sub-steps" in coarse.model_approximations(model)[-1]
+    fine = PybulletBackend({"timestep": 0.002 / k})
+    off = PybulletBackend({"timestep": 0.002, "stable_servos": False})
+    controller = plugins.get_registry().get("controller", "sincos")(robot)
+    targets = controller.trajectory(controller.preset("tripod")[None], 0.01 * np.arange(1, 301))
+    ra = coarse.rollout(model, targets, 0.01)
+    fm = fine.build(robot)
+    assert fm.divide == 1
+    rb = fine.rollout(fm, targets, 0.01)
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(ra, f), getattr(rb, f), err_msg=f)
+    rc = off.rollout(off.build(robot), targets, 0.01)
+    # the tripod on a leg cut to 30 %: its chattering shortened leg throws the robot over at the step asked for
+    assert rc.up_z.min() < 0 < ra.up_z.min(), (rc.up_z.min(), ra.up_z.min())
+    session = coarse.session(coarse.build(robot))
+    for t in range(300):
+        obs = session.step(targets[0, t], coarse.substeps(0.01))
+    np.testing.assert_array_equal(obs["base_pos"], ra.base_pos[0, -1])
+    coarse.close(), fine.close(), off.close()

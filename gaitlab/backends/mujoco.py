@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaitlab.api.interfaces import Backend, BackendCapabilities, StepSession
+from gaitlab.api.interfaces import Backend, BackendCapabilities
 from gaitlab.api.types import RolloutCost
 from gaitlab.engine.checks import MAX_DISTANCE as EXPLODED_DISTANCE
 from gaitlab.engine.checks import MAX_HEIGHT as EXPLODED_HEIGHT
@@ -22,6 +22,7 @@ from gaitlab.engine.checks import MAX_HEIGHT as EXPLODED_HEIGHT
 os.environ.setdefault("MUJOCO_GL", "egl")  # dm_control must not try to open an X display
 
 from gaitlab.api.types import Rollout
+from gaitlab.backends.substeps import servo_frequency, step_divisions
 from gaitlab.robots.mjcf import build_mjcf, sensor_layout
 from gaitlab.robots.spec import RobotSpec
 
@@ -83,10 +84,10 @@ class MujocoConfig:
         contact_steps: the robot geoms' contact time constant in physics steps (solref[0] = contact_steps x
             timestep; gaitlab's 2: stiff foot contacts).
         servo_step_limit: the largest ``omega h`` a robot is integrated with, where omega [rad/s] is the
-            natural frequency of its stiffest servo mode (:func:`servo_frequency`) and h the physics step.
-            MuJoCo's semi-implicit Euler step treats the servos' damping implicitly but their stiffness
-            explicitly, and diverges past ``omega h = 2``: a leg shortened to 30 % (omega ~1,030 rad/s) does so
-            at 2 ms. A robot above the limit is integrated in k equal sub-steps of ``timestep`` (the smallest
+            natural frequency of its stiffest servo mode (:func:`gaitlab.backends.substeps.servo_frequency`) and h the physics step.
+            On a light segment MuJoCo diverges from omega h of about 1.1-1.3 on (measured: docs/robot.md): a
+            leg shortened to 30 % (omega ~1,030 rad/s) does at 2 ms, in a fifth of the episodes. A robot
+            above the limit is integrated in k equal sub-steps of ``timestep`` (the smallest
             k that brings it under; its contacts' time constant shrinks with the step, exactly as a model
             built at ``timestep / k`` has them), so its episodes are those of a backend built at that step;
             a robot under it (the intact hexapod: 0.41 at 2 ms, 1.03 at 5 ms) is untouched. 0: never divide.
@@ -114,8 +115,7 @@ class MujocoConfig:
         if not self.impratio >= 1 or not self.contact_steps >= 2:
             raise ValueError("impratio must be >= 1 and contact_steps >= 2 (MuJoCo clamps solref below 2 steps)")
         if not 0 <= self.servo_step_limit < 2:
-            raise ValueError(f"servo_step_limit must be in [0, 2) (0: off; the step diverges at 2), got "
-                             f"{self.servo_step_limit}")
+            raise ValueError(f"servo_step_limit must be in [0, 2) (0: off), got {self.servo_step_limit}")
 
     def mjcf_options(self, divide: int = 1) -> dict:
         """The keyword arguments of :func:`gaitlab.robots.mjcf.build_mjcf` these options fix, for a model
@@ -124,63 +124,13 @@ class MujocoConfig:
                 "impratio": self.impratio, "contact_steps": self.contact_steps}
 
 
-def servo_frequency(model, data) -> tuple[float, str]:
-    """The natural frequency of a compiled robot's stiffest servo mode, in the pose of ``data``.
-
-    The position servos (actuators with an affine bias ``-kp q``) make a stiffness K = diag(kp gear^2) on the
-    joints they drive; with M the joints' block of the joint-space inertia (``mj_fullM``, base held), the
-    modes solve K v = omega^2 M v. Armature enters M, so it lowers omega.
-
-    Args:
-        model, data: ``mujoco.MjModel`` and an ``MjData`` after ``mj_forward`` (the pose to linearise at).
-
-    Returns:
-        (omega [rad/s], name of the joint that moves most in that mode); (0.0, "") for a robot without
-        position servos.
-    """
-    import mujoco
-
-    dofs, kp = [], []
-    for a in range(model.nu):
-        stiffness = -float(model.actuator_biasprm[a, 1]) * float(model.actuator_gear[a, 0]) ** 2
-        if model.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT or stiffness <= 0:
-            continue
-        dofs.append(int(model.jnt_dofadr[model.actuator_trnid[a, 0]]))
-        kp.append(stiffness)
-    if not dofs:
-        return 0.0, ""
-    full = np.zeros((model.nv, model.nv))
-    mujoco.mj_fullM(model, data, full)
-    m = full[np.ix_(dofs, dofs)]
-    # K v = w^2 M v with K diagonal: the symmetric form K^-1/2 M K^-1/2 u = w^-2 u
-    s = 1.0 / np.sqrt(np.asarray(kp))
-    lam, vec = np.linalg.eigh(s[:, None] * m * s[None, :])
-    k = int(np.argmin(lam))
-    joint = int(np.argmax(np.abs(s * vec[:, k])))
-    jid = int(model.dof_jntid[dofs[joint]])
-    return float(1.0 / np.sqrt(lam[k])), model.joint(jid).name
-
-
-#: Most MuJoCo sub-steps a physics step is divided into (a robot that needs more, such as servo gains a
-#: thousand times too high, is integrated at ``timestep / MAX_DIVIDE`` and may still diverge: flagged).
-MAX_DIVIDE = 32
-
-
-def step_divisions(omega: float, timestep: float, limit: float) -> int:
-    """Sub-steps of ``timestep`` [s] that keep ``omega`` [rad/s] x sub-step at or under ``limit`` (1 when it
-    already is, or when ``limit`` is 0; at most :data:`MAX_DIVIDE`)."""
-    if limit <= 0 or omega * timestep <= limit:
-        return 1
-    return min(MAX_DIVIDE, int(np.ceil(omega * timestep / limit - 1e-9)))
-
-
 @dataclass
 class MujocoModel:
     """A compiled robot: the dm-control Physics, its raw MjModel and the initial state.
 
     ``divide``: MuJoCo steps per physics step of the backend (``model.opt.timestep`` is ``timestep / divide``);
     ``servo_omega`` [rad/s] and ``servo_joint``: the robot's stiffest servo mode that set it
-    (:func:`servo_frequency`)."""
+    (:func:`gaitlab.backends.substeps.servo_frequency`)."""
 
     robot: RobotSpec
     physics: object  # dm_control.mjcf.Physics
@@ -250,7 +200,7 @@ class MujocoBackend(Backend):
     # ---------------------------------------------------------------------------- build
     def build(self, robot: RobotSpec, divide: int | None = None) -> MujocoModel:
         """Compile ``robot``, integrated in ``divide`` MuJoCo steps per physics step (None: as many as
-        ``servo_step_limit`` asks for, :func:`step_divisions`)."""
+        ``servo_step_limit`` asks for, :func:`gaitlab.backends.substeps.step_divisions`)."""
         from gaitlab.robots.imported import ImportedRobot
 
         compile_ = self._compile_imported if isinstance(robot, ImportedRobot) else self._compile
@@ -567,7 +517,10 @@ class MujocoBackend(Backend):
             engine=self.name,
         )
 
-    def session(self, model: MujocoModel) -> MujocoSession:
+    def session(self, model: MujocoModel):
+        """A :class:`gaitlab.backends.mujoco_session.MujocoSession` on ``model``."""
+        from gaitlab.backends.mujoco_session import MujocoSession
+
         return MujocoSession(self._mujoco, model, self)
 
     def render(self, model: MujocoModel, states, camera, options) -> np.ndarray:
@@ -581,87 +534,3 @@ class MujocoBackend(Backend):
             self._pool.shutdown(wait=True)
             self._pool = None
         self._local = threading.local()
-
-
-class MujocoSession(StepSession):
-    """Closed-loop stepping with ``mujoco.mj_step`` on a private MjData (sessions of one model are independent,
-    so a batch of them can be stepped side by side).
-
-    After each step the session runs ``mj_forward`` on the reached state (it changes neither the state nor
-    the solver's warm start, so the physics is that of ``rollout``) to read the contact, foot and torque
-    sensors of that state; ``joint_torque`` and ``foot_contact`` are then those of the state under the last
-    targets (``rollout`` reads them under the next ones, which a closed loop cannot know yet).
-    """
-
-    def __init__(self, mujoco, model: MujocoModel, backend: MujocoBackend | None = None):
-        self._mj = mujoco
-        self.backend = backend
-        self.home = model
-        self._jp = model.robot.joint_present
-        self._lp = model.robot.present
-        self._bind(model)
-        self.reset()
-
-    def _bind(self, model: MujocoModel, data=None) -> None:
-        self.model = model
-        self.data = self._mj.MjData(model.model) if data is None else data
-        m = model.model
-        names = np.array(model.robot.file_joint_names)[self._jp]
-        self._qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in names], dtype=int)
-        self._vadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in names], dtype=int)
-
-    def reset(self) -> dict:
-        mj = self._mj
-        if self.model is not self.home:
-            self._bind(self.home)
-        mj.mj_resetData(self.model.model, self.data)
-        mj.mj_setState(self.model.model, self.data, self.model.initial_state, mj.mjtState.mjSTATE_FULLPHYSICS)
-        mj.mj_forward(self.model.model, self.data)
-        return self.observe()
-
-    def step(self, targets: np.ndarray, n_substeps: int) -> dict:
-        self.data.ctrl[:] = np.asarray(targets, dtype=float)[self._jp]
-        self._mj.mj_step(self.model.model, self.data, nstep=int(n_substeps) * self.model.divide)
-        self._mj.mj_forward(self.model.model, self.data)
-        return self.observe()
-
-    @property
-    def diverged(self) -> bool:
-        """MuJoCo raised a warning (NaN / huge acceleration, full contact buffer...): the episode diverged."""
-        return bool(self.data.warning.number.any())
-
-    def apply_fault(self, robot) -> None:
-        """Continue on the model of ``robot`` from the full physics state reached (a fresh MjData: the solver's
-        warm start restarts from zero, as in ``rollout``'s second call)."""
-        if self.backend is None:
-            raise NotImplementedError("a MujocoSession without its backend cannot build the fault's model")
-        mj = self._mj
-        after = self.backend._fault_model(self.home, robot)
-        spec = mj.mjtState.mjSTATE_FULLPHYSICS
-        state = np.empty(mj.mj_stateSize(self.model.model, spec))
-        mj.mj_getState(self.model.model, self.data, state, spec)
-        ctrl = self.data.ctrl.copy()
-        self._bind(after)
-        mj.mj_setState(after.model, self.data, state, spec)
-        self.data.ctrl[:] = ctrl
-        mj.mj_forward(after.model, self.data)
-
-    def observe(self) -> dict:
-        # joints from qpos / qvel; the sensors are those mj_forward computed for this state
-        d, robot, lay = self.data, self.model.robot, self.model.layout
-        n_j, n_l = robot.n_joints, robot.n_legs
-        q, dq, tau = np.zeros(n_j), np.zeros(n_j), np.zeros(n_j)
-        q[self._jp] = d.qpos[self._qadr]
-        dq[self._jp] = d.qvel[self._vadr]
-        sens = d.sensordata
-        tau[self._jp] = sens[lay["joint_torque"]]
-        foot_pos, foot_vel = np.zeros((n_l, 3)), np.zeros((n_l, 3))
-        contact = np.zeros(n_l, dtype=bool)
-        foot_pos[self._lp] = sens[lay["foot_pos"]].reshape(-1, 3)
-        foot_vel[self._lp] = sens[lay["foot_vel"]].reshape(-1, 3)
-        contact[self._lp] = sens[lay["touch"]] > 1e-6
-        # the base from its sensors, as rollout records it (the framequat sensor is normalised; qpos may differ
-        # from it in the last bits)
-        return {"time": float(d.time), "base_pos": sens[lay["base_pos"]].copy(), "base_quat": sens[lay["base_quat"]].copy(),
-                "joint_pos": q, "joint_vel": dq, "joint_torque": tau, "foot_pos": foot_pos, "foot_vel": foot_vel,
-                "foot_contact": contact}

@@ -21,6 +21,7 @@ import numpy as np
 from gaitlab.api.interfaces import Backend, BackendCapabilities, StepSession
 from gaitlab.api.types import Rollout, RolloutCost
 from gaitlab.backends.pybullet_model import PybulletModel
+from gaitlab.backends.substeps import servo_divisions
 from gaitlab.engine.checks import MAX_BASE_SPEED, MAX_JOINT_SPEED
 from gaitlab.engine.checks import MAX_DISTANCE as EXPLODED_DISTANCE
 from gaitlab.engine.checks import MAX_HEIGHT as EXPLODED_HEIGHT
@@ -57,10 +58,18 @@ class PybulletConfig:
     Attributes:
         timestep: physics step [s].
         solver_iterations: constraint-solver iterations per step (PyBullet's default is 50).
+        stable_servos: integrate a robot whose servos the explicit step cannot keep stable in sub-steps:
+            the PD law is computed from the state before each step, which, linearised about the initial pose
+            (:func:`gaitlab.backends.substeps.servo_step_radius`), grows without bound once ``kv h / I`` or ``omega h`` of a light
+            segment is too large (a leg cut to 30 %: at 2 ms, and still at 0.5 ms). Such a robot is played in
+            the fewest equal sub-steps of ``timestep`` (at most :data:`gaitlab.backends.substeps.MAX_DIVIDE`) under which it does not,
+            the servo law computed every sub-step: its episodes are those of a backend built at that step. The
+            intact hexapod needs none at 1, 2 or 5 ms. False: never divide.
     """
 
     timestep: float = 0.002
     solver_iterations: int = 50
+    stable_servos: bool = True
 
     def __post_init__(self):
         if not 0 < self.timestep <= 0.05:
@@ -123,7 +132,7 @@ class PybulletBackend(Backend):
         if isinstance(robot, ImportedRobot):
             from gaitlab.backends.pybullet_import import build_imported
 
-            return build_imported(self, robot)
+            return self._divide(build_imported(self, robot))
         p = self._p
         cid = self._connect()
         plane_shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
@@ -153,6 +162,31 @@ class PybulletBackend(Backend):
         model = PybulletModel(robot=robot, body=body, plane=plane, joints=joints, feet=feet,
                               kp=np.zeros(0), kv=np.zeros(0), tau_max=np.zeros(0), z0=z0)
         self._apply_dynamics(model, robot)
+        return self._divide(model)
+
+    def _joint_inertia(self, model: PybulletModel) -> np.ndarray:
+        """(J', J') the present joints' block of PyBullet's joint-space inertia in the initial pose [kg m^2]."""
+        p, cid = self._p, self._client
+        self.reset(model)
+        movable = [j for j in range(p.getNumJoints(model.body, physicsClientId=cid))
+                   if p.getJointInfo(model.body, j, physicsClientId=cid)[2] != p.JOINT_FIXED]
+        q = [s[0] for s in p.getJointStates(model.body, movable, physicsClientId=cid)]
+        full = np.array(p.calculateMassMatrix(model.body, q, physicsClientId=cid))
+        base = full.shape[0] - len(movable)  # 6 for a floating base
+        dofs = [base + movable.index(j) for j in model.joints]
+        return full[np.ix_(dofs, dofs)]
+
+    def _divide(self, model: PybulletModel) -> PybulletModel:
+        """Set the client's step to ``timestep / k`` for the sub-steps ``model``'s servos need
+        (:func:`gaitlab.backends.substeps.servo_divisions`); ``model.divide = k``."""
+        h = self.config.timestep
+        if self.config.stable_servos and len(model.joints):
+            model.divide = servo_divisions(self._joint_inertia(model), model.kp, model.kv, h)
+        if model.divide > 1:
+            self._p.setPhysicsEngineParameter(fixedTimeStep=h / model.divide, physicsClientId=self._client)
+            model.approximations = tuple(model.approximations) + (
+                f"integrated at {h / model.divide * 1e3:.3g} ms ({model.divide} sub-steps of the {h * 1e3:.3g} ms "
+                "step): the explicit servo step would grow at the step asked for",)
         return model
 
     def _apply_dynamics(self, model: PybulletModel, robot: RobotSpec) -> None:
@@ -213,7 +247,7 @@ class PybulletBackend(Backend):
         robot = model.robot
         if targets.ndim != 3 or targets.shape[2] != robot.n_joints:
             raise ValueError(f"targets must be (B, T, {robot.n_joints}), got {targets.shape}")
-        n_sub = self.substeps(control_dt)
+        n_sub = self.substeps(control_dt) * model.divide  # physics steps per control step
         b, t_ctrl, n_j = targets.shape
         k_fault = self.fault_step(fault, control_dt, t_ctrl)
         n_l = robot.n_legs
@@ -269,11 +303,12 @@ class PybulletBackend(Backend):
             states = p.getJointStates(body, joints, physicsClientId=cid)
         return states, tau
 
-    def _push_forces(self, pushes, n_sub: int) -> dict[int, list]:
-        """Control step -> (n_sub,) per-physics-step forces (3 floats or None) of the pushes acting in it."""
+    def _push_forces(self, pushes, n_sub: int, h: float) -> dict[int, list]:
+        """Control step -> (n_sub,) per-physics-step forces (3 floats or None) of the pushes acting in it, for
+        physics steps of ``h`` [s]."""
         out: dict[int, list] = {}
         for push in pushes:
-            first, last = push.steps(self.config.timestep)
+            first, last = push.steps(h)
             for step in range(max(first, 0), last):
                 k, sub = divmod(step, n_sub)
                 row = out.setdefault(k, [None] * n_sub)
@@ -305,7 +340,8 @@ class PybulletBackend(Backend):
         rows = targets.tolist()
         get_base, get_links, get_contacts = p.getBasePositionAndOrientation, p.getLinkStates, p.getContactPoints
         isfinite, dist = math.isfinite, math.dist
-        max_step = MAX_BASE_SPEED * n_sub * self.config.timestep
+        h = self.config.timestep / model.divide
+        max_step = MAX_BASE_SPEED * n_sub * h
         contact = rec["foot_contact"]
         # the record, as flat lists of floats turned into arrays after the loop: no per-step containers are
         # kept, so the garbage collector has nothing to scan while the episode runs
@@ -319,7 +355,7 @@ class PybulletBackend(Backend):
         # states are read once per physics step: they drive the next step's servos and, at the end of a
         # control step, the record.
         states = p.getJointStates(body, joints, physicsClientId=cid)
-        push_forces = self._push_forces(pushes, n_sub)
+        push_forces = self._push_forces(pushes, n_sub, h)
         for k in range(t_ctrl):
             if k == k_fault:
                 self._apply_dynamics(model, robot_after)
@@ -421,7 +457,7 @@ class PybulletSession(StepSession):
         be, m = self.backend, self.model
         target = np.asarray(targets, dtype=float)[self._jp].tolist()
         states = be._p.getJointStates(m.body, m.joints, physicsClientId=be._client)
-        _, self._tau = be._servo_steps(m, target, m.servo_list(), int(n_substeps), states)
+        _, self._tau = be._servo_steps(m, target, m.servo_list(), int(n_substeps) * m.divide, states)
         self.time += n_substeps * be.timestep
         return self.observe()
 

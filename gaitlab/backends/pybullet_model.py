@@ -30,6 +30,8 @@ class PybulletModel:
     foot_points: np.ndarray | None = None  # (L', 3) an imported robot's foot points in the foot link frames [m]
     #: where this model departs from the robot's description by an approximation, in words (validation reports)
     approximations: tuple[str, ...] = ()
+    #: physics sub-steps per step of the backend (the client's step is ``timestep / divide``; ``stable_servos``)
+    divide: int = 1
 
     def servo_list(self) -> list[tuple[float, float, float]]:
         """(kp, kv, tau_max) of each present joint, as floats, for the servo loop."""
