@@ -34,6 +34,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--modes", default=None, help="only these modes (default: the plan's)")
     ap.add_argument("--only", default=None, help="one scenario of the plan")
+    ap.add_argument("--merge", action="store_true",
+                    help="with --only: replace that scenario's rows in docs/bench/transfer.json, its table and figure")
     ap.add_argument("--quick", action="store_true", help="2 generations of 1 s episodes, 1 seed, on stdout only")
     args = ap.parse_args(argv)
 
@@ -78,7 +80,29 @@ def main(argv=None) -> int:
         parts.append(data)
     if not args.only:
         _publish(parts, out)
+    elif args.merge:
+        _merge(args.only, parts, out)
     return 0
+
+
+def _merge(scenario: str, parts: list[dict], out: Path) -> None:
+    """``scenario``'s new rows and summary in place of its old ones in docs/bench/transfer.json (the other
+    scenarios' as published), then the table and figure rewritten from the whole."""
+    import json
+
+    path = ROOT / "docs" / "bench" / "transfer.json"
+    old = json.loads(path.read_text(encoding="utf-8"))
+    new_rows = [r for p in parts for r in p["rows"]]
+    new_summary = [x for p in parts for x in p["summary"]]
+    rows = [r for r in old["rows"] if r["scenario"] != scenario]
+    summary = [x for x in old["summary"] if x["scenario"] != scenario]
+    # keep the published order: the scenario where it was
+    order = [x["scenario"] for x in old["summary"]]
+    at = order.index(scenario) if scenario in order else len(summary)
+    summary[at:at] = new_summary
+    at_rows = next((i for i, r in enumerate(old["rows"]) if r["scenario"] == scenario), len(rows))
+    rows[at_rows:at_rows] = new_rows
+    _publish([{"rows": rows, "summary": summary, "randomized": old["randomized"]}], out)
 
 
 def _publish(parts: list[dict], out: Path) -> None:
