@@ -35,7 +35,7 @@ def main(argv=None) -> int:
     ap.add_argument("--modes", default=None, help="only these modes (default: the plan's)")
     ap.add_argument("--only", default=None, help="one scenario of the plan")
     ap.add_argument("--merge", action="store_true",
-                    help="with --only: replace that scenario's rows in docs/bench/transfer.json, its table and figure")
+                    help="with --only: replace that scenario's runs in docs/bench/transfer.json and the figure")
     ap.add_argument("--quick", action="store_true", help="2 generations of 1 s episodes, 1 seed, on stdout only")
     args = ap.parse_args(argv)
 
@@ -86,23 +86,34 @@ def main(argv=None) -> int:
 
 
 def _merge(scenario: str, parts: list[dict], out: Path) -> None:
-    """``scenario``'s new rows and summary in place of its old ones in docs/bench/transfer.json (the other
-    scenarios' as published), then the table and figure rewritten from the whole."""
+    """``scenario``'s new runs in place of its old ones in docs/bench/transfer.json, on the engines that file
+    was made with (a newer run also plays Drake: its full rows go to docs/bench/transfer-SCENARIO.json), the
+    figure redrawn from the whole; the scenario's rows of the table are printed, to replace its rows in
+    docs/transfer.md and docs/bench/transfer.md."""
     import json
+
+    from gaitlab.studies.transfer import markdown_table, plot_transfer, summarise
 
     path = ROOT / "docs" / "bench" / "transfer.json"
     old = json.loads(path.read_text(encoding="utf-8"))
     new_rows = [r for p in parts for r in p["rows"]]
-    new_summary = [x for p in parts for x in p["summary"]]
+    (ROOT / "docs" / "bench" / f"transfer-{scenario}.json").write_text(json.dumps(
+        {"schema": "gaitlab.bench_transfer/1", "scenario": scenario, "rows": new_rows,
+         "summary": [x for p in parts for x in p["summary"]]}, indent=1), encoding="utf-8")
+    engines = sorted({e for r in old["rows"] for e in r["played"]})
+    kept = [dict(r, played={e: r["played"][e] for e in engines}) for r in new_rows]
+    summary = summarise(kept)
+    at = next((i for i, r in enumerate(old["rows"]) if r["scenario"] == scenario), len(old["rows"]))
     rows = [r for r in old["rows"] if r["scenario"] != scenario]
-    summary = [x for x in old["summary"] if x["scenario"] != scenario]
-    # keep the published order: the scenario where it was
-    order = [x["scenario"] for x in old["summary"]]
-    at = order.index(scenario) if scenario in order else len(summary)
-    summary[at:at] = new_summary
-    at_rows = next((i for i, r in enumerate(old["rows"]) if r["scenario"] == scenario), len(rows))
-    rows[at_rows:at_rows] = new_rows
-    _publish([{"rows": rows, "summary": summary, "randomized": old["randomized"]}], out)
+    rows[at:at] = kept
+    at = next((i for i, x in enumerate(old["summary"]) if x["scenario"] == scenario), len(old["summary"]))
+    summ = [x for x in old["summary"] if x["scenario"] != scenario]
+    summ[at:at] = summary
+    path.write_text(json.dumps(dict(old, rows=rows, summary=summ), indent=1), encoding="utf-8")
+    plot_transfer(rows, ROOT / "docs" / "figures" / "bench-transfer.png")
+    table = markdown_table(summary)
+    (out / f"transfer-{scenario}.md").write_text(table, encoding="utf-8")
+    print(table)
 
 
 def _publish(parts: list[dict], out: Path) -> None:
