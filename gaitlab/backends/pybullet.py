@@ -58,13 +58,15 @@ class PybulletConfig:
     Attributes:
         timestep: physics step [s].
         solver_iterations: constraint-solver iterations per step (PyBullet's default is 50).
-        stable_servos: integrate a robot whose servos the explicit step cannot keep stable in sub-steps:
-            the PD law is computed from the state before each step, which, linearised about the initial pose
-            (:func:`gaitlab.backends.substeps.servo_step_radius`), grows without bound once ``kv h / I`` or ``omega h`` of a light
-            segment is too large (a leg cut to 30 %: at 2 ms, and still at 0.5 ms). Such a robot is played in
-            the fewest equal sub-steps of ``timestep`` (at most :data:`gaitlab.backends.substeps.MAX_DIVIDE`) under which it does not,
-            the servo law computed every sub-step: its episodes are those of a backend built at that step. The
-            intact hexapod needs none at 1, 2 or 5 ms. False: never divide.
+        stable_servos: play a robot whose servos the explicit step cannot keep stable in sub-steps. The PD
+            law is computed from the state before each step; linearised about the initial pose
+            (:func:`gaitlab.backends.substeps.servo_step_radius`) that step grows without bound once
+            ``kv h / I`` or ``omega h`` of a light segment is too large (a leg cut to 30 %: at 2 ms, and still
+            at 0.5 ms). Such a robot is played in the fewest equal sub-steps of ``timestep`` under which it
+            does not (at most :data:`gaitlab.backends.substeps.MAX_DIVIDE`), the servo law computed every
+            sub-step: its episodes are those of a backend built at that step. The intact hexapod needs none
+            at 1, 2 or 5 ms. A mid-episode fault keeps the sub-steps of the robot it starts from. False:
+            never divide.
     """
 
     timestep: float = 0.002
