@@ -1,4 +1,5 @@
-"""Shared fixtures: one backend instance of each engine per test session (they are reusable)."""
+"""Shared fixtures: one backend instance of each engine per test session (they are reusable), and the
+test-only ``absurd-gains`` defect plugin."""
 
 from __future__ import annotations
 
@@ -43,3 +44,20 @@ def pybullet_backend():
 def backend(request):
     """Each engine in turn."""
     return request.getfixturevalue(f"{request.param}_backend")
+
+
+@pytest.fixture
+def absurd_gains(tmp_path, monkeypatch):
+    """The registry finds the test-only defect ``absurd-gains`` (servo gains that blow up the physics;
+    tests/plugin_sources.py) through a fake entry point, as a third party's plugin."""
+    import importlib.metadata
+
+    from plugin_sources import ABSURD_GAINS  # tests/ is on sys.path
+
+    from gaitlab.engine import registry as plugins
+
+    (tmp_path / "absurd_gains_plugin.py").write_text(ABSURD_GAINS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    real = plugins._entry_points()
+    fake = importlib.metadata.EntryPoint("absurd-gains", "absurd_gains_plugin", "gaitlab")
+    monkeypatch.setattr(plugins, "_entry_points", lambda: real + [fake])

@@ -227,22 +227,12 @@ def test_an_interrupted_prior_build_goes_on_from_its_next_damage(tmp_path):
     assert [r["done"] for r in other] == [5, 10]
 
 
-def test_a_prior_build_whose_episodes_diverge_is_refused(tmp_path, monkeypatch):
+def test_a_prior_build_whose_episodes_diverge_is_refused(tmp_path, absurd_gains):
     """Servo gains that blow up MuJoCo (test-only defect ``absurd-gains``, beyond what its sub-steps can
     integrate): such scores are the engine's failures, not the gaits', and the build says so in one line
     instead of writing them as flips."""
-    import importlib.metadata
-
-    from plugin_sources import ABSURD_GAINS  # noqa: E402  (tests/ is on sys.path)
-
-    from gaitlab.engine import registry as plugins
     from gaitlab.studies.priors import build_priors
 
-    (tmp_path / "absurd_gains_plugin.py").write_text(ABSURD_GAINS)
-    monkeypatch.syspath_prepend(str(tmp_path))
-    real = plugins._entry_points()
-    fake = importlib.metadata.EntryPoint("absurd-gains", "absurd_gains_plugin", "gaitlab")
-    monkeypatch.setattr(plugins, "_entry_points", lambda: real + [fake])
     partial = tmp_path / "p.partial.npz"
     damages = [("shortened:FR", ({"name": "shorten-leg", "leg": "FR", "fraction": 0.3, "segments": "tibia+femur"},)),
                ("absurd", ({"name": "absurd-gains"},))]

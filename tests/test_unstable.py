@@ -3,14 +3,12 @@ metrics, and the run goes on -- on both engines."""
 
 from __future__ import annotations
 
-import importlib.metadata
 import json
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-from plugin_sources import ABSURD_GAINS  # noqa: E402  (tests/ is on sys.path)
 
 from gaitlab.api.types import Rollout
 from gaitlab.engine import registry as plugins
@@ -18,15 +16,6 @@ from gaitlab.engine.checks import MAX_BASE_SPEED, check_rollout, unstable_episod
 from gaitlab.engine.damage import build_defects
 from gaitlab.engine.evaluate import Evaluator
 from gaitlab.robots import hexapod
-
-
-@pytest.fixture
-def absurd_gains(tmp_path, monkeypatch):
-    (tmp_path / "absurd_gains_plugin.py").write_text(ABSURD_GAINS)
-    monkeypatch.syspath_prepend(str(tmp_path))
-    real = plugins._entry_points()
-    fake = importlib.metadata.EntryPoint("absurd-gains", "absurd_gains_plugin", "gaitlab")
-    monkeypatch.setattr(plugins, "_entry_points", lambda: real + [fake])
 
 
 @pytest.mark.parametrize("engine", ["mujoco", "pybullet"])

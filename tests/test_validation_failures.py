@@ -5,24 +5,17 @@ it, and the report says so (data, verdict, HTML and Markdown)."""
 from __future__ import annotations
 
 import dataclasses
-import importlib.metadata
 
 import numpy as np
 import pytest
-from plugin_sources import ABSURD_GAINS  # noqa: E402  (tests/ is on sys.path)
 
 from gaitlab.engine import registry as plugins
 from gaitlab.reports import validation as v
 
 
 @pytest.fixture
-def registry(tmp_path, monkeypatch):
+def registry(absurd_gains, monkeypatch):
     """The registry with the absurd-gains defect, and backends that never flag divergence themselves."""
-    (tmp_path / "absurd_gains_validation_plugin.py").write_text(ABSURD_GAINS)
-    monkeypatch.syspath_prepend(str(tmp_path))
-    real = plugins._entry_points()
-    fake = importlib.metadata.EntryPoint("absurd-gains", "absurd_gains_validation_plugin", "gaitlab")
-    monkeypatch.setattr(plugins, "_entry_points", lambda: real + [fake])
     reg = plugins.get_registry()
     for name in ("mujoco", "pybullet"):
         cls = reg.get("backend", name)
