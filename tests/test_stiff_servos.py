@@ -177,3 +177,21 @@ def test_pybullet_divides_a_shortened_leg_and_plays_it_as_a_backend_at_the_small
         obs = session.step(targets[0, t], coarse.substeps(0.01))
     np.testing.assert_array_equal(obs["base_pos"], ra.base_pos[0, -1])
     coarse.close(), fine.close(), off.close()
+
+
+def test_a_fault_that_needs_more_sub_steps_plays_the_whole_episode_with_them(absurd_gains):
+    """A mid-episode fault whose robot is stiffer than the one before it (test-only ``absurd-gains`` at kp 120:
+    omega h 1.6 at 2 ms, so 2 sub-steps): ``rollout`` plays both phases at the finer step, as a 1 ms backend
+    does."""
+    registry = plugins.get_registry()
+    d = build_defects([{"name": "fault-at", "at": 0.3, "defect": "absurd-gains", "kp": 120.0}], hexapod(), registry)
+    coarse, fine = MujocoBackend({"timestep": 0.002}), MujocoBackend({"timestep": 0.001})
+    model = coarse.build(d.robot)
+    assert model.divide == 1 and coarse._fault_model(model, d.fault().robot).divide == 2
+    controller = registry.get("controller", "sincos")(d.robot)
+    targets = controller.trajectory(_tripod_and_mutants(controller, 2), 0.01 * np.arange(1, 61))
+    ro = coarse.rollout(model, targets, 0.01, fault=d.fault())
+    ref = fine.rollout(fine.build(d.robot), targets, 0.01, fault=d.fault())
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(ro, f), getattr(ref, f), err_msg=f)
+    coarse.close(), fine.close()
