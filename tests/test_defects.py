@@ -214,9 +214,33 @@ def test_scenarios_are_complete():
 
 
 def test_every_scenario_builds(robot, registry):
-    for s in list(SCENARIOS.values()) + list(FAMILIES["all-leg-loss"]):
+    for s in list(SCENARIOS.values()) + [s for family in FAMILIES.values() for s in family]:
         d = build_defects(list(s.defects), robot, registry)
         assert d.robot.present.sum() >= 4
+
+
+def test_the_training_families_lose_no_leg_and_share_no_defect_with_the_leg_losses(robot, registry):
+    """The damage-aware priors' training sets keep every leg, so no test damage of ``all-leg-loss`` informs a
+    prior built on them; the mixed set holds the shortened legs and, on the same legs and pairs, weak motors,
+    and a seized femur on each leg."""
+    from gaitlab.engine.damage import canonical_spec
+
+    losses = {canonical_spec(dict(d)) for s in FAMILIES["all-leg-loss"] for d in s.defects}
+    for name in ("prior-training", "prior-training-mixed"):
+        for s in FAMILIES[name]:
+            assert build_defects(list(s.defects), robot, registry).robot.present.all(), s.name
+            assert not {canonical_spec(dict(d)) for d in s.defects} & losses, s.name
+    mixed = [s.name for s in FAMILIES["prior-training-mixed"]]
+    assert mixed[:12] == [s.name for s in FAMILIES["prior-training"]] and len(set(mixed)) == 30
+    kinds = [s.name.split(":")[0] for s in FAMILIES["prior-training-mixed"]]
+    assert (kinds.count("shortened"), kinds.count("weak"), kinds.count("locked")) == (12, 12, 6)
+    # the mirrored set is closed under the robot's mirror image (FR <-> FL, MR <-> ML, RR <-> RL)
+    mirror = dict(zip(robot.leg_names, reversed(robot.leg_names)))
+    legsets = {frozenset(d["leg"] for d in s.defects) for s in FAMILIES["prior-training-mirrored"]}
+    assert len(legsets) == 16 and {frozenset(mirror[leg] for leg in ls) for ls in legsets} == legsets
+    assert frozenset({"ML", "FL"}) in legsets and frozenset({"FR", "MR"}) in legsets
+    weak = build_defects(list(get_scenario("weak:FR+RL").defects), robot, registry).robot
+    assert weak.legs[0].servos[1].torque_limit == pytest.approx(0.2 * robot.legs[0].servos[1].torque_limit)
 
 
 @pytest.mark.parametrize("engine", ENGINES)

@@ -382,16 +382,23 @@ def test_leave_one_out_priors_drop_every_damage_that_shares_a_lost_leg_with_the_
                              IntelligentTrialAndError.training_damages({"priors": str(full)}), "ite")
 
 
-def test_the_shipped_training_priors_are_the_default_maps_elites_under_shortened_legs_at_1_ms():
-    """The damage-aware prior set of the default map: its 1,000 best elites under the 12 ``prior-training``
-    damages, played on MuJoCo at 1 ms (at 2 and 5 ms shortened legs diverge), none of them a flip for most."""
+@pytest.mark.parametrize("name, family", [("hexapod-sincos-grown-training", "prior-training"),
+                                          ("hexapod-sincos-grown-mirrored", "prior-training-mirrored"),
+                                          ("hexapod-sincos-grown-mixed", "prior-training-mixed")])
+def test_the_shipped_training_priors_are_the_default_maps_elites_under_their_training_damages_at_1_ms(name, family):
+    """The damage-aware prior sets of the default map: its 1,000 best elites under the 12 ``prior-training``
+    damages (legs shortened), the 16 ``prior-training-mirrored`` ones (and their pairs' mirror images) and the
+    30 ``prior-training-mixed`` ones (with weak motors and seized femurs), played on MuJoCo at 1 ms, none of
+    them a flip for most; the other sets' first 12 damages are the first set's, score for score."""
     from gaitlab.engine.scenarios import expand
     from gaitlab.optimizers.maps import DEFAULT_MAP
     from gaitlab.optimizers.priors import load_priors
 
-    ps, bmap = load_priors("hexapod-sincos-grown-training"), load_map(None)
+    ps, bmap = load_priors(name), load_map(None)
     assert bmap.source.endswith(DEFAULT_MAP) and ps.map_digest == bmap.digest() and ps.backend == "mujoco@fine"
-    assert list(ps.labels) == [s.name for s in expand("prior-training")]
+    assert list(ps.labels) == [s.name for s in expand(family)]
+    if family != "prior-training":
+        assert np.array_equal(ps.objectives[:12], load_priors("hexapod-sincos-grown-training").objectives)
     assert np.array_equal(ps.rows, np.argsort(-bmap.objectives, kind="stable")[:1000])
     assert np.isfinite(ps.objectives).all() and ps.versions.get("mujoco")
     # a diverged episode scores as a flip (-10): under every damage most elites walk instead

@@ -45,14 +45,50 @@ def _shortened(legs: tuple[int, ...], fraction: float = 0.3) -> Scenario:
                           for n in names))
 
 
+#: The pairs of legs the training damages use: two of each kind (opposite, one apart, adjacent).
+TRAINING_PAIRS = ((0, 3), (1, 4), (0, 2), (1, 3), (0, 1), (2, 3))
+
 #: The training damages of the damage-aware priors (``gaitlab priors build``): legs shortened, never lost,
 #: so that none is a test damage of ``all-leg-loss``. Every single leg, and two pairs of each kind
 #: (opposite, one apart, adjacent).
-PRIOR_TRAINING = tuple(_shortened((i,)) for i in range(6)) + tuple(
-    _shortened(pair) for pair in ((0, 3), (1, 4), (0, 2), (1, 3), (0, 1), (2, 3)))
+PRIOR_TRAINING = tuple(_shortened((i,)) for i in range(6)) + tuple(_shortened(pair) for pair in TRAINING_PAIRS)
+
+
+def _mirrored(legs: tuple[int, ...]) -> tuple[int, ...]:
+    """The legs' mirror images across the body's long axis (FR <-> FL, MR <-> ML, RR <-> RL), sorted."""
+    return tuple(sorted(len(LEG_NAMES) - 1 - i for i in legs))
+
+
+#: The training set closed under the robot's mirror image (``prior-training-mirrored``): the 12 shortened legs
+#: and the mirror images of their pairs that are not among them (RR+FL, RL+FL, RR+ML, ML+FL), so that each
+#: pair of legs and its mirror pair train alike. The hexapod is left-right symmetric: a repertoire for a pair
+#: says as much about its mirror pair. Still no leg is lost.
+PRIOR_TRAINING_MIRRORED = PRIOR_TRAINING + tuple(
+    _shortened(m) for m in dict.fromkeys(_mirrored(p) for p in TRAINING_PAIRS) if m not in TRAINING_PAIRS)
+
+
+def _weak(legs: tuple[int, ...], factor: float = 0.2) -> Scenario:
+    names = tuple(LEG_NAMES[i] for i in legs)
+    return Scenario(f"weak:{'+'.join(names)}", f"legs {', '.join(names)}: every servo at {factor:.0%} torque",
+                    tuple({"name": "weak-motor", "leg": n, "joint": "all", "factor": factor} for n in names))
+
+
+def _locked(leg: int, joint: str = "femur", angle: float = 0.0) -> Scenario:
+    name = LEG_NAMES[leg]
+    return Scenario(f"locked:{name}-{joint}", f"leg {name}'s {joint} servo seized at {angle:g} rad",
+                    ({"name": "lock-joint", "leg": name, "joint": joint, "angle": angle},))
+
+
+#: A wider training set (``prior-training-mixed``), the kinds of damage the issue of damage-aware priors lists for
+#: training: the 12 shortened legs, the same legs and pairs with every servo at 20 % torque, and each leg's
+#: femur seized at 0 rad. No leg is lost, so none is a test damage of ``all-leg-loss``.
+PRIOR_TRAINING_MIXED = PRIOR_TRAINING + tuple(_weak((i,)) for i in range(6)) + tuple(
+    _weak(pair) for pair in TRAINING_PAIRS) + tuple(_locked(i) for i in range(6))
 
 #: Families of scenarios: name -> members.
 FAMILIES: dict[str, tuple[Scenario, ...]] = {
     "all-leg-loss": tuple(_leg_loss(c) for n in (1, 2) for c in itertools.combinations(range(6), n)),
     "prior-training": PRIOR_TRAINING,
+    "prior-training-mirrored": PRIOR_TRAINING_MIRRORED,
+    "prior-training-mixed": PRIOR_TRAINING_MIXED,
 }
