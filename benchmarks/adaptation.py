@@ -50,6 +50,14 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
   (``leave_out=true``: a run drops every training damage that shares its shortened leg), trials on MuJoCo at
   1 ms: the runs on which ``benchmarks/ite_stop.py`` chooses the priors' stop rule; run with ``--map
   hexapod-sincos-grown --tag grown``.
+* ``leg-losses-NAME`` / ``leg-losses-NAME-mean`` / ``leg-losses-NAME-mean-pybullet`` / ``priors-training-NAME``
+  for NAME ``mirrored`` and ``mixed``: the same with the default map's prior set over another training set
+  (``OTHER_PRIORS``; scored on MuJoCo at 1 ms): ``mirrored``, the 16 ``prior-training-mirrored`` damages (the
+  12 shortened legs and the mirror images of their pairs); ``mixed``, the 30 ``prior-training-mixed`` damages
+  (the 12 shortened legs, the same legs and pairs with every servo at 20 % torque, each femur seized at 0 rad).
+  From the intact map / from the mean repertoire / from the mean with the trials on PyBullet / on the set's
+  own damages, leave-one-out (a run drops every training damage that shares one of its defects). Run with
+  ``--map hexapod-sincos-grown --tag grown``.
 * ``ite-settings``: the same with Cully et al.'s GP length scale (0.4), with 0.8, and with UCB kappa and
   observation noise each changed from Cully et al.'s values (at length scale 0.4): how much the trials and the
   recovered speed depend on them.
@@ -84,6 +92,12 @@ MUJOCO_MAP = "hexapod-sincos-duty"
 #: The default map's prior set over the training damages (``prior-training``: legs shortened, never lost): the
 #: ``{train_priors}`` of the ``leg-losses-priors*`` experiments.
 TRAIN_PRIORS = {"hexapod-sincos-grown": "hexapod-sincos-grown-training"}
+#: The default map's prior sets over other training sets (never a leg lost): ``mirrored`` over
+#: ``prior-training-mirrored`` (the shortened legs closed under the mirror image), ``mixed`` over
+#: ``prior-training-mixed`` (with weak motors and seized femurs). The ``{<name>_priors}`` of the
+#: ``leg-losses-<name>*`` and ``priors-training-<name>`` experiments.
+OTHER_PRIORS = {"mirrored": ("prior-training-mirrored", {"hexapod-sincos-grown": "hexapod-sincos-grown-mirrored"}),
+                "mixed": ("prior-training-mixed", {"hexapod-sincos-grown": "hexapod-sincos-grown-mixed"})}
 #: Each shipped map's prior set over the 21 leg losses, for leave-one-out priors (``leave_out=true``): the
 #: ``{loss_priors}`` of the ``leg-losses-loo*`` experiments.
 LOSS_PRIORS = {"hexapod-sincos-symmetric": "hexapod-sincos-symmetric-losses",
@@ -137,6 +151,19 @@ EXPERIMENTS = {
         budget=320, noise=0.0),
 }
 
+for _name, (_family, _sets) in OTHER_PRIORS.items():
+    _slot = f"{{{_name}_priors}}"
+    EXPERIMENTS.update({
+        f"leg-losses-{_name}": dict(scenarios=["all-leg-loss"], optimizers=[f"ite:priors={_slot}"], budget=20,
+                                    noise=0.02),
+        f"leg-losses-{_name}-mean": dict(scenarios=["all-leg-loss"], optimizers=[f"ite:priors={_slot},first_prior=mean"],
+                                         budget=20, noise=0.02),
+        f"leg-losses-{_name}-mean-pybullet": dict(scenarios=["all-leg-loss"], optimizers=[
+            f"ite:priors={_slot},first_prior=mean"], budget=20, noise=0.02, backend="pybullet"),
+        f"priors-training-{_name}": dict(scenarios=[_family], optimizers=[
+            f"ite:priors={_slot},leave_out=true,first_prior=mean"], budget=20, noise=0.02, table="training",
+            fidelity="fine")})
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -181,7 +208,9 @@ def main(argv=None) -> int:
         if args.optimizers:
             optimizers = _tables.names(args.optimizers, optimizers, "--optimizers", f"optimizer of {name!r}")
         for slot, sets, what in (("{loss_priors}", LOSS_PRIORS, "over the 21 leg losses"),
-                                 ("{train_priors}", TRAIN_PRIORS, "over the training damages")):
+                                 ("{train_priors}", TRAIN_PRIORS, "over the training damages"),
+                                 *((f"{{{n}_priors}}", sets, f"over {family}")
+                                   for n, (family, sets) in OTHER_PRIORS.items())):
             if not any(slot in o for o in optimizers):
                 continue
             if args.map not in sets:

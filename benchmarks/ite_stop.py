@@ -1,6 +1,6 @@
 """IT&E's stop rules replayed on finished benchmark runs: how many trials each rule would have played.
 
-    python benchmarks/ite_stop.py bench-results/priors-training-grown            # choose a rule here
+    python benchmarks/ite_stop.py bench-results/priors-training-grown --pick     # choose a rule here
     python benchmarks/ite_stop.py bench-results/leg-losses-priors-mean-grown --rules chosen@0.9
     python benchmarks/ite_stop.py --quick                                         # CI: a 3-trial bench
 
@@ -14,8 +14,11 @@ repertoire in use, ``stop_prior=chosen``). A rule that would go on past a run's 
 earlier by its own rule) is counted at the cap with the run's best, and reported as *censored*.
 
 The table gives, per rule, the median trials, the runs ending at or above 90 % of the intact tripod and the
-median share of it; with ``--groups`` by Cully et al.'s groups S1-S4 (the 21 leg losses). A rule chosen here
-must be chosen on training damages, never on the damages it is then reported on.
+median share of it; with ``--groups`` by Cully et al.'s groups S1-S4 (the 21 leg losses), and a line per rule
+with the groups side by side (trials, share of the map's best intact gait, share of the tripod). A rule must be
+chosen on training damages, never on the damages it is then reported on: ``--pick`` says which rule the runs
+pick, the one with the fewest median trials that ends at most 2 % fewer of the runs at 90 % of the tripod than
+IT&E's own rule and keeps 95 % of its median share of the tripod.
 """
 
 from __future__ import annotations
@@ -95,11 +98,12 @@ def replay_bench(bench: Path, rules: list[str]) -> list[dict]:
 
     summary = json.loads((bench / "summary.json").read_text())
     tripod = {r["scenario"]: r["intact_tripod"] for r in summary["rows"]}
+    own = {r["scenario"]: r[r["reference"]] for r in summary["rows"]}
     registry = get_registry()
     runs = []
     for cfg in sorted(bench.glob("runs/*/*/config.json")):
         run = replay(cfg.parent, rules, registry)
-        run["tripod"] = tripod[run["scenario"]]
+        run["tripod"], run["own"] = tripod[run["scenario"]], own[run["scenario"]]
         runs.append(run)
     if not runs:
         raise SystemExit(f"ite_stop.py: error: {str(bench)!r} holds no run folders (runs/*/*)")
@@ -130,6 +134,60 @@ def table(runs: list[dict], rules: list[str], groups: bool) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: How far a rule may fall below IT&E's own (``intact@0.9``) on the training damages and still be picked
+#: (``--pick``): in the share of runs ending at or above 90 % of the intact tripod [fraction of the runs] and,
+#: relative to it, in the median share of the tripod.
+PICK_RUNS, PICK_SHARE = 0.02, 0.05
+
+
+def pick(runs: list[dict], rules: list[str], base: str = "intact@0.9") -> tuple[str, list[str]]:
+    """The rule that plays the fewest median trials on ``runs`` (the training damages) while ending at most
+    ``PICK_RUNS`` fewer of the runs at 90 % of the tripod than ``base`` and keeping ``1 - PICK_SHARE`` of its
+    median share of the tripod (ties: the first in ``rules``) -> (rule, one line of reasons per rule)."""
+    def stats(rule):
+        out = [outcome(r, rule) for r in runs]
+        return (float(np.median([t for t, _, _ in out])), sum(b >= 0.9 * r["tripod"] for (_, b, _), r in zip(out, runs)),
+                float(np.median([b / r["tripod"] for (_, b, _), r in zip(out, runs)])))
+
+    _, base_hit, base_share = stats(base)
+    best, lines = base, []
+    for rule in dict.fromkeys([base, *rules]):
+        trials, hit, share = stats(rule)
+        ok = hit >= base_hit - PICK_RUNS * len(runs) and share >= (1 - PICK_SHARE) * base_share
+        lines.append(f"{rule}: {trials:g} trials, {hit}/{len(runs)} runs at 90 % of the tripod, "
+                     f"{100 * share:.1f} % of it: {'eligible' if ok else 'out'}")
+        if ok and trials < stats(best)[0]:
+            best = rule
+    return best, lines
+
+
+def group_table(runs: list[dict], rules: list[str]) -> str:
+    """One line per rule over the 21 leg losses, by group S1 / S2 / S3 / S4: median trials, median share of the
+    run's own reference (the map's best intact gait) and of the intact tripod, and the runs ending at or above
+    90 % of the tripod (all groups)."""
+    from gaitlab.engine.robots import build_robot
+    from gaitlab.studies.adapt import GROUPS, loss_group
+
+    robot = build_robot("hexapod")
+    group = {s: loss_group(s, robot) for s in {r["scenario"] for r in runs}}
+    lines = ["| rule | S1 / S2 / S3 / S4: median trials | share of the map's best | share of intact tripod "
+             "| runs >= 90 % of tripod |", "|---|---|---|---|---|"]
+    for rule in rules:
+        cells = {"trials": [], "own": [], "tripod": []}
+        for g in GROUPS:
+            mine = [r for r in runs if group[r["scenario"]] == g]
+            out = [outcome(r, rule) for r in mine]
+            cells["trials"].append(f"{np.median([t for t, _, _ in out]):g}" if mine else "-")
+            cells["own"].append(f"{100 * np.median([b / r['own'] for (_, b, _), r in zip(out, mine)]):.0f} %"
+                                if mine else "-")
+            cells["tripod"].append(f"{100 * np.median([b / r['tripod'] for (_, b, _), r in zip(out, mine)]):.0f} %"
+                                   if mine else "-")
+        hit = sum(outcome(r, rule)[1] >= 0.9 * r["tripod"] for r in runs)
+        lines.append(f"| `{rule}` | {' / '.join(cells['trials'])} | {' / '.join(cells['own'])} | "
+                     f"{' / '.join(cells['tripod'])} | {hit}/{len(runs)} ({100 * hit / len(runs):.0f} %) |")
+    return "\n".join(lines) + "\n"
+
+
 def quick() -> int:
     """A 3-trial IT&E bench on S1 (one seed), replayed: its own rule must stop where the run stopped."""
     from gaitlab.optimizers.maps import load_map
@@ -145,6 +203,8 @@ def quick() -> int:
                       file=sys.stderr)
                 return 1
         sys.stdout.write(table(runs, ["intact@0.9", "chosen@0.9"], groups=False))
+        sys.stdout.write(group_table(runs, ["intact@0.9"]))
+        sys.stdout.write(f"picked: {pick(runs, ['intact@0.9', 'chosen@0.9'])[0]}\n")
     finally:
         shutil.rmtree(out, ignore_errors=True)
     return 0
@@ -155,6 +215,9 @@ def main(argv=None) -> int:
     ap.add_argument("benches", nargs="*", help="benchmark folders of gaitlab bench adapt (IT&E runs)")
     ap.add_argument("--rules", default=",".join(RULES), help="rules, comma-separated (intact@A, chosen@A)")
     ap.add_argument("--groups", action="store_true", help="also by group S1-S4 (the 21 leg losses)")
+    ap.add_argument("--pick", action="store_true",
+                    help="say which rule the runs pick: the fewest trials within 2 %% of IT&E's own rule in runs at "
+                         "90 %% of the tripod and within 5 %% of its share of the tripod (run it on training damages)")
     ap.add_argument("--out", default="", help="write every run's stops as JSON here")
     ap.add_argument("--quick", action="store_true", help="a 3-trial bench made and replayed (CI)")
     args = ap.parse_args(argv)
@@ -167,6 +230,11 @@ def main(argv=None) -> int:
         parse_rule(r)
     runs = [run for bench in args.benches for run in replay_bench(Path(bench), rules)]
     sys.stdout.write(table(runs, rules, args.groups))
+    if args.groups:
+        sys.stdout.write("\n" + group_table(runs, rules))
+    if args.pick:
+        rule, lines = pick(runs, rules)
+        sys.stdout.write("\n" + "\n".join(lines) + f"\npicked: {rule}\n")
     if args.out:
         Path(args.out).write_text(json.dumps(runs) + "\n")
     return 0

@@ -492,3 +492,34 @@ def test_the_default_map_is_scored_at_its_worst_on_its_four_engine_entries():
     scores = score_params(cfg, grown.solutions[best])
     assert np.allclose(scores, grown.objectives[best], atol=1e-9), (scores, grown.objectives[best])
 
+
+
+def _ite_stop():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "ite_stop.py"
+    spec = importlib.util.spec_from_file_location("ite_stop", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_stop_rule_picked_on_training_runs_is_the_quickest_within_the_margins():
+    """``ite_stop.py --pick``, worked by hand on 50 runs of a 10-trial cap (tripod 1 m): each run's best is
+    0.5 m after trial 1, 1.5 m after trial 2 and 2.0 m after trial 3. ``intact@0.9`` stops at trial 3 (2.0 m),
+    ``intact@0.5`` at trial 1 (0.5 m: every run below 90 % of the tripod, out), ``intact@0.7`` at trial 2
+    (1.5 m: 75 % of the base share, out); ``intact@0.8`` and ``chosen@0.9`` stop one run at trial 2 and the
+    others at 3 (the median share holds: eligible, no quicker). With a 30 % share margin ``intact@0.7`` is
+    picked."""
+    mod = _ite_stop()
+    best = [0.5, 1.5, 2.0] + [2.0] * 7
+    stops = {"intact@0.9": 3, "intact@0.8": 3, "intact@0.7": 2, "intact@0.5": 1, "chosen@0.9": 3}
+    runs = [{"stops": dict(stops), "best": best, "played": 10, "budget": 10, "tripod": 1.0} for _ in range(50)]
+    runs[0]["stops"]["intact@0.8"] = runs[0]["stops"]["chosen@0.9"] = 2
+    rules = ["intact@0.9", "intact@0.8", "intact@0.7", "intact@0.5", "chosen@0.9"]
+    rule, lines = mod.pick(runs, rules)
+    assert rule == "intact@0.9" and len(lines) == 5
+    assert "intact@0.5: 1 trials, 0/50 runs" in lines[3] and lines[3].endswith("out")
+    assert lines[2].endswith("out") and lines[1].endswith("eligible")
+    mod.PICK_SHARE = 0.3
+    assert mod.pick(runs, rules)[0] == "intact@0.7"
