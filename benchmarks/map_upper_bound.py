@@ -175,6 +175,7 @@ def intact_tripod(scenario: str, bmap, duration: float) -> float:
 def main(argv=None) -> int:
     from gaitlab.formats.artifacts import dump_npz, load_npz
     from gaitlab.optimizers.maps import load_map, prune_map_file
+    from gaitlab.runs.store import versions
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenarios", default="", help="comma-separated (default: S1, or those of --scores)")
@@ -206,6 +207,7 @@ def main(argv=None) -> int:
                 scores = play_elites(scen, bmap, duration)
             row = statistics(scen, bmap, map_path, scores, duration, intact_tripod(scen, bmap, duration))
             row["wall_s"] = round(time.perf_counter() - t0, 1)
+            row["backend"], row["versions"] = bmap.trial_backend, versions()
             if args.quick:  # the replay must play what ite plays on the engine, trial for trial
                 cells = played_cells(bmap, scen, duration, 20, Path(tmp) / f"ite-{scen}")
                 row["replay_matches_ite"] = cells == row["ite_replay"]["cells"]

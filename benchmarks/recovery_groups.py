@@ -30,6 +30,16 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "repertoire, MuJoCo trials=docs/bench/leg-losses-priors-stop-grown.json",
          "default map (grown) + priors trained on shortened legs, first trial from the mean, alpha 0.5, MuJoCo "
          "trials=docs/bench/leg-losses-priors-mean-grown-a05.json",
+         "default map (grown) + mirrored priors (shortened legs, mirror-closed), MuJoCo trials="
+         "docs/bench/leg-losses-mirrored-grown.json",
+         "default map (grown) + mirrored priors, first trial from the mean, MuJoCo trials="
+         "docs/bench/leg-losses-mirrored-mean-grown.json",
+         "default map (grown) + mirrored priors, first trial from the mean, alpha 0.7 (picked on the training "
+         "damages), MuJoCo trials=docs/bench/leg-losses-mirrored-mean-grown-a07.json",
+         "default map (grown) + mixed priors (shortened legs, weak motors, seized femurs), MuJoCo trials="
+         "docs/bench/leg-losses-mixed-grown.json",
+         "default map (grown) + mixed priors, first trial from the mean, MuJoCo trials="
+         "docs/bench/leg-losses-mixed-mean-grown.json",
          "symmetric map + leave-one-out priors, MuJoCo trials=docs/bench/leg-losses-loo-symmetric.json",
          "symmetric map + leave-one-out priors, first trial from the mean, MuJoCo trials="
          "docs/bench/leg-losses-loo-mean-symmetric.json",
@@ -43,6 +53,8 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "default map (grown), PyBullet trials=docs/bench/leg-losses-pybullet-grown.json",
          "default map (grown) + priors trained on shortened legs, first trial from the mean, PyBullet trials="
          "docs/bench/leg-losses-priors-mean-pybullet-grown.json",
+         "default map (grown) + mirrored priors, first trial from the mean, PyBullet trials="
+         "docs/bench/leg-losses-mirrored-mean-pybullet-grown.json",
          "symmetric map, PyBullet trials=docs/bench/leg-losses-pybullet-symmetric.json",
          "MuJoCo map, PyBullet trials=docs/bench/leg-losses-pybullet.json",
          "MuJoCo map, Cully et al.'s length scale, PyBullet trials=docs/bench/leg-losses-pybullet-ls04.json",
