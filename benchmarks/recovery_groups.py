@@ -32,6 +32,8 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "trials=docs/bench/leg-losses-priors-mean-grown-a05.json",
          "default map (grown) + mirrored priors (shortened legs, mirror-closed), MuJoCo trials="
          "docs/bench/leg-losses-mirrored-grown.json",
+         "default map (grown) + mirrored priors, alpha 0.8 (picked on the training damages), MuJoCo trials="
+         "docs/bench/leg-losses-mirrored-grown-a08.json",
          "default map (grown) + mirrored priors, first trial from the mean, MuJoCo trials="
          "docs/bench/leg-losses-mirrored-mean-grown.json",
          "default map (grown) + mirrored priors, first trial from the mean, alpha 0.7 (picked on the training "
