@@ -434,11 +434,12 @@ def test_a_leave_one_out_run_plays_its_trials_without_the_damages_of_its_legs(tm
     assert len(metrics) >= 1 and {m["prior"] for m in metrics} <= {"intact", "mean", "leg-loss:ML"}
 
 
-def _map_mirror():
+def _benchmark(name: str):
+    """The script benchmarks/NAME.py, imported as a module."""
     import importlib.util
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "map_mirror.py"
-    spec = importlib.util.spec_from_file_location("map_mirror", path)
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -465,7 +466,7 @@ def test_the_symmetric_map_is_the_honest_map_with_honestly_scored_mirror_images(
     comps = build_components(RunConfig(controller=sym.controller, controller_config=dict(sym.controller_config),
                                        duration=0.1), get_registry())
     try:
-        cols = _map_mirror().mirror_columns(comps.controller.space.names, comps.controller.robot)
+        cols = _benchmark("map_mirror").mirror_columns(comps.controller.space.names, comps.controller.robot)
     finally:
         comps.close()
     best_new = sorted(new, key=lambda k: -sym.objectives[k])[:2]
@@ -494,16 +495,6 @@ def test_the_default_map_is_scored_at_its_worst_on_its_four_engine_entries():
 
 
 
-def _ite_stop():
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "ite_stop.py"
-    spec = importlib.util.spec_from_file_location("ite_stop", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_the_stop_rule_picked_on_training_runs_is_the_quickest_within_the_margins():
     """``ite_stop.py --pick``, worked by hand on 50 runs of a 10-trial cap (tripod 1 m): each run's best is
     0.5 m after trial 1, 1.5 m after trial 2 and 2.0 m after trial 3. ``intact@0.9`` stops at trial 3 (2.0 m),
@@ -511,7 +502,7 @@ def test_the_stop_rule_picked_on_training_runs_is_the_quickest_within_the_margin
     (1.5 m: 75 % of the base share, out); ``intact@0.8`` and ``chosen@0.9`` stop one run at trial 2 and the
     others at 3 (the median share holds: eligible, no quicker). With a 30 % share margin ``intact@0.7`` is
     picked."""
-    mod = _ite_stop()
+    mod = _benchmark("ite_stop")
     best = [0.5, 1.5, 2.0] + [2.0] * 7
     stops = {"intact@0.9": 3, "intact@0.8": 3, "intact@0.7": 2, "intact@0.5": 1, "chosen@0.9": 3}
     runs = [{"stops": dict(stops), "best": best, "played": 10, "budget": 10, "tripod": 1.0} for _ in range(50)]
