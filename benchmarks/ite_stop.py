@@ -149,14 +149,14 @@ def pick(runs: list[dict], rules: list[str], base: str = "intact@0.9") -> tuple[
         return (float(np.median([t for t, _, _ in out])), sum(b >= 0.9 * r["tripod"] for (_, b, _), r in zip(out, runs)),
                 float(np.median([b / r["tripod"] for (_, b, _), r in zip(out, runs)])))
 
-    _, base_hit, base_share = stats(base)
+    table = {rule: stats(rule) for rule in dict.fromkeys([base, *rules])}
+    _, base_hit, base_share = table[base]
     best, lines = base, []
-    for rule in dict.fromkeys([base, *rules]):
-        trials, hit, share = stats(rule)
+    for rule, (trials, hit, share) in table.items():
         ok = hit >= base_hit - PICK_RUNS * len(runs) and share >= (1 - PICK_SHARE) * base_share
         lines.append(f"{rule}: {trials:g} trials, {hit}/{len(runs)} runs at 90 % of the tripod, "
                      f"{100 * share:.1f} % of it: {'eligible' if ok else 'out'}")
-        if ok and trials < stats(best)[0]:
+        if ok and trials < table[best][0]:
             best = rule
     return best, lines
 

@@ -221,12 +221,12 @@ def test_every_scenario_builds(robot, registry):
 
 def test_the_training_families_lose_no_leg_and_share_no_defect_with_the_leg_losses(robot, registry):
     """The damage-aware priors' training sets keep every leg, so no test damage of ``all-leg-loss`` informs a
-    prior built on them; the mixed set holds the shortened legs and, on the same legs and pairs, weak motors,
-    and a seized femur on each leg."""
+    prior built on them; the mirrored set is closed under the robot's mirror image; the mixed set holds the
+    shortened legs and, on the same legs and pairs, weak motors, and a seized femur on each leg."""
     from gaitlab.engine.damage import canonical_spec
 
     losses = {canonical_spec(dict(d)) for s in FAMILIES["all-leg-loss"] for d in s.defects}
-    for name in ("prior-training", "prior-training-mixed"):
+    for name in ("prior-training", "prior-training-mirrored", "prior-training-mixed"):
         for s in FAMILIES[name]:
             assert build_defects(list(s.defects), robot, registry).robot.present.all(), s.name
             assert not {canonical_spec(dict(d)) for d in s.defects} & losses, s.name

@@ -79,9 +79,9 @@ def _locked(leg: int, joint: str = "femur", angle: float = 0.0) -> Scenario:
                     ({"name": "lock-joint", "leg": name, "joint": joint, "angle": angle},))
 
 
-#: A wider training set (``prior-training-mixed``), the kinds of damage the issue of damage-aware priors lists for
-#: training: the 12 shortened legs, the same legs and pairs with every servo at 20 % torque, and each leg's
-#: femur seized at 0 rad. No leg is lost, so none is a test damage of ``all-leg-loss``.
+#: A wider training set (``prior-training-mixed``), three kinds of damage short of a lost leg: the 12 shortened
+#: legs, the same legs and pairs with every servo at 20 % torque, and each leg's femur seized at 0 rad. No leg
+#: is lost, so none is a test damage of ``all-leg-loss``.
 PRIOR_TRAINING_MIXED = PRIOR_TRAINING + tuple(_weak((i,)) for i in range(6)) + tuple(
     _weak(pair) for pair in TRAINING_PAIRS) + tuple(_locked(i) for i in range(6))
 
