@@ -50,14 +50,15 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
   (``leave_out=true``: a run drops every training damage that shares its shortened leg), trials on MuJoCo at
   1 ms: the runs on which ``benchmarks/ite_stop.py`` chooses the priors' stop rule; run with ``--map
   hexapod-sincos-grown --tag grown``.
-* ``leg-losses-NAME`` / ``leg-losses-NAME-mean`` / ``leg-losses-NAME-mean-pybullet`` (``-drake``) /
-  ``priors-training-NAME`` for NAME ``mirrored`` and ``mixed``: the same with the default map's prior set over another training set
-  (``OTHER_PRIORS``; scored on MuJoCo at 1 ms): ``mirrored``, the 16 ``prior-training-mirrored`` damages (the
-  12 shortened legs and the mirror images of their pairs); ``mixed``, the 30 ``prior-training-mixed`` damages
-  (the 12 shortened legs, the same legs and pairs with every servo at 20 % torque, each femur seized at 0 rad).
-  From the intact map / from the mean repertoire / from the mean with the trials on PyBullet (on Drake) / on
-  the set's own damages from the mean and (``-intact``) from the intact map, leave-one-out (a run drops every
-  training damage that shares one of its defects). Run with ``--map hexapod-sincos-grown --tag grown``.
+* ``leg-losses-NAME`` (``-pybullet``) / ``leg-losses-NAME-mean`` / ``leg-losses-NAME-mean-pybullet``
+  (``-drake``) / ``priors-training-NAME`` for NAME ``mirrored`` and ``mixed``: the same with the default map's
+  prior set over another training set (``OTHER_PRIORS``; scored on MuJoCo at 1 ms): ``mirrored``, the 16
+  ``prior-training-mirrored`` damages (the 12 shortened legs and the mirror images of their pairs); ``mixed``,
+  the 30 ``prior-training-mixed`` damages (the 12 shortened legs, the same legs and pairs with every servo at
+  20 % torque, each femur seized at 0 rad). From the intact map (with the trials on PyBullet) / from the mean
+  repertoire / from the mean with the trials on PyBullet (on Drake) / on the set's own damages from the mean and
+  (``-intact``) from the intact map, leave-one-out (a run drops every training damage that shares one of its
+  defects). Run with ``--map hexapod-sincos-grown --tag grown``.
 * ``ite-settings``: the same with Cully et al.'s GP length scale (0.4), with 0.8, and with UCB kappa and
   observation noise each changed from Cully et al.'s values (at length scale 0.4): how much the trials and the
   recovered speed depend on them.
@@ -158,6 +159,8 @@ for _name, (_family, _sets) in OTHER_PRIORS.items():
                                     noise=0.02),
         f"leg-losses-{_name}-mean": dict(scenarios=["all-leg-loss"], optimizers=[f"ite:priors={_slot},first_prior=mean"],
                                          budget=20, noise=0.02),
+        f"leg-losses-{_name}-pybullet": dict(scenarios=["all-leg-loss"], optimizers=[f"ite:priors={_slot}"],
+                                             budget=20, noise=0.02, backend="pybullet"),
         f"leg-losses-{_name}-mean-pybullet": dict(scenarios=["all-leg-loss"], optimizers=[
             f"ite:priors={_slot},first_prior=mean"], budget=20, noise=0.02, backend="pybullet"),
         f"leg-losses-{_name}-mean-drake": dict(scenarios=["all-leg-loss"], optimizers=[

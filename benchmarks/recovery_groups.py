@@ -55,6 +55,8 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "default map (grown), PyBullet trials=docs/bench/leg-losses-pybullet-grown.json",
          "default map (grown) + priors trained on shortened legs, first trial from the mean, PyBullet trials="
          "docs/bench/leg-losses-priors-mean-pybullet-grown.json",
+         "default map (grown) + mirrored priors, alpha 0.8 (picked on the training damages), PyBullet trials="
+         "docs/bench/leg-losses-mirrored-pybullet-grown-a08.json",
          "default map (grown) + mirrored priors, first trial from the mean, PyBullet trials="
          "docs/bench/leg-losses-mirrored-mean-pybullet-grown.json",
          "symmetric map, PyBullet trials=docs/bench/leg-losses-pybullet-symmetric.json",
