@@ -5,6 +5,7 @@
     python benchmarks/map_upper_bound.py --scores scores.npz       # the statistics again, without playing
     python benchmarks/map_upper_bound.py --quick                   # the best 64 elites, 1 s episodes (CI)
     python benchmarks/map_upper_bound.py --map runs/my-map --scenarios S1,S2   # another map
+    python benchmarks/map_upper_bound.py --scores scores.npz --noise 0.02 --seeds 10 --top 200   # under noise
 
 IT&E only ever plays gaits of its map, so the best elite on the damaged robot bounds what it can
 recover. The script plays every elite on each scenario (the map's episode: 5 s, its controller, MuJoCo,
@@ -21,7 +22,11 @@ no noise, early stop on flips, which changes no score) and prints one JSON line 
   the trials of IT&E without noise, without playing them again (the same trials as ``gaitlab adapt``:
   ``--quick`` checks it, trial for trial, against ``ite`` run on the engine).
 
-The numbers in docs/benchmarks.md come from the first two commands. Scores are saved with numpy's npz
+* ``noisy_bound`` (``--noise``): the same bound under servo noise, as a benchmark's seeds meet it: the best
+  noise-free elites played under each seed's noise realisation (one per seed, the same in every trial of a
+  run), the best per seed as a share of the tables' own reference.
+
+The numbers in docs/benchmarks.md come from the first two commands and the noisy one. Scores are saved with numpy's npz
 (no pickle) with the map's digest; ``--scores`` refuses a file made with another map.
 """
 
@@ -40,20 +45,49 @@ import numpy as np
 DISTANCE_BINS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.8)
 
 
-def play_elites(scenario: str, bmap, duration: float) -> np.ndarray:
-    """(N,) scores [m] of the map's N elites on ``scenario`` in ``duration`` [s] episodes (the map's
-    controller, on its trial engine ``bmap.trial_backend``, no noise)."""
+def play_elites(scenario: str, bmap, duration: float, rows: np.ndarray | None = None,
+                defects: tuple[dict, ...] = ()) -> np.ndarray:
+    """(K,) scores [m] of the map's elites ``rows`` (default: all N) on ``scenario`` in ``duration`` [s]
+    episodes (the map's controller, on its trial engine ``bmap.trial_backend``), with ``defects`` added to the
+    scenario's (default: none, no noise)."""
     from gaitlab.engine.registry import get_registry
     from gaitlab.runs.build import build_components
     from gaitlab.runs.config import RunConfig
 
     cfg = RunConfig(scenario=scenario, controller=bmap.controller, controller_config=bmap.controller_config,
-                    duration=duration, control_dt=bmap.control_dt, backend=bmap.trial_backend, early_stop=True)
+                    duration=duration, control_dt=bmap.control_dt, backend=bmap.trial_backend, early_stop=True,
+                    defects=tuple(defects))
     comps = build_components(cfg, get_registry())
     try:
-        return comps.evaluator(bmap.solutions, with_rollout=False).scores
+        return comps.evaluator(bmap.solutions if rows is None else bmap.solutions[rows], with_rollout=False).scores
     finally:
         comps.close()
+
+
+def noisy_bound(scenario: str, bmap, duration: float, scores: np.ndarray, std: float, seeds: int, top: int,
+                own: float, played: np.ndarray | None = None) -> tuple[dict, np.ndarray, np.ndarray]:
+    """The bound under servo noise, as a benchmark's runs meet it: the ``top`` elites of the (N,) noise-free
+    ``scores`` [m] played under each of the ``seeds`` noise realisations a benchmark's seeds 0..S-1 play
+    (``noise:std=STD,seed=s``: one fixed realisation per seed, the same in every trial of a run). ``own`` [m]:
+    the tables' own reference (the map's best gait, intact, no noise). ``played``: their (S, K) scores saved
+    by an earlier call (``--scores``), not played again.
+
+    Returns the JSON part (per seed: the best of the top elites [m] and its share of ``own``, the median of
+    those, how the noise-free best elite fares under each realisation, the share of plays that flip; the
+    noise-free score of the last elite played, below which none is), the
+    (K,) rows played and their (S, K) scores [m]."""
+    rows = np.argsort(-scores)[:top]
+    noisy = played if played is not None else np.stack(
+        [play_elites(scenario, bmap, duration, rows, ({"name": "noise", "std": std, "seed": s},)) for s in range(seeds)])
+    best = noisy.max(axis=1)
+    part = {"std": std, "seeds": seeds, "top": int(len(rows)), "own_reference_m": round(own, 4),
+            "top_cutoff_m": round(float(scores[rows[-1]]), 4),
+            "best_m": [round(float(b), 4) for b in best],
+            "best_share_of_own": [round(float(b / own), 3) for b in best],
+            "median_best_share_of_own": round(float(np.median(best) / own), 3),
+            "noise_free_best_m": [round(float(v), 4) for v in noisy[:, 0]],
+            "flipped_share": round(float(np.mean(noisy <= -10.0)), 3)}
+    return part, rows, noisy
 
 
 def rank_correlation(a: np.ndarray, b: np.ndarray) -> float:
@@ -172,6 +206,30 @@ def intact_tripod(scenario: str, bmap, duration: float) -> float:
     return references(scenario, duration, bmap, bmap.trial_backend, get_registry(), {})["intact_tripod"]
 
 
+def against(summary: dict, scenario: str, bound: np.ndarray, own: float, noise: float) -> dict:
+    """A benchmark's runs on ``scenario`` (its ``summary.json``, made with servo noise ``noise`` [rad]) against
+    the (S,) per-seed bound [m] of :func:`noisy_bound`: the median over its seeds of the run's best as a share
+    of its seed's bound and of the own reference ``own`` [m]."""
+    if float(summary.get("noise", 0.0)) != noise:
+        raise SystemExit(f"map_upper_bound.py: error: a benchmark made with noise {summary.get('noise')} "
+                         f"measured against a bound under noise {noise}")
+    (row,) = [r for r in summary["rows"] if r["scenario"] == scenario] or [None]
+    if row is None:
+        raise SystemExit(f"map_upper_bound.py: error: the benchmark has no runs on {scenario!r}")
+    final = {int(s["seed"]): float(s["final"]) for s in row["per_seed"] if int(s["seed"]) < len(bound)}
+    if not final:
+        raise SystemExit(f"map_upper_bound.py: error: none of the benchmark's seeds is below --seeds {len(bound)}")
+    return {"optimizer": row["optimizer"], "runs": len(final),
+            "median_share_of_bound": round(float(np.median([v / bound[k] for k, v in final.items()])), 3),
+            "median_share_of_own": round(float(np.median(list(final.values())) / own), 3)}
+
+
+def intact_map_best(bmap, duration: float) -> float:
+    """The map's best gait's score [m] on the intact robot in ``duration`` [s] episodes, no noise: the tables'
+    own reference (IT&E's "intact performance" as the bench plays it)."""
+    return float(play_elites("intact", bmap, duration, np.array([bmap.best()]))[0])
+
+
 def main(argv=None) -> int:
     from gaitlab.formats.artifacts import dump_npz, load_npz
     from gaitlab.optimizers.maps import load_map, prune_map_file
@@ -183,7 +241,15 @@ def main(argv=None) -> int:
     ap.add_argument("--map", default="", help="a map file, map-elites run folder or shipped map's name (default: the shipped map)")
     ap.add_argument("--save", default="", help="write every elite's score per scenario to this .npz")
     ap.add_argument("--scores", default="", help="read the scores from this .npz (made by --save) instead of playing")
+    ap.add_argument("--noise", type=float, default=0.0,
+                    help="also the bound under servo noise of this std [rad] (benchmarks' --noise), per seed")
+    ap.add_argument("--seeds", type=int, default=10, help="with --noise: the noise realisations (seeds 0..S-1)")
+    ap.add_argument("--top", type=int, default=200, help="with --noise: the best noise-free elites played under noise")
+    ap.add_argument("--against", action="append", default=[], metavar="SUMMARY.json",
+                    help="with --noise: a benchmark's summary (docs/bench/*.json) measured against each seed's bound")
     args = ap.parse_args(argv)
+    if args.noise and not (0 < args.noise <= 1 and args.seeds >= 1 and args.top >= 1):
+        raise SystemExit("map_upper_bound.py: error: --noise in (0, 1] rad, --seeds and --top at least 1")
     with tempfile.TemporaryDirectory() as tmp:
         map_path = args.map
         if args.quick:  # a small map of the best 64 elites, so that every statistic (and the replay) runs
@@ -207,6 +273,18 @@ def main(argv=None) -> int:
                 scores = play_elites(scen, bmap, duration)
             row = statistics(scen, bmap, map_path, scores, duration, intact_tripod(scen, bmap, duration))
             row["wall_s"] = round(time.perf_counter() - t0, 1)
+            if args.noise:
+                own = intact_map_best(bmap, duration)
+                top = min(args.top, bmap.size)
+                played = saved.get(f"noisy.{scen}") if float(saved.get("noise", 0.0)) == args.noise else None
+                played = played if played is not None and np.shape(played) == (args.seeds, top) else None
+                row["noisy_bound"], rows, noisy = noisy_bound(scen, bmap, duration, scores, args.noise, args.seeds,
+                                                              top, own, played)
+                out[f"noisy.{scen}"], out[f"noisy_rows.{scen}"] = noisy, rows
+                row["wall_s"] = round(time.perf_counter() - t0, 1)
+                for bench in args.against:
+                    row["noisy_bound"].setdefault("against", {})[Path(bench).stem] = against(
+                        json.loads(Path(bench).read_text()), scen, noisy.max(axis=1), own, args.noise)
             row["backend"], row["versions"] = bmap.trial_backend, versions()
             if args.quick:  # the replay must play what ite plays on the engine, trial for trial
                 cells = played_cells(bmap, scen, duration, 20, Path(tmp) / f"ite-{scen}")
@@ -217,7 +295,8 @@ def main(argv=None) -> int:
                 return 1
         if args.save:
             Path(args.save).write_bytes(dump_npz({**out, "scenarios": scenarios, "map_digest": bmap.digest(),
-                                                  "map": bmap.source, "duration": duration}))
+                                                  "map": bmap.source, "duration": duration,
+                                                  "noise": args.noise}))
     return 0
 
 

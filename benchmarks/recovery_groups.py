@@ -64,6 +64,8 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "MuJoCo map, Cully et al.'s length scale, PyBullet trials=docs/bench/leg-losses-pybullet-ls04.json",
          "honest map, PyBullet trials=docs/bench/leg-losses-pybullet-honest.json",
          "default map (grown), Drake trials=docs/bench/leg-losses-drake-grown.json",
+         "default map (grown) + mirrored priors, first trial from the mean, Drake trials="
+         "docs/bench/leg-losses-mirrored-mean-drake-grown.json",
          "symmetric map, Drake trials=docs/bench/leg-losses-drake-symmetric.json",
          "MuJoCo map, Drake trials=docs/bench/leg-losses-drake.json",
          "honest map, Drake trials=docs/bench/leg-losses-drake-honest.json"]

@@ -514,3 +514,29 @@ def test_the_stop_rule_picked_on_training_runs_is_the_quickest_within_the_margin
     assert lines[2].endswith("out") and lines[1].endswith("eligible")
     mod.PICK_SHARE = 0.3
     assert mod.pick(runs, rules)[0] == "intact@0.7"
+
+
+def test_the_noisy_bound_plays_each_seed_as_a_benchmark_run_of_that_seed_meets_it(tmp_path):
+    """``map_upper_bound.py --noise``: the elites played under seed s's servo noise score what a benchmark run
+    of seed s measures when its IT&E plays them (the same realisation in every trial), and the bound per
+    seed is the best of them as a share of the own reference (MuJoCo, 1 s episodes, a 4-elite map)."""
+    from gaitlab.optimizers.maps import prune_map_file
+    from gaitlab.studies.adapt import run_bench
+
+    mod = _benchmark("map_upper_bound")
+    full = load_map(None)
+    small = tmp_path / "top4.npz"
+    prune_map_file(full.source, str(small), float(np.sort(full.objectives)[-4]))
+    bmap = load_map(str(small))
+    scores = mod.play_elites("S1", bmap, 1.0)
+    own = mod.intact_map_best(bmap, 1.0)
+    part, rows, noisy = mod.noisy_bound("S1", bmap, 1.0, scores, 0.02, 2, bmap.size, own)
+    assert noisy.shape == (2, bmap.size) and sorted(rows) == list(range(bmap.size))
+    assert part["best_m"] == [round(float(v), 4) for v in noisy.max(axis=1)]
+    assert part["best_share_of_own"][1] == round(float(noisy[1].max() / own), 3)
+    assert not np.allclose(noisy[1], scores[rows])  # the noise moves the scores
+    run_bench(["S1"], ["ite"], [1], 2, tmp_path / "bench", bmap, duration=1.0, noise=0.02)
+    (run,) = (tmp_path / "bench" / "runs").glob("*/*")
+    for m in (json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()):
+        k = list(rows).index(int(np.flatnonzero(bmap.index == m["cell"])[0]))
+        assert m["measured"] == pytest.approx(noisy[1, k], abs=1e-9)
