@@ -465,6 +465,24 @@ def test_a_pruned_map_keeps_its_good_elites_byte_for_byte(small_map, tmp_path):
         prune_map_file(small_map, tmp_path / "none.npz", full.objectives.max() + 1.0)
 
 
+def test_a_subset_map_keeps_the_elites_of_its_rows_byte_for_byte(tmp_path):
+    from gaitlab.optimizers.maps import subset_map_file
+
+    full = load_map(None)
+    rows = [full.best(), 7, 3, 7]
+    assert subset_map_file(full.source, tmp_path / "sub.npz", rows) == 3
+    part = load_map(tmp_path / "sub.npz")
+    keep = np.array(sorted({full.best(), 3, 7}))
+    for a, b in ((part.solutions, full.solutions[keep]), (part.objectives, full.objectives[keep]),
+                 (part.measures, full.measures[keep]), (part.index, full.index[keep])):
+        assert np.array_equal(a, b)
+    assert part.pruned == {"rows": keep.tolist(), "kept": 3, "of": full.size, "source_digest": full.digest()}
+    with pytest.raises(ConfigError, match="within 0"):
+        subset_map_file(full.source, tmp_path / "bad.npz", [full.size])
+    with pytest.raises(ConfigError, match="within 0"):
+        subset_map_file(full.source, tmp_path / "bad.npz", [])
+
+
 @pytest.mark.slow  # builds the small map (ribs)
 def test_merged_maps_hold_every_elite_of_each(small_map, tmp_path):
     from gaitlab.optimizers.maps import merge_map_files

@@ -209,21 +209,41 @@ def prune_map_file(src: str | Path, dst: str | Path, min_objective: float) -> tu
     elites before and after, the source map's digest) under ``pruned``. Returns (elites kept, elites in
     ``src``). Raises ConfigError when ``src`` is not a map or no elite would be kept.
     """
-    from gaitlab.formats.artifacts import dump_npz, load_npz
-    from gaitlab.formats.atomic import write_bytes_atomic
-
     source = load_map(src)  # validates the file
-    raw = load_npz(source.source)
     keep = source.objectives >= float(min_objective)
     if not keep.any():
         raise ConfigError(f"no elite of {source.source!r} scores >= {min_objective} (best {source.objectives.max():.3f})")
+    _write_subset(src, source, keep, dst, {"min_objective": float(min_objective)})
+    return int(keep.sum()), source.size
+
+
+def subset_map_file(src: str | Path, dst: str | Path, rows) -> int:
+    """Write to ``dst`` a compressed copy of the map ``src`` that keeps only its elites ``rows`` (indices into
+    the map's order; duplicates count once), byte-identical as :func:`prune_map_file` keeps them; the file
+    records the rows under ``pruned``. Returns the elites kept. Raises ConfigError for no row or one outside
+    the map."""
+    source = load_map(src)
+    rows = np.unique(np.asarray(rows, dtype=int))
+    if rows.size == 0 or rows.min() < 0 or rows.max() >= source.size:
+        raise ConfigError(f"rows of {source.source!r} must be within 0..{source.size - 1}, got {rows.size} rows "
+                          f"in {rows.min() if rows.size else '-'}..{rows.max() if rows.size else '-'}")
+    keep = np.zeros(source.size, dtype=bool)
+    keep[rows] = True
+    _write_subset(src, source, keep, dst, {"rows": [int(r) for r in rows]})
+    return int(rows.size)
+
+
+def _write_subset(src: str | Path, source: BehaviourMap, keep: np.ndarray, dst: str | Path, record: dict) -> None:
+    """The elites of ``source`` (loaded from ``src``) where the (N,) mask ``keep`` holds, written to ``dst``."""
+    from gaitlab.formats.artifacts import dump_npz, load_npz
+    from gaitlab.formats.atomic import write_bytes_atomic
+
+    raw = load_npz(source.source)
     out = {k: (np.asarray(v)[keep] if k in _PER_ELITE else v) for k, v in raw.items()}
-    out["pruned"] = {"min_objective": float(min_objective), "kept": int(keep.sum()), "of": source.size,
-                     "source_digest": source.digest()}
+    out["pruned"] = {**record, "kept": int(keep.sum()), "of": source.size, "source_digest": source.digest()}
     if not out.get("versions") and Path(src).is_dir():  # a run folder records them in its config.json
         out["versions"] = _run_versions(Path(src))
     write_bytes_atomic(dst, dump_npz(out, compress=True))
-    return int(keep.sum()), source.size
 
 
 def _run_versions(folder: Path) -> dict:
