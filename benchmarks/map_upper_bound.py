@@ -219,9 +219,37 @@ def against(summary: dict, scenario: str, bound: np.ndarray, own: float, noise: 
     final = {int(s["seed"]): float(s["final"]) for s in row["per_seed"] if int(s["seed"]) < len(bound)}
     if not final:
         raise SystemExit(f"map_upper_bound.py: error: none of the benchmark's seeds is below --seeds {len(bound)}")
-    return {"optimizer": row["optimizer"], "runs": len(final),
-            "median_share_of_bound": round(float(np.median([v / bound[k] for k, v in final.items()])), 3),
-            "median_share_of_own": round(float(np.median(list(final.values())) / own), 3)}
+    of_bound = [round(v / bound[k], 3) for k, v in sorted(final.items())]
+    return {"optimizer": row["optimizer"], "runs": len(final), "median_share_of_bound": round(float(np.median(of_bound)), 3),
+            "median_share_of_own": round(float(np.median(list(final.values())) / own), 3),
+            "shares_of_bound": of_bound, "shares_of_own": [round(v / own, 3) for _, v in sorted(final.items())]}
+
+
+def group_table(rows: list[dict]) -> str:
+    """Markdown: per group S1-S4 of the leg losses among ``rows`` (JSON lines with ``noisy_bound``), the median
+    over losses of the noise-free bound, the median over runs (loss x seed) of each seed's bound under noise,
+    and per benchmark of ``--against`` the median run's share of the own reference and of its seed's bound."""
+    from gaitlab.engine.robots import build_robot
+    from gaitlab.studies.adapt import GROUPS, loss_group
+
+    robot = build_robot("hexapod")
+    benches = list(dict.fromkeys(k for r in rows for k in r["noisy_bound"].get("against", {})))
+    head = "| group | losses | best elite, no noise | best elite under the run's noise |" + "".join(
+        f" `{b}`: share of own / of the run's bound |" for b in benches)
+    lines = [head, "|---|---|---|---|" + "---|" * len(benches)]
+    for g in GROUPS:
+        mine = [r for r in rows if loss_group(r["scenario"], robot) == g]
+        if not mine:
+            continue
+        own = mine[0]["noisy_bound"]["own_reference_m"]
+        cells = [g, str(len(mine)), f"{100 * np.median([r['best_damaged_m'] / own for r in mine]):.0f} %",
+                 f"{100 * np.median([v for r in mine for v in r['noisy_bound']['best_share_of_own']]):.0f} %"]
+        for b in benches:
+            got = [r["noisy_bound"]["against"][b] for r in mine if b in r["noisy_bound"].get("against", {})]
+            cells.append(f"{100 * np.median([v for a in got for v in a['shares_of_own']]):.0f} % / "
+                         f"{100 * np.median([v for a in got for v in a['shares_of_bound']]):.0f} %" if got else "-")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def intact_map_best(bmap, duration: float) -> float:
@@ -247,6 +275,8 @@ def main(argv=None) -> int:
     ap.add_argument("--top", type=int, default=200, help="with --noise: the best noise-free elites played under noise")
     ap.add_argument("--against", action="append", default=[], metavar="SUMMARY.json",
                     help="with --noise: a benchmark's summary (docs/bench/*.json) measured against each seed's bound")
+    ap.add_argument("--groups", action="store_true",
+                    help="with --noise: end with a markdown table by group S1-S4 of the leg losses")
     args = ap.parse_args(argv)
     if args.noise and not (0 < args.noise <= 1 and args.seeds >= 1 and args.top >= 1):
         raise SystemExit("map_upper_bound.py: error: --noise in (0, 1] rad, --seeds and --top at least 1")
@@ -262,7 +292,7 @@ def main(argv=None) -> int:
             raise SystemExit(f"{args.scores}: scores of another map (digest {saved.get('map_digest')!r})")
         duration = float(saved["duration"]) if saved else (1.0 if args.quick else bmap.duration)
         scenarios = [s for s in (args.scenarios or ",".join(saved.get("scenarios", [])) or "S1").split(",") if s]
-        out = {}
+        out, done = {}, []
         for scen in scenarios:
             t0 = time.perf_counter()
             if saved:
@@ -290,9 +320,12 @@ def main(argv=None) -> int:
                 cells = played_cells(bmap, scen, duration, 20, Path(tmp) / f"ite-{scen}")
                 row["replay_matches_ite"] = cells == row["ite_replay"]["cells"]
             print(json.dumps(row), flush=True)
+            done.append(row)
             out[f"scores.{scen}"] = scores
             if not np.isfinite(row["best_damaged_m"]) or not row.get("replay_matches_ite", True):
                 return 1
+        if args.groups and args.noise:
+            print(group_table(done), flush=True)
         if args.save:
             Path(args.save).write_bytes(dump_npz({**out, "scenarios": scenarios, "map_digest": bmap.digest(),
                                                   "map": bmap.source, "duration": duration,

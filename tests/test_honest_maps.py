@@ -535,8 +535,14 @@ def test_the_noisy_bound_plays_each_seed_as_a_benchmark_run_of_that_seed_meets_i
     assert part["best_m"] == [round(float(v), 4) for v in noisy.max(axis=1)]
     assert part["best_share_of_own"][1] == round(float(noisy[1].max() / own), 3)
     assert not np.allclose(noisy[1], scores[rows])  # the noise moves the scores
-    run_bench(["S1"], ["ite"], [1], 2, tmp_path / "bench", bmap, duration=1.0, noise=0.02)
+    summary = run_bench(["S1"], ["ite"], [1], 2, tmp_path / "bench", bmap, duration=1.0, noise=0.02)
     (run,) = (tmp_path / "bench" / "runs").glob("*/*")
+    played = []
     for m in (json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()):
         k = list(rows).index(int(np.flatnonzero(bmap.index == m["cell"])[0]))
         assert m["measured"] == pytest.approx(noisy[1, k], abs=1e-9)
+        played.append(m["measured"])
+    vs = mod.against(summary, "S1", noisy.max(axis=1), own, 0.02)  # the run of seed 1 against seed 1's bound
+    assert vs["runs"] == 1 and vs["shares_of_bound"] == [round(max(played) / noisy[1].max(), 3)]
+    with pytest.raises(SystemExit, match="noise"):
+        mod.against(summary, "S1", noisy.max(axis=1), own, 0.05)
