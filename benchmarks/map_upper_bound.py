@@ -24,10 +24,12 @@ no noise, early stop on flips, which changes no score) and prints one JSON line 
 
 * ``noisy_bound`` (``--noise``): the same bound under servo noise, as a benchmark's seeds meet it: the best
   noise-free elites played under each seed's noise realisation (one per seed, the same in every trial of a
-  run), the best per seed as a share of the tables' own reference.
+  run), the best per seed as a share of the tables' own reference. It is a bound only where no elite beyond
+  ``--top`` walks further under the noise: ``--against`` counts the runs of a benchmark that end above their
+  seed's bound, which prove it is not.
 
-The numbers in docs/benchmarks.md come from the first two commands and the noisy one. Scores are saved with numpy's npz
-(no pickle) with the map's digest; ``--scores`` refuses a file made with another map.
+The numbers in docs/benchmarks.md come from the first two commands and the noisy one. Scores are saved
+with numpy's npz (no pickle) with the map's digest; ``--scores`` refuses a file made with another map.
 """
 
 from __future__ import annotations
@@ -66,16 +68,16 @@ def play_elites(scenario: str, bmap, duration: float, rows: np.ndarray | None = 
 
 def noisy_bound(scenario: str, bmap, duration: float, scores: np.ndarray, std: float, seeds: int, top: int,
                 own: float, played: np.ndarray | None = None) -> tuple[dict, np.ndarray, np.ndarray]:
-    """The bound under servo noise, as a benchmark's runs meet it: the ``top`` elites of the (N,) noise-free
-    ``scores`` [m] played under each of the ``seeds`` noise realisations a benchmark's seeds 0..S-1 play
-    (``noise:std=STD,seed=s``: one fixed realisation per seed, the same in every trial of a run). ``own`` [m]:
-    the tables' own reference (the map's best gait, intact, no noise). ``played``: their (S, K) scores saved
-    by an earlier call (``--scores``), not played again.
+    """The bound under servo noise (sampled: see :func:`against`), as a benchmark's runs meet it: the ``top``
+    elites of the (N,) noise-free ``scores`` [m] played under each of the ``seeds`` noise realisations a
+    benchmark's seeds 0..S-1 play (``noise:std=STD,seed=s``: one fixed realisation per seed, the same in every
+    trial of a run). ``own`` [m]: the tables' own reference (the map's best gait, intact, no noise).
+    ``played``: their (S, K) scores saved by an earlier call (``--scores``), not played again.
 
     Returns the JSON part (per seed: the best of the top elites [m] and its share of ``own``, the median of
     those, how the noise-free best elite fares under each realisation, the share of plays that flip; the
-    noise-free score of the last elite played, below which none is), the
-    (K,) rows played and their (S, K) scores [m]."""
+    noise-free score of the last elite played, below which none is), the (K,) rows played and their (S, K)
+    scores [m]."""
     rows = np.argsort(-scores)[:top]
     noisy = played if played is not None else np.stack(
         [play_elites(scenario, bmap, duration, rows, ({"name": "noise", "std": std, "seed": s},)) for s in range(seeds)])
@@ -209,7 +211,8 @@ def intact_tripod(scenario: str, bmap, duration: float) -> float:
 def against(summary: dict, scenario: str, bound: np.ndarray, own: float, noise: float) -> dict:
     """A benchmark's runs on ``scenario`` (its ``summary.json``, made with servo noise ``noise`` [rad]) against
     the (S,) per-seed bound [m] of :func:`noisy_bound`: the median over its seeds of the run's best as a share
-    of its seed's bound and of the own reference ``own`` [m]."""
+    of its seed's bound and of the own reference ``own`` [m], and how many runs end above their seed's bound
+    (each proves the sampled bound is not one)."""
     if float(summary.get("noise", 0.0)) != noise:
         raise SystemExit(f"map_upper_bound.py: error: a benchmark made with noise {summary.get('noise')} "
                          f"measured against a bound under noise {noise}")
@@ -221,6 +224,7 @@ def against(summary: dict, scenario: str, bound: np.ndarray, own: float, noise: 
         raise SystemExit(f"map_upper_bound.py: error: none of the benchmark's seeds is below --seeds {len(bound)}")
     of_bound = [round(v / bound[k], 3) for k, v in sorted(final.items())]
     return {"optimizer": row["optimizer"], "runs": len(final), "median_share_of_bound": round(float(np.median(of_bound)), 3),
+            "runs_above_bound": int(sum(v > bound[k] for k, v in final.items())),
             "median_share_of_own": round(float(np.median(list(final.values())) / own), 3),
             "shares_of_bound": of_bound, "shares_of_own": [round(v / own, 3) for _, v in sorted(final.items())]}
 
@@ -228,14 +232,15 @@ def against(summary: dict, scenario: str, bound: np.ndarray, own: float, noise: 
 def group_table(rows: list[dict]) -> str:
     """Markdown: per group S1-S4 of the leg losses among ``rows`` (JSON lines with ``noisy_bound``), the median
     over losses of the noise-free bound, the median over runs (loss x seed) of each seed's bound under noise,
-    and per benchmark of ``--against`` the median run's share of the own reference and of its seed's bound."""
+    and per benchmark of ``--against`` the median run's share of the own reference and of its seed's bound, and
+    the runs above their seed's bound."""
     from gaitlab.engine.robots import build_robot
     from gaitlab.studies.adapt import GROUPS, loss_group
 
     robot = build_robot("hexapod")
     benches = list(dict.fromkeys(k for r in rows for k in r["noisy_bound"].get("against", {})))
     head = "| group | losses | best elite, no noise | best elite under the run's noise |" + "".join(
-        f" `{b}`: share of own / of the run's bound |" for b in benches)
+        f" `{b}`: share of own / of the run's bound (runs above it) |" for b in benches)
     lines = [head, "|---|---|---|---|" + "---|" * len(benches)]
     for g in GROUPS:
         mine = [r for r in rows if loss_group(r["scenario"], robot) == g]
@@ -247,7 +252,8 @@ def group_table(rows: list[dict]) -> str:
         for b in benches:
             got = [r["noisy_bound"]["against"][b] for r in mine if b in r["noisy_bound"].get("against", {})]
             cells.append(f"{100 * np.median([v for a in got for v in a['shares_of_own']]):.0f} % / "
-                         f"{100 * np.median([v for a in got for v in a['shares_of_bound']]):.0f} %" if got else "-")
+                         f"{100 * np.median([v for a in got for v in a['shares_of_bound']]):.0f} % "
+                         f"({sum(a['runs_above_bound'] for a in got)} runs above)" if got else "-")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

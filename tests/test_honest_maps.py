@@ -544,5 +544,6 @@ def test_the_noisy_bound_plays_each_seed_as_a_benchmark_run_of_that_seed_meets_i
         played.append(m["measured"])
     vs = mod.against(summary, "S1", noisy.max(axis=1), own, 0.02)  # the run of seed 1 against seed 1's bound
     assert vs["runs"] == 1 and vs["shares_of_bound"] == [round(max(played) / noisy[1].max(), 3)]
+    assert vs["runs_above_bound"] == 0  # every elite of the map is in the bound: no run can end above it
     with pytest.raises(SystemExit, match="noise"):
         mod.against(summary, "S1", noisy.max(axis=1), own, 0.05)
