@@ -77,6 +77,8 @@ def play(bmap, scenario: str, params: np.ndarray, duration: float, backend: str,
 def oracle_row(bmap, scenario: str, scores: np.ndarray, top: int, pop: int, generations: int, duration: float,
                noise: float, seeds: int, out: Path) -> dict:
     """The JSON line of one scenario (module docstring), from the map's (N,) noise-free ``scores`` [m] on it."""
+    from map_upper_bound import bench_references
+
     from gaitlab.optimizers.maps import subset_map_file
 
     rows = np.argsort(-scores)[:top]
@@ -85,7 +87,7 @@ def oracle_row(bmap, scenario: str, scores: np.ndarray, top: int, pop: int, gene
     subset_map_file(bmap.source, seed_map, rows)
     cfg = oracle_config(bmap, scenario, str(seed_map), len(rows), pop, generations, duration)
     params, best, evaluations = search(cfg, out / scenario.replace(":", "_"))
-    own = float(play(bmap, "intact", bmap.solutions[bmap.best()], duration, bmap.trial_backend, "reference"))
+    own = bench_references(scenario, bmap, duration)["intact_map_best"]
     honest = {f"{b}@{f}": round(play(bmap, scenario, params, duration, b, f), 4) for b, f in HONEST_ENTRIES}
     noisy = [play(bmap, scenario, params, duration, bmap.trial_backend, "reference",
                   ({"name": "noise", "std": noise, "seed": s},)) for s in range(seeds)] if noise > 0 else []

@@ -200,12 +200,14 @@ def statistics(scenario: str, bmap, map_path: str, scores: np.ndarray, duration:
     return row
 
 
-def intact_tripod(scenario: str, bmap, duration: float) -> float:
-    """The tripod preset's score [m] on the intact robot in the map's episode (the bench's reference)."""
+def bench_references(scenario: str, bmap, duration: float) -> dict[str, float]:
+    """The bench's references [m] in ``duration`` [s] episodes on the map's trial engine, no noise
+    (:func:`gaitlab.studies.adapt.references`): ``intact_tripod`` (the tripod preset, intact) and
+    ``intact_map_best`` (the map's best gait, intact: the tables' own reference), among others."""
     from gaitlab.engine.registry import get_registry
     from gaitlab.studies.adapt import references
 
-    return references(scenario, duration, bmap, bmap.trial_backend, get_registry(), {})["intact_tripod"]
+    return references(scenario, duration, bmap, bmap.trial_backend, get_registry(), {})
 
 
 def against(summary: dict, scenario: str, bound: np.ndarray, own: float, noise: float) -> dict:
@@ -258,12 +260,6 @@ def group_table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def intact_map_best(bmap, duration: float) -> float:
-    """The map's best gait's score [m] on the intact robot in ``duration`` [s] episodes, no noise: the tables'
-    own reference (IT&E's "intact performance" as the bench plays it)."""
-    return float(play_elites("intact", bmap, duration, np.array([bmap.best()]))[0])
-
-
 def main(argv=None) -> int:
     from gaitlab.formats.artifacts import dump_npz, load_npz
     from gaitlab.optimizers.maps import load_map, prune_map_file
@@ -307,10 +303,11 @@ def main(argv=None) -> int:
                 scores = np.asarray(saved[f"scores.{scen}"], dtype=float)
             else:
                 scores = play_elites(scen, bmap, duration)
-            row = statistics(scen, bmap, map_path, scores, duration, intact_tripod(scen, bmap, duration))
+            refs = bench_references(scen, bmap, duration)
+            row = statistics(scen, bmap, map_path, scores, duration, refs["intact_tripod"])
             row["wall_s"] = round(time.perf_counter() - t0, 1)
             if args.noise:
-                own = intact_map_best(bmap, duration)
+                own = refs["intact_map_best"]
                 top = min(args.top, bmap.size)
                 played = saved.get(f"noisy.{scen}") if float(saved.get("noise", 0.0)) == args.noise else None
                 played = played if played is not None and np.shape(played) == (args.seeds, top) else None

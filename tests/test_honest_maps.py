@@ -529,7 +529,7 @@ def test_the_noisy_bound_plays_each_seed_as_a_benchmark_run_of_that_seed_meets_i
     prune_map_file(full.source, str(small), float(np.sort(full.objectives)[-4]))
     bmap = load_map(str(small))
     scores = mod.play_elites("S1", bmap, 1.0)
-    own = mod.intact_map_best(bmap, 1.0)
+    own = mod.bench_references("S1", bmap, 1.0)["intact_map_best"]
     part, rows, noisy = mod.noisy_bound("S1", bmap, 1.0, scores, 0.02, 2, bmap.size, own)
     assert noisy.shape == (2, bmap.size) and sorted(rows) == list(range(bmap.size))
     assert part["best_m"] == [round(float(v), 4) for v in noisy.max(axis=1)]
