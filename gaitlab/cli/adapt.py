@@ -267,3 +267,47 @@ def priors_build(map_path, train, top, backend, fidelity, out):
         console.print(f"{label:<18} keeps a median {100 * row['median_share']:5.1f} % of the intact score, best "
                       f"{row['best']:.3f} m, rank correlation with intact {row['spearman_intact']:+.2f}", highlight=False)
     console.print(f"prior set: {path}", highlight=False)
+
+
+@priors.command("evolve")
+@click.argument("prior_set")
+@click.option("--map", "map_path", default="", help="The map the prior set was made for (default: the shipped default).")
+@click.option("--generations", type=click.IntRange(min=1), default=150, show_default=True,
+              help="Generations of each damage's search (pop children each).")
+@click.option("--top", type=click.IntRange(min=1), default=16, show_default=True,
+              help="The elites each search starts from: the prior set's best under that damage (a multiple of --pop).")
+@click.option("--pop", type=click.IntRange(min=1), default=8, show_default=True, help="Parents of each search.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of every search.")
+@click.option("--work", type=click.Path(file_okay=False), required=True,
+              help="Folder of the searches' run folders: started again, the build goes on from where it stopped.")
+@click.option("--out", type=click.Path(dir_okay=False), required=True, help="The prior-set file to write (.npz).")
+def priors_evolve(prior_set, map_path, generations, top, pop, seed, work, out):
+    """Add specialists to PRIOR_SET: for each training damage, the best gait of a map-ga search on that damage
+    from the prior set's best elites there, scored under every training damage and intact.
+
+    The searches see only the prior set's training damages; ``ite:priors=OUT`` then searches the map's elites
+    and the specialists together."""
+    from pathlib import Path
+
+    from rich.console import Console
+
+    from gaitlab.optimizers.maps import load_map, map_label
+    from gaitlab.optimizers.priors import load_priors
+    from gaitlab.studies.priors import write_priors_file
+    from gaitlab.studies.specialists import evolve_specialists
+
+    bmap, ps = load_map(map_path or None), load_priors(prior_set)
+    console = Console(soft_wrap=True)
+    console.print(f"map {map_label(bmap.source)}, prior set {Path(ps.source).name}: {len(ps.labels)} searches of "
+                  f"{generations} x {pop} episodes on {ps.backend}", highlight=False)
+
+    def progress(rec):
+        console.print(f"{rec['damage']}: searched ({rec['done']}/{rec['total']})", highlight=False)
+
+    evolved = evolve_specialists(bmap, ps, work, generations, top, pop, seed, progress)
+    path = write_priors_file(evolved, out)
+    m = len(evolved.rows)
+    for e, k in enumerate(evolved.gait_damages):
+        console.print(f"{evolved.labels[k]:<18} specialist {evolved.objectives[k, m + e]:6.3f} m there (the map's best "
+                      f"{evolved.objectives[k, :m].max():6.3f} m), intact {evolved.gait_intact[e]:6.3f} m", highlight=False)
+    console.print(f"prior set: {path}", highlight=False)

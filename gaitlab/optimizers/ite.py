@@ -23,7 +23,9 @@ IT&E's) or, with ``first_prior=mean``, from the mean repertoire; it stops as pla
 map's GP, or with ``stop_prior=chosen`` by the GP of the repertoire in use. A run on a damage the priors were
 trained on is refused; with ``leave_out=true`` the priors may hold the damages a benchmark tests (a prior set
 over the 21 leg losses), and a run drops every training damage that shares a defect with its own (a lost leg
-it has lost too) before its first trial: leave-one-out, with no repertoire of the tested legs.
+it has lost too) before its first trial: leave-one-out, with no repertoire of the tested legs. A prior set
+with specialists (``gaitlab priors evolve``: gaits evolved on the training damages themselves) adds them to
+the candidates, each at its intact descriptor, with its scores under the training damages as its priors.
 """
 
 from __future__ import annotations
@@ -120,6 +122,10 @@ class IntelligentTrialAndError(Optimizer):
                               f"has {space.size}: run with the map's controller and options")
         self.trial_duration = self.map.duration  # [s], set by episode_duration before each trial is scored
         self._prior_set = self._load_prior_set()
+        #: the candidates' gaits (N + E, P) and intact descriptors (N + E, D): the map's N elites, then the prior
+        #: set's E specialists (candidate ids N.. N + E - 1)
+        self._solutions, self._measures = self._candidates()
+        self._cells: dict[int, int] = {}
         #: labels of the training damages left out for this run's damage (:meth:`leave_out`)
         self.left_out: tuple[str, ...] = ()
         self._rows, self._priors, self.prior_labels = self._prior_repertoires()
@@ -143,7 +149,32 @@ class IntelligentTrialAndError(Optimizer):
                               f"{self.map.source!r} (rebuild it with 'gaitlab priors build')")
         if ps.rows.size == 0 or ps.rows.min() < 0 or ps.rows.max() >= self.map.size:
             raise ConfigError(f"optimizer 'ite': the prior set {ps.source!r} names rows outside the map")
+        if ps.n_gaits and (ps.gaits.shape[1] != self.map.solutions.shape[1]
+                           or ps.gait_measures.shape[1] != self.map.measures.shape[1]):
+            raise ConfigError(f"optimizer 'ite': the specialists of {ps.source!r} have {ps.gaits.shape[1]} parameters and "
+                              f"{ps.gait_measures.shape[1]} descriptor values, the map's elites "
+                              f"{self.map.solutions.shape[1]} and {self.map.measures.shape[1]}")
         return ps
+
+    def _candidates(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N + E, P) gaits and (N + E, D) intact descriptors of every candidate: the map's elites, then the
+        prior set's specialists."""
+        ps = self._prior_set
+        if ps is None or not ps.n_gaits:
+            return self.map.solutions, self.map.measures
+        return np.vstack([self.map.solutions, ps.gaits]), np.vstack([self.map.measures, ps.gait_measures])
+
+    def _cell(self, i: int) -> int:
+        """The grid cell of candidate ``i``: an elite's own, a specialist's from its intact descriptor."""
+        if i < self.map.size:
+            return int(self.map.index[i])
+        if i not in self._cells:
+            from ribs.archives import GridArchive
+
+            grid = GridArchive(solution_dim=1, dims=list(self.map.bins), ranges=[tuple(r) for r in self.map.ranges])
+            clipped = np.clip(self._measures[i], self.map.ranges[:, 0], self.map.ranges[:, 1])
+            self._cells[i] = int(grid.index_of(clipped[None])[0])
+        return self._cells[i]
 
     def leave_out(self, damage: tuple[dict, ...]) -> None:
         """With ``leave_out``, drop the training damages that share a defect with the run's ``damage`` (their
@@ -160,31 +191,37 @@ class IntelligentTrialAndError(Optimizer):
         self.prior_choice = self._first()
 
     def _prior_repertoires(self, keep: list[int] | None = None) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
-        """(C,) map rows of the candidates (every elite), (R, C) the R prior repertoires' speeds there [m/s]
-        and R labels: the intact map alone without ``priors``; with them, the intact map, the mean over intact
-        and the K training damages kept (``keep``: their indices in the prior set; all by default), and each
-        of them. An elite the prior set did not score keeps, under a damage, its intact speed times the median
-        share the scored elites keep under it."""
+        """(C,) candidate ids (every elite, then the specialists of the damages kept), (R, C) the R prior
+        repertoires' speeds there [m/s] and R labels: the intact map alone without ``priors``; with them, the
+        intact map, the mean over intact and the K training damages kept (``keep``: their indices in the prior
+        set; all by default), and each of them. An elite the prior set did not score keeps, under a damage, its
+        intact speed times the median share the scored elites keep under it; a specialist's intact speed is
+        its intact score's, floored as the damaged scores are."""
         speed = self.map.objectives / self.map.duration
-        rows = np.arange(self.map.size)
+        n = self.map.size
         ps = self._prior_set
         keep = list(range(len(ps.labels))) if ps is not None and keep is None else keep
         if ps is None or not keep:
-            return rows, speed[None], ("intact",)
-        scored = np.maximum(ps.objectives[keep], self.config.floor) / self.map.duration  # (K, M), flips at the floor
+            return np.arange(n), speed[None], ("intact",)
+        m = len(ps.rows)
+        scored = np.maximum(ps.objectives[keep], self.config.floor) / self.map.duration  # (K, M + E), flips at the floor
         base = np.maximum(speed[ps.rows], 1e-9)
-        shares = np.median(scored / base, axis=1)  # (K,)
+        shares = np.median(scored[:, :m] / base, axis=1)  # (K,)
         damaged = speed[None] * shares[:, None]  # (K, N)
-        damaged[:, ps.rows] = scored
-        stack = np.vstack([speed[None], damaged])
+        damaged[:, ps.rows] = scored[:, :m]
+        gaits = np.flatnonzero(np.isin(ps.gait_damages, keep))  # the specialists of the damages kept
+        rows = np.concatenate([np.arange(n), n + gaits])
+        intact = np.concatenate([speed, np.maximum(ps.gait_intact[gaits], self.config.floor) / self.map.duration])
+        damaged = np.hstack([damaged, scored[:, m + gaits]])
+        stack = np.vstack([intact[None], damaged])
         labels = tuple(ps.labels[k] for k in keep)
-        return rows, np.vstack([speed[None], stack.mean(axis=0)[None], damaged]), ("intact", "mean", *labels)
+        return rows, np.vstack([intact[None], stack.mean(axis=0)[None], damaged]), ("intact", "mean", *labels)
 
     # ------------------------------------------------------------------------------ the GP
     def _gp(self, prior: int | None = None) -> MapPriorGP:
         c = self.config
         k = self.prior_choice if prior is None else prior
-        gp = MapPriorGP(self.map.measures[self._rows], self._priors[k], c.length_scale, c.variance, c.noise)
+        gp = MapPriorGP(self._measures[self._rows], self._priors[k], c.length_scale, c.variance, c.noise)
         for i, v, d in zip(self.tested, self.measured, self.durations):
             gp.observe(self._position[i], max(v, self.config.floor) / d)
         return gp
@@ -202,7 +239,7 @@ class IntelligentTrialAndError(Optimizer):
 
     def predict(self) -> tuple[np.ndarray, np.ndarray]:
         """(C,) predicted performance on the damaged robot of every candidate (every map cell without
-        ``priors``), in trial score units [m over the trial], and (C,) its standard deviation in the same units."""
+        ``priors``; with them, the specialists of the damages kept too), in trial score units [m over the trial], and (C,) its standard deviation in the same units."""
         mean, std = self._gp().predict()
         return mean * self.trial_duration, std * self.trial_duration
 
@@ -210,13 +247,15 @@ class IntelligentTrialAndError(Optimizer):
         mean, std = self.predict()
         j = int(np.argmax(mean + self.config.kappa * std))
         i = int(self._rows[j])
-        self._last = {"cell": int(self.map.index[i]), "row": i, "predicted": float(mean[j]),
-                      "descriptor": [round(float(v), 4) for v in self.map.measures[i]]}
+        self._last = {"cell": self._cell(i), "row": i, "predicted": float(mean[j]),
+                      "descriptor": [round(float(v), 4) for v in self._measures[i]]}
+        if i >= self.map.size:  # a specialist of the prior set: the damage it was evolved on
+            self._last["specialist"] = self._prior_set.labels[int(self._prior_set.gait_damages[i - self.map.size])]
         if len(self._priors) > 1:
             self._last["prior"] = self.prior_labels[self.prior_choice]
         if self.left_out and not self.tested:  # the first trial's record says what the run left out
             self._last["left_out"] = list(self.left_out)
-        return self.map.solutions[i][None].copy()
+        return self._solutions[i][None].copy()
 
     def episode_duration(self, base: float) -> float:
         if float(base) != self.trial_duration:  # the choice is the same in any units; the reported prediction not

@@ -14,10 +14,18 @@ whose damage contains one of them is refused (:func:`gaitlab.engine.damage.check
 runs with ``ite:leave_out=true``: then the run drops every training damage that shares a defect with its own
 (leave-one-out over a set of damages such as the 21 leg losses).
 
+A prior set may also bring gaits of its own (``gaitlab priors evolve``, :mod:`gaitlab.studies.specialists`): E
+*specialists*, each evolved on one training damage from the map's best elites there. They are IT&E candidates
+beside the map's elites, scored under every training damage like them; a run that leaves a damage out
+(``leave_out=true``) leaves out the specialists evolved on it too.
+
 The file is an ``.npz`` of plain arrays (``gaitlab.formats.artifacts``; read without pickle):
 
-* ``rows`` (M,) int: rows of the map's elites; ``objectives`` (K, M) float: their scores under each damage
-  [fitness units, m for ``distance``, over the map's episode length];
+* ``rows`` (M,) int: rows of the map's elites; ``objectives`` (K, M + E) float: their scores under each damage,
+  then the E specialists' [fitness units, m for ``distance``, over the map's episode length];
+* with specialists: ``gaits`` (E, P) their parameters, ``gait_measures`` (E, D) their behaviour descriptors on
+  the intact robot (the map's measure), ``gait_intact`` (E,) their intact scores [m], ``gait_damages`` (E,) int
+  the training damage each was evolved on (an index into the K), ``evolved`` how (a dict);
 * ``damages``: K labels and K lists of defect specs; ``map_digest``: :meth:`BehaviourMap.digest` of the map;
   ``backend``, ``versions``: the engine they were scored on and its version.
 """
@@ -31,7 +39,9 @@ import numpy as np
 
 from gaitlab.api.errors import ConfigError
 
-SCHEMA = "gaitlab.priors/1"
+SCHEMA = "gaitlab.priors/2"
+#: Schemas :func:`load_priors` reads (``/1``: a prior set without specialists).
+READABLE = ("gaitlab.priors/1", SCHEMA)
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,10 +49,14 @@ class PriorSet:
     """A map's elites scored under training damages.
 
     Attributes:
-        rows: (M,) map rows of the elites. objectives: (K, M) their scores under each damage [m].
+        rows: (M,) map rows of the elites. objectives: (K, M + E) their scores under each damage, then the E
+            specialists' [m].
         labels: K damage labels. damages: K tuples of defect specs (dicts).
         map_digest: the map's digest. backend: the engine. versions: engine versions by package.
         source: the file it was read from.
+        gaits: (E, P) the specialists' parameters ((0, 0) without). gait_measures: (E, D) their intact
+            descriptors. gait_intact: (E,) their intact scores [m]. gait_damages: (E,) the damage (index into
+            ``labels``) each was evolved on. evolved: how they were evolved (optimizer, generations, ...).
     """
 
     rows: np.ndarray
@@ -53,12 +67,27 @@ class PriorSet:
     backend: str = "mujoco"
     versions: dict = field(default_factory=dict)
     source: str = ""
+    gaits: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    gait_measures: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    gait_intact: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    gait_damages: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    evolved: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        k, m = self.objectives.shape if self.objectives.ndim == 2 else (-1, -1)
-        if self.rows.shape != (m,) or len(self.labels) != k or len(self.damages) != k or k < 1:
-            raise ValueError(f"inconsistent prior set: rows {self.rows.shape}, objectives {self.objectives.shape}, "
-                             f"{len(self.labels)} labels, {len(self.damages)} damages")
+        k, c = self.objectives.shape if self.objectives.ndim == 2 else (-1, -1)
+        e = self.n_gaits
+        if self.rows.ndim != 1 or c != len(self.rows) + e or len(self.labels) != k or len(self.damages) != k or k < 1:
+            raise ValueError(f"inconsistent prior set: rows {self.rows.shape}, {e} specialists, objectives "
+                             f"{self.objectives.shape}, {len(self.labels)} labels, {len(self.damages)} damages")
+        if e and (len(self.gait_measures) != e or self.gait_intact.shape != (e,) or self.gait_damages.shape != (e,)
+                  or self.gait_damages.min() < 0 or self.gait_damages.max() >= k):
+            raise ValueError(f"inconsistent prior set: {e} specialists, measures {self.gait_measures.shape}, intact "
+                             f"{self.gait_intact.shape}, damages {self.gait_damages.tolist()} of {k}")
+
+    @property
+    def n_gaits(self) -> int:
+        """E, the specialists the set brings (0 for a set of the map's elites alone)."""
+        return int(self.gaits.shape[0]) if self.gaits.ndim == 2 else 0
 
 
 def write_priors(path: str | Path, priors: PriorSet) -> Path:
@@ -70,6 +99,10 @@ def write_priors(path: str | Path, priors: PriorSet) -> Path:
             "objectives": np.asarray(priors.objectives, dtype=float), "labels": list(priors.labels),
             "damages": [list(d) for d in priors.damages], "map_digest": priors.map_digest,
             "backend": priors.backend, "versions": dict(priors.versions)}
+    if priors.n_gaits:
+        data.update(gaits=np.asarray(priors.gaits, dtype=float), gait_measures=np.asarray(priors.gait_measures, dtype=float),
+                    gait_intact=np.asarray(priors.gait_intact, dtype=float),
+                    gait_damages=np.asarray(priors.gait_damages, dtype=np.int64), evolved=dict(priors.evolved))
     path = Path(path)
     write_bytes_atomic(path, dump_npz(data, compress=True))
     return path
@@ -97,12 +130,17 @@ def load_priors(path: str | Path) -> PriorSet:
                           f"{', '.join(shipped_priors()) or 'none'})")
     d = load_npz(p)
     try:
-        if d.get("schema") != SCHEMA:
+        if d.get("schema") not in READABLE:
             raise KeyError("schema")
+        extra = {}
+        if "gaits" in d:
+            extra = dict(gaits=np.asarray(d["gaits"], dtype=float), gait_measures=np.asarray(d["gait_measures"], dtype=float),
+                         gait_intact=np.asarray(d["gait_intact"], dtype=float),
+                         gait_damages=np.asarray(d["gait_damages"], dtype=np.int64), evolved=dict(d.get("evolved") or {}))
         return PriorSet(rows=np.asarray(d["rows"], dtype=np.int64), objectives=np.asarray(d["objectives"], dtype=float),
                         labels=tuple(str(x) for x in d["labels"]),
                         damages=tuple(tuple(dict(s) for s in dmg) for dmg in d["damages"]),
                         map_digest=str(d["map_digest"]), backend=str(d.get("backend", "mujoco")),
-                        versions=dict(d.get("versions") or {}), source=str(p))
+                        versions=dict(d.get("versions") or {}), source=str(p), **extra)
     except (KeyError, ValueError, TypeError) as exc:
         raise ConfigError(f"{str(p)!r} is not a gaitlab prior set ({type(exc).__name__}: {exc})") from None

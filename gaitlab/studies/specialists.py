@@ -1,0 +1,156 @@
+"""``gaitlab priors evolve``: specialists for a prior set, each evolved on one of its training damages.
+
+A prior set (:mod:`gaitlab.studies.priors`) re-ranks the map's elites under training damages; it cannot hold a
+gait the map does not. This adds, for each training damage, the best gait of a search on that damage itself:
+``map-ga`` (a (mu + lambda) GA with Gaussian mutation, :mod:`gaitlab.optimizers.map_ga`) started from the
+``top`` elites that walk furthest under it (their scores in the prior set), noise-free, on the prior set's
+engine and fidelity, on the map's episode. Each specialist is then scored like the map's elites: under every
+training damage (its priors there) and on the intact robot, where its behaviour descriptor (the map's measure)
+places it among the candidates of ``ite``.
+
+The searches see the training damages only, never a damage a benchmark tests: a prior set trained on shortened
+legs stays trained on shortened legs. Each search is an ordinary run folder under ``work`` (one per damage,
+named after it): an interrupted build started again goes on from where it stopped (``gaitlab resume``
+semantics), and a finished search is read back, not run again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from gaitlab.api.errors import ConfigError
+from gaitlab.runs.config import RunConfig
+
+#: The search of each damage: map-ga from the prior set's best elites there, without re-scoring the parents
+#: (the episodes are noise-free, so a parent's score is its score) or jittering the episode length.
+SEARCH_OPTIONS = {"rescore": False, "tmax_jitter": False}
+#: The packages whose versions the prior set's scores and the specialists' must share.
+ENGINE_PACKAGES = ("mujoco", "dm-control", "pybullet", "drake", "numpy")
+
+
+def folder_name(label: str) -> str:
+    """A training damage's label as a folder name (``shortened:FR+RL`` -> ``shortened_FR+RL``)."""
+    return "".join(c if c.isalnum() or c in "+-." else "_" for c in label)
+
+
+def engine_of(priors) -> tuple[str, str]:
+    """(engine, fidelity profile) of a prior set's ``backend`` (``mujoco@fine`` -> ``("mujoco", "fine")``)."""
+    engine, _, fidelity = priors.backend.partition("@")
+    return engine, fidelity or "reference"
+
+
+def search_config(bmap, priors, k: int, seed_map: str | Path, top: int, pop: int, generations: int,
+                  seed: int) -> RunConfig:
+    """The RunConfig of the search on the prior set's ``k``-th training damage: ``map-ga`` from the ``top``
+    elites of ``seed_map`` (all screened), ``pop`` parents, ``generations`` generations on the map's episode
+    with the damage's defects, on the prior set's engine and fidelity."""
+    engine, fidelity = engine_of(priors)
+    opts = {"map": str(seed_map), "screen": int(top), "pop_size": int(pop), **SEARCH_OPTIONS}
+    return RunConfig(optimizer="map-ga", optimizer_config=opts, controller=bmap.controller,
+                     controller_config=dict(bmap.controller_config), fitness=bmap.fitness,
+                     fitness_config=dict(bmap.fitness_config), robot=bmap.robot,
+                     defects=tuple(dict(d) for d in priors.damages[k]), duration=bmap.duration,
+                     control_dt=bmap.control_dt, backend=engine, fidelity=fidelity, generations=int(generations),
+                     seed=int(seed), early_stop=True)
+
+
+def seed_rows(priors, k: int, top: int) -> np.ndarray:
+    """(top,) map rows of the elites that walk furthest under the ``k``-th training damage, best first."""
+    m = len(priors.rows)
+    return priors.rows[np.argsort(-priors.objectives[k, :m], kind="stable")[: int(top)]]
+
+
+def search_damage(bmap, priors, k: int, work: Path, top: int, pop: int, generations: int, seed: int) -> np.ndarray:
+    """Run (or continue, or read back) the search on the ``k``-th training damage in ``work`` -> (P,) its best
+    gait."""
+    from gaitlab.formats.gait import load_gait
+    from gaitlab.optimizers.maps import subset_map_file
+    from gaitlab.runs.lifecycle import resume_run, start_run
+
+    name = folder_name(priors.labels[k])
+    seed_map = work / f"seed-{name}.npz"
+    if not seed_map.is_file():
+        subset_map_file(bmap.source, seed_map, seed_rows(priors, k, top))
+    folder = work / name
+    cfg = search_config(bmap, priors, k, seed_map, top, pop, generations, seed)
+    if (folder / "config.json").is_file():
+        resume_run(folder, generations=cfg.generations)
+    else:
+        start_run(cfg, out=folder)
+    return np.asarray(load_gait(folder / "best_gait.json").params, dtype=float)
+
+
+def score_gaits(bmap, priors, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The specialists scored as the map's elites are: (K, E) under each training damage on the prior set's
+    engine and fidelity [m], (E,) on the intact robot on the map's trial engine [m], and (E, D) their intact
+    behaviour descriptors (the map's measure)."""
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.runs.build import build_components
+
+    engine, fidelity = engine_of(priors)
+    base = RunConfig(backend=engine, fidelity=fidelity, controller=bmap.controller,
+                     controller_config=dict(bmap.controller_config), fitness=bmap.fitness,
+                     fitness_config=dict(bmap.fitness_config), robot=bmap.robot, duration=bmap.duration,
+                     control_dt=bmap.control_dt, executor="auto")
+    registry = get_registry()
+    damaged = np.empty((len(priors.damages), len(gaits)))
+    for k, specs in enumerate(priors.damages):
+        comps = build_components(dataclasses.replace(base, defects=tuple(dict(d) for d in specs)), registry)
+        try:
+            damaged[k] = comps.evaluator(gaits, with_rollout=False).scores
+        finally:
+            comps.close()
+    intact_cfg = dataclasses.replace(base, backend=bmap.trial_backend, fidelity="reference", measures=(bmap.measure,))
+    comps = build_components(intact_cfg, registry)
+    try:
+        result = comps.evaluator(gaits, with_rollout=False)
+    finally:
+        comps.close()
+    return damaged, np.asarray(result.scores, dtype=float), np.asarray(result.measures, dtype=float)
+
+
+def evolve_specialists(bmap, priors, work: str | Path, generations: int = 150, top: int = 16, pop: int = 8,
+                       seed: int = 0, progress=None):
+    """One specialist per training damage of ``priors`` (module docstring) -> a PriorSet with them.
+
+    Args:
+        bmap: the map the prior set was made for. priors: a PriorSet without specialists.
+        work: the folder of the searches' run folders (and their seed maps).
+        generations, top, pop, seed: each search's generations, the elites it starts from (all screened; a
+            multiple of ``pop``), its parents and its seed.
+        progress: optional callable({"done", "total", "damage", "best"}) after each search.
+    """
+    from gaitlab.optimizers.priors import PriorSet
+    from gaitlab.runs.store import versions
+
+    if priors.map_digest != bmap.digest():
+        raise ConfigError(f"priors evolve: the prior set {priors.source!r} was made for another map than {bmap.source!r}")
+    if priors.n_gaits:
+        raise ConfigError(f"priors evolve: the prior set {priors.source!r} already holds {priors.n_gaits} specialists")
+    if int(generations) < 1 or int(pop) < 1 or int(top) < int(pop) or int(top) % int(pop):
+        raise ConfigError(f"priors evolve: generations and pop must be >= 1 and top a multiple of pop, got "
+                          f"generations={generations}, top={top}, pop={pop}")
+    now = versions()
+    changed = [f"{k} {priors.versions[k]} -> {now[k]}" for k in ENGINE_PACKAGES
+               if k in priors.versions and k in now and priors.versions[k] != now[k]]
+    if changed:
+        raise ConfigError(f"priors evolve: the prior set {priors.source!r} was scored with other engine versions "
+                          f"({', '.join(changed)}): rebuild it with 'gaitlab priors build' first")
+    work = Path(work)
+    work.mkdir(parents=True, exist_ok=True)
+    gaits = []
+    for k, label in enumerate(priors.labels):
+        gaits.append(search_damage(bmap, priors, k, work, top, pop, generations, seed))
+        if progress is not None:
+            progress({"done": k + 1, "total": len(priors.labels), "damage": label})
+    gaits = np.asarray(gaits)
+    damaged, intact, measures = score_gaits(bmap, priors, gaits)
+    return PriorSet(rows=priors.rows, objectives=np.hstack([priors.objectives, damaged]), labels=priors.labels,
+                    damages=priors.damages, map_digest=priors.map_digest, backend=priors.backend,
+                    versions={**now, **priors.versions}, gaits=gaits, gait_measures=measures,
+                    gait_intact=intact, gait_damages=np.arange(len(priors.labels), dtype=np.int64),
+                    evolved={"optimizer": "map-ga", "options": SEARCH_OPTIONS, "generations": int(generations),
+                             "top": int(top), "pop": int(pop), "seed": int(seed), "source": Path(priors.source).name})

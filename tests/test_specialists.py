@@ -1,0 +1,138 @@
+"""Specialists in a prior set (``gaitlab priors evolve``): gaits evolved on the training damages themselves,
+searched by ``ite`` beside the map's elites. The search test runs MuJoCo on a small budget."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gaitlab.api.errors import ConfigError
+from gaitlab.optimizers.maps import load_map
+
+#: The map of these tests: the one scored on MuJoCo alone.
+MUJOCO_MAP = "hexapod-sincos-duty"
+
+
+def gaitlab(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "gaitlab", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def _space(bmap):
+    from gaitlab.controllers.sincos import SinCosController
+    from gaitlab.engine.robots import build_robot
+
+    return SinCosController(build_robot(bmap.robot), bmap.controller_config).space
+
+
+def _with_specialists(tmp_path):
+    """A prior set of the MuJoCo map's best 10 elites under FR and ML shortened (elite j scores j / 10 m under
+    both), with two specialists: the map's two worst elites' gaits, at made-up descriptors, the first walking
+    5 m with FR shortened (0.5 m with ML), the second 0.2 m with FR and 4 m with ML; both 0.1 m intact."""
+    from gaitlab.optimizers.priors import PriorSet
+    from gaitlab.studies.priors import training_damages, write_priors_file
+
+    bmap = load_map(MUJOCO_MAP)
+    damages = training_damages(["shortened:FR", "shortened:ML"])
+    rows = np.argsort(-bmap.objectives, kind="stable")[:10].astype(np.int64)
+    worst = np.argsort(bmap.objectives, kind="stable")[:2]
+    own = np.tile(np.arange(10.0) / 10, (2, 1))
+    objectives = np.hstack([own, np.array([[5.0, 0.2], [0.5, 4.0]])])
+    ps = PriorSet(rows=rows, objectives=objectives, labels=tuple(lab for lab, _ in damages),
+                  damages=tuple(specs for _, specs in damages), map_digest=bmap.digest(),
+                  gaits=bmap.solutions[worst].copy(), gait_measures=np.array([[0.05] * 6, [0.95] * 6]),
+                  gait_intact=np.array([0.1, 0.1]), gait_damages=np.array([0, 1]), evolved={"optimizer": "test"})
+    return bmap, worst, write_priors_file(ps, tmp_path / "specialists.npz")
+
+
+def test_ite_searches_a_prior_sets_specialists_beside_the_maps_elites(tmp_path):
+    """The specialists are candidates at their descriptors with their own scores as priors: the mean repertoire
+    rates the first (5 m with FR shortened) above every elite, so the first trial plays its gait and records
+    the damage it was evolved on; leaving FR's damage out leaves its specialist out too."""
+    from gaitlab.engine.scenarios import get_scenario
+    from gaitlab.optimizers.ite import IntelligentTrialAndError
+    from gaitlab.optimizers.priors import load_priors
+
+    bmap, worst, path = _with_specialists(tmp_path)
+    ps = load_priors(path)
+    assert ps.n_gaits == 2 and ps.objectives.shape == (2, 12) and ps.evolved == {"optimizer": "test"}
+    assert np.array_equal(ps.gaits, bmap.solutions[worst]) and np.array_equal(ps.gait_damages, [0, 1])
+    n = bmap.size
+    ite = IntelligentTrialAndError(_space(bmap), {"map": MUJOCO_MAP, "priors": str(path), "first_prior": "mean"})
+    assert np.array_equal(ite._rows, np.r_[np.arange(n), n, n + 1])
+    d = bmap.duration  # the repertoires are speeds [m/s]: shortened FR, then ML, at the two specialists
+    assert np.allclose(ite._priors[2:, n:], np.array([[5.0, 0.2], [0.5, 4.0]]) / d)
+    assert np.allclose(ite._priors[0, n:], 0.1 / d)  # their intact scores
+    params = ite.ask()
+    assert np.array_equal(params[0], bmap.solutions[worst[0]])
+    rec = ite.generation_metrics()
+    assert rec["specialist"] == "shortened:FR" and rec["descriptor"] == [0.05] * 6
+    assert 0 <= rec["cell"] < bmap.cells
+    ite.tell(params, np.array([4.8]))
+    assert ite.prior_labels[ite.prior_choice] == "shortened:FR"  # the repertoire that predicted 5 m explains 4.8 m
+    # leave-one-out: a run that has lost FR drops FR's repertoire and the specialist evolved on it
+    loo = IntelligentTrialAndError(_space(bmap), {"map": MUJOCO_MAP, "priors": str(path), "leave_out": True})
+    loo.leave_out(tuple(dict(s) for s in get_scenario("shortened:FR").defects))
+    assert loo.prior_labels == ("intact", "mean", "shortened:ML") and np.array_equal(loo._rows, np.r_[np.arange(n), n + 1])
+
+
+def test_a_prior_set_whose_specialists_do_not_fit_the_map_is_refused(tmp_path):
+    from gaitlab.optimizers.priors import PriorSet
+
+    bmap = load_map(MUJOCO_MAP)
+    with pytest.raises(ValueError, match="inconsistent prior set: 1 specialists"):
+        PriorSet(rows=np.arange(3), objectives=np.zeros((1, 4)), labels=("a",), damages=((),),
+                 map_digest=bmap.digest(), gaits=np.zeros((1, 91)), gait_measures=np.zeros((1, 6)),
+                 gait_intact=np.zeros(1), gait_damages=np.array([1]))
+    with pytest.raises(ValueError, match="inconsistent prior set: rows"):
+        PriorSet(rows=np.arange(3), objectives=np.zeros((1, 3)), labels=("a",), damages=((),),
+                 map_digest=bmap.digest(), gaits=np.zeros((1, 91)), gait_measures=np.zeros((1, 6)),
+                 gait_intact=np.zeros(1), gait_damages=np.array([0]))
+
+
+@pytest.mark.slow  # two searches of 12 episodes on MuJoCo at 1 ms, and their scoring
+def test_priors_evolve_adds_a_specialist_per_training_damage_that_walks_at_least_as_far_as_its_seeds(tmp_path):
+    """``gaitlab priors evolve``: one map-ga search per training damage from the prior set's best elites there;
+    the specialist, scored again under its damage, walks exactly what its search measured, and no less than
+    the best elite it started from. Started again on the same work folder, the build reads the searches back
+    and plays no episode of a search again."""
+    from gaitlab.optimizers.priors import load_priors
+    from gaitlab.studies.priors import build_priors, training_damages, write_priors_file
+
+    bmap = load_map(MUJOCO_MAP)
+    ps = build_priors(bmap, training_damages(["shortened:FR", "shortened:FR+RL"]), top=8)
+    src = write_priors_file(ps, tmp_path / "priors.npz")
+    args = ("priors", "evolve", src, "--map", MUJOCO_MAP, "--generations", 2, "--top", 4, "--pop", 4,
+            "--work", tmp_path / "work")
+    proc = gaitlab(*args, "--out", tmp_path / "evolved.npz")
+    assert proc.returncode == 0, proc.stderr
+    ev = load_priors(tmp_path / "evolved.npz")
+    assert ev.n_gaits == 2 and np.array_equal(ev.gait_damages, [0, 1]) and ev.objectives.shape == (2, 10)
+    assert np.array_equal(ev.objectives[:, :8], ps.objectives)  # the elites' scores are the prior set's
+    assert ev.evolved["generations"] == 2 and ev.evolved["top"] == 4 and ev.versions.get("mujoco")
+    for k, label in enumerate(ps.labels):
+        folder = tmp_path / "work" / label.replace(":", "_")
+        status = json.loads((folder / "status.json").read_text())
+        best = max(json.loads(line)["best_so_far"] for line in (folder / "metrics.jsonl").read_text().splitlines())
+        assert ev.objectives[k, 8 + k] == pytest.approx(best, abs=1e-9), (label, status)
+        assert best >= np.sort(ps.objectives[k])[-1] - 1e-9
+        assert "specialist" in proc.stdout and label in proc.stdout
+    assert np.isfinite(ev.gait_measures).all() and ((ev.gait_measures >= 0) & (ev.gait_measures <= 1)).all()
+    played = [(tmp_path / "work" / lab.replace(":", "_") / "evaluations.jsonl").read_text() for lab in ps.labels]
+    again = gaitlab(*args, "--out", tmp_path / "again.npz")
+    assert again.returncode == 0, again.stderr
+    assert [(tmp_path / "work" / lab.replace(":", "_") / "evaluations.jsonl").read_text() for lab in ps.labels] == played
+    assert np.array_equal(load_priors(tmp_path / "again.npz").gaits, ev.gaits)
+    # a prior set that has specialists already is refused in one line
+    twice = gaitlab("priors", "evolve", tmp_path / "evolved.npz", "--map", MUJOCO_MAP, "--work", tmp_path / "w2",
+                    "--out", tmp_path / "twice.npz")
+    assert twice.returncode != 0 and "already holds 2 specialists" in twice.stderr
+    assert len(twice.stderr.strip().splitlines()) == 1
+    with pytest.raises(ConfigError, match="top a multiple of pop"):
+        from gaitlab.studies.specialists import evolve_specialists
+
+        evolve_specialists(bmap, ps, tmp_path / "w3", generations=1, top=6, pop=4)
