@@ -187,7 +187,8 @@ def main(argv=None) -> int:
                     help="add this option to every IT&E optimizer of the experiments (e.g. length_scale=0.4)")
     ap.add_argument("--tag", default="", help="published and stored as EXPERIMENT-TAG (results with another map)")
     ap.add_argument("--quick", action="store_true",
-                    help="1 seed, 2 trials of IT&E on S1 in a temporary folder, plain and with the leave-one-out priors")
+                    help="1 seed, 2 trials of IT&E on S1 in a temporary folder: plain, with the specialists and with "
+                         "the leave-one-out priors")
     ap.add_argument("--publish", action="store_true", help="write each experiment's table, JSON and figure into docs/")
     args = ap.parse_args(argv)
 
@@ -204,7 +205,10 @@ def main(argv=None) -> int:
             from gaitlab.studies.adapt import markdown_table
 
             sys.stdout.write(markdown_table(summary["rows"]))
-            # each shipped leave-one-out prior set with the map it was made for
+            # the default map's prior set with specialists, and each shipped leave-one-out prior set with its map
+            spec = run_bench(["S1"], ["ite:priors=hexapod-sincos-grown-specialists,alpha=0.8"], [0], 2,
+                             out / "specialists", load_map("hexapod-sincos-grown"))
+            sys.stdout.write(markdown_table(spec["rows"]))
             for name, priors in LOSS_PRIORS.items():
                 loo = run_bench(["S1"], [f"ite:priors={priors},leave_out=true"], [0], 2, out / f"loo-{name}",
                                 load_map(name))

@@ -24,23 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitlab.api.robot import mirror_legs
-
-
-def mirror_columns(names: tuple[str, ...], robot) -> np.ndarray:
-    """(P,) column indices: ``params[:, idx]`` is the mirror image of ``params`` for genes named
-    ``<leg>.<joint>.<gene>``; genes of no leg (a shared frequency) stay where they are."""
-    legs = [leg.name for leg in robot.legs]
-    images = mirror_legs(robot)
-    if None in images:
-        raise ValueError(f"leg {legs[images.index(None)]} has no mirror image")
-    mirror = {legs[i]: legs[j] for i, j in enumerate(images)}
-    where = {n: k for k, n in enumerate(names)}
-    idx = []
-    for n in names:
-        head, _, rest = n.partition(".")
-        idx.append(where[f"{mirror[head]}.{rest}"] if head in mirror else where[n])
-    return np.asarray(idx)
+from gaitlab.api.robot import mirror_columns, mirror_legs
 
 
 def main(argv=None) -> int:

@@ -466,7 +466,9 @@ def test_the_symmetric_map_is_the_honest_map_with_honestly_scored_mirror_images(
     comps = build_components(RunConfig(controller=sym.controller, controller_config=dict(sym.controller_config),
                                        duration=0.1), get_registry())
     try:
-        cols = _benchmark("map_mirror").mirror_columns(comps.controller.space.names, comps.controller.robot)
+        from gaitlab.api.robot import mirror_columns
+
+        cols = mirror_columns(comps.controller.space.names, comps.controller.robot)
     finally:
         comps.close()
     best_new = sorted(new, key=lambda k: -sym.objectives[k])[:2]

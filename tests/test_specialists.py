@@ -75,9 +75,26 @@ def test_ite_searches_a_prior_sets_specialists_beside_the_maps_elites(tmp_path):
     ite.tell(params, np.array([4.8]))
     assert ite.prior_labels[ite.prior_choice] == "shortened:FR"  # the repertoire that predicted 5 m explains 4.8 m
     # leave-one-out: a run that has lost FR drops FR's repertoire and the specialist evolved on it
-    loo = IntelligentTrialAndError(_space(bmap), {"map": MUJOCO_MAP, "priors": str(path), "leave_out": True})
+    loo = IntelligentTrialAndError(_space(bmap), {"map": MUJOCO_MAP, "priors": str(path), "leave_out": True,
+                                                  "first_prior": "mean"})
     loo.leave_out(tuple(dict(s) for s in get_scenario("shortened:FR").defects))
     assert loo.prior_labels == ("intact", "mean", "shortened:ML") and np.array_equal(loo._rows, np.r_[np.arange(n), n + 1])
+    params = loo.ask()  # ML's specialist, now the candidate after the elites: its trial lands on it
+    assert np.array_equal(params[0], bmap.solutions[worst[1]]) and loo.generation_metrics()["specialist"] == "shortened:ML"
+    loo.tell(params, np.array([3.9]))
+    assert loo.predict()[0][-1] == pytest.approx(3.9, abs=0.05) and loo.prior_labels[loo.prior_choice] == "shortened:ML"
+
+    # a specialist of ML whose search ran on FR (an image, say) goes with FR too
+    from gaitlab.optimizers.priors import PriorSet
+    from gaitlab.studies.priors import write_priors_file
+
+    both = write_priors_file(PriorSet(**{**{f: getattr(ps, f) for f in (
+        "rows", "objectives", "labels", "damages", "map_digest", "gaits", "gait_measures", "gait_intact",
+        "gait_damages")}, "gait_sources": np.array([0, 0])}), tmp_path / "sources.npz")
+    loo = IntelligentTrialAndError(_space(bmap), {"map": MUJOCO_MAP, "priors": str(both), "leave_out": True})
+    assert np.array_equal(loo._rows, np.r_[np.arange(n), n, n + 1])
+    loo.leave_out(tuple(dict(s) for s in get_scenario("shortened:FR").defects))
+    assert np.array_equal(loo._rows, np.arange(n))
 
 
 def test_a_prior_set_whose_specialists_do_not_fit_the_map_is_refused(tmp_path):
@@ -96,31 +113,35 @@ def test_a_prior_set_whose_specialists_do_not_fit_the_map_is_refused(tmp_path):
 
 @pytest.mark.slow  # two searches of 12 episodes on MuJoCo at 1 ms, and their scoring
 def test_priors_evolve_adds_a_specialist_per_training_damage_that_walks_at_least_as_far_as_its_seeds(tmp_path):
-    """``gaitlab priors evolve``: one map-ga search per training damage from the prior set's best elites there;
-    the specialist, scored again under its damage, walks exactly what its search measured, and no less than
-    the best elite it started from. Started again on the same work folder, the build reads the searches back
-    and plays no episode of a search again."""
+    """``gaitlab priors evolve --mirror``: one map-ga search per training damage from the prior set's best elites
+    there; the specialist, scored again under its damage, walks exactly what its search measured, and no less
+    than the best elite it started from; its mirror image walks as far under the mirror damage (FR and FL
+    shortened: the model is left-right symmetric). Started again on the same work folder, the build reads the
+    searches back and plays no episode of a search again."""
     from gaitlab.optimizers.priors import load_priors
     from gaitlab.studies.priors import build_priors, training_damages, write_priors_file
 
     bmap = load_map(MUJOCO_MAP)
-    ps = build_priors(bmap, training_damages(["shortened:FR", "shortened:FR+RL"]), top=8)
+    ps = build_priors(bmap, training_damages(["shortened:FR", "shortened:FL"]), top=8)
     src = write_priors_file(ps, tmp_path / "priors.npz")
-    args = ("priors", "evolve", src, "--map", MUJOCO_MAP, "--generations", 2, "--top", 4, "--pop", 4,
+    args = ("priors", "evolve", src, "--map", MUJOCO_MAP, "--generations", 2, "--top", 4, "--pop", 4, "--mirror",
             "--work", tmp_path / "work")
     proc = gaitlab(*args, "--out", tmp_path / "evolved.npz")
     assert proc.returncode == 0, proc.stderr
     ev = load_priors(tmp_path / "evolved.npz")
-    assert ev.n_gaits == 2 and np.array_equal(ev.gait_damages, [0, 1]) and ev.objectives.shape == (2, 10)
+    assert ev.n_gaits == 4 and ev.objectives.shape == (2, 12)
+    assert ev.gait_damages.tolist() == [0, 1, 1, 0] and ev.gait_sources.tolist() == [0, 1, 0, 1]
     assert np.array_equal(ev.objectives[:, :8], ps.objectives)  # the elites' scores are the prior set's
-    assert ev.evolved["generations"] == 2 and ev.evolved["top"] == 4 and ev.versions.get("mujoco")
+    assert ev.evolved["generations"] == 2 and ev.evolved["mirror"] is True and ev.versions.get("mujoco")
     for k, label in enumerate(ps.labels):
         folder = tmp_path / "work" / label.replace(":", "_")
-        status = json.loads((folder / "status.json").read_text())
         best = max(json.loads(line)["best_so_far"] for line in (folder / "metrics.jsonl").read_text().splitlines())
-        assert ev.objectives[k, 8 + k] == pytest.approx(best, abs=1e-9), (label, status)
+        assert ev.objectives[k, 8 + k] == pytest.approx(best, abs=1e-9), label
         assert best >= np.sort(ps.objectives[k])[-1] - 1e-9
-        assert "specialist" in proc.stdout and label in proc.stdout
+        assert f"{label}" in proc.stdout
+        image = 10 + k  # the image of damage k's specialist, a specialist of the other damage
+        assert ev.objectives[1 - k, image] == pytest.approx(best, rel=0.02), (label, ev.objectives[:, image], best)
+    assert "image of shortened:FR's" in proc.stdout
     assert np.isfinite(ev.gait_measures).all() and ((ev.gait_measures >= 0) & (ev.gait_measures <= 1)).all()
     played = [(tmp_path / "work" / lab.replace(":", "_") / "evaluations.jsonl").read_text() for lab in ps.labels]
     again = gaitlab(*args, "--out", tmp_path / "again.npz")
@@ -130,9 +151,35 @@ def test_priors_evolve_adds_a_specialist_per_training_damage_that_walks_at_least
     # a prior set that has specialists already is refused in one line
     twice = gaitlab("priors", "evolve", tmp_path / "evolved.npz", "--map", MUJOCO_MAP, "--work", tmp_path / "w2",
                     "--out", tmp_path / "twice.npz")
-    assert twice.returncode != 0 and "already holds 2 specialists" in twice.stderr
+    assert twice.returncode != 0 and "already holds 4 specialists" in twice.stderr
     assert len(twice.stderr.strip().splitlines()) == 1
     with pytest.raises(ConfigError, match="top a multiple of pop"):
         from gaitlab.studies.specialists import evolve_specialists
 
         evolve_specialists(bmap, ps, tmp_path / "w3", generations=1, top=6, pop=4)
+
+
+def test_the_shipped_specialists_are_the_mirrored_priors_with_a_specialist_and_its_image_per_damage():
+    """``hexapod-sincos-grown-specialists``: the mirrored prior set (16 shortened-leg damages) with, per damage,
+    the specialist its search found (at least as far as the map's best elite there, which the search started
+    from) and the image of its mirror damage's specialist (within 10 % of that one: the model is symmetric, the
+    contacts amplify rounding)."""
+    from collections import Counter
+
+    from gaitlab.optimizers.priors import load_priors
+
+    ps, base, bmap = load_priors("hexapod-sincos-grown-specialists"), load_priors("hexapod-sincos-grown-mirrored"), load_map(None)
+    assert ps.map_digest == bmap.digest() and ps.labels == base.labels and ps.damages == base.damages
+    assert np.array_equal(ps.rows, base.rows) and np.array_equal(ps.objectives[:, :len(ps.rows)], base.objectives)
+    k, m = len(ps.labels), len(ps.rows)
+    assert ps.n_gaits == 2 * k and set(Counter(ps.gait_damages.tolist()).values()) == {2}
+    # the K searches' specialists, then the K images, the image of damage j's specialist a specialist of j's image
+    assert ps.gait_damages[:k].tolist() == ps.gait_sources[:k].tolist() == list(range(k))
+    assert ps.gait_sources[k:].tolist() == list(range(k))
+    for e, (d, src) in enumerate(zip(ps.gait_damages, ps.gait_sources)):
+        if e < k:
+            assert ps.objectives[d, m + e] >= ps.objectives[d, :m].max() - 1e-9, ps.labels[d]
+        else:
+            assert ps.objectives[d, m + e] == pytest.approx(ps.objectives[src, m + src], rel=0.1), (ps.labels[d], ps.labels[src])
+    assert ps.evolved["mirror"] is True and ps.evolved["generations"] == 150 and ps.versions.get("mujoco")
+    assert np.isfinite(ps.gait_intact).all() and (ps.gait_intact <= bmap.objectives.max() + 1e-9).all()

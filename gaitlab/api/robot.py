@@ -113,6 +113,40 @@ def mirror_legs(robot, tol: float = 1e-9) -> list[int | None]:
     return out
 
 
+def mirror_columns(names: tuple[str, ...], robot) -> np.ndarray:
+    """(P,) column indices: ``params[:, idx]`` is the mirror image of ``params`` for genes named
+    ``<leg>.<joint>.<gene>`` (each leg driven by its mirror leg's genes); genes of no leg (a shared frequency)
+    stay where they are. ValueError for a leg without a mirror image."""
+    legs = [leg.name for leg in robot.legs]
+    images = mirror_legs(robot)
+    if None in images:
+        raise ValueError(f"leg {legs[images.index(None)]} has no mirror image")
+    mirror = {legs[i]: legs[j] for i, j in enumerate(images)}
+    where = {n: k for k, n in enumerate(names)}
+    idx = []
+    for n in names:
+        head, _, rest = n.partition(".")
+        idx.append(where[f"{mirror[head]}.{rest}"] if head in mirror else where[n])
+    return np.asarray(idx)
+
+
+def mirror_damage(specs, robot) -> tuple[dict, ...]:
+    """The mirror image of a damage (defect specs): every ``leg`` named replaced by its mirror leg's name.
+    ValueError for a leg without a mirror image."""
+    legs = [leg.name for leg in robot.legs]
+    images = mirror_legs(robot)
+    mirror = {legs[i]: legs[j] for i, j in enumerate(images) if j is not None}
+    out = []
+    for spec in specs:
+        spec = dict(spec)
+        if "leg" in spec:
+            if spec["leg"] not in mirror:
+                raise ValueError(f"leg {spec['leg']!r} has no mirror image")
+            spec["leg"] = mirror[spec["leg"]]
+        out.append(spec)
+    return tuple(out)
+
+
 def three_joint_legs(robot) -> bool:
     """Every leg of ``robot`` is a coxa-femur-tibia chain of the parametric description (J = 3 L), what the
     gait presets and the leg-structured controllers (``sincos``, ``cpg``, ``poses``) are written for."""

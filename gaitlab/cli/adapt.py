@@ -278,10 +278,13 @@ def priors_build(map_path, train, top, backend, fidelity, out):
               help="The elites each search starts from: the prior set's best under that damage (a multiple of --pop).")
 @click.option("--pop", type=click.IntRange(min=1), default=8, show_default=True, help="Parents of each search.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of every search.")
+@click.option("--mirror/--no-mirror", default=False, show_default=True,
+              help="Also add each specialist's mirror image as a specialist of the mirror damage (where that is a "
+                   "training damage too).")
 @click.option("--work", type=click.Path(file_okay=False), required=True,
               help="Folder of the searches' run folders: started again, the build goes on from where it stopped.")
 @click.option("--out", type=click.Path(dir_okay=False), required=True, help="The prior-set file to write (.npz).")
-def priors_evolve(prior_set, map_path, generations, top, pop, seed, work, out):
+def priors_evolve(prior_set, map_path, generations, top, pop, seed, mirror, work, out):
     """Add specialists to PRIOR_SET: for each training damage, the best gait of a map-ga search on that damage
     from the prior set's best elites there, scored under every training damage and intact.
 
@@ -304,10 +307,11 @@ def priors_evolve(prior_set, map_path, generations, top, pop, seed, work, out):
     def progress(rec):
         console.print(f"{rec['damage']}: searched ({rec['done']}/{rec['total']})", highlight=False)
 
-    evolved = evolve_specialists(bmap, ps, work, generations, top, pop, seed, progress)
+    evolved = evolve_specialists(bmap, ps, work, generations, top, pop, seed, progress, mirror=mirror)
     path = write_priors_file(evolved, out)
     m = len(evolved.rows)
-    for e, k in enumerate(evolved.gait_damages):
-        console.print(f"{evolved.labels[k]:<18} specialist {evolved.objectives[k, m + e]:6.3f} m there (the map's best "
+    for e, (k, src) in enumerate(zip(evolved.gait_damages, evolved.gait_sources)):
+        what = "specialist" if k == src else f"image of {evolved.labels[src]}'s"
+        console.print(f"{evolved.labels[k]:<18} {what} {evolved.objectives[k, m + e]:6.3f} m there (the map's best "
                       f"{evolved.objectives[k, :m].max():6.3f} m), intact {evolved.gait_intact[e]:6.3f} m", highlight=False)
     console.print(f"prior set: {path}", highlight=False)

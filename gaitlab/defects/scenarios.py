@@ -67,6 +67,14 @@ PRIOR_TRAINING_MIRRORED = PRIOR_TRAINING + tuple(
     _shortened(m) for m in dict.fromkeys(_mirrored(p) for p in TRAINING_PAIRS) if m not in TRAINING_PAIRS)
 
 
+#: Every leg and every pair of legs shortened (``prior-training-pairs``, 21 damages): the mirrored set, then the
+#: five pairs it lacks (FR+ML, FR+FL, MR+RR, MR+FL, RL+ML), so that each of the 21 leg losses has its legs
+#: shortened among the training damages; still no leg is lost.
+PRIOR_TRAINING_PAIRS = PRIOR_TRAINING_MIRRORED + tuple(
+    _shortened(p) for p in itertools.combinations(range(6), 2)
+    if _shortened(p).name not in {s.name for s in PRIOR_TRAINING_MIRRORED})
+
+
 def _weak(legs: tuple[int, ...], factor: float = 0.2) -> Scenario:
     names = tuple(LEG_NAMES[i] for i in legs)
     return Scenario(f"weak:{'+'.join(names)}", f"legs {', '.join(names)}: every servo at {factor:.0%} torque",
@@ -90,5 +98,6 @@ FAMILIES: dict[str, tuple[Scenario, ...]] = {
     "all-leg-loss": tuple(_leg_loss(c) for n in (1, 2) for c in itertools.combinations(range(6), n)),
     "prior-training": PRIOR_TRAINING,
     "prior-training-mirrored": PRIOR_TRAINING_MIRRORED,
+    "prior-training-pairs": PRIOR_TRAINING_PAIRS,
     "prior-training-mixed": PRIOR_TRAINING_MIXED,
 }

@@ -188,6 +188,7 @@ class IntelligentTrialAndError(Optimizer):
                 if not {canonical_spec(dict(s)) for s in dmg} & have]
         self.left_out = tuple(lab for k, lab in enumerate(self._prior_set.labels) if k not in keep)
         self._rows, self._priors, self.prior_labels = self._prior_repertoires(keep)
+        self._position = {int(r): k for k, r in enumerate(self._rows)}
         self.prior_choice = self._first()
 
     def _prior_repertoires(self, keep: list[int] | None = None) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
@@ -209,7 +210,8 @@ class IntelligentTrialAndError(Optimizer):
         shares = np.median(scored[:, :m] / base, axis=1)  # (K,)
         damaged = speed[None] * shares[:, None]  # (K, N)
         damaged[:, ps.rows] = scored[:, :m]
-        gaits = np.flatnonzero(np.isin(ps.gait_damages, keep))  # the specialists of the damages kept
+        # the specialists of the damages kept whose searches ran on a damage kept too
+        gaits = np.flatnonzero(np.isin(ps.gait_damages, keep) & np.isin(ps.gait_sources, keep))
         rows = np.concatenate([np.arange(n), n + gaits])
         intact = np.concatenate([speed, np.maximum(ps.gait_intact[gaits], self.config.floor) / self.map.duration])
         damaged = np.hstack([damaged, scored[:, m + gaits]])
@@ -249,8 +251,10 @@ class IntelligentTrialAndError(Optimizer):
         i = int(self._rows[j])
         self._last = {"cell": self._cell(i), "row": i, "predicted": float(mean[j]),
                       "descriptor": [round(float(v), 4) for v in self._measures[i]]}
-        if i >= self.map.size:  # a specialist of the prior set: the damage it was evolved on
-            self._last["specialist"] = self._prior_set.labels[int(self._prior_set.gait_damages[i - self.map.size])]
+        if i >= self.map.size:  # a specialist of the prior set: the damage it is one of, and its search's
+            e = i - self.map.size
+            self._last["specialist"] = self._prior_set.labels[int(self._prior_set.gait_damages[e])]
+            self._last["searched_on"] = self._prior_set.labels[int(self._prior_set.gait_sources[e])]
         if len(self._priors) > 1:
             self._last["prior"] = self.prior_labels[self.prior_choice]
         if self.left_out and not self.tested:  # the first trial's record says what the run left out

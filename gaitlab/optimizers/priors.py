@@ -25,7 +25,8 @@ The file is an ``.npz`` of plain arrays (``gaitlab.formats.artifacts``; read wit
   then the E specialists' [fitness units, m for ``distance``, over the map's episode length];
 * with specialists: ``gaits`` (E, P) their parameters, ``gait_measures`` (E, D) their behaviour descriptors on
   the intact robot (the map's measure), ``gait_intact`` (E,) their intact scores [m], ``gait_damages`` (E,) int
-  the training damage each was evolved on (an index into the K), ``evolved`` how (a dict);
+  the training damage each is a specialist of (an index into the K), ``gait_sources`` (E,) int the damage its
+  search ran on (another for the mirror image of a specialist of the mirror damage), ``evolved`` how (a dict);
 * ``damages``: K labels and K lists of defect specs; ``map_digest``: :meth:`BehaviourMap.digest` of the map;
   ``backend``, ``versions``: the engine they were scored on and its version.
 """
@@ -56,7 +57,8 @@ class PriorSet:
         source: the file it was read from.
         gaits: (E, P) the specialists' parameters ((0, 0) without). gait_measures: (E, D) their intact
             descriptors. gait_intact: (E,) their intact scores [m]. gait_damages: (E,) the damage (index into
-            ``labels``) each was evolved on. evolved: how they were evolved (optimizer, generations, ...).
+            ``labels``) each is a specialist of. gait_sources: (E,) the damage each one's search ran on (empty:
+            ``gait_damages``). evolved: how they were evolved (optimizer, generations, ...).
     """
 
     rows: np.ndarray
@@ -71,6 +73,7 @@ class PriorSet:
     gait_measures: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     gait_intact: np.ndarray = field(default_factory=lambda: np.zeros(0))
     gait_damages: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    gait_sources: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     evolved: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -79,10 +82,14 @@ class PriorSet:
         if self.rows.ndim != 1 or c != len(self.rows) + e or len(self.labels) != k or len(self.damages) != k or k < 1:
             raise ValueError(f"inconsistent prior set: rows {self.rows.shape}, {e} specialists, objectives "
                              f"{self.objectives.shape}, {len(self.labels)} labels, {len(self.damages)} damages")
+        if e and not len(self.gait_sources):
+            object.__setattr__(self, "gait_sources", np.asarray(self.gait_damages, dtype=np.int64).copy())
         if e and (len(self.gait_measures) != e or self.gait_intact.shape != (e,) or self.gait_damages.shape != (e,)
-                  or self.gait_damages.min() < 0 or self.gait_damages.max() >= k):
+                  or self.gait_sources.shape != (e,) or min(self.gait_damages.min(), self.gait_sources.min()) < 0
+                  or max(self.gait_damages.max(), self.gait_sources.max()) >= k):
             raise ValueError(f"inconsistent prior set: {e} specialists, measures {self.gait_measures.shape}, intact "
-                             f"{self.gait_intact.shape}, damages {self.gait_damages.tolist()} of {k}")
+                             f"{self.gait_intact.shape}, damages {self.gait_damages.tolist()} and sources "
+                             f"{self.gait_sources.tolist()} of {k}")
 
     @property
     def n_gaits(self) -> int:
@@ -102,7 +109,8 @@ def write_priors(path: str | Path, priors: PriorSet) -> Path:
     if priors.n_gaits:
         data.update(gaits=np.asarray(priors.gaits, dtype=float), gait_measures=np.asarray(priors.gait_measures, dtype=float),
                     gait_intact=np.asarray(priors.gait_intact, dtype=float),
-                    gait_damages=np.asarray(priors.gait_damages, dtype=np.int64), evolved=dict(priors.evolved))
+                    gait_damages=np.asarray(priors.gait_damages, dtype=np.int64),
+                    gait_sources=np.asarray(priors.gait_sources, dtype=np.int64), evolved=dict(priors.evolved))
     path = Path(path)
     write_bytes_atomic(path, dump_npz(data, compress=True))
     return path
@@ -136,7 +144,9 @@ def load_priors(path: str | Path) -> PriorSet:
         if "gaits" in d:
             extra = dict(gaits=np.asarray(d["gaits"], dtype=float), gait_measures=np.asarray(d["gait_measures"], dtype=float),
                          gait_intact=np.asarray(d["gait_intact"], dtype=float),
-                         gait_damages=np.asarray(d["gait_damages"], dtype=np.int64), evolved=dict(d.get("evolved") or {}))
+                         gait_damages=np.asarray(d["gait_damages"], dtype=np.int64),
+                         gait_sources=np.asarray(d.get("gait_sources", d["gait_damages"]), dtype=np.int64),
+                         evolved=dict(d.get("evolved") or {}))
         return PriorSet(rows=np.asarray(d["rows"], dtype=np.int64), objectives=np.asarray(d["objectives"], dtype=float),
                         labels=tuple(str(x) for x in d["labels"]),
                         damages=tuple(tuple(dict(s) for s in dmg) for dmg in d["damages"]),

@@ -5,13 +5,16 @@ gait the map does not. This adds, for each training damage, the best gait of a s
 ``map-ga`` (a (mu + lambda) GA with Gaussian mutation, :mod:`gaitlab.optimizers.map_ga`) started from the
 ``top`` elites that walk furthest under it (their scores in the prior set), noise-free, on the prior set's
 engine and fidelity, on the map's episode. Each specialist is then scored like the map's elites: under every
-training damage (its priors there) and on the intact robot, where its behaviour descriptor (the map's measure)
-places it among the candidates of ``ite``.
+training damage (its priors there) as the prior set scored them, and on the intact robot as the map scored its
+elites (on its engines, combined by its aggregate: an honest map's worst over them), where its behaviour
+descriptor (the map's measure) places it among the candidates of ``ite``.
 
 The searches see the training damages only, never a damage a benchmark tests: a prior set trained on shortened
 legs stays trained on shortened legs. Each search is an ordinary run folder under ``work`` (one per damage,
 named after it): an interrupted build started again goes on from where it stopped (``gaitlab resume``
-semantics), and a finished search is read back, not run again.
+semantics), and a finished search is read back, not run again. With ``mirror``, the mirror image of each
+specialist joins as a specialist of the mirror damage (its search's damage recorded as its source, so that
+leave-one-out drops it with either).
 """
 
 from __future__ import annotations
@@ -85,8 +88,8 @@ def search_damage(bmap, priors, k: int, work: Path, top: int, pop: int, generati
 
 def score_gaits(bmap, priors, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The specialists scored as the map's elites are: (K, E) under each training damage on the prior set's
-    engine and fidelity [m], (E,) on the intact robot on the map's trial engine [m], and (E, D) their intact
-    behaviour descriptors (the map's measure)."""
+    engine and fidelity [m], (E,) on the intact robot as the map scored its elites (its engines and aggregate)
+    [m], and (E, D) their intact behaviour descriptors (the map's measure)."""
     from gaitlab.engine.registry import get_registry
     from gaitlab.runs.build import build_components
 
@@ -103,7 +106,10 @@ def score_gaits(bmap, priors, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray
             damaged[k] = comps.evaluator(gaits, with_rollout=False).scores
         finally:
             comps.close()
-    intact_cfg = dataclasses.replace(base, backend=bmap.trial_backend, fidelity="reference", measures=(bmap.measure,))
+    # intact as the map scored its elites: on its engine entries, combined by its aggregate (an honest map's
+    # worst over them), the descriptor their mean
+    intact_cfg = dataclasses.replace(base, backend=bmap.backend, fidelity="reference",
+                                     aggregate=bmap.aggregate or base.aggregate, measures=(bmap.measure,))
     comps = build_components(intact_cfg, registry)
     try:
         result = comps.evaluator(gaits, with_rollout=False)
@@ -112,8 +118,38 @@ def score_gaits(bmap, priors, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return damaged, np.asarray(result.scores, dtype=float), np.asarray(result.measures, dtype=float)
 
 
+def mirror_images(bmap, priors, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The mirror image of each specialist as a specialist of the mirror damage, for every specialist whose
+    damage's mirror image is a training damage of ``priors`` too -> (E', P) gaits, (E',) the damages they are
+    specialists of, (E',) the damages their searches ran on (indices into ``priors.labels``)."""
+    from gaitlab.api.robot import mirror_columns, mirror_damage
+    from gaitlab.engine.damage import canonical_spec
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.runs.build import build_components
+
+    comps = build_components(RunConfig(controller=bmap.controller, controller_config=dict(bmap.controller_config),
+                                       robot=bmap.robot, duration=bmap.control_dt, control_dt=bmap.control_dt),
+                             get_registry())
+    try:
+        robot, names = comps.controller.robot, comps.controller.space.names
+    finally:
+        comps.close()
+    cols = mirror_columns(names, robot)
+    where = {frozenset(canonical_spec(dict(d)) for d in specs): k for k, specs in enumerate(priors.damages)}
+    images, damages, sources = [], [], []
+    for k, specs in enumerate(priors.damages):
+        image = where.get(frozenset(canonical_spec(d) for d in mirror_damage(specs, robot)))
+        if image is not None:  # a damage that is its own image gets a second specialist, its image
+            images.append(gaits[k][cols])
+            damages.append(image)
+            sources.append(k)
+    p = gaits.shape[1]
+    return (np.asarray(images).reshape(-1, p), np.asarray(damages, dtype=np.int64),
+            np.asarray(sources, dtype=np.int64))
+
+
 def evolve_specialists(bmap, priors, work: str | Path, generations: int = 150, top: int = 16, pop: int = 8,
-                       seed: int = 0, progress=None):
+                       seed: int = 0, progress=None, mirror: bool = False):
     """One specialist per training damage of ``priors`` (module docstring) -> a PriorSet with them.
 
     Args:
@@ -121,7 +157,10 @@ def evolve_specialists(bmap, priors, work: str | Path, generations: int = 150, t
         work: the folder of the searches' run folders (and their seed maps).
         generations, top, pop, seed: each search's generations, the elites it starts from (all screened; a
             multiple of ``pop``), its parents and its seed.
-        progress: optional callable({"done", "total", "damage", "best"}) after each search.
+        progress: optional callable({"done", "total", "damage"}) after each search.
+        mirror: also add the mirror image of each specialist as a specialist of the mirror damage, where that
+            is a training damage too (a left-right symmetric robot walks a gait's image as it walks the gait):
+            two specialists per damage of a set closed under the mirror image. No search is added.
     """
     from gaitlab.optimizers.priors import PriorSet
     from gaitlab.runs.store import versions
@@ -147,10 +186,16 @@ def evolve_specialists(bmap, priors, work: str | Path, generations: int = 150, t
         if progress is not None:
             progress({"done": k + 1, "total": len(priors.labels), "damage": label})
     gaits = np.asarray(gaits)
+    damages = sources = np.arange(len(priors.labels), dtype=np.int64)
+    if mirror:
+        images, image_damages, image_sources = mirror_images(bmap, priors, gaits)
+        gaits = np.vstack([gaits, images])
+        damages, sources = np.r_[damages, image_damages], np.r_[sources, image_sources]
     damaged, intact, measures = score_gaits(bmap, priors, gaits)
     return PriorSet(rows=priors.rows, objectives=np.hstack([priors.objectives, damaged]), labels=priors.labels,
                     damages=priors.damages, map_digest=priors.map_digest, backend=priors.backend,
                     versions={**now, **priors.versions}, gaits=gaits, gait_measures=measures,
-                    gait_intact=intact, gait_damages=np.arange(len(priors.labels), dtype=np.int64),
+                    gait_intact=intact, gait_damages=damages, gait_sources=sources,
                     evolved={"optimizer": "map-ga", "options": SEARCH_OPTIONS, "generations": int(generations),
-                             "top": int(top), "pop": int(pop), "seed": int(seed), "source": Path(priors.source).name})
+                             "top": int(top), "pop": int(pop), "seed": int(seed), "mirror": bool(mirror),
+                             "source": Path(priors.source).name})
