@@ -96,12 +96,14 @@ TRAIN_PRIORS = {"hexapod-sincos-grown": "hexapod-sincos-grown-training"}
 #: The default map's prior sets over other training sets (never a leg lost): ``mirrored`` over
 #: ``prior-training-mirrored`` (the shortened legs closed under the mirror image), ``mixed`` over
 #: ``prior-training-mixed`` (with weak motors and seized femurs), ``specialists`` the mirrored set with a gait
-#: evolved on each of its damages (``gaitlab priors evolve``). The ``{<name>_priors}`` of the
+#: evolved on each of its damages and its mirror image (``gaitlab priors evolve --mirror``), ``pairs`` the same
+#: over ``prior-training-pairs`` (every leg and pair shortened). The ``{<name>_priors}`` of the
 #: ``leg-losses-<name>*`` and ``priors-training-<name>`` experiments.
 OTHER_PRIORS = {"mirrored": ("prior-training-mirrored", {"hexapod-sincos-grown": "hexapod-sincos-grown-mirrored"}),
                 "mixed": ("prior-training-mixed", {"hexapod-sincos-grown": "hexapod-sincos-grown-mixed"}),
                 "specialists": ("prior-training-mirrored",
-                                {"hexapod-sincos-grown": "hexapod-sincos-grown-specialists"})}
+                                {"hexapod-sincos-grown": "hexapod-sincos-grown-specialists"}),
+                "pairs": ("prior-training-pairs", {"hexapod-sincos-grown": "hexapod-sincos-grown-pairs"})}
 #: Each shipped map's prior set over the 21 leg losses, for leave-one-out priors (``leave_out=true``): the
 #: ``{loss_priors}`` of the ``leg-losses-loo*`` experiments.
 LOSS_PRIORS = {"hexapod-sincos-symmetric": "hexapod-sincos-symmetric-losses",
@@ -206,7 +208,7 @@ def main(argv=None) -> int:
 
             sys.stdout.write(markdown_table(summary["rows"]))
             # the default map's prior set with specialists, and each shipped leave-one-out prior set with its map
-            spec = run_bench(["S1"], ["ite:priors=hexapod-sincos-grown-specialists,alpha=0.8"], [0], 2,
+            spec = run_bench(["S1"], ["ite:priors=hexapod-sincos-grown-specialists,alpha=0.7"], [0], 2,
                              out / "specialists", load_map("hexapod-sincos-grown"))
             sys.stdout.write(markdown_table(spec["rows"]))
             for name, priors in LOSS_PRIORS.items():

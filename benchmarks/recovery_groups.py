@@ -38,6 +38,12 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "docs/bench/leg-losses-mirrored-mean-grown.json",
          "default map (grown) + mirrored priors, first trial from the mean, alpha 0.7 (picked on the training "
          "damages), MuJoCo trials=docs/bench/leg-losses-mirrored-mean-grown-a07.json",
+         "default map (grown) + specialists (the mirrored priors and 32 gaits evolved on their shortened legs), "
+         "MuJoCo trials=docs/bench/leg-losses-specialists-grown.json",
+         "default map (grown) + specialists, alpha 0.7 (picked on the training damages), MuJoCo trials="
+         "docs/bench/leg-losses-specialists-grown-a07.json",
+         "default map (grown) + specialists, first trial from the mean, MuJoCo trials="
+         "docs/bench/leg-losses-specialists-mean-grown.json",
          "default map (grown) + mixed priors (shortened legs, weak motors, seized femurs), MuJoCo trials="
          "docs/bench/leg-losses-mixed-grown.json",
          "default map (grown) + mixed priors, first trial from the mean, MuJoCo trials="
@@ -57,6 +63,8 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "docs/bench/leg-losses-priors-mean-pybullet-grown.json",
          "default map (grown) + mirrored priors, alpha 0.8 (picked on the training damages), PyBullet trials="
          "docs/bench/leg-losses-mirrored-pybullet-grown-a08.json",
+         "default map (grown) + specialists, alpha 0.7 (picked on the training damages), PyBullet trials="
+         "docs/bench/leg-losses-specialists-pybullet-grown-a07.json",
          "default map (grown) + mirrored priors, first trial from the mean, PyBullet trials="
          "docs/bench/leg-losses-mirrored-mean-pybullet-grown.json",
          "symmetric map, PyBullet trials=docs/bench/leg-losses-pybullet-symmetric.json",

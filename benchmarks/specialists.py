@@ -47,7 +47,7 @@ def same_legs(label: str, scenario: str) -> bool:
 
 def specialist_row(bmap, priors, scenario: str, duration: float, own: float, noise: float, seeds: int) -> dict:
     """The JSON line of one test damage (module docstring)."""
-    labels = [priors.labels[int(k)] for k in priors.gait_damages]
+    labels = specialist_names(priors)
     if noise > 0:
         played = np.array([play_gaits(bmap, scenario, priors.gaits, duration, ({"name": "noise", "std": noise,
                                                                                   "seed": s},)) for s in range(seeds)])
@@ -60,17 +60,29 @@ def specialist_row(bmap, priors, scenario: str, duration: float, own: float, noi
            "specialists_m": {lab: round(float(v), 4) for lab, v in zip(labels, scores)},
            "best": labels[best], "best_m": round(float(scores[best]), 4),
            "best_share_of_own": round(float(scores[best]) / own, 3)}
-    same = [e for e, lab in enumerate(labels) if same_legs(lab, scenario)]
+    same = [e for e, k in enumerate(priors.gait_damages) if same_legs(priors.labels[int(k)], scenario)]
     if same:
-        row["same_legs"] = labels[same[0]]
-        row["same_legs_share_of_own"] = round(float(scores[same[0]]) / own, 3)
+        e = max(same, key=lambda i: scores[i])
+        row["same_legs"] = labels[e]
+        row["same_legs_share_of_own"] = round(float(scores[e]) / own, 3)
     return row
+
+
+def specialist_names(priors) -> list[str]:
+    """(E,) a name per specialist: the damage it is a specialist of, ``(image)`` added for a mirror image (the
+    second gait of a damage and a source, or one whose search ran on another damage)."""
+    seen, out = set(), []
+    for k, src in zip(priors.gait_damages, priors.gait_sources):
+        image = k != src or (int(k), int(src)) in seen
+        seen.add((int(k), int(src)))
+        out.append(priors.labels[int(k)] + (" (image)" if image else ""))
+    return out
 
 
 def markdown(rows: list[dict]) -> str:
     """The table by group: per test damage the best specialist and the one trained on the same legs."""
     out = ["| group | test damage | best specialist (trained on) | its share of own reference | "
-           "the same legs shortened: share |", "|---|---|---|---|---|"]
+           "the best trained on the same legs shortened: share |", "|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r["group"] or "", r["scenario"])):
         same = f"{100 * r['same_legs_share_of_own']:.0f} %" if "same_legs" in r else "-"
         out.append(f"| {r['group'] or '-'} | {r['scenario']} | {r['best']} | {100 * r['best_share_of_own']:.0f} % | "
@@ -122,7 +134,7 @@ def main(argv=None) -> int:
             print(json.dumps(row), flush=True)
     if args.markdown:
         sys.stdout.write(markdown(rows))
-    return 0 if all(np.isfinite(r["best_m"]) for r in rows) else 1
+    return 0 if rows and all(np.isfinite(r["best_m"]) for r in rows) else 1
 
 
 if __name__ == "__main__":
