@@ -96,14 +96,13 @@ TRAIN_PRIORS = {"hexapod-sincos-grown": "hexapod-sincos-grown-training"}
 #: The default map's prior sets over other training sets (never a leg lost): ``mirrored`` over
 #: ``prior-training-mirrored`` (the shortened legs closed under the mirror image), ``mixed`` over
 #: ``prior-training-mixed`` (with weak motors and seized femurs), ``specialists`` the mirrored set with a gait
-#: evolved on each of its damages and its mirror image (``gaitlab priors evolve --mirror``), ``pairs`` the same
-#: over ``prior-training-pairs`` (every leg and pair shortened). The ``{<name>_priors}`` of the
+#: evolved on each of its damages and its mirror image (``gaitlab priors evolve --mirror``). The
+#: ``{<name>_priors}`` of the
 #: ``leg-losses-<name>*`` and ``priors-training-<name>`` experiments.
 OTHER_PRIORS = {"mirrored": ("prior-training-mirrored", {"hexapod-sincos-grown": "hexapod-sincos-grown-mirrored"}),
                 "mixed": ("prior-training-mixed", {"hexapod-sincos-grown": "hexapod-sincos-grown-mixed"}),
                 "specialists": ("prior-training-mirrored",
-                                {"hexapod-sincos-grown": "hexapod-sincos-grown-specialists"}),
-                "pairs": ("prior-training-pairs", {"hexapod-sincos-grown": "hexapod-sincos-grown-pairs"})}
+                                {"hexapod-sincos-grown": "hexapod-sincos-grown-specialists"})}
 #: Each shipped map's prior set over the 21 leg losses, for leave-one-out priors (``leave_out=true``): the
 #: ``{loss_priors}`` of the ``leg-losses-loo*`` experiments.
 LOSS_PRIORS = {"hexapod-sincos-symmetric": "hexapod-sincos-symmetric-losses",
@@ -168,6 +167,8 @@ for _name, (_family, _sets) in OTHER_PRIORS.items():
                                              budget=20, noise=0.02, backend="pybullet"),
         f"leg-losses-{_name}-mean-pybullet": dict(scenarios=["all-leg-loss"], optimizers=[
             f"ite:priors={_slot},first_prior=mean"], budget=20, noise=0.02, backend="pybullet"),
+        f"leg-losses-{_name}-drake": dict(scenarios=["all-leg-loss"], optimizers=[f"ite:priors={_slot}"], budget=20,
+                                          noise=0.02, backend="drake"),
         f"leg-losses-{_name}-mean-drake": dict(scenarios=["all-leg-loss"], optimizers=[
             f"ite:priors={_slot},first_prior=mean"], budget=20, noise=0.02, backend="drake"),
         f"priors-training-{_name}": dict(scenarios=[_family], optimizers=[

@@ -153,6 +153,14 @@ def test_priors_evolve_adds_a_specialist_per_training_damage_that_walks_at_least
                     "--out", tmp_path / "twice.npz")
     assert twice.returncode != 0 and "already holds 4 specialists" in twice.stderr
     assert len(twice.stderr.strip().splitlines()) == 1
+    # the same work folder for another prior set (other elites under the damage) is refused
+    with pytest.raises(ConfigError, match="the work folder was made for another prior set"):
+        import dataclasses
+
+        from gaitlab.studies.specialists import evolve_specialists
+
+        other = dataclasses.replace(ps, objectives=-ps.objectives)  # its best 4 under FR: the 4 others
+        evolve_specialists(bmap, other, tmp_path / "work", generations=2, top=4, pop=4)
     with pytest.raises(ConfigError, match="top a multiple of pop"):
         from gaitlab.studies.specialists import evolve_specialists
 

@@ -311,7 +311,7 @@ def priors_evolve(prior_set, map_path, generations, top, pop, seed, mirror, work
     path = write_priors_file(evolved, out)
     m = len(evolved.rows)
     for e, (k, src) in enumerate(zip(evolved.gait_damages, evolved.gait_sources)):
-        what = "specialist" if k == src else f"image of {evolved.labels[src]}'s"
+        what = "specialist" if e < len(evolved.labels) else f"image of {evolved.labels[src]}'s"  # searches first
         console.print(f"{evolved.labels[k]:<18} {what} {evolved.objectives[k, m + e]:6.3f} m there (the map's best "
                       f"{evolved.objectives[k, :m].max():6.3f} m), intact {evolved.gait_intact[e]:6.3f} m", highlight=False)
     console.print(f"prior set: {path}", highlight=False)

@@ -241,7 +241,8 @@ class IntelligentTrialAndError(Optimizer):
 
     def predict(self) -> tuple[np.ndarray, np.ndarray]:
         """(C,) predicted performance on the damaged robot of every candidate (every map cell without
-        ``priors``; with them, the specialists of the damages kept too), in trial score units [m over the trial], and (C,) its standard deviation in the same units."""
+        ``priors``; with them, the specialists of the damages kept too), in trial score units [m over the
+        trial], and (C,) its standard deviation in the same units."""
         mean, std = self._gp().predict()
         return mean * self.trial_duration, std * self.trial_duration
 

@@ -17,7 +17,7 @@ runs with ``ite:leave_out=true``: then the run drops every training damage that 
 A prior set may also bring gaits of its own (``gaitlab priors evolve``, :mod:`gaitlab.studies.specialists`): E
 *specialists*, each evolved on one training damage from the map's best elites there. They are IT&E candidates
 beside the map's elites, scored under every training damage like them; a run that leaves a damage out
-(``leave_out=true``) leaves out the specialists evolved on it too.
+(``leave_out=true``) leaves out the specialists of it and those whose search ran on it (a mirror image's).
 
 The file is an ``.npz`` of plain arrays (``gaitlab.formats.artifacts``; read without pickle):
 

@@ -70,13 +70,17 @@ def search_damage(bmap, priors, k: int, work: Path, top: int, pop: int, generati
     """Run (or continue, or read back) the search on the ``k``-th training damage in ``work`` -> (P,) its best
     gait."""
     from gaitlab.formats.gait import load_gait
-    from gaitlab.optimizers.maps import subset_map_file
+    from gaitlab.optimizers.maps import load_map, subset_map_file
     from gaitlab.runs.lifecycle import resume_run, start_run
 
     name = folder_name(priors.labels[k])
     seed_map = work / f"seed-{name}.npz"
+    rows = seed_rows(priors, k, top)
     if not seed_map.is_file():
-        subset_map_file(bmap.source, seed_map, seed_rows(priors, k, top))
+        subset_map_file(bmap.source, seed_map, rows)
+    elif load_map(seed_map).pruned.get("rows") != sorted(int(r) for r in rows):
+        raise ConfigError(f"priors evolve: {str(seed_map)!r} holds other elites than this prior set's best under "
+                          f"{priors.labels[k]}: the work folder was made for another prior set or --top")
     folder = work / name
     cfg = search_config(bmap, priors, k, seed_map, top, pop, generations, seed)
     if (folder / "config.json").is_file():
