@@ -74,6 +74,8 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "default map (grown), Drake trials=docs/bench/leg-losses-drake-grown.json",
          "default map (grown) + mirrored priors, first trial from the mean, Drake trials="
          "docs/bench/leg-losses-mirrored-mean-drake-grown.json",
+         "default map (grown) + specialists, alpha 0.7 (picked on the training damages), Drake trials="
+         "docs/bench/leg-losses-specialists-drake-grown-a07.json",
          "symmetric map, Drake trials=docs/bench/leg-losses-drake-symmetric.json",
          "MuJoCo map, Drake trials=docs/bench/leg-losses-drake.json",
          "honest map, Drake trials=docs/bench/leg-losses-drake-honest.json"]
