@@ -227,6 +227,33 @@ def test_an_interrupted_prior_build_goes_on_from_its_next_damage(tmp_path):
     assert [r["done"] for r in other] == [5, 10]
 
 
+def test_a_prior_set_records_the_descriptors_of_its_episodes_and_a_replay_adds_them(tmp_path):
+    """``gaitlab priors build`` keeps each elite's duty factors in the episode of its score under each damage;
+    ``gaitlab priors descriptors`` plays a set without them again (MuJoCo at 1 ms) and adds the same ones. A set
+    whose scores do not replay (here one altered by hand) is refused: its descriptors would be of other
+    episodes."""
+    import dataclasses
+
+    from gaitlab.optimizers.priors import load_priors
+    from gaitlab.studies.priors import build_priors, training_damages, write_priors_file
+
+    bmap = load_map(MUJOCO_MAP)
+    ps = build_priors(bmap, training_damages(["shortened:FR", "shortened:ML"]), top=4)
+    d = ps.damaged_measures
+    assert d.shape == (2, 4, 6) and ((0 <= d) & (d <= 1)).all() and not np.array_equal(d[0], d[1])
+    bare = write_priors_file(dataclasses.replace(ps, damaged_measures=np.zeros((0, 0, 0))), tmp_path / "bare.npz")
+    assert load_priors(bare).damaged_measures.size == 0
+    proc = gaitlab("priors", "descriptors", bare, "--map", MUJOCO_MAP, "--out", tmp_path / "desc.npz")
+    assert proc.returncode == 0, proc.stderr
+    assert np.array_equal(load_priors(tmp_path / "desc.npz").damaged_measures, d)
+    assert not list(tmp_path.glob("desc.npz.partial*"))
+    objectives = ps.objectives.copy()
+    objectives[1, 2] += 0.01
+    forged = write_priors_file(dataclasses.replace(ps, objectives=objectives), tmp_path / "forged.npz")
+    proc = gaitlab("priors", "descriptors", forged, "--map", MUJOCO_MAP, "--out", tmp_path / "x.npz")
+    assert proc.returncode != 0 and "differ by up to 0.01 m from its record" in proc.stderr
+
+
 def test_a_prior_build_whose_episodes_diverge_is_refused(tmp_path, absurd_gains):
     """Servo gains that blow up MuJoCo (test-only defect ``absurd-gains``, beyond what its sub-steps can
     integrate): such scores are the engine's failures, not the gaits', and the build says so in one line

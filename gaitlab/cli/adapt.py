@@ -269,6 +269,48 @@ def priors_build(map_path, train, top, backend, fidelity, out):
     console.print(f"prior set: {path}", highlight=False)
 
 
+@priors.command("descriptors")
+@click.argument("prior_set")
+@click.option("--map", "map_path", default="", help="The map the prior set was made for (default: the shipped default).")
+@click.option("--out", type=click.Path(dir_okay=False), required=True, help="The prior-set file to write (.npz).")
+def priors_descriptors(prior_set, map_path, out):
+    """Add to PRIOR_SET the behaviour descriptor of each of its elites and specialists under each training damage
+    (``ite:descriptor_sd`` judges the repertoires by them).
+
+    Every candidate is played again under each damage on the engines of its scores, with the same engine versions;
+    a replayed score that differs from the record is refused. Each finished damage is kept in OUT.partial.npz.*:
+    started again, the command goes on from the next one. A prior set made by 'gaitlab priors build' (and
+    'priors evolve' from it) holds its descriptors already."""
+    from pathlib import Path
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from gaitlab.optimizers.maps import load_map
+    from gaitlab.optimizers.priors import load_priors
+    from gaitlab.studies.priors import add_descriptors, write_priors_file
+
+    bmap, ps = load_map(map_path or None), load_priors(prior_set)
+    console = Console(soft_wrap=True)
+    n = len(ps.rows) + ps.n_gaits
+    console.print(f"prior set {Path(ps.source).name}: {n} gaits x {len(ps.labels)} training damages", highlight=False)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  console=console, transient=True) as bar:
+        task = bar.add_task("episodes", total=n * len(ps.labels))
+
+        def progress(rec):
+            bar.update(task, completed=rec["done"], description=rec["damage"])
+            if not console.is_terminal:
+                console.print(f"{rec['damage']}: {rec['done']}/{rec['total']} episodes", highlight=False)
+
+        partial = Path(f"{out}.partial.npz")
+        described = add_descriptors(bmap, ps, progress, partial=partial)
+    path = write_priors_file(described, out)
+    for g in range(2):
+        Path(f"{partial}.{g}").unlink(missing_ok=True)
+    console.print(f"prior set with descriptors {described.damaged_measures.shape}: {path}", highlight=False)
+
+
 @priors.command("evolve")
 @click.argument("prior_set")
 @click.option("--map", "map_path", default="", help="The map the prior set was made for (default: the shipped default).")

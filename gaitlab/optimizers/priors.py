@@ -27,6 +27,9 @@ The file is an ``.npz`` of plain arrays (``gaitlab.formats.artifacts``; read wit
   the intact robot (the map's measure), ``gait_intact`` (E,) their intact scores [m], ``gait_damages`` (E,) int
   the training damage each is a specialist of (an index into the K), ``gait_sources`` (E,) int the damage its
   search ran on (another for the mirror image of a specialist of the mirror damage), ``evolved`` how (a dict);
+* optionally ``damaged_measures`` (K, M + E, D) float: the behaviour descriptor (the map's measure) of every elite
+  and specialist in the episode of its score under each damage (``gaitlab priors descriptors``; ``ite``'s
+  ``descriptor_sd`` judges the repertoires by them);
 * ``damages``: K labels and K lists of defect specs; ``map_digest``: :meth:`BehaviourMap.digest` of the map;
   ``backend``, ``versions``: the engine they were scored on and its version.
 """
@@ -59,6 +62,8 @@ class PriorSet:
             descriptors. gait_intact: (E,) their intact scores [m]. gait_damages: (E,) the damage (index into
             ``labels``) each is a specialist of. gait_sources: (E,) the damage each one's search ran on (empty:
             ``gait_damages``). evolved: how they were evolved (optimizer, generations, ...).
+        damaged_measures: (K, M + E, D) the descriptors of the elites, then the specialists, in the episodes of
+            ``objectives`` ((0, 0, 0) when not recorded).
     """
 
     rows: np.ndarray
@@ -75,6 +80,7 @@ class PriorSet:
     gait_damages: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     gait_sources: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     evolved: dict = field(default_factory=dict)
+    damaged_measures: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
 
     def __post_init__(self):
         k, c = self.objectives.shape if self.objectives.ndim == 2 else (-1, -1)
@@ -90,6 +96,9 @@ class PriorSet:
             raise ValueError(f"inconsistent prior set: {e} specialists, measures {self.gait_measures.shape}, intact "
                              f"{self.gait_intact.shape}, damages {self.gait_damages.tolist()} and sources "
                              f"{self.gait_sources.tolist()} of {k}")
+        if self.damaged_measures.size and (self.damaged_measures.ndim != 3 or self.damaged_measures.shape[:2] != (k, c)):
+            raise ValueError(f"inconsistent prior set: damaged descriptors {self.damaged_measures.shape} for scores "
+                             f"{self.objectives.shape}")
 
     @property
     def n_gaits(self) -> int:
@@ -111,6 +120,8 @@ def write_priors(path: str | Path, priors: PriorSet) -> Path:
                     gait_intact=np.asarray(priors.gait_intact, dtype=float),
                     gait_damages=np.asarray(priors.gait_damages, dtype=np.int64),
                     gait_sources=np.asarray(priors.gait_sources, dtype=np.int64), evolved=dict(priors.evolved))
+    if priors.damaged_measures.size:
+        data["damaged_measures"] = np.asarray(priors.damaged_measures, dtype=float)
     path = Path(path)
     write_bytes_atomic(path, dump_npz(data, compress=True))
     return path
@@ -147,6 +158,8 @@ def load_priors(path: str | Path) -> PriorSet:
                          gait_damages=np.asarray(d["gait_damages"], dtype=np.int64),
                          gait_sources=np.asarray(d.get("gait_sources", d["gait_damages"]), dtype=np.int64),
                          evolved=dict(d.get("evolved") or {}))
+        if "damaged_measures" in d:
+            extra["damaged_measures"] = np.asarray(d["damaged_measures"], dtype=float)
         return PriorSet(rows=np.asarray(d["rows"], dtype=np.int64), objectives=np.asarray(d["objectives"], dtype=float),
                         labels=tuple(str(x) for x in d["labels"]),
                         damages=tuple(tuple(dict(s) for s in dmg) for dmg in d["damages"]),

@@ -41,7 +41,7 @@ def training_damages(names: list[str]) -> list[tuple[str, tuple[dict, ...]]]:
 
 def build_priors(bmap, damages: list[tuple[str, tuple[dict, ...]]], top: int, backend: str = "mujoco",
                  fidelity: str = "fine", progress=None, partial: str | Path | None = None):
-    """Score the ``top`` best elites of ``bmap`` under each damage -> PriorSet.
+    """Score the ``top`` best elites of ``bmap`` under each damage -> PriorSet (with their descriptors there).
 
     Args:
         bmap: the BehaviourMap. damages: (label, defect specs) pairs (:func:`training_damages`).
@@ -55,54 +55,122 @@ def build_priors(bmap, damages: list[tuple[str, tuple[dict, ...]]], top: int, ba
             so that a build interrupted and started again with the same arguments and engine versions goes on
             from the next damage; a file made for another build is ignored and overwritten.
     """
-    from gaitlab.engine.registry import get_registry
     from gaitlab.optimizers.priors import PriorSet
-    from gaitlab.runs.build import build_components
     from gaitlab.runs.store import versions
 
     if int(top) < 1:
         raise ConfigError(f"priors: top must be >= 1, got {top}")
     rows = np.argsort(-bmap.objectives, kind="stable")[: int(top)]
-    params = bmap.solutions[rows]
-    registry = get_registry()
-    base = RunConfig(backend=backend, fidelity=fidelity, controller=bmap.controller,
-                     controller_config=dict(bmap.controller_config), fitness=bmap.fitness,
-                     fitness_config=dict(bmap.fitness_config), robot=bmap.robot, duration=bmap.duration,
-                     control_dt=bmap.control_dt, executor="auto")
-    total = len(damages) * len(rows)
+    base = episode_config(bmap, backend=backend, fidelity=fidelity)
     key = _build_key(bmap, damages, rows, backend, fidelity, versions())
-    objectives = np.empty((len(damages), len(rows)))
+    objectives, measures = score_damages(base, bmap.solutions[rows], damages, progress, partial, key)
+    return PriorSet(rows=rows.astype(np.int64), objectives=objectives, labels=tuple(label for label, _ in damages),
+                    damages=tuple(specs for _, specs in damages), map_digest=bmap.digest(),
+                    backend=backend if fidelity == "reference" else f"{backend}@{fidelity}",
+                    versions=versions(), damaged_measures=measures)
+
+
+def episode_config(bmap, **engine) -> RunConfig:
+    """The RunConfig of the map's episode (robot, controller and options, fitness, duration, control period),
+    measuring the map's descriptor, on the engine fields ``engine`` (``backend``, ``fidelity``, ...)."""
+    return RunConfig(controller=bmap.controller, controller_config=dict(bmap.controller_config), fitness=bmap.fitness,
+                     fitness_config=dict(bmap.fitness_config), robot=bmap.robot, duration=bmap.duration,
+                     control_dt=bmap.control_dt, executor="auto", measures=(bmap.measure,), **engine)
+
+
+def score_damages(base: RunConfig, params: np.ndarray, damages, progress=None, partial: str | Path | None = None,
+                  key: str = "") -> tuple[np.ndarray, np.ndarray]:
+    """Play the (n, P) gaits ``params`` under each of the K (label, defect specs) ``damages`` on ``base``'s engine
+    -> (K, n) scores [fitness units] and (K, n, D) their behaviour descriptors (``base``'s measures).
+
+    ``progress`` gets {"done", "total", "damage"} after each batch of :data:`CHUNK`; with ``partial``, each finished
+    damage is kept there under ``key`` and a call with the same key goes on from the next one. Raises
+    ConfigError when more than :data:`MAX_UNSTABLE` of a damage's episodes diverge."""
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.runs.build import build_components
+
+    n = len(params)
+    total = len(damages) * n
+    objectives = np.empty((len(damages), n))
+    measures = None
     finished = _read_partial(partial, key) if partial is not None else None
-    if finished is None or finished.ndim != 2 or finished.shape[1] != len(rows) or len(finished) > len(damages):
-        finished = np.empty((0, len(rows)))
-    objectives[: len(finished)] = finished
-    done = len(finished) * len(rows)
+    if finished is None or finished[0].ndim != 2 or finished[0].shape[1] != n or len(finished[0]) > len(damages):
+        finished = (np.empty((0, n)), None)
+    done_k = len(finished[0])
+    if done_k:
+        objectives[:done_k] = finished[0]
+        measures = np.empty((len(damages), n, finished[1].shape[2]))
+        measures[:done_k] = finished[1]
+    done = done_k * n
+    registry = get_registry()
     for k, (label, specs) in enumerate(damages):
-        if k < len(finished):
+        if k < done_k:
             continue
-        comps = build_components(dataclasses.replace(base, defects=tuple(specs)), registry)
+        comps = build_components(dataclasses.replace(base, defects=tuple(dict(d) for d in specs)), registry)
         diverged = 0
         try:
-            for lo in range(0, len(rows), CHUNK):
+            for lo in range(0, n, CHUNK):
                 result = comps.evaluator(params[lo:lo + CHUNK], with_rollout=False)
+                if measures is None:
+                    measures = np.empty((len(damages), n, result.measures.shape[1]))
                 objectives[k, lo:lo + CHUNK] = result.scores
+                measures[k, lo:lo + CHUNK] = result.measures
                 diverged += sum(f == "unstable" for f in result.failures)
-                done += min(CHUNK, len(rows) - lo)
+                done += min(CHUNK, n - lo)
                 if progress is not None:
                     progress({"done": done, "total": total, "damage": label})
         finally:
             comps.close()
-        if diverged > MAX_UNSTABLE * len(rows):
+        if diverged > MAX_UNSTABLE * n:
             raise ConfigError(
-                f"priors: the simulation diverged in {diverged} of {len(rows)} episodes under {label} on {backend} "
-                f"at the {fidelity!r} fidelity (a diverged episode is the engine's failure, not the gait's, and "
+                f"priors: the simulation diverged in {diverged} of {n} episodes under {label} on {base.backend} "
+                f"at the {base.fidelity!r} fidelity (a diverged episode is the engine's failure, not the gait's, and "
                 "would enter the prior as a flipped robot): build at a smaller step, e.g. --fidelity fine")
         if partial is not None:
-            _write_partial(partial, key, objectives[: k + 1])
-    return PriorSet(rows=rows.astype(np.int64), objectives=objectives, labels=tuple(label for label, _ in damages),
-                    damages=tuple(specs for _, specs in damages), map_digest=bmap.digest(),
-                    backend=backend if fidelity == "reference" else f"{backend}@{fidelity}",
-                    versions=versions())
+            _write_partial(partial, key, objectives[: k + 1], measures[: k + 1])
+    return objectives, measures
+
+
+def add_descriptors(bmap, priors, progress=None, partial: str | Path | None = None):
+    """``priors`` with the behaviour descriptors of its elites and specialists under each of its damages -> a
+    PriorSet with ``damaged_measures`` (K, M + E, D).
+
+    Every elite and specialist is played again under each damage on the engines its scores were made on (the prior
+    set's; the specialists', where they were scored on others: ``evolved["score_backend"]``), with the map's
+    measure. ``progress`` gets {"done", "total", "damage"} over all of them; ``partial``: as :func:`build_priors`'s
+    (one file per group, ``partial.0`` and ``partial.1``). Raises ConfigError when the engine versions differ
+    from the prior set's or a replayed score differs from the recorded one (the descriptors would belong to other
+    episodes)."""
+    from gaitlab.studies.specialists import engine_of, same_engine_versions, search_engines
+
+    if priors.map_digest != bmap.digest():
+        raise ConfigError(f"priors descriptors: the prior set {priors.source!r} was made for another map than "
+                          f"{bmap.source!r}")
+    now = same_engine_versions(priors, "priors descriptors")
+    damages = list(zip(priors.labels, priors.damages))
+    engine, fidelity = engine_of(priors)
+    groups = [(episode_config(bmap, backend=engine, fidelity=fidelity), bmap.solutions[priors.rows])]
+    if priors.n_gaits:
+        scored_on = priors.evolved.get("score_backend") or priors.backend
+        fields = search_engines(priors, None if scored_on == priors.backend else scored_on)
+        groups.append((episode_config(bmap, **fields), priors.gaits))
+    scores, measures = [], []
+    total, offset = sum(len(params) for _, params in groups) * len(damages), 0
+    for g, (base, params) in enumerate(groups):
+        def step(rec, offset=offset):  # the episodes of every group: the elites', then the specialists'
+            progress({"done": offset + rec["done"], "total": total, "damage": rec["damage"]})
+
+        key = _build_key(bmap, damages, np.arange(len(params)), f"{g}:{base.backend}", base.fidelity, now)
+        s, d = score_damages(base, params, damages, progress and step, partial and f"{partial}.{g}", key)
+        scores.append(s)
+        measures.append(d)
+        offset += len(params) * len(damages)
+    scores, measures = np.hstack(scores), np.concatenate(measures, axis=1)
+    worst = float(np.max(np.abs(scores - priors.objectives)))
+    if worst > 1e-9:
+        raise ConfigError(f"priors descriptors: replayed on this machine, the scores of {priors.source!r} differ by up "
+                          f"to {worst:.3g} m from its record: its descriptors would belong to other episodes")
+    return dataclasses.replace(priors, damaged_measures=measures)
 
 
 def _build_key(bmap, damages, rows, backend, fidelity, engine_versions) -> str:
@@ -117,26 +185,27 @@ def _build_key(bmap, damages, rows, backend, fidelity, engine_versions) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _read_partial(path: str | Path, key: str) -> np.ndarray | None:
-    """(k, M) scores of the first k damages a build with ``key`` finished, from ``path``; None when the file
-    is missing, unreadable or made for another build."""
+def _read_partial(path: str | Path, key: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """(k, n) scores and (k, n, D) descriptors of the first k damages a build with ``key`` finished, from
+    ``path``; None when the file is missing, unreadable or made for another build."""
     from gaitlab.formats.artifacts import load_npz
 
     try:
         d = load_npz(path)
         if d.get("key") == key:
-            return np.asarray(d["objectives"], dtype=float)
+            return np.asarray(d["objectives"], dtype=float), np.asarray(d["measures"], dtype=float)
     except (ConfigError, OSError, KeyError, ValueError):
         pass
     return None
 
 
-def _write_partial(path: str | Path, key: str, objectives: np.ndarray) -> None:
-    """Keep the scores of the damages finished so far (atomically)."""
+def _write_partial(path: str | Path, key: str, objectives: np.ndarray, measures: np.ndarray) -> None:
+    """Keep the scores and descriptors of the damages finished so far (atomically)."""
     from gaitlab.formats.artifacts import dump_npz
     from gaitlab.formats.atomic import write_bytes_atomic
 
-    write_bytes_atomic(Path(path), dump_npz({"key": key, "objectives": np.asarray(objectives, dtype=float)}))
+    write_bytes_atomic(Path(path), dump_npz({"key": key, "objectives": np.asarray(objectives, dtype=float),
+                                               "measures": np.asarray(measures, dtype=float)}))
 
 
 def describe(priors, bmap) -> dict[str, Any]:

@@ -107,35 +107,28 @@ def search_damage(bmap, priors, k: int, work: Path, top: int, pop: int, generati
     return np.asarray(load_gait(folder / "best_gait.json").params, dtype=float)
 
 
-def score_gaits(bmap, priors, gaits: np.ndarray, backend: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def score_gaits(bmap, priors, gaits: np.ndarray, backend: str | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The specialists scored as the map's elites are: (K, E) under each training damage on the engines of
-    their searches (:func:`search_engines`) [m], (E,) on the intact robot as the map scored its elites (its
-    engines and aggregate) [m], and (E, D) their intact behaviour descriptors (the map's measure)."""
+    their searches (:func:`search_engines`) [m] and (K, E, D) their behaviour descriptors there (the map's
+    measure), (E,) on the intact robot as the map scored its elites (its engines and aggregate) [m], and (E, D)
+    their intact behaviour descriptors."""
     from gaitlab.engine.registry import get_registry
     from gaitlab.runs.build import build_components
+    from gaitlab.studies.priors import episode_config, score_damages
 
-    base = RunConfig(**search_engines(priors, backend), controller=bmap.controller,
-                     controller_config=dict(bmap.controller_config), fitness=bmap.fitness,
-                     fitness_config=dict(bmap.fitness_config), robot=bmap.robot, duration=bmap.duration,
-                     control_dt=bmap.control_dt, executor="auto")
-    registry = get_registry()
-    damaged = np.empty((len(priors.damages), len(gaits)))
-    for k, specs in enumerate(priors.damages):
-        comps = build_components(dataclasses.replace(base, defects=tuple(dict(d) for d in specs)), registry)
-        try:
-            damaged[k] = comps.evaluator(gaits, with_rollout=False).scores
-        finally:
-            comps.close()
+    base = episode_config(bmap, **search_engines(priors, backend))
+    damaged, damaged_measures = score_damages(base, gaits, list(zip(priors.labels, priors.damages)))
     # intact as the map scored its elites: on its engine entries, combined by its aggregate (an honest map's
     # worst over them), the descriptor their mean
     intact_cfg = dataclasses.replace(base, backend=bmap.backend, fidelity="reference",
-                                     aggregate=bmap.aggregate or base.aggregate, measures=(bmap.measure,))
-    comps = build_components(intact_cfg, registry)
+                                     aggregate=bmap.aggregate or base.aggregate)
+    comps = build_components(intact_cfg, get_registry())
     try:
         result = comps.evaluator(gaits, with_rollout=False)
     finally:
         comps.close()
-    return damaged, np.asarray(result.scores, dtype=float), np.asarray(result.measures, dtype=float)
+    return damaged, damaged_measures, np.asarray(result.scores, dtype=float), np.asarray(result.measures, dtype=float)
 
 
 def mirror_images(bmap, priors, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -168,6 +161,20 @@ def mirror_images(bmap, priors, gaits: np.ndarray) -> tuple[np.ndarray, np.ndarr
             np.asarray(sources, dtype=np.int64))
 
 
+def same_engine_versions(priors, command: str) -> dict:
+    """The versions of gaitlab's packages here; ConfigError (naming ``command``) when ``priors`` was scored with
+    other versions of an engine package (its scores would not be this machine's)."""
+    from gaitlab.runs.store import versions
+
+    now = versions()
+    changed = [f"{k} {priors.versions[k]} -> {now[k]}" for k in ENGINE_PACKAGES
+               if k in priors.versions and k in now and priors.versions[k] != now[k]]
+    if changed:
+        raise ConfigError(f"{command}: the prior set {priors.source!r} was scored with other engine versions "
+                          f"({', '.join(changed)}): rebuild it with 'gaitlab priors build' first")
+    return now
+
+
 def evolve_specialists(bmap, priors, work: str | Path, generations: int = 150, top: int = 16, pop: int = 8,
                        seed: int = 0, progress=None, mirror: bool = False, backend: str | None = None,
                        score_backend: str | None = None):
@@ -189,7 +196,6 @@ def evolve_specialists(bmap, priors, work: str | Path, generations: int = 150, t
             flips on one engine is not rated by the other). Recorded as ``evolved["score_backend"]``.
     """
     from gaitlab.optimizers.priors import PriorSet
-    from gaitlab.runs.store import versions
 
     if priors.map_digest != bmap.digest():
         raise ConfigError(f"priors evolve: the prior set {priors.source!r} was made for another map than {bmap.source!r}")
@@ -198,12 +204,7 @@ def evolve_specialists(bmap, priors, work: str | Path, generations: int = 150, t
     if int(generations) < 1 or int(pop) < 1 or int(top) < int(pop) or int(top) % int(pop):
         raise ConfigError(f"priors evolve: generations and pop must be >= 1 and top a multiple of pop, got "
                           f"generations={generations}, top={top}, pop={pop}")
-    now = versions()
-    changed = [f"{k} {priors.versions[k]} -> {now[k]}" for k in ENGINE_PACKAGES
-               if k in priors.versions and k in now and priors.versions[k] != now[k]]
-    if changed:
-        raise ConfigError(f"priors evolve: the prior set {priors.source!r} was scored with other engine versions "
-                          f"({', '.join(changed)}): rebuild it with 'gaitlab priors build' first")
+    now = same_engine_versions(priors, "priors evolve")
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)
     gaits = []
@@ -217,11 +218,15 @@ def evolve_specialists(bmap, priors, work: str | Path, generations: int = 150, t
         images, image_damages, image_sources = mirror_images(bmap, priors, gaits)
         gaits = np.vstack([gaits, images])
         damages, sources = np.r_[damages, image_damages], np.r_[sources, image_sources]
-    damaged, intact, measures = score_gaits(bmap, priors, gaits, score_backend or backend)
+    damaged, damaged_measures, intact, measures = score_gaits(bmap, priors, gaits, score_backend or backend)
+    if priors.damaged_measures.size:  # the elites' descriptors under the damages, then the specialists'
+        damaged_measures = np.concatenate([priors.damaged_measures, damaged_measures], axis=1)
+    else:
+        damaged_measures = np.zeros((0, 0, 0))
     return PriorSet(rows=priors.rows, objectives=np.hstack([priors.objectives, damaged]), labels=priors.labels,
                     damages=priors.damages, map_digest=priors.map_digest, backend=priors.backend,
                     versions={**now, **priors.versions}, gaits=gaits, gait_measures=measures,
-                    gait_intact=intact, gait_damages=damages, gait_sources=sources,
+                    gait_intact=intact, gait_damages=damages, gait_sources=sources, damaged_measures=damaged_measures,
                     evolved={"optimizer": "map-ga", "options": SEARCH_OPTIONS, "generations": int(generations),
                              "top": int(top), "pop": int(pop), "seed": int(seed), "mirror": bool(mirror),
                              "source": Path(priors.source).name, "backend": backend or priors.backend,
