@@ -209,7 +209,8 @@ def main(argv=None) -> int:
 
             sys.stdout.write(markdown_table(summary["rows"]))
             # the default map's prior set with specialists, and each shipped leave-one-out prior set with its map
-            spec = run_bench(["S1"], ["ite:priors=hexapod-sincos-grown-specialists,alpha=0.7"], [0], 2,
+            spec = run_bench(["S1"], ["ite:priors=hexapod-sincos-grown-specialists,alpha=0.7",
+                                      "ite:priors=hexapod-sincos-grown-specialists,retry=false,descriptor_sd=0.2"], [0], 2,
                              out / "specialists", load_map("hexapod-sincos-grown"))
             sys.stdout.write(markdown_table(spec["rows"]))
             for name, priors in LOSS_PRIORS.items():

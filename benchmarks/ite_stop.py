@@ -7,10 +7,10 @@
 IT&E's stop does not change which trials it plays, only when it ends: a run played to its cap holds every
 shorter run. Each run folder of a ``gaitlab bench adapt`` (``BENCH/runs/*/*``) is replayed with gaitlab's own
 ``ite`` optimizer, built as the run built it (its map, its priors, what it left out): every recorded trial is
-asked again, checked to be the very gait the run played, and told its recorded score; after each trial every
-rule is asked whether it would stop. A rule is ``intact@A`` (stop once the best trial reaches ``A`` of the best
-performance the intact map's GP predicts: plain IT&E's rule at A = 0.9) or ``chosen@A`` (the GP of the
-repertoire in use, ``stop_prior=chosen``). A rule that would go on past a run's last trial (the run stopped
+asked again, checked to be the very gait the run played, and told its recorded score and descriptor; after each
+trial every rule is asked whether it would stop. A rule is ``intact@A`` (stop once the best trial reaches ``A``
+of the best performance the intact map's GP predicts: plain IT&E's rule at A = 0.9) or ``chosen@A`` (the GP of
+the repertoire in use, ``stop_prior=chosen``). A rule that would go on past a run's last trial (the run stopped
 earlier by its own rule) is counted at the cap with the run's best, and reported as *censored*.
 
 The table gives, per rule, the median trials, the runs ending at or above 90 % of the intact tripod and the
@@ -63,6 +63,9 @@ def replay(run: Path, rules: list[str], registry) -> dict:
     controller = registry.get("controller", cfg.controller)(build_robot(cfg.robot, registry), cfg.controller_config)
     opt = make_optimizer(cfg, registry, controller)
     metrics = store.read_metrics()
+    # each trial's descriptor as the run measured it (its evaluation's measures; none before the runs measured any)
+    observed = {int(e["generation"]): [np.nan if v is None else v for v in e.get("measures") or []]
+                for e in store.read_evaluations()}
     stops: dict[str, int | None] = {r: None for r in rules}
     best, measured = [], []
     for t, m in enumerate(metrics, start=1):
@@ -72,7 +75,8 @@ def replay(run: Path, rules: list[str], registry) -> dict:
                              f"{opt.generation_metrics().get('cell')} at trial {t}, the run played {m['cell']}")
         duration = float(m.get("duration_s", opt.trial_duration))
         opt.episode_duration(duration)
-        opt.tell(params, np.array([m["measured"]]), info={"duration": duration})
+        seen = np.array([observed.get(t - 1, [])], dtype=float)
+        opt.tell(params, np.array([m["measured"]]), seen, info={"duration": duration})
         measured.append(float(m["measured"]))
         best.append(max(measured))
         for rule in rules:

@@ -126,6 +126,47 @@ def test_the_mixture_weighs_each_repertoire_by_its_posterior_probability(tmp_pat
         IntelligentTrialAndError(_space(bmap), {**conf, "mixture": "often"})
 
 
+def test_the_trials_descriptors_pick_the_repertoire_their_scores_cannot(tmp_path):
+    """``descriptor_sd``: FR's and ML's repertoires give every elite the same score (the GPs' likelihoods tie, and
+    the scores alone pick FR, the first), but not the same descriptor (each foot's duty factor 0.2 under FR
+    shortened, 0.8 under ML): a first trial whose feet touched 80 % of the time makes ML's the likeliest, by its
+    Gaussian log-likelihood; a checkpoint keeps the descriptors; a prior set without them is refused."""
+    import dataclasses
+
+    from gaitlab.optimizers.ite import IntelligentTrialAndError
+    from gaitlab.optimizers.priors import load_priors
+    from gaitlab.studies.priors import write_priors_file
+
+    bmap, _, path = _with_specialists(tmp_path)
+    ps = load_priors(path)
+    desc = np.stack([np.full((12, 6), 0.2), np.full((12, 6), 0.8)])
+    with_desc = write_priors_file(dataclasses.replace(ps, damaged_measures=desc), tmp_path / "desc.npz")
+    assert np.array_equal(load_priors(with_desc).damaged_measures, desc)
+    conf = {"map": MUJOCO_MAP, "priors": str(with_desc), "retry": False}
+    plain = IntelligentTrialAndError(_space(bmap), conf)
+    seen = IntelligentTrialAndError(_space(bmap), {**conf, "descriptor_sd": 0.1})
+    assert IntelligentTrialAndError.required_measures({**conf, "descriptor_sd": 0.1}) == (bmap.measure,)
+    assert IntelligentTrialAndError.required_measures(conf) == ()
+    observed = np.full((1, 6), 0.75)
+    for ite in (plain, seen):
+        ite.tell(ite.ask(), np.array([0.05]), observed, {"measure_columns": {bmap.measure: (0, 6)}})
+    gp_ll = np.array([seen._gp(k).log_likelihood() for k in range(4)])
+    assert gp_ll[2] == gp_ll[3] and plain.prior_labels[plain.prior_choice] == "shortened:FR"
+    assert seen.prior_labels[seen.prior_choice] == "shortened:ML"
+    row = seen.tested[0]
+    intact = bmap.measures[row]
+    mean = np.mean([intact, desc[0, 0], desc[1, 0]], axis=0)
+    expect = gp_ll - 0.5 * np.array([((p - 0.75) ** 2).sum() for p in (intact, mean, desc[0, 0], desc[1, 0])]) / 0.01
+    assert np.allclose(seen._log_likelihoods(), expect)
+    again = IntelligentTrialAndError(_space(bmap), {**conf, "descriptor_sd": 0.1})
+    again.load_state_dict(seen.state_dict())
+    assert again.observed == [[0.75] * 6] and np.allclose(again._log_likelihoods(), expect)
+    with pytest.raises(ConfigError, match="has none .add them with 'gaitlab priors descriptors'"):
+        IntelligentTrialAndError(_space(bmap), {"map": MUJOCO_MAP, "priors": str(path), "descriptor_sd": 0.1})
+    with pytest.raises(ValueError, match="descriptor_sd must be >= 0"):
+        IntelligentTrialAndError(_space(bmap), {**conf, "descriptor_sd": -1})
+
+
 def test_a_prior_set_whose_specialists_do_not_fit_the_map_is_refused(tmp_path):
     from gaitlab.optimizers.priors import PriorSet
 
@@ -161,6 +202,7 @@ def test_priors_evolve_adds_a_specialist_per_training_damage_that_walks_at_least
     assert ev.n_gaits == 4 and ev.objectives.shape == (2, 12)
     assert ev.gait_damages.tolist() == [0, 1, 1, 0] and ev.gait_sources.tolist() == [0, 1, 0, 1]
     assert np.array_equal(ev.objectives[:, :8], ps.objectives)  # the elites' scores are the prior set's
+    assert ev.damaged_measures.shape == (2, 12, 6) and np.array_equal(ev.damaged_measures[:, :8], ps.damaged_measures)
     assert ev.evolved["generations"] == 2 and ev.evolved["mirror"] is True and ev.versions.get("mujoco")
     for k, label in enumerate(ps.labels):
         folder = tmp_path / "work" / label.replace(":", "_")

@@ -26,6 +26,8 @@ over the 21 leg losses), and a run drops every training damage that shares a def
 it has lost too) before its first trial: leave-one-out, with no repertoire of the tested legs. A prior set
 with specialists (``gaitlab priors evolve``: gaits evolved on the training damages themselves) adds them to
 the candidates, each at its intact descriptor, with its scores under the training damages as its priors.
+With ``descriptor_sd`` the repertoires are judged on the trials' behaviour descriptors too (each foot's duty
+factor as the trial measured it, against the one each repertoire recorded for that gait under its damage).
 """
 
 from __future__ import annotations
@@ -75,6 +77,11 @@ class IteConfig:
             weighted by the repertoire's posterior probability given the trials (equal prior probabilities: the
             softmax of the marginal likelihoods; Bayesian model averaging) instead of the likeliest repertoire's
             alone; the UCB uses the mixture's mean and standard deviation. The stop is unchanged.
+        descriptor_sd: with ``priors`` that hold the candidates' behaviour descriptors under each training damage
+            (``gaitlab priors descriptors``), the repertoires are judged on how the trials walked as well as how
+            far: each trial's descriptor (the map's measure, e.g. each foot's duty factor: a lost leg never
+            touches) enters each repertoire's likelihood as an isotropic Gaussian of this standard deviation
+            [descriptor units] around the descriptor that repertoire gives the gait played; 0: the scores alone.
     """
 
     map: str = ""
@@ -90,12 +97,15 @@ class IteConfig:
     first_prior: str = "intact"
     retry: bool = True
     mixture: bool = False
+    descriptor_sd: float = 0.0
 
     def __post_init__(self):
         if not 0 < self.alpha <= 1:
             raise ValueError(f"alpha must be in (0, 1], got {self.alpha}")
         if self.kappa < 0 or not self.length_scale > 0 or not self.variance > 0 or not self.noise > 0:
             raise ValueError("kappa must be >= 0, length_scale, variance and noise > 0")
+        if not self.descriptor_sd >= 0:
+            raise ValueError(f"descriptor_sd must be >= 0, got {self.descriptor_sd}")
         if self.stop_prior not in ("intact", "chosen"):
             raise ValueError(f"stop_prior must be 'intact' or 'chosen', got {self.stop_prior!r}")
         if self.first_prior not in ("intact", "mean"):
@@ -120,6 +130,14 @@ class IntelligentTrialAndError(Optimizer):
             return ()
         return load_priors(conf.priors).damages
 
+    @classmethod
+    def required_measures(cls, config: Any = None) -> tuple[str, ...]:
+        """The map's measure with ``descriptor_sd`` (the trials' descriptors judge the repertoires); else none."""
+        from gaitlab.api.config import build_config
+
+        conf = build_config(cls.Config, config, f"optimizer {cls.name!r}")
+        return (load_map(conf.map or None).measure,) if conf.descriptor_sd > 0 else ()
+
     def __init__(self, space, config: Any = None, rng: np.random.Generator | None = None,
                  initial: np.ndarray | None = None):
         super().__init__(space, config, rng=rng, initial=initial)
@@ -139,10 +157,12 @@ class IntelligentTrialAndError(Optimizer):
         #: labels of the training damages left out for this run's damage (:meth:`leave_out`)
         self.left_out: tuple[str, ...] = ()
         self._rows, self._priors, self.prior_labels = self._prior_repertoires()
+        self._descriptors = self._prior_descriptors()
         self._position = {int(r): k for k, r in enumerate(self._rows)}
         self.prior_choice = self._first()  # the repertoire in use (index into prior_labels)
         self.tested: list[int] = []
         self.measured: list[float] = []
+        self.observed: list[list[float]] = []  # (T, D) the trials' descriptors (descriptor_sd > 0)
         self.durations: list[float] = []
         self._last: dict = {}
         self._ll_key: tuple | None = None  # (trials, repertoires) of the cached log-likelihoods
@@ -160,6 +180,9 @@ class IntelligentTrialAndError(Optimizer):
                               f"{self.map.source!r} (rebuild it with 'gaitlab priors build')")
         if ps.rows.size == 0 or ps.rows.min() < 0 or ps.rows.max() >= self.map.size:
             raise ConfigError(f"optimizer 'ite': the prior set {ps.source!r} names rows outside the map")
+        if self.config.descriptor_sd > 0 and ps.damaged_measures.size == 0:
+            raise ConfigError(f"optimizer 'ite': descriptor_sd needs a prior set with the candidates' descriptors under "
+                              f"its damages; {ps.source!r} has none (add them with 'gaitlab priors descriptors')")
         if ps.n_gaits and (ps.gaits.shape[1] != self.map.solutions.shape[1]
                            or ps.gait_measures.shape[1] != self.map.measures.shape[1]):
             raise ConfigError(f"optimizer 'ite': the specialists of {ps.source!r} have {ps.gaits.shape[1]} parameters and "
@@ -199,6 +222,7 @@ class IntelligentTrialAndError(Optimizer):
                 if not {canonical_spec(dict(s)) for s in dmg} & have]
         self.left_out = tuple(lab for k, lab in enumerate(self._prior_set.labels) if k not in keep)
         self._rows, self._priors, self.prior_labels = self._prior_repertoires(keep)
+        self._descriptors = self._prior_descriptors(keep)
         self._position = {int(r): k for k, r in enumerate(self._rows)}
         self.prior_choice = self._first()
 
@@ -230,6 +254,41 @@ class IntelligentTrialAndError(Optimizer):
         labels = tuple(ps.labels[k] for k in keep)
         return rows, np.vstack([intact[None], stack.mean(axis=0)[None], damaged]), ("intact", "mean", *labels)
 
+    def _prior_descriptors(self, keep: list[int] | None = None) -> np.ndarray | None:
+        """(R, C, D) the descriptor each repertoire gives each candidate (rows as :meth:`_prior_repertoires`):
+        intact, the map's (a specialist's, its intact one); under a damage, the prior set's record (NaN for an
+        elite it did not score); the mean repertoire, their mean. None without ``descriptor_sd``."""
+        ps = self._prior_set
+        if self.config.descriptor_sd <= 0 or ps is None or len(self._priors) == 1:
+            return None
+        keep = list(range(len(ps.labels))) if keep is None else keep
+        m, n = len(ps.rows), self.map.size
+        gaits = self._rows[n:] - n
+        intact = self._measures[self._rows]  # (C, D)
+        damaged = np.full((len(keep), len(self._rows), intact.shape[1]), np.nan)
+        damaged[:, ps.rows] = ps.damaged_measures[keep][:, :m]
+        damaged[:, n:] = ps.damaged_measures[keep][:, m + gaits]
+        stack = np.concatenate([intact[None], damaged])
+        with np.errstate(invalid="ignore"):
+            mean = np.nanmean(stack, axis=0)[None]
+        return np.concatenate([intact[None], mean, damaged])
+
+    def _descriptor_log_likelihoods(self) -> np.ndarray:
+        """(R,) each repertoire's log-likelihood of the trials' descriptors (isotropic Gaussian, ``descriptor_sd``,
+        up to a constant all repertoires share); a trial whose gait some repertoire has no descriptor for, or whose
+        descriptor was not measured, counts for none."""
+        out = np.zeros(len(self._priors))
+        if self._descriptors is None:
+            return out
+        sd = self.config.descriptor_sd
+        for i, obs in zip(self.tested, self.observed):
+            pred = self._descriptors[:, self._position[i]]  # (R, D)
+            obs = np.asarray(obs, dtype=float)
+            if obs.shape != pred.shape[1:] or not (np.isfinite(pred).all() and np.isfinite(obs).all()):
+                continue
+            out -= 0.5 * ((pred - obs) ** 2).sum(axis=1) / sd ** 2
+        return out
+
     # ------------------------------------------------------------------------------ the GP
     def _gp(self, prior: int | None = None) -> MapPriorGP:
         c = self.config
@@ -244,10 +303,12 @@ class IntelligentTrialAndError(Optimizer):
         return 1 if self.config.first_prior == "mean" and len(self.prior_labels) > 1 else 0
 
     def _log_likelihoods(self) -> np.ndarray:
-        """(R,) each repertoire's GP log marginal likelihood of the trials so far (computed once per trial)."""
+        """(R,) each repertoire's log-likelihood of the trials so far: its GP's log marginal likelihood of the scores,
+        plus with ``descriptor_sd`` that of their descriptors (computed once per trial)."""
         key = (len(self.tested), len(self._priors))
         if self._ll_key != key:
             self._ll = np.array([self._gp(k).log_likelihood() for k in range(len(self._priors))])
+            self._ll += self._descriptor_log_likelihoods()
             self._ll_key = key
         return self._ll
 
@@ -312,12 +373,21 @@ class IntelligentTrialAndError(Optimizer):
         self.tested.append(row)
         self.measured.append(float(scores[0]))
         self.durations.append(float(info.get("duration", self.trial_duration)))
+        self.observed.append(self._own_descriptor(measures, info))
         self._last["measured"] = float(scores[0])
         self.prior_choice = self._choose_prior()
         # the stop's bar: the best performance the intact map's GP (plain IT&E's bar) or the chosen
         # repertoire's GP still predicts
         bar = 0 if self.config.stop_prior == "intact" else self.prior_choice
         self._last["max_predicted"] = self.best_prediction(bar)
+
+    def _own_descriptor(self, measures: np.ndarray, info: dict) -> list[float]:
+        """The trial's descriptor: the map's measure's columns of ``measures`` (1, M) (the first D without the
+        run's columns); empty when the run measured none."""
+        if self._descriptors is None or measures.shape[1] == 0:
+            return []
+        lo, hi = info.get("measure_columns", {}).get(self.map.measure, (0, self._measures.shape[1]))
+        return [float(v) for v in measures[0, lo:hi]]
 
     def best_prediction(self, prior: int | None = None) -> float:
         """The best performance, in trial score units [m over the trial], that the GP of repertoire ``prior``
@@ -340,7 +410,8 @@ class IntelligentTrialAndError(Optimizer):
     def state_dict(self) -> dict:
         state = super().state_dict()
         state["own"] = {"tested": list(self.tested), "measured": list(self.measured),
-                        "durations": list(self.durations), "trial_duration": self.trial_duration,
+                        "durations": list(self.durations), "observed": [list(o) for o in self.observed],
+                        "trial_duration": self.trial_duration,
                         "last": dict(self._last), "map_digest": self.map.digest(), "prior_choice": self.prior_choice,
                         "left_out": list(self.left_out)}
         return state
@@ -354,6 +425,7 @@ class IntelligentTrialAndError(Optimizer):
         self.tested = [int(i) for i in own["tested"]]
         self.measured = [float(v) for v in own["measured"]]
         self.durations = [float(v) for v in own["durations"]]
+        self.observed = [[float(v) for v in o] for o in own.get("observed", [[] for _ in self.tested])]
         self.trial_duration = float(own["trial_duration"])
         self._last = dict(own["last"])
         self.prior_choice = int(own.get("prior_choice", 0))
