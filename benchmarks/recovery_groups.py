@@ -56,6 +56,16 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "variance 0.01, MuJoCo trials=docs/bench/leg-losses-specialists-mixture-v001-grown.json",
          "default map (grown) + specialists, each trial a new gait, repertoires weighted by their posterior, kernel "
          "variance 0.001, MuJoCo trials=docs/bench/leg-losses-specialists-mixture-v0001-grown.json",
+         "default map (grown) + specialists, each trial a new gait, judged by the trials' duty factors too (sd 0.1), "
+         "alpha 0.8, MuJoCo trials=docs/bench/leg-losses-specialists-desc01-grown-a08.json",
+         "default map (grown) + specialists, each trial a new gait, judged by the trials' duty factors too (sd 0.2), "
+         "alpha 0.8 (picked on the training damages), MuJoCo trials=docs/bench/leg-losses-specialists-desc-grown-a08.json",
+         "default map (grown) + specialists, each trial a new gait, duty factors (sd 0.2), kernel variance 0.01, alpha "
+         "0.8 (picked on the training damages), MuJoCo trials=docs/bench/leg-losses-specialists-desc-v001-grown-a08.json",
+         "default map (grown) + specialists, each trial a new gait, duty factors (sd 0.2), kernel variance 0.001, alpha "
+         "0.8 (picked on the training damages), MuJoCo trials=docs/bench/leg-losses-specialists-desc-v0001-grown-a08.json",
+         "default map (grown) + specialists, each trial a new gait, duty factors (sd 0.2), repertoires weighted by "
+         "their posterior, alpha 0.8, MuJoCo trials=docs/bench/leg-losses-specialists-desc-mixture-grown-a08.json",
          "default map (grown) + mixed priors (shortened legs, weak motors, seized femurs), MuJoCo trials="
          "docs/bench/leg-losses-mixed-grown.json",
          "default map (grown) + mixed priors, first trial from the mean, MuJoCo trials="
@@ -79,6 +89,10 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "docs/bench/leg-losses-specialists-pybullet-grown-a07.json",
          "default map (grown) + specialists, each trial a new gait, alpha 0.8 (picked on the training damages), "
          "PyBullet trials=docs/bench/leg-losses-specialists-pybullet-noretry-grown-a08.json",
+         "default map (grown) + specialists, each trial a new gait, duty factors (sd 0.2), alpha 0.8, PyBullet trials="
+         "docs/bench/leg-losses-specialists-pybullet-desc-grown-a08.json",
+         "default map (grown) + specialists, each trial a new gait, duty factors (sd 0.2), kernel variance 0.01, alpha "
+         "0.8, PyBullet trials=docs/bench/leg-losses-specialists-pybullet-desc-v001-grown-a08.json",
          "default map (grown) + specialists scored on both engines, each trial a new gait, PyBullet trials="
          "docs/bench/leg-losses-specialists-both-pybullet-noretry-grown.json",
          "default map (grown) + mirrored priors, first trial from the mean, PyBullet trials="
