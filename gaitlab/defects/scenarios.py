@@ -93,6 +93,25 @@ def _locked(leg: int, joint: str = "femur", angle: float = 0.0) -> Scenario:
 PRIOR_TRAINING_MIXED = PRIOR_TRAINING + tuple(_weak((i,)) for i in range(6)) + tuple(
     _weak(pair) for pair in TRAINING_PAIRS) + tuple(_locked(i) for i in range(6))
 
+#: The legs and pairs of the mirrored training set, in its order.
+MIRRORED_LEGS = tuple((i,) for i in range(6)) + TRAINING_PAIRS + tuple(
+    m for m in dict.fromkeys(_mirrored(p) for p in TRAINING_PAIRS) if m not in TRAINING_PAIRS)
+
+
+def _lifted(legs: tuple[int, ...], femur: float = -1.5) -> Scenario:
+    names = tuple(LEG_NAMES[i] for i in legs)
+    return Scenario(f"lifted:{'+'.join(names)}", f"legs {', '.join(names)} held up: femur seized at {femur:g} rad, tibia "
+                    "at 0 rad (the foot rarely touches the floor)",
+                    tuple({"name": "lock-joint", "leg": n, "joint": j, "angle": a}
+                          for n in names for j, a in (("femur", femur), ("tibia", 0.0))))
+
+
+#: The mirrored set's 16 legs and pairs held off the floor instead of shortened (``prior-training-lifted``): each
+#: femur seized raised at -1.5 rad, its tibia at 0 rad, so that the foot touches the floor as little as a lost
+#: leg's (a duty factor of 0-0.15 under the default map's best gaits) while the leg, its mass and its coxa stay.
+#: Seized servos, not lost legs: none is a test damage of ``all-leg-loss``.
+PRIOR_TRAINING_LIFTED = tuple(_lifted(legs) for legs in MIRRORED_LEGS)
+
 #: Families of scenarios: name -> members.
 FAMILIES: dict[str, tuple[Scenario, ...]] = {
     "all-leg-loss": tuple(_leg_loss(c) for n in (1, 2) for c in itertools.combinations(range(6), n)),
@@ -100,4 +119,5 @@ FAMILIES: dict[str, tuple[Scenario, ...]] = {
     "prior-training-mirrored": PRIOR_TRAINING_MIRRORED,
     "prior-training-pairs": PRIOR_TRAINING_PAIRS,
     "prior-training-mixed": PRIOR_TRAINING_MIXED,
+    "prior-training-lifted": PRIOR_TRAINING_LIFTED,
 }
