@@ -96,13 +96,15 @@ TRAIN_PRIORS = {"hexapod-sincos-grown": "hexapod-sincos-grown-training"}
 #: The default map's prior sets over other training sets (never a leg lost): ``mirrored`` over
 #: ``prior-training-mirrored`` (the shortened legs closed under the mirror image), ``mixed`` over
 #: ``prior-training-mixed`` (with weak motors and seized femurs), ``specialists`` the mirrored set with a gait
-#: evolved on each of its damages and its mirror image (``gaitlab priors evolve --mirror``). The
+#: evolved on each of its damages and its mirror image (``gaitlab priors evolve --mirror``), ``lifted`` the same
+#: over ``prior-training-lifted`` (the mirrored set's legs held off the floor by seized servos). The
 #: ``{<name>_priors}`` of the
 #: ``leg-losses-<name>*`` and ``priors-training-<name>`` experiments.
 OTHER_PRIORS = {"mirrored": ("prior-training-mirrored", {"hexapod-sincos-grown": "hexapod-sincos-grown-mirrored"}),
                 "mixed": ("prior-training-mixed", {"hexapod-sincos-grown": "hexapod-sincos-grown-mixed"}),
                 "specialists": ("prior-training-mirrored",
-                                {"hexapod-sincos-grown": "hexapod-sincos-grown-specialists"})}
+                                {"hexapod-sincos-grown": "hexapod-sincos-grown-specialists"}),
+                "lifted": ("prior-training-lifted", {"hexapod-sincos-grown": "hexapod-sincos-grown-lifted"})}
 #: Each shipped map's prior set over the 21 leg losses, for leave-one-out priors (``leave_out=true``): the
 #: ``{loss_priors}`` of the ``leg-losses-loo*`` experiments.
 LOSS_PRIORS = {"hexapod-sincos-symmetric": "hexapod-sincos-symmetric-losses",

@@ -288,6 +288,27 @@ def test_specialists_evolved_on_two_engines_score_their_worst(tmp_path):
     assert sc.objectives[0, -1] == pytest.approx(min(each(sc.gaits)), abs=1e-9)
 
 
+def test_the_shipped_lifted_set_holds_the_default_maps_elites_and_a_specialist_and_its_image_per_lifted_leg():
+    """``hexapod-sincos-grown-lifted``: the default map's best 1,000 elites under the 16 ``prior-training-lifted``
+    damages (legs held off the floor by seized servos, MuJoCo at 1 ms) with their duty factors there, and two
+    specialists a damage; a held-up leg's foot barely touches the floor (median duty factors 0-0.02 against
+    0.33-0.38 intact)."""
+    from gaitlab.engine.scenarios import expand
+    from gaitlab.optimizers.priors import load_priors
+
+    ps, bmap = load_priors("hexapod-sincos-grown-lifted"), load_map(None)
+    family = expand("prior-training-lifted")
+    assert list(ps.labels) == [s.name for s in family] and ps.backend == "mujoco@fine"
+    assert ps.damages == tuple(tuple(dict(d) for d in s.defects) for s in family)
+    assert np.array_equal(ps.rows, np.argsort(-bmap.objectives, kind="stable")[:1000])
+    assert ps.n_gaits == 32 and np.bincount(ps.gait_damages).tolist() == [2] * 16
+    assert ps.damaged_measures.shape == (16, 1032, 6) and ps.evolved["mirror"] is True
+    # the first six hold up one leg each, FR to FL, in the order of the robot's legs and of its duty factors
+    assert [label.split(":")[1] for label in ps.labels[:6]] == ["FR", "MR", "RR", "RL", "ML", "FL"]
+    for k, label in enumerate(ps.labels[:6]):
+        assert np.median(ps.damaged_measures[k, :1000, k]) < 0.5 * np.median(bmap.measures[ps.rows, k]), label
+
+
 def test_the_shipped_specialists_are_the_mirrored_priors_with_a_specialist_and_its_image_per_damage():
     """``hexapod-sincos-grown-specialists``: the mirrored prior set (16 shortened-leg damages) with, per damage,
     the specialist its search found (at least as far as the map's best elite there, which the search started
