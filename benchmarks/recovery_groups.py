@@ -66,6 +66,10 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "0.8 (picked on the training damages), MuJoCo trials=docs/bench/leg-losses-specialists-desc-v0001-grown-a08.json",
          "default map (grown) + specialists, each trial a new gait, duty factors (sd 0.2), repertoires weighted by "
          "their posterior, alpha 0.8, MuJoCo trials=docs/bench/leg-losses-specialists-desc-mixture-grown-a08.json",
+         "default map (grown) + lifted-leg specialists (legs held off the floor), each trial a new gait, alpha 0.8, MuJoCo "
+         "trials=docs/bench/leg-losses-lifted-noretry-grown-a08.json",
+         "default map (grown) + lifted-leg specialists, each trial a new gait, duty factors (sd 0.2), kernel variance 0.01, "
+         "alpha 0.8, MuJoCo trials=docs/bench/leg-losses-lifted-desc-v001-grown-a08.json",
          "default map (grown) + mixed priors (shortened legs, weak motors, seized femurs), MuJoCo trials="
          "docs/bench/leg-losses-mixed-grown.json",
          "default map (grown) + mixed priors, first trial from the mean, MuJoCo trials="
@@ -93,6 +97,8 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "docs/bench/leg-losses-specialists-pybullet-desc-grown-a08.json",
          "default map (grown) + specialists, each trial a new gait, duty factors (sd 0.2), kernel variance 0.01, alpha "
          "0.8, PyBullet trials=docs/bench/leg-losses-specialists-pybullet-desc-v001-grown-a08.json",
+         "default map (grown) + lifted-leg specialists, each trial a new gait, duty factors (sd 0.2), kernel variance 0.01, "
+         "alpha 0.8, PyBullet trials=docs/bench/leg-losses-lifted-pybullet-desc-v001-grown-a08.json",
          "default map (grown) + specialists scored on both engines, each trial a new gait, PyBullet trials="
          "docs/bench/leg-losses-specialists-both-pybullet-noretry-grown.json",
          "default map (grown) + mirrored priors, first trial from the mean, PyBullet trials="
