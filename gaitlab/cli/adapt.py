@@ -288,7 +288,8 @@ def priors_descriptors(prior_set, map_path, out):
 
     from gaitlab.optimizers.maps import load_map
     from gaitlab.optimizers.priors import load_priors
-    from gaitlab.studies.priors import add_descriptors, write_priors_file
+    from gaitlab.studies.priors import write_priors_file
+    from gaitlab.studies.specialists import add_descriptors
 
     bmap, ps = load_map(map_path or None), load_priors(prior_set)
     console = Console(soft_wrap=True)

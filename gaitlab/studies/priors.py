@@ -131,48 +131,6 @@ def score_damages(base: RunConfig, params: np.ndarray, damages, progress=None, p
     return objectives, measures
 
 
-def add_descriptors(bmap, priors, progress=None, partial: str | Path | None = None):
-    """``priors`` with the behaviour descriptors of its elites and specialists under each of its damages -> a
-    PriorSet with ``damaged_measures`` (K, M + E, D).
-
-    Every elite and specialist is played again under each damage on the engines its scores were made on (the prior
-    set's; the specialists', where they were scored on others: ``evolved["score_backend"]``), with the map's
-    measure. ``progress`` gets {"done", "total", "damage"} over all of them; ``partial``: as :func:`build_priors`'s
-    (one file per group, ``partial.0`` and ``partial.1``). Raises ConfigError when the engine versions differ
-    from the prior set's or a replayed score differs from the recorded one (the descriptors would belong to other
-    episodes)."""
-    from gaitlab.studies.specialists import engine_of, same_engine_versions, search_engines
-
-    if priors.map_digest != bmap.digest():
-        raise ConfigError(f"priors descriptors: the prior set {priors.source!r} was made for another map than "
-                          f"{bmap.source!r}")
-    now = same_engine_versions(priors, "priors descriptors")
-    damages = list(zip(priors.labels, priors.damages))
-    engine, fidelity = engine_of(priors)
-    groups = [(episode_config(bmap, backend=engine, fidelity=fidelity), bmap.solutions[priors.rows])]
-    if priors.n_gaits:
-        scored_on = priors.evolved.get("score_backend") or priors.backend
-        fields = search_engines(priors, None if scored_on == priors.backend else scored_on)
-        groups.append((episode_config(bmap, **fields), priors.gaits))
-    scores, measures = [], []
-    total, offset = sum(len(params) for _, params in groups) * len(damages), 0
-    for g, (base, params) in enumerate(groups):
-        def step(rec, offset=offset):  # the episodes of every group: the elites', then the specialists'
-            progress({"done": offset + rec["done"], "total": total, "damage": rec["damage"]})
-
-        key = _build_key(bmap, damages, np.arange(len(params)), f"{g}:{base.backend}", base.fidelity, now)
-        s, d = score_damages(base, params, damages, progress and step, partial and f"{partial}.{g}", key)
-        scores.append(s)
-        measures.append(d)
-        offset += len(params) * len(damages)
-    scores, measures = np.hstack(scores), np.concatenate(measures, axis=1)
-    worst = float(np.max(np.abs(scores - priors.objectives)))
-    if worst > 1e-9:
-        raise ConfigError(f"priors descriptors: replayed on this machine, the scores of {priors.source!r} differ by up "
-                          f"to {worst:.3g} m from its record: its descriptors would belong to other episodes")
-    return dataclasses.replace(priors, damaged_measures=measures)
-
-
 def _build_key(bmap, damages, rows, backend, fidelity, engine_versions) -> str:
     """SHA-256 of what a prior build's scores depend on: the map, the damages, the elites, the engine, its
     fidelity and the versions."""
