@@ -62,7 +62,7 @@ def build_priors(bmap, damages: list[tuple[str, tuple[dict, ...]]], top: int, ba
         raise ConfigError(f"priors: top must be >= 1, got {top}")
     rows = np.argsort(-bmap.objectives, kind="stable")[: int(top)]
     base = episode_config(bmap, backend=backend, fidelity=fidelity)
-    key = _build_key(bmap, damages, rows, backend, fidelity, versions())
+    key = build_key(bmap, damages, rows, backend, fidelity, versions())
     objectives, measures = score_damages(base, bmap.solutions[rows], damages, progress, partial, key)
     return PriorSet(rows=rows.astype(np.int64), objectives=objectives, labels=tuple(label for label, _ in damages),
                     damages=tuple(specs for _, specs in damages), map_digest=bmap.digest(),
@@ -79,13 +79,14 @@ def episode_config(bmap, **engine) -> RunConfig:
 
 
 def score_damages(base: RunConfig, params: np.ndarray, damages, progress=None, partial: str | Path | None = None,
-                  key: str = "") -> tuple[np.ndarray, np.ndarray]:
+                  key: str = "", expect=None) -> tuple[np.ndarray, np.ndarray]:
     """Play the (n, P) gaits ``params`` under each of the K (label, defect specs) ``damages`` on ``base``'s engine
     -> (K, n) scores [fitness units] and (K, n, D) their behaviour descriptors (``base``'s measures).
 
     ``progress`` gets {"done", "total", "damage"} after each batch of :data:`CHUNK`; with ``partial``, each finished
     damage is kept there under ``key`` and a call with the same key goes on from the next one. Raises
-    ConfigError when more than :data:`MAX_UNSTABLE` of a damage's episodes diverge."""
+    ConfigError when more than :data:`MAX_UNSTABLE` of a damage's episodes diverge. ``expect``: optional
+    callable(k, (n,) scores) called as each damage finishes (e.g. to refuse scores that differ from a record)."""
     from gaitlab.engine.registry import get_registry
     from gaitlab.runs.build import build_components
 
@@ -126,12 +127,14 @@ def score_damages(base: RunConfig, params: np.ndarray, damages, progress=None, p
                 f"priors: the simulation diverged in {diverged} of {n} episodes under {label} on {base.backend} "
                 f"at the {base.fidelity!r} fidelity (a diverged episode is the engine's failure, not the gait's, and "
                 "would enter the prior as a flipped robot): build at a smaller step, e.g. --fidelity fine")
+        if expect is not None:
+            expect(k, objectives[k])
         if partial is not None:
             _write_partial(partial, key, objectives[: k + 1], measures[: k + 1])
     return objectives, measures
 
 
-def _build_key(bmap, damages, rows, backend, fidelity, engine_versions) -> str:
+def build_key(bmap, damages, rows, backend, fidelity, engine_versions) -> str:
     """SHA-256 of what a prior build's scores depend on: the map, the damages, the elites, the engine, its
     fidelity and the versions."""
     import hashlib

@@ -184,11 +184,11 @@ def add_descriptors(bmap, priors, progress=None, partial: str | Path | None = No
 
     Every elite and specialist is played again under each damage on the engines its scores were made on (the prior
     set's; the specialists', where they were scored on others: ``evolved["score_backend"]``), with the map's
-    measure. ``progress`` gets {"done", "total", "damage"} over all of them; ``partial``: as :func:`gaitlab.studies.priors.build_priors`'s
-    (one file per group, ``partial.0`` and ``partial.1``). Raises ConfigError when the engine versions differ
-    from the prior set's or a replayed score differs from the recorded one (the descriptors would belong to other
-    episodes)."""
-    from gaitlab.studies.priors import _build_key, episode_config, score_damages
+    measure. ``progress`` gets {"done", "total", "damage"} over all of them; ``partial``: as
+    :func:`gaitlab.studies.priors.build_priors`'s (one file per group, ``partial.0`` and ``partial.1``). Raises
+    ConfigError when the engine versions differ from the prior set's or, as soon as a damage is replayed, when a
+    score differs from the recorded one (the descriptors would belong to other episodes)."""
+    from gaitlab.studies.priors import build_key, episode_config, score_damages
 
     if priors.map_digest != bmap.digest():
         raise ConfigError(f"priors descriptors: the prior set {priors.source!r} was made for another map than "
@@ -201,23 +201,25 @@ def add_descriptors(bmap, priors, progress=None, partial: str | Path | None = No
         scored_on = priors.evolved.get("score_backend") or priors.backend
         fields = search_engines(priors, None if scored_on == priors.backend else scored_on)
         groups.append((episode_config(bmap, **fields), priors.gaits))
-    scores, measures = [], []
-    total, offset = sum(len(params) for _, params in groups) * len(damages), 0
+    measures = []
+    total, offset, lo = sum(len(params) for _, params in groups) * len(damages), 0, 0
     for g, (base, params) in enumerate(groups):
         def step(rec, offset=offset):  # the episodes of every group: the elites', then the specialists'
             progress({"done": offset + rec["done"], "total": total, "damage": rec["damage"]})
 
-        key = _build_key(bmap, damages, np.arange(len(params)), f"{g}:{base.backend}", base.fidelity, now)
-        s, d = score_damages(base, params, damages, progress and step, partial and f"{partial}.{g}", key)
-        scores.append(s)
-        measures.append(d)
+        def check(k, scores, cols=slice(lo, lo + len(params))):
+            worst = float(np.max(np.abs(scores - priors.objectives[k, cols])))
+            if worst > 1e-9:
+                raise ConfigError(f"priors descriptors: replayed on this machine, the scores of {priors.source!r} under "
+                                  f"{priors.labels[k]} differ by up to {worst:.3g} m from its record: its descriptors "
+                                  "would belong to other episodes")
+
+        key = build_key(bmap, damages, np.arange(len(params)), f"{g}:{base.backend}", base.fidelity, now)
+        measures.append(score_damages(base, params, damages, progress and step, partial and f"{partial}.{g}", key,
+                                      expect=check)[1])
         offset += len(params) * len(damages)
-    scores, measures = np.hstack(scores), np.concatenate(measures, axis=1)
-    worst = float(np.max(np.abs(scores - priors.objectives)))
-    if worst > 1e-9:
-        raise ConfigError(f"priors descriptors: replayed on this machine, the scores of {priors.source!r} differ by up "
-                          f"to {worst:.3g} m from its record: its descriptors would belong to other episodes")
-    return dataclasses.replace(priors, damaged_measures=measures)
+        lo += len(params)
+    return dataclasses.replace(priors, damaged_measures=np.concatenate(measures, axis=1))
 
 
 def evolve_specialists(bmap, priors, work: str | Path, generations: int = 150, top: int = 16, pop: int = 8,
