@@ -312,6 +312,48 @@ def priors_descriptors(prior_set, map_path, out):
     console.print(f"prior set with descriptors {described.damaged_measures.shape}: {path}", highlight=False)
 
 
+@priors.command("merge")
+@click.argument("prior_sets", nargs=-1, required=True)
+@click.option("--map", "map_path", default="", help="The map the prior sets were made for (default: the shipped default).")
+@click.option("--out", type=click.Path(dir_okay=False), required=True, help="The prior-set file to write (.npz).")
+def priors_merge(prior_sets, map_path, out):
+    """Merge PRIOR_SETS (two or more, made for the same map over the same elites) into one: every training damage
+    and every specialist of each.
+
+    Each set's specialists are played under the other sets' damages on the engines of their scores, with the same
+    engine versions. Each finished damage is kept in OUT.partial.npz.*: started again, the command goes on from
+    the next one."""
+    from pathlib import Path
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from gaitlab.optimizers.maps import load_map
+    from gaitlab.optimizers.priors import load_priors
+    from gaitlab.studies.merge import check_mergeable, merge_priors
+    from gaitlab.studies.priors import write_priors_file
+
+    bmap, sets = load_map(map_path or None), [load_priors(p) for p in prior_sets]
+    check_mergeable(bmap, sets)
+    console = Console(soft_wrap=True)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  console=console, transient=True) as bar:
+        task = bar.add_task("episodes", total=None)
+
+        def progress(rec):
+            bar.update(task, completed=rec["done"], total=rec["total"], description=rec["damage"])
+            if not console.is_terminal:
+                console.print(f"{rec['damage']}: {rec['done']}/{rec['total']} episodes", highlight=False)
+
+        partial = Path(f"{out}.partial.npz")
+        merged = merge_priors(bmap, sets, progress, partial=partial)
+    path = write_priors_file(merged, out)
+    for i in range(len(sets)):
+        Path(f"{partial}.{i}").unlink(missing_ok=True)
+    console.print(f"merged prior set: {len(merged.labels)} training damages, {len(merged.rows)} elites and "
+                  f"{merged.n_gaits} specialists: {path}", highlight=False)
+
+
 @priors.command("evolve")
 @click.argument("prior_set")
 @click.option("--map", "map_path", default="", help="The map the prior set was made for (default: the shipped default).")

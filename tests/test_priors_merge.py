@@ -1,0 +1,91 @@
+"""``gaitlab priors merge``: prior sets over other training damages merged into one, on MuJoCo at 1 ms."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gaitlab.api.errors import ConfigError
+from gaitlab.optimizers.maps import load_map
+
+#: The map of these tests: the one scored on MuJoCo alone.
+MUJOCO_MAP = "hexapod-sincos-duty"
+
+
+def _set_with_specialists(bmap, names, rows, path):
+    """The map's best 4 elites under the damages ``names``, with the gaits of the map's ``rows`` as specialists
+    of the first damage, scored as ``priors evolve`` scores its specialists; written to ``path``."""
+    from gaitlab.studies.priors import build_priors, training_damages, write_priors_file
+    from gaitlab.studies.specialists import score_gaits
+
+    ps = build_priors(bmap, training_damages(names), top=4)
+    gaits = bmap.solutions[rows].copy()
+    damaged, damaged_measures, intact, measures = score_gaits(bmap, ps, gaits)
+    zeros = np.zeros(len(rows), dtype=np.int64)
+    ps = dataclasses.replace(ps, objectives=np.hstack([ps.objectives, damaged]), gaits=gaits, gait_measures=measures,
+                             gait_intact=intact, gait_damages=zeros, gait_sources=zeros,
+                             damaged_measures=np.concatenate([ps.damaged_measures, damaged_measures], axis=1),
+                             evolved={"optimizer": "test", "score_backend": ps.backend})
+    return write_priors_file(ps, path)
+
+
+@pytest.fixture(scope="module")
+def two_sets(tmp_path_factory):
+    """(map, set A: FR shortened with one specialist, set B: ML and RR lifted with two)."""
+    bmap = load_map(MUJOCO_MAP)
+    folder = tmp_path_factory.mktemp("merge")
+    worst = np.argsort(bmap.objectives, kind="stable")
+    a = _set_with_specialists(bmap, ["shortened:FR"], worst[:1], folder / "a.npz")
+    b = _set_with_specialists(bmap, ["lifted:ML", "lifted:RR"], worst[1:3], folder / "b.npz")
+    return bmap, a, b
+
+
+def test_a_merged_set_is_the_set_one_build_over_all_the_damages_makes(two_sets, tmp_path):
+    """Every score and descriptor of the merged set, the ones copied and the ones played (each set's specialists
+    under the other's damages), is the one a single build over the three damages gives; the specialists keep
+    their damages, renumbered; the command writes the same set and cleans up its partial files."""
+    from gaitlab.optimizers.priors import load_priors
+    from gaitlab.studies.merge import merge_priors
+    from gaitlab.studies.priors import build_priors, training_damages
+    from gaitlab.studies.specialists import score_gaits
+
+    bmap, a, b = two_sets
+    sa, sb = load_priors(a), load_priors(b)
+    merged = merge_priors(bmap, [sa, sb])
+    assert merged.labels == ("shortened:FR", "lifted:ML", "lifted:RR") and merged.n_gaits == 3
+    whole = build_priors(bmap, training_damages(["shortened:FR", "lifted:ML", "lifted:RR"]), top=4)
+    gaits = np.vstack([sa.gaits, sb.gaits])
+    damaged, damaged_measures, _, _ = score_gaits(bmap, whole, gaits)
+    assert np.array_equal(merged.gaits, gaits)
+    assert np.array_equal(merged.objectives, np.hstack([whole.objectives, damaged]))
+    assert np.array_equal(merged.damaged_measures, np.concatenate([whole.damaged_measures, damaged_measures], axis=1))
+    assert merged.gait_damages.tolist() == [0, 1, 1] and merged.gait_sources.tolist() == [0, 1, 1]
+    assert merged.evolved["merged"] == ["a.npz", "b.npz"]
+
+    proc = subprocess.run([sys.executable, "-m", "gaitlab", "priors", "merge", str(a), str(b), "--map", MUJOCO_MAP,
+                           "--out", str(tmp_path / "m.npz")], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    written = load_priors(tmp_path / "m.npz")
+    assert np.array_equal(written.objectives, merged.objectives) and written.labels == merged.labels
+    assert not list(tmp_path.glob("m.npz.partial*"))
+
+
+def test_sets_that_do_not_fit_together_are_refused_in_one_line(two_sets):
+    """A damage in both sets, other elites, sets without descriptors beside sets with them, one set alone."""
+    from gaitlab.optimizers.priors import load_priors
+    from gaitlab.studies.merge import check_mergeable
+
+    bmap, a, b = two_sets
+    sa, sb = load_priors(a), load_priors(b)
+    cases = [([sa, sa], "the training damage shortened:FR of a.npz is in a.npz too"),
+             ([sa, dataclasses.replace(sb, rows=sb.rows[::-1].copy())], "b.npz scores other elites of the map"),
+             ([sa, dataclasses.replace(sb, damaged_measures=np.zeros((0, 0, 0)))], "do not both hold descriptors"),
+             ([sa], "give two or more prior sets, got 1")]
+    for sets, message in cases:
+        with pytest.raises(ConfigError, match=message) as err:
+            check_mergeable(bmap, sets)
+        assert "\n" not in str(err.value)
