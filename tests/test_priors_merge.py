@@ -1,4 +1,5 @@
-"""``gaitlab priors merge``: prior sets over other training damages merged into one, on MuJoCo at 1 ms."""
+"""``gaitlab priors merge``: prior sets over other training damages merged into one; ``gaitlab priors robust``:
+specialists scored over servo offsets. On MuJoCo at 1 ms."""
 
 from __future__ import annotations
 
@@ -89,3 +90,48 @@ def test_sets_that_do_not_fit_together_are_refused_in_one_line(two_sets):
         with pytest.raises(ConfigError, match=message) as err:
             check_mergeable(bmap, sets)
         assert "\n" not in str(err.value)
+
+
+def test_robust_specialists_score_their_mean_over_fixed_servo_offsets(two_sets, tmp_path):
+    """Each specialist's score and descriptor under each damage becomes its mean over the offsets (seeds far from
+    any benchmark run's), the same as each offset's episode played on its own; the elites keep theirs. A set
+    scored so already is refused, and so is merging it (merge first, then score the merged set)."""
+    from gaitlab.engine.registry import get_registry
+    from gaitlab.optimizers.priors import load_priors
+    from gaitlab.runs.build import build_components
+    from gaitlab.studies.merge import check_mergeable
+    from gaitlab.studies.priors import episode_config
+    from gaitlab.studies.robust import SEED0, robust_specialists
+
+    bmap, a, b = two_sets
+    sb = load_priors(b)
+    robust = robust_specialists(bmap, sb, std=0.05, repeats=2)
+    m = len(sb.rows)
+    assert np.array_equal(robust.objectives[:, :m], sb.objectives[:, :m])
+    assert np.array_equal(robust.damaged_measures[:, :m], sb.damaged_measures[:, :m])
+    assert robust.evolved["robust"] == {"noise": 0.05, "repeats": 2, "seeds": [SEED0, SEED0 + 1], "statistic": "mean"}
+    for k, specs in enumerate(sb.damages):
+        scores, descriptors = [], []
+        for seed in (SEED0, SEED0 + 1):
+            cfg = episode_config(bmap, backend="mujoco", fidelity="fine")
+            cfg = dataclasses.replace(cfg, defects=tuple(specs) + ({"name": "noise", "std": 0.05, "seed": seed},))
+            comps = build_components(cfg, get_registry())
+            try:
+                result = comps.evaluator(sb.gaits, with_rollout=False)
+            finally:
+                comps.close()
+            scores.append(result.scores)
+            descriptors.append(result.measures)
+        assert np.allclose(robust.objectives[k, m:], np.mean(scores, axis=0), rtol=0, atol=1e-12)
+        assert np.allclose(robust.damaged_measures[k, m:], np.mean(descriptors, axis=0), rtol=0, atol=1e-12)
+        assert not np.array_equal(robust.objectives[k, m:], sb.objectives[k, m:])  # the offsets move the robot
+    proc = subprocess.run([sys.executable, "-m", "gaitlab", "priors", "robust", str(b), "--map", MUJOCO_MAP, "--std",
+                           "0.05", "--repeats", "2", "--out", str(tmp_path / "r.npz")], capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert np.array_equal(load_priors(tmp_path / "r.npz").objectives, robust.objectives)
+    assert not list(tmp_path.glob("r.npz.partial*"))
+    with pytest.raises(ConfigError, match="scored over servo offsets already"):
+        robust_specialists(bmap, robust)
+    with pytest.raises(ConfigError, match="merge the sets first"):
+        check_mergeable(bmap, [load_priors(a), robust])

@@ -354,6 +354,52 @@ def priors_merge(prior_sets, map_path, out):
                   f"{merged.n_gaits} specialists: {path}", highlight=False)
 
 
+@priors.command("robust")
+@click.argument("prior_set")
+@click.option("--map", "map_path", default="", help="The map the prior set was made for (default: the shipped default).")
+@click.option("--std", type=click.FloatRange(min=0.0, min_open=True, max=1.0), default=0.02, show_default=True,
+              help="Standard deviation of each servo's fixed offset [rad] (the 'noise' defect).")
+@click.option("--repeats", type=click.IntRange(min=1), default=5, show_default=True,
+              help="Servo offsets each specialist is played with under each damage.")
+@click.option("--out", type=click.Path(dir_okay=False), required=True, help="The prior-set file to write (.npz).")
+def priors_robust(prior_set, map_path, std, repeats, out):
+    """Score PRIOR_SET's specialists by their mean over REPEATS fixed servo offsets under each training damage: a
+    specialist that walks only at the exact joint angles it was evolved with is rated as it walks on real servos.
+
+    The map's elites keep their scores. Each finished damage and offset is kept in OUT.partial.npz: started again,
+    the command goes on from the next one."""
+    from pathlib import Path
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from gaitlab.optimizers.maps import load_map
+    from gaitlab.optimizers.priors import load_priors
+    from gaitlab.studies.priors import write_priors_file
+    from gaitlab.studies.robust import robust_specialists
+
+    bmap, ps = load_map(map_path or None), load_priors(prior_set)
+    console = Console(soft_wrap=True)
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  console=console, transient=True) as bar:
+        task = bar.add_task("episodes", total=ps.n_gaits * len(ps.labels) * repeats)
+
+        def progress(rec):
+            bar.update(task, completed=rec["done"], description=rec["damage"])
+            if not console.is_terminal:
+                console.print(f"{rec['damage']}: {rec['done']}/{rec['total']} episodes", highlight=False)
+
+        partial = Path(f"{out}.partial.npz")
+        robust = robust_specialists(bmap, ps, std, repeats, progress, partial=partial)
+    path = write_priors_file(robust, out)
+    partial.unlink(missing_ok=True)
+    m = len(ps.rows)
+    for e, k in enumerate(ps.gait_damages):
+        console.print(f"{ps.labels[k]:<18} specialist {ps.objectives[k, m + e]:6.3f} m there, "
+                      f"{robust.objectives[k, m + e]:6.3f} m over {repeats} servo offsets", highlight=False)
+    console.print(f"prior set: {path}", highlight=False)
+
+
 @priors.command("evolve")
 @click.argument("prior_set")
 @click.option("--map", "map_path", default="", help="The map the prior set was made for (default: the shipped default).")

@@ -50,6 +50,9 @@ def check_mergeable(bmap, sets) -> None:
         if ps.n_gaits and first.n_gaits and scored_on(ps) != scored_on(first):
             raise ConfigError(f"priors merge: {name} scored its specialists on {scored_on(ps)}, "
                               f"{Path(first.source).name} on {scored_on(first)}")
+        if ps.evolved.get("robust"):
+            raise ConfigError(f"priors merge: the specialists of {name} are scored over servo offsets ('gaitlab priors "
+                              "robust'): merge the sets first, then score the merged set's specialists so")
         changed = [k for k in ENGINE_PACKAGES if k in ps.versions and k in first.versions
                    and ps.versions[k] != first.versions[k]]
         if changed:
