@@ -51,8 +51,9 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
   1 ms: the runs on which ``benchmarks/ite_stop.py`` chooses the priors' stop rule; run with ``--map
   hexapod-sincos-grown --tag grown``.
 * ``leg-losses-NAME`` (``-pybullet``) / ``leg-losses-NAME-mean`` / ``leg-losses-NAME-mean-pybullet``
-  (``-drake``) / ``priors-training-NAME`` for NAME ``mirrored`` and ``mixed``: the same with the default map's
-  prior set over another training set (``OTHER_PRIORS``; scored on MuJoCo at 1 ms): ``mirrored``, the 16
+  (``-drake``) / ``priors-training-NAME`` for each NAME of ``OTHER_PRIORS`` (``mirrored``, ``mixed``,
+  ``specialists``, ``lifted``, ``union``, ``union-robust``): the same with the default map's
+  prior set over another training set (scored on MuJoCo at 1 ms): ``mirrored``, the 16
   ``prior-training-mirrored`` damages (the 12 shortened legs and the mirror images of their pairs); ``mixed``,
   the 30 ``prior-training-mixed`` damages (the 12 shortened legs, the same legs and pairs with every servo at
   20 % torque, each femur seized at 0 rad). From the intact map (with the trials on PyBullet) / from the mean
@@ -97,14 +98,20 @@ TRAIN_PRIORS = {"hexapod-sincos-grown": "hexapod-sincos-grown-training"}
 #: ``prior-training-mirrored`` (the shortened legs closed under the mirror image), ``mixed`` over
 #: ``prior-training-mixed`` (with weak motors and seized femurs), ``specialists`` the mirrored set with a gait
 #: evolved on each of its damages and its mirror image (``gaitlab priors evolve --mirror``), ``lifted`` the same
-#: over ``prior-training-lifted`` (the mirrored set's legs held off the floor by seized servos). The
-#: ``{<name>_priors}`` of the
-#: ``leg-losses-<name>*`` and ``priors-training-<name>`` experiments.
+#: over ``prior-training-lifted`` (the mirrored set's legs held off the floor by seized servos), ``union`` the
+#: specialists' and the lifted sets merged (``gaitlab priors merge``: both training sets, both sets' specialists),
+#: ``union-robust`` the union with each specialist scored by its mean over 5 servo offsets (``gaitlab priors
+#: robust``). The ``{<name>_priors}`` of the ``leg-losses-<name>*`` and ``priors-training-<name>`` experiments;
+#: a family of several scenario families is comma-separated.
 OTHER_PRIORS = {"mirrored": ("prior-training-mirrored", {"hexapod-sincos-grown": "hexapod-sincos-grown-mirrored"}),
                 "mixed": ("prior-training-mixed", {"hexapod-sincos-grown": "hexapod-sincos-grown-mixed"}),
                 "specialists": ("prior-training-mirrored",
                                 {"hexapod-sincos-grown": "hexapod-sincos-grown-specialists"}),
-                "lifted": ("prior-training-lifted", {"hexapod-sincos-grown": "hexapod-sincos-grown-lifted"})}
+                "lifted": ("prior-training-lifted", {"hexapod-sincos-grown": "hexapod-sincos-grown-lifted"}),
+                "union": ("prior-training-mirrored,prior-training-lifted",
+                          {"hexapod-sincos-grown": "hexapod-sincos-grown-union"}),
+                "union-robust": ("prior-training-mirrored,prior-training-lifted",
+                                 {"hexapod-sincos-grown": "hexapod-sincos-grown-union-robust"})}
 #: Each shipped map's prior set over the 21 leg losses, for leave-one-out priors (``leave_out=true``): the
 #: ``{loss_priors}`` of the ``leg-losses-loo*`` experiments.
 LOSS_PRIORS = {"hexapod-sincos-symmetric": "hexapod-sincos-symmetric-losses",
@@ -173,10 +180,10 @@ for _name, (_family, _sets) in OTHER_PRIORS.items():
                                           noise=0.02, backend="drake"),
         f"leg-losses-{_name}-mean-drake": dict(scenarios=["all-leg-loss"], optimizers=[
             f"ite:priors={_slot},first_prior=mean"], budget=20, noise=0.02, backend="drake"),
-        f"priors-training-{_name}": dict(scenarios=[_family], optimizers=[
+        f"priors-training-{_name}": dict(scenarios=_family.split(","), optimizers=[
             f"ite:priors={_slot},leave_out=true,first_prior=mean"], budget=20, noise=0.02, table="training",
             fidelity="fine"),
-        f"priors-training-{_name}-intact": dict(scenarios=[_family], optimizers=[
+        f"priors-training-{_name}-intact": dict(scenarios=_family.split(","), optimizers=[
             f"ite:priors={_slot},leave_out=true"], budget=20, noise=0.02, table="training", fidelity="fine")})
 
 
@@ -192,8 +199,8 @@ def main(argv=None) -> int:
                     help="add this option to every IT&E optimizer of the experiments (e.g. length_scale=0.4)")
     ap.add_argument("--tag", default="", help="published and stored as EXPERIMENT-TAG (results with another map)")
     ap.add_argument("--quick", action="store_true",
-                    help="1 seed, 2 trials of IT&E on S1 in a temporary folder: plain, with the specialists and with "
-                         "the leave-one-out priors")
+                    help="1 seed, 2 trials of IT&E on S1 in a temporary folder: plain, with the specialists (and "
+                         "their union with the lifted set) and with the leave-one-out priors")
     ap.add_argument("--publish", action="store_true", help="write each experiment's table, JSON and figure into docs/")
     args = ap.parse_args(argv)
 
@@ -212,7 +219,9 @@ def main(argv=None) -> int:
             sys.stdout.write(markdown_table(summary["rows"]))
             # the default map's prior set with specialists, and each shipped leave-one-out prior set with its map
             spec = run_bench(["S1"], ["ite:priors=hexapod-sincos-grown-specialists,alpha=0.7",
-                                      "ite:priors=hexapod-sincos-grown-specialists,retry=false,descriptor_sd=0.2"], [0], 2,
+                                      "ite:priors=hexapod-sincos-grown-specialists,retry=false,descriptor_sd=0.2",
+                                      "ite:priors=hexapod-sincos-grown-union-robust,retry=false,descriptor_sd=0.2,"
+                                      "variance=0.01"], [0], 2,
                              out / "specialists", load_map("hexapod-sincos-grown"))
             sys.stdout.write(markdown_table(spec["rows"]))
             for name, priors in LOSS_PRIORS.items():
