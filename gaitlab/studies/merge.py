@@ -79,7 +79,7 @@ def merge_priors(bmap, sets, progress=None, partial: str | Path | None = None):
     (``partial.0``, ...), so that an interrupted merge started again goes on from the next damage."""
     from gaitlab.optimizers.priors import PriorSet
     from gaitlab.runs.store import versions
-    from gaitlab.studies.priors import build_key, episode_config, score_damages
+    from gaitlab.studies.priors import episode_config
     from gaitlab.studies.specialists import search_engines
 
     check_mergeable(bmap, sets)
@@ -92,19 +92,9 @@ def merge_priors(bmap, sets, progress=None, partial: str | Path | None = None):
     done = 0
     objectives, measures = [], []
     for i, ps in enumerate(sets):
-        others = [(j, q) for j, q in enumerate(sets) if j != i and q.n_gaits]
-        played = (np.zeros((len(ps.labels), 0)), np.zeros((len(ps.labels), 0, 0)))
-        if others:
-            params = np.vstack([q.gaits for _, q in others])
-            damages = list(zip(ps.labels, ps.damages))
-
-            def step(rec, offset=done):
-                progress({"done": offset + rec["done"], "total": total, "damage": rec["damage"]})
-
-            key = build_key(bmap, damages, np.arange(len(params)), f"merge:{base.backend}", base.fidelity, versions())
-            key += hashlib.sha256(np.ascontiguousarray(params, dtype=float).tobytes()).hexdigest()
-            played = score_damages(base, params, damages, progress and step, partial and f"{partial}.{i}", key)
-            done += len(params) * len(ps.labels)
+        others = [q for j, q in enumerate(sets) if j != i and q.n_gaits]
+        played = _play(bmap, base, ps, others, progress, partial and f"{partial}.{i}", done, total)
+        done += sum(q.n_gaits for q in others) * len(ps.labels)
         cols, descs, at = [ps.objectives[:, :m]], [ps.damaged_measures[:, :m]] if described else [], 0
         for j, q in enumerate(sets):  # the specialists in the order of the sets: own scores or played ones
             if j == i:
@@ -132,3 +122,23 @@ def merge_priors(bmap, sets, progress=None, partial: str | Path | None = None):
                     labels=tuple(label for ps in sets for label in ps.labels),
                     damages=tuple(specs for ps in sets for specs in ps.damages), map_digest=sets[0].map_digest,
                     backend=sets[0].backend, versions={**versions(), **sets[0].versions}, **extra)
+
+
+def _play(bmap, base, ps, others, progress, partial, done: int, total: int) -> tuple[np.ndarray, np.ndarray]:
+    """The specialists of the sets ``others``, stacked in their order, under each damage of the set ``ps`` on
+    ``base``'s engines -> (K, E') scores [m] and (K, E', D) descriptors ((K, 0) and (K, 0, 0) without any);
+    ``progress`` counts on from ``done`` of ``total`` episodes."""
+    from gaitlab.runs.store import versions
+    from gaitlab.studies.priors import build_key, score_damages
+
+    if not others:
+        return np.zeros((len(ps.labels), 0)), np.zeros((len(ps.labels), 0, 0))
+    params = np.vstack([q.gaits for q in others])
+    damages = list(zip(ps.labels, ps.damages))
+
+    def step(rec):
+        progress({"done": done + rec["done"], "total": total, "damage": rec["damage"]})
+
+    key = build_key(bmap, damages, np.arange(len(params)), f"merge:{base.backend}", base.fidelity, versions())
+    key += hashlib.sha256(np.ascontiguousarray(params, dtype=float).tobytes()).hexdigest()  # and the gaits
+    return score_damages(base, params, damages, progress and step, partial, key)
