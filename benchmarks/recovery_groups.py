@@ -70,6 +70,15 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "trials=docs/bench/leg-losses-lifted-noretry-grown-a08.json",
          "default map (grown) + lifted-leg specialists, each trial a new gait, duty factors (sd 0.2), kernel variance 0.01, "
          "alpha 0.8, MuJoCo trials=docs/bench/leg-losses-lifted-desc-v001-grown-a08.json",
+         "default map (grown) + shortened- and lifted-leg specialists merged, each trial a new gait, duty factors (sd 0.2), "
+         "kernel variance 0.01, alpha 0.8 (picked on the training damages), MuJoCo "
+         "trials=docs/bench/leg-losses-union-desc-v001-grown-a08.json",
+         "default map (grown) + merged specialists, each scored over 5 servo offsets, each trial a new gait, duty factors "
+         "(sd 0.2), kernel variance 0.01, alpha 0.8 (picked on the training damages), MuJoCo "
+         "trials=docs/bench/leg-losses-union-robust-desc-v001-grown-a08.json",
+         "default map (grown) + merged specialists over servo offsets, each trial a new gait, duty factors (sd 0.2), "
+         "kernel variance 0.01, repertoires weighted by their posterior, alpha 0.8, MuJoCo "
+         "trials=docs/bench/leg-losses-union-robust-desc-v001-mixture-grown-a08.json",
          "default map (grown) + mixed priors (shortened legs, weak motors, seized femurs), MuJoCo trials="
          "docs/bench/leg-losses-mixed-grown.json",
          "default map (grown) + mixed priors, first trial from the mean, MuJoCo trials="
@@ -99,6 +108,8 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "0.8, PyBullet trials=docs/bench/leg-losses-specialists-pybullet-desc-v001-grown-a08.json",
          "default map (grown) + lifted-leg specialists, each trial a new gait, duty factors (sd 0.2), kernel variance 0.01, "
          "alpha 0.8, PyBullet trials=docs/bench/leg-losses-lifted-pybullet-desc-v001-grown-a08.json",
+         "default map (grown) + merged specialists over servo offsets, each trial a new gait, duty factors (sd 0.2), "
+         "kernel variance 0.01, alpha 0.8, PyBullet trials=docs/bench/leg-losses-union-robust-pybullet-desc-v001-grown-a08.json",
          "default map (grown) + specialists scored on both engines, each trial a new gait, PyBullet trials="
          "docs/bench/leg-losses-specialists-both-pybullet-noretry-grown.json",
          "default map (grown) + mirrored priors, first trial from the mean, PyBullet trials="
@@ -114,6 +125,8 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "docs/bench/leg-losses-specialists-drake-grown-a07.json",
          "default map (grown) + specialists, each trial a new gait, alpha 0.8 (picked on the training damages), "
          "Drake trials=docs/bench/leg-losses-specialists-drake-noretry-grown-a08.json",
+         "default map (grown) + merged specialists over servo offsets, each trial a new gait, duty factors (sd 0.2), "
+         "kernel variance 0.01, alpha 0.8, Drake trials=docs/bench/leg-losses-union-robust-drake-desc-v001-grown-a08.json",
          "symmetric map, Drake trials=docs/bench/leg-losses-drake-symmetric.json",
          "MuJoCo map, Drake trials=docs/bench/leg-losses-drake.json",
          "honest map, Drake trials=docs/bench/leg-losses-drake-honest.json"]
