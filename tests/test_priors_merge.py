@@ -102,6 +102,7 @@ def test_robust_specialists_score_their_mean_over_fixed_servo_offsets(two_sets, 
     from gaitlab.studies.merge import check_mergeable
     from gaitlab.studies.priors import episode_config
     from gaitlab.studies.robust import SEED0, robust_specialists
+    from gaitlab.studies.specialists import add_descriptors
 
     bmap, a, b = two_sets
     sb = load_priors(b)
@@ -135,6 +136,8 @@ def test_robust_specialists_score_their_mean_over_fixed_servo_offsets(two_sets, 
         robust_specialists(bmap, robust)
     with pytest.raises(ConfigError, match="merge the sets first"):
         check_mergeable(bmap, [load_priors(a), robust])
+    with pytest.raises(ConfigError, match="add the descriptors to the set it was made from"):
+        add_descriptors(bmap, robust)
 
 
 def test_the_shipped_union_is_the_specialists_and_the_lifted_set_merged_and_its_robust_scores_replay():

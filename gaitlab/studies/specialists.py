@@ -193,6 +193,9 @@ def add_descriptors(bmap, priors, progress=None, partial: str | Path | None = No
     if priors.map_digest != bmap.digest():
         raise ConfigError(f"priors descriptors: the prior set {priors.source!r} was made for another map than "
                           f"{bmap.source!r}")
+    if priors.evolved.get("robust"):
+        raise ConfigError(f"priors descriptors: the specialists of {priors.source!r} are scored over servo offsets "
+                          "('gaitlab priors robust'): add the descriptors to the set it was made from, then score it so")
     now = same_engine_versions(priors, "priors descriptors")
     damages = list(zip(priors.labels, priors.damages))
     engine, fidelity = engine_of(priors)
