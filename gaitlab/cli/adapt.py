@@ -2,9 +2,28 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 
 import click
+
+
+@contextlib.contextmanager
+def _episode_bar(console, total: int | None = None):
+    """A progress bar of episodes on ``console`` -> yields callable({"done", "total", "damage"}); on a log file
+    (not a terminal) it also prints one line a batch."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                  console=console, transient=True) as bar:
+        task = bar.add_task("episodes", total=total)
+
+        def progress(rec):
+            bar.update(task, completed=rec["done"], total=rec["total"], description=rec["damage"])
+            if not console.is_terminal:  # a log file: one line a batch
+                console.print(f"{rec['damage']}: {rec['done']}/{rec['total']} episodes", highlight=False)
+
+        yield progress
 
 
 def _warn_map_versions(map_path: str) -> None:
@@ -240,7 +259,6 @@ def priors_build(map_path, train, top, backend, fidelity, out):
     from pathlib import Path
 
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from gaitlab.optimizers.maps import load_map, map_label
     from gaitlab.studies.priors import build_priors, describe, training_damages, write_priors_file
@@ -250,15 +268,7 @@ def priors_build(map_path, train, top, backend, fidelity, out):
     console = Console(soft_wrap=True)
     console.print(f"map {map_label(bmap.source)}: {min(top, bmap.size)} of {bmap.size} elites x {len(damages)} training damages "
                   f"on {backend} at {fidelity}", highlight=False)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  console=console, transient=True) as bar:
-        task = bar.add_task("episodes", total=min(top, bmap.size) * len(damages))
-
-        def progress(rec):
-            bar.update(task, completed=rec["done"], description=rec["damage"])
-            if not console.is_terminal:  # a log file: one line a batch
-                console.print(f"{rec['damage']}: {rec['done']}/{rec['total']} episodes", highlight=False)
-
+    with _episode_bar(console, min(top, bmap.size) * len(damages)) as progress:
         partial = Path(f"{out}.partial.npz")
         ps = build_priors(bmap, damages, top, backend, fidelity, progress, partial=partial)
     path = write_priors_file(ps, out)
@@ -284,7 +294,6 @@ def priors_descriptors(prior_set, map_path, out):
     from pathlib import Path
 
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from gaitlab.optimizers.maps import load_map
     from gaitlab.optimizers.priors import load_priors
@@ -295,15 +304,7 @@ def priors_descriptors(prior_set, map_path, out):
     console = Console(soft_wrap=True)
     n = len(ps.rows) + ps.n_gaits
     console.print(f"prior set {Path(ps.source).name}: {n} gaits x {len(ps.labels)} training damages", highlight=False)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  console=console, transient=True) as bar:
-        task = bar.add_task("episodes", total=n * len(ps.labels))
-
-        def progress(rec):
-            bar.update(task, completed=rec["done"], description=rec["damage"])
-            if not console.is_terminal:
-                console.print(f"{rec['damage']}: {rec['done']}/{rec['total']} episodes", highlight=False)
-
+    with _episode_bar(console, n * len(ps.labels)) as progress:
         partial = Path(f"{out}.partial.npz")
         described = add_descriptors(bmap, ps, progress, partial=partial)
     path = write_priors_file(described, out)
@@ -326,7 +327,6 @@ def priors_merge(prior_sets, map_path, out):
     from pathlib import Path
 
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from gaitlab.optimizers.maps import load_map
     from gaitlab.optimizers.priors import load_priors
@@ -336,15 +336,7 @@ def priors_merge(prior_sets, map_path, out):
     bmap, sets = load_map(map_path or None), [load_priors(p) for p in prior_sets]
     check_mergeable(bmap, sets)
     console = Console(soft_wrap=True)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  console=console, transient=True) as bar:
-        task = bar.add_task("episodes", total=None)
-
-        def progress(rec):
-            bar.update(task, completed=rec["done"], total=rec["total"], description=rec["damage"])
-            if not console.is_terminal:
-                console.print(f"{rec['damage']}: {rec['done']}/{rec['total']} episodes", highlight=False)
-
+    with _episode_bar(console) as progress:
         partial = Path(f"{out}.partial.npz")
         merged = merge_priors(bmap, sets, progress, partial=partial)
     path = write_priors_file(merged, out)
@@ -371,7 +363,6 @@ def priors_robust(prior_set, map_path, std, repeats, out):
     from pathlib import Path
 
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     from gaitlab.optimizers.maps import load_map
     from gaitlab.optimizers.priors import load_priors
@@ -380,15 +371,7 @@ def priors_robust(prior_set, map_path, std, repeats, out):
 
     bmap, ps = load_map(map_path or None), load_priors(prior_set)
     console = Console(soft_wrap=True)
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                  console=console, transient=True) as bar:
-        task = bar.add_task("episodes", total=ps.n_gaits * len(ps.labels) * repeats)
-
-        def progress(rec):
-            bar.update(task, completed=rec["done"], description=rec["damage"])
-            if not console.is_terminal:
-                console.print(f"{rec['damage']}: {rec['done']}/{rec['total']} episodes", highlight=False)
-
+    with _episode_bar(console, ps.n_gaits * len(ps.labels) * repeats) as progress:
         partial = Path(f"{out}.partial.npz")
         robust = robust_specialists(bmap, ps, std, repeats, progress, partial=partial)
     path = write_priors_file(robust, out)

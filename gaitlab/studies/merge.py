@@ -14,7 +14,6 @@ and one trained on lifted legs give ``ite`` repertoires for both contact pattern
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -139,6 +138,5 @@ def _play(bmap, base, ps, others, progress, partial, done: int, total: int) -> t
     def step(rec):
         progress({"done": done + rec["done"], "total": total, "damage": rec["damage"]})
 
-    key = build_key(bmap, damages, np.arange(len(params)), f"merge:{base.backend}", base.fidelity, versions())
-    key += hashlib.sha256(np.ascontiguousarray(params, dtype=float).tobytes()).hexdigest()  # and the gaits
+    key = build_key(bmap, damages, np.arange(len(params)), f"merge:{base.backend}", base.fidelity, versions(), params)
     return score_damages(base, params, damages, progress and step, partial, key)

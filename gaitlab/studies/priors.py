@@ -134,15 +134,17 @@ def score_damages(base: RunConfig, params: np.ndarray, damages, progress=None, p
     return objectives, measures
 
 
-def build_key(bmap, damages, rows, backend, fidelity, engine_versions) -> str:
+def build_key(bmap, damages, rows, backend, fidelity, engine_versions, gaits: np.ndarray | None = None) -> str:
     """SHA-256 of what a prior build's scores depend on: the map, the damages, the elites, the engine, its
-    fidelity and the versions."""
+    fidelity and the versions; with ``gaits`` ((n, P) gaits that are not the map's elites), those too."""
     import hashlib
     import json
 
-    text = json.dumps({"map": bmap.digest(), "damages": [[label, list(specs)] for label, specs in damages],
-                       "rows": [int(r) for r in rows], "backend": backend, "fidelity": fidelity,
-                       "versions": engine_versions}, sort_keys=True, default=str)
+    fields = {"map": bmap.digest(), "damages": [[label, list(specs)] for label, specs in damages],
+              "rows": [int(r) for r in rows], "backend": backend, "fidelity": fidelity, "versions": engine_versions}
+    if gaits is not None:
+        fields["gaits"] = hashlib.sha256(np.ascontiguousarray(gaits, dtype=float).tobytes()).hexdigest()
+    text = json.dumps(fields, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 
 

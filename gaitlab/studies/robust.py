@@ -12,7 +12,6 @@ their noise-free scores: no search on the damage chose them, so their scores car
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 
 import numpy as np
 
@@ -54,8 +53,8 @@ def robust_specialists(bmap, priors, std: float = 0.02, repeats: int = 5, progre
     offsets = noise_specs(std, repeats)
     damages = [(f"{label} (offset {r + 1}/{len(offsets)})", tuple(specs) + (spec,))
                for label, specs in zip(priors.labels, priors.damages) for r, spec in enumerate(offsets)]
-    key = build_key(bmap, damages, np.arange(priors.n_gaits), f"robust:{base.backend}", base.fidelity, now)
-    key += hashlib.sha256(np.ascontiguousarray(priors.gaits, dtype=float).tobytes()).hexdigest()  # and the gaits
+    key = build_key(bmap, damages, np.arange(priors.n_gaits), f"robust:{base.backend}", base.fidelity, now,
+                    priors.gaits)
     scores, measures = score_damages(base, priors.gaits, damages, progress, partial, key)
     k, e, m = len(priors.labels), priors.n_gaits, len(priors.rows)
     objectives = priors.objectives.copy()
