@@ -227,7 +227,7 @@ def test_the_training_families_lose_no_leg_and_share_no_defect_with_the_leg_loss
 
     losses = {canonical_spec(dict(d)) for s in FAMILIES["all-leg-loss"] for d in s.defects}
     for name in ("prior-training", "prior-training-mirrored", "prior-training-mixed", "prior-training-pairs",
-                 "prior-training-lifted"):
+                 "prior-training-lifted", "prior-training-raised"):
         for s in FAMILIES[name]:
             assert build_defects(list(s.defects), robot, registry).robot.present.all(), s.name
             assert not {canonical_spec(dict(d)) for d in s.defects} & losses, s.name
@@ -240,11 +240,18 @@ def test_the_training_families_lose_no_leg_and_share_no_defect_with_the_leg_loss
     legsets = {frozenset(d["leg"] for d in s.defects) for s in FAMILIES["prior-training-mirrored"]}
     assert len(legsets) == 16 and {frozenset(mirror[leg] for leg in ls) for ls in legsets} == legsets
     assert frozenset({"ML", "FL"}) in legsets and frozenset({"FR", "MR"}) in legsets
-    # the lifted set: the mirrored set's legs, each femur and tibia seized
-    lifted = FAMILIES["prior-training-lifted"]
-    assert [s.name.split(":")[1] for s in lifted] == [s.name.split(":")[1] for s in FAMILIES["prior-training-mirrored"]]
-    assert all(len(s.defects) == 2 * len(s.name.split(":")[1].split("+")) and {d["name"] for d in s.defects} ==
-               {"lock-joint"} for s in lifted)
+    # the lifted and raised sets: the mirrored set's legs, each femur and tibia seized; a raised foot sits higher
+    for name in ("prior-training-lifted", "prior-training-raised"):
+        held = FAMILIES[name]
+        assert [s.name.split(":")[1] for s in held] == [s.name.split(":")[1] for s in FAMILIES["prior-training-mirrored"]]
+        assert all(len(s.defects) == 2 * len(s.name.split(":")[1].split("+")) and {d["name"] for d in s.defects} ==
+                   {"lock-joint"} for s in held)
+    feet = {}
+    for kind in ("lifted", "raised"):
+        held = build_defects(list(get_scenario(f"{kind}:FR").defects), robot, registry).robot
+        q = np.array([leg.locked[j] if leg.locked[j] is not None else 0.0 for leg in held.legs for j in range(3)])
+        feet[kind] = held.foot_positions(q)[0, 2] - held.foot_positions(np.zeros(robot.n_joints))[0, 2]
+    assert 0.15 < feet["lifted"] < feet["raised"] - 0.1, feet
     # the pairs set: the mirrored set first, then every other pair, so every leg and pair of the 21 losses
     pairs = [s.name for s in FAMILIES["prior-training-pairs"]]
     assert pairs[:16] == [s.name for s in FAMILIES["prior-training-mirrored"]] and len(set(pairs)) == 21
