@@ -52,7 +52,8 @@ std per seed, so that seeds differ for IT&E, which is deterministic on a determi
   hexapod-sincos-grown --tag grown``.
 * ``leg-losses-NAME`` (``-pybullet``) / ``leg-losses-NAME-mean`` / ``leg-losses-NAME-mean-pybullet``
   (``-drake``) / ``priors-training-NAME`` for each NAME of ``OTHER_PRIORS`` (``mirrored``, ``mixed``,
-  ``specialists``, ``lifted``, ``union``, ``union-robust``): the same with the default map's
+  ``specialists``, ``lifted``, ``union``, ``union-robust``, ``raised``, ``union-raised``,
+  ``union-raised-robust``): the same with the default map's
   prior set over another training set (scored on MuJoCo at 1 ms): ``mirrored``, the 16
   ``prior-training-mirrored`` damages (the 12 shortened legs and the mirror images of their pairs); ``mixed``,
   the 30 ``prior-training-mixed`` damages (the 12 shortened legs, the same legs and pairs with every servo at
@@ -101,7 +102,8 @@ TRAIN_PRIORS = {"hexapod-sincos-grown": "hexapod-sincos-grown-training"}
 #: over ``prior-training-lifted`` (the mirrored set's legs held off the floor by seized servos), ``union`` the
 #: specialists' and the lifted sets merged (``gaitlab priors merge``: both training sets, both sets' specialists),
 #: ``union-robust`` the union with each specialist scored by its mean over 5 servo offsets (``gaitlab priors
-#: robust``). The ``{<name>_priors}`` of the ``leg-losses-<name>*`` and ``priors-training-<name>`` experiments;
+#: robust``); ``raised``, ``union-raised`` and ``union-raised-robust`` the same three over
+#: ``prior-training-raised`` (the same legs pointing straight up, out of the floor's reach). The ``{<name>_priors}`` of the ``leg-losses-<name>*`` and ``priors-training-<name>`` experiments;
 #: a family of several scenario families is comma-separated.
 OTHER_PRIORS = {"mirrored": ("prior-training-mirrored", {"hexapod-sincos-grown": "hexapod-sincos-grown-mirrored"}),
                 "mixed": ("prior-training-mixed", {"hexapod-sincos-grown": "hexapod-sincos-grown-mixed"}),
@@ -111,7 +113,12 @@ OTHER_PRIORS = {"mirrored": ("prior-training-mirrored", {"hexapod-sincos-grown":
                 "union": ("prior-training-mirrored,prior-training-lifted",
                           {"hexapod-sincos-grown": "hexapod-sincos-grown-union"}),
                 "union-robust": ("prior-training-mirrored,prior-training-lifted",
-                                 {"hexapod-sincos-grown": "hexapod-sincos-grown-union-robust"})}
+                                 {"hexapod-sincos-grown": "hexapod-sincos-grown-union-robust"}),
+                "raised": ("prior-training-raised", {"hexapod-sincos-grown": "hexapod-sincos-grown-raised"}),
+                "union-raised": ("prior-training-mirrored,prior-training-raised",
+                                 {"hexapod-sincos-grown": "hexapod-sincos-grown-union-raised"}),
+                "union-raised-robust": ("prior-training-mirrored,prior-training-raised",
+                                        {"hexapod-sincos-grown": "hexapod-sincos-grown-union-raised-robust"})}
 #: Each shipped map's prior set over the 21 leg losses, for leave-one-out priors (``leave_out=true``): the
 #: ``{loss_priors}`` of the ``leg-losses-loo*`` experiments.
 LOSS_PRIORS = {"hexapod-sincos-symmetric": "hexapod-sincos-symmetric-losses",

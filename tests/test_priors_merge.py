@@ -140,31 +140,33 @@ def test_robust_specialists_score_their_mean_over_fixed_servo_offsets(two_sets, 
         add_descriptors(bmap, robust)
 
 
-def test_the_shipped_union_is_the_specialists_and_the_lifted_set_merged_and_its_robust_scores_replay():
-    """``hexapod-sincos-grown-union``: the shipped shortened-leg specialists' set and lifted-leg set merged (their
-    32 damages, their 64 specialists, every copied score theirs); ``-union-robust`` the same with each
-    specialist's damaged scores its mean over 5 servo offsets of 0.02 rad: one of them replayed here (MuJoCo at
-    1 ms, 5 episodes) gives the recorded mean."""
+@pytest.mark.parametrize("held", ["lifted", "raised"])
+def test_the_shipped_unions_are_the_specialists_and_a_held_up_set_merged_and_their_robust_scores_replay(held):
+    """``hexapod-sincos-grown-union`` / ``-union-raised``: the shipped shortened-leg specialists' set and the
+    lifted-leg / raised-leg set merged (their 32 damages, their 64 specialists, every copied score theirs);
+    ``-union-robust`` / ``-union-raised-robust`` the same with each specialist's damaged scores its mean over 5
+    servo offsets of 0.02 rad: one of them replayed here (MuJoCo at 1 ms, 5 episodes) gives the recorded mean."""
     from gaitlab.engine.registry import get_registry
     from gaitlab.optimizers.priors import load_priors
     from gaitlab.runs.build import build_components
     from gaitlab.studies.priors import episode_config
     from gaitlab.studies.robust import noise_specs
 
-    spec, lifted = load_priors("hexapod-sincos-grown-specialists"), load_priors("hexapod-sincos-grown-lifted")
-    union, robust = load_priors("hexapod-sincos-grown-union"), load_priors("hexapod-sincos-grown-union-robust")
+    name = "union" if held == "lifted" else f"union-{held}"
+    spec, held_set = load_priors("hexapod-sincos-grown-specialists"), load_priors(f"hexapod-sincos-grown-{held}")
+    union, robust = load_priors(f"hexapod-sincos-grown-{name}"), load_priors(f"hexapod-sincos-grown-{name}-robust")
     bmap = load_map(None)
     m, k = len(spec.rows), len(spec.labels)
-    assert union.labels == spec.labels + lifted.labels and union.damages == spec.damages + lifted.damages
+    assert union.labels == spec.labels + held_set.labels and union.damages == spec.damages + held_set.damages
     assert np.array_equal(union.objectives[:k, :m], spec.objectives[:, :m])
-    assert np.array_equal(union.objectives[k:, :m], lifted.objectives[:, :m])
+    assert np.array_equal(union.objectives[k:, :m], held_set.objectives[:, :m])
     assert np.array_equal(union.objectives[:k, m:m + spec.n_gaits], spec.objectives[:, m:])
-    assert np.array_equal(union.objectives[k:, m + spec.n_gaits:], lifted.objectives[:, m:])
-    assert np.array_equal(union.gaits, np.vstack([spec.gaits, lifted.gaits]))
-    assert union.gait_damages.tolist() == spec.gait_damages.tolist() + (lifted.gait_damages + k).tolist()
+    assert np.array_equal(union.objectives[k:, m + spec.n_gaits:], held_set.objectives[:, m:])
+    assert np.array_equal(union.gaits, np.vstack([spec.gaits, held_set.gaits]))
+    assert union.gait_damages.tolist() == spec.gait_damages.tolist() + (held_set.gait_damages + k).tolist()
     assert robust.labels == union.labels and np.array_equal(robust.objectives[:, :m], union.objectives[:, :m])
     assert robust.evolved["robust"]["noise"] == 0.02 and robust.evolved["robust"]["repeats"] == 5
-    d = int(union.gait_damages[spec.n_gaits])  # the first lifted-leg specialist (lifted:FR), under its own damage
+    d = int(union.gait_damages[spec.n_gaits])  # the first held-up-leg specialist (lifted:FR / raised:FR), its damage
     scores = []
     for offset in noise_specs(0.02, 5):
         cfg = episode_config(bmap, backend="mujoco", fidelity="fine")
@@ -174,4 +176,4 @@ def test_the_shipped_union_is_the_specialists_and_the_lifted_set_merged_and_its_
         finally:
             comps.close()
     assert robust.objectives[d, m + spec.n_gaits] == pytest.approx(np.mean(scores), abs=1e-9)
-    assert robust.objectives[d, m + spec.n_gaits] < union.objectives[d, m + spec.n_gaits]  # 2.34 against 2.81 m
+    assert robust.objectives[d, m + spec.n_gaits] < union.objectives[d, m + spec.n_gaits]  # lifted: 2.34 against 2.81 m, raised: 2.97 against 3.15

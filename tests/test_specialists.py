@@ -288,16 +288,19 @@ def test_specialists_evolved_on_two_engines_score_their_worst(tmp_path):
     assert sc.objectives[0, -1] == pytest.approx(min(each(sc.gaits)), abs=1e-9)
 
 
-def test_the_shipped_lifted_set_holds_the_default_maps_elites_and_a_specialist_and_its_image_per_lifted_leg():
-    """``hexapod-sincos-grown-lifted``: the default map's best 1,000 elites under the 16 ``prior-training-lifted``
-    damages (legs held off the floor by seized servos, MuJoCo at 1 ms) with their duty factors there, and two
-    specialists a damage; a held-up leg's foot barely touches the floor (median duty factors 0-0.02 against
-    0.33-0.38 intact)."""
+@pytest.mark.parametrize(("kind", "touch"), [("lifted", 0.5), ("raised", 0.05)])
+def test_the_shipped_held_up_sets_hold_the_default_maps_elites_and_a_specialist_and_its_image_per_held_leg(kind, touch):
+    """``hexapod-sincos-grown-lifted`` / ``-raised``: the default map's best 1,000 elites under the 16
+    ``prior-training-lifted`` / ``-raised`` damages (legs held up by seized servos, MuJoCo at 1 ms) with their
+    duty factors there, and two specialists a damage; a lifted leg's foot barely touches the floor (median duty
+    factors 0-0.02 against 0.33-0.38 intact, 0 for a raised one), and the lifted legs' specialists lean on it
+    (up to 24 % of the time, on FR+MR and ML+FL) where the raised legs' specialists never touch the floor with it."""
+    from gaitlab.defects.scenarios import LEG_NAMES
     from gaitlab.engine.scenarios import expand
     from gaitlab.optimizers.priors import load_priors
 
-    ps, bmap = load_priors("hexapod-sincos-grown-lifted"), load_map(None)
-    family = expand("prior-training-lifted")
+    ps, bmap = load_priors(f"hexapod-sincos-grown-{kind}"), load_map(None)
+    family = expand(f"prior-training-{kind}")
     assert list(ps.labels) == [s.name for s in family] and ps.backend == "mujoco@fine"
     assert ps.damages == tuple(tuple(dict(d) for d in s.defects) for s in family)
     assert np.array_equal(ps.rows, np.argsort(-bmap.objectives, kind="stable")[:1000])
@@ -306,7 +309,10 @@ def test_the_shipped_lifted_set_holds_the_default_maps_elites_and_a_specialist_a
     # the first six hold up one leg each, FR to FL, in the order of the robot's legs and of its duty factors
     assert [label.split(":")[1] for label in ps.labels[:6]] == ["FR", "MR", "RR", "RL", "ML", "FL"]
     for k, label in enumerate(ps.labels[:6]):
-        assert np.median(ps.damaged_measures[k, :1000, k]) < 0.5 * np.median(bmap.measures[ps.rows, k]), label
+        assert np.median(ps.damaged_measures[k, :1000, k]) < touch * np.median(bmap.measures[ps.rows, k]), label
+    legs = [[LEG_NAMES.index(n) for n in label.split(":")[1].split("+")] for label in ps.labels]
+    own = [ps.damaged_measures[k, 1000 + i, legs[k]] for i, k in enumerate(ps.gait_damages)]  # (32,) of (1-2,)
+    assert (max(float(d.max()) for d in own) > 0.1) == (kind == "lifted")
 
 
 def test_the_shipped_specialists_are_the_mirrored_priors_with_a_specialist_and_its_image_per_damage():
