@@ -79,6 +79,9 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "default map (grown) + merged specialists over servo offsets, each trial a new gait, duty factors (sd 0.2), "
          "kernel variance 0.01, repertoires weighted by their posterior, alpha 0.8, MuJoCo "
          "trials=docs/bench/leg-losses-union-robust-desc-v001-mixture-grown-a08.json",
+         "default map (grown) + shortened- and raised-leg specialists merged, each scored over 5 servo offsets, each "
+         "trial a new gait, duty factors (sd 0.2), kernel variance 0.01, alpha 0.8 (picked on the training damages), "
+         "MuJoCo trials=docs/bench/leg-losses-union-raised-robust-desc-v001-grown-a08.json",
          "default map (grown) + mixed priors (shortened legs, weak motors, seized femurs), MuJoCo trials="
          "docs/bench/leg-losses-mixed-grown.json",
          "default map (grown) + mixed priors, first trial from the mean, MuJoCo trials="
