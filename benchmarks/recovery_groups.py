@@ -113,6 +113,9 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "alpha 0.8, PyBullet trials=docs/bench/leg-losses-lifted-pybullet-desc-v001-grown-a08.json",
          "default map (grown) + merged specialists over servo offsets, each trial a new gait, duty factors (sd 0.2), "
          "kernel variance 0.01, alpha 0.8, PyBullet trials=docs/bench/leg-losses-union-robust-pybullet-desc-v001-grown-a08.json",
+         "default map (grown) + shortened- and raised-leg specialists merged over servo offsets, each trial a new gait, "
+         "duty factors (sd 0.2), kernel variance 0.01, alpha 0.8, PyBullet "
+         "trials=docs/bench/leg-losses-union-raised-robust-pybullet-desc-v001-grown-a08.json",
          "default map (grown) + specialists scored on both engines, each trial a new gait, PyBullet trials="
          "docs/bench/leg-losses-specialists-both-pybullet-noretry-grown.json",
          "default map (grown) + mirrored priors, first trial from the mean, PyBullet trials="
