@@ -98,7 +98,7 @@ MIRRORED_LEGS = tuple((i,) for i in range(6)) + TRAINING_PAIRS + tuple(
     m for m in dict.fromkeys(_mirrored(p) for p in TRAINING_PAIRS) if m not in TRAINING_PAIRS)
 
 
-def _lifted(legs: tuple[int, ...], femur: float = -1.5, tibia: float = 0.0, kind: str = "lifted",
+def _held_up(legs: tuple[int, ...], femur: float = -1.5, tibia: float = 0.0, kind: str = "lifted",
             note: str = "the foot rarely touches the floor") -> Scenario:
     names = tuple(LEG_NAMES[i] for i in legs)
     return Scenario(f"{kind}:{'+'.join(names)}", f"legs {', '.join(names)} held up: femur seized at {femur:g} rad, tibia "
@@ -111,13 +111,13 @@ def _lifted(legs: tuple[int, ...], femur: float = -1.5, tibia: float = 0.0, kind
 #: femur seized raised at -1.5 rad, its tibia at 0 rad, so that the foot touches the floor as little as a lost
 #: leg's (a duty factor of 0-0.15 under the default map's best gaits) while the leg, its mass and its coxa stay.
 #: Seized servos, not lost legs: none is a test damage of ``all-leg-loss``.
-PRIOR_TRAINING_LIFTED = tuple(_lifted(legs) for legs in MIRRORED_LEGS)
+PRIOR_TRAINING_LIFTED = tuple(_held_up(legs) for legs in MIRRORED_LEGS)
 
 #: The same legs and pairs pointing straight up (``prior-training-raised``): femur seized at -1.5 rad and tibia
 #: at +1.5 rad, so the foot sits about 0.2 m above the coxa and never reaches the floor, where a lifted leg's
 #: outstretched tibia can still catch it when the body rolls (a lifted leg's outrigger, which a lost leg lacks).
 #: Seized servos, not lost legs: none is a test damage of ``all-leg-loss``.
-PRIOR_TRAINING_RAISED = tuple(_lifted(legs, tibia=1.5, kind="raised", note="the foot never reaches the floor")
+PRIOR_TRAINING_RAISED = tuple(_held_up(legs, tibia=1.5, kind="raised", note="the foot never reaches the floor")
                               for legs in MIRRORED_LEGS)
 
 #: Families of scenarios: name -> members.
