@@ -99,7 +99,7 @@ MIRRORED_LEGS = tuple((i,) for i in range(6)) + TRAINING_PAIRS + tuple(
 
 
 def _held_up(legs: tuple[int, ...], femur: float = -1.5, tibia: float = 0.0, kind: str = "lifted",
-            note: str = "the foot rarely touches the floor") -> Scenario:
+             note: str = "the foot rarely touches the floor") -> Scenario:
     names = tuple(LEG_NAMES[i] for i in legs)
     return Scenario(f"{kind}:{'+'.join(names)}", f"legs {', '.join(names)} held up: femur seized at {femur:g} rad, tibia "
                     f"at {tibia:g} rad ({note})",
