@@ -133,6 +133,9 @@ QUICK = ["default map (grown), MuJoCo trials=docs/bench/leg-losses-grown.json",
          "Drake trials=docs/bench/leg-losses-specialists-drake-noretry-grown-a08.json",
          "default map (grown) + merged specialists over servo offsets, each trial a new gait, duty factors (sd 0.2), "
          "kernel variance 0.01, alpha 0.8, Drake trials=docs/bench/leg-losses-union-robust-drake-desc-v001-grown-a08.json",
+         "default map (grown) + shortened- and raised-leg specialists merged over servo offsets, each trial a new gait, "
+         "duty factors (sd 0.2), kernel variance 0.01, alpha 0.8, Drake "
+         "trials=docs/bench/leg-losses-union-raised-robust-drake-desc-v001-grown-a08.json",
          "symmetric map, Drake trials=docs/bench/leg-losses-drake-symmetric.json",
          "MuJoCo map, Drake trials=docs/bench/leg-losses-drake.json",
          "honest map, Drake trials=docs/bench/leg-losses-drake-honest.json"]
